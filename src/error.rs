@@ -1,0 +1,187 @@
+//! The crate's single error type.
+
+use thiserror::Error;
+
+/// Everything that can go wrong in `dunefield`, with the offending values.
+///
+/// The enum is `#[non_exhaustive]`: new variants may be added in minor releases, so match it
+/// with a wildcard arm.
+#[derive(Debug, Clone, PartialEq, Error)]
+#[non_exhaustive]
+pub enum Error {
+    /// A grid dimension is zero.
+    #[error("grid size must be at least 1 in each direction, got nx = {nx}, ny = {ny}")]
+    ZeroSize {
+        /// Requested cells along x.
+        nx: usize,
+        /// Requested cells along y.
+        ny: usize,
+    },
+    /// The fields of a grid this large would not fit in memory.
+    #[error(
+        "a {nx} x {ny} grid needs about {bytes} bytes for its fields, more than the limit of {limit} bytes"
+    )]
+    GridTooLarge {
+        /// Requested cells along x.
+        nx: usize,
+        /// Requested cells along y.
+        ny: usize,
+        /// Estimated bytes of the state's fields (saturated at `u128::MAX`).
+        bytes: u128,
+        /// The limit the estimate was compared with.
+        limit: u128,
+    },
+    /// A grid spacing is zero, negative or not finite.
+    #[error("grid spacing {name} must be finite and > 0 m, got {value}")]
+    BadSpacing {
+        /// `"dx"` or `"dy"`.
+        name: &'static str,
+        /// The value given.
+        value: f64,
+    },
+    /// A scalar parameter is outside its valid range.
+    #[error("parameter {name} = {value} is invalid: must be {expected}")]
+    BadParameter {
+        /// Name of the parameter (as spelt in its struct).
+        name: &'static str,
+        /// The value given.
+        value: f64,
+        /// What was expected, e.g. `"finite and > 0"`.
+        expected: &'static str,
+    },
+    /// An array does not have the shape the grid requires.
+    #[error("field {field} has shape {found:?}, expected {expected:?}")]
+    ShapeMismatch {
+        /// Name of the field.
+        field: &'static str,
+        /// Shape required by the grid, `(rows, columns)`.
+        expected: (usize, usize),
+        /// Shape found.
+        found: (usize, usize),
+    },
+    /// A field holds NaN or an infinity.
+    #[error("field {field} holds the non-finite value {value} at [{j}, {i}]")]
+    NonFinite {
+        /// Name of the field.
+        field: &'static str,
+        /// Row (y index).
+        j: usize,
+        /// Column (x index).
+        i: usize,
+        /// The offending value.
+        value: f64,
+    },
+    /// A component produced a non-finite value during a step; the surface was not updated.
+    #[error("component {component} produced the non-finite value {value} in {field} at [{j}, {i}]")]
+    NonFiniteInStep {
+        /// Name of the component (its [`crate::Model::name`]).
+        component: &'static str,
+        /// Field it was writing.
+        field: &'static str,
+        /// Row (y index).
+        j: usize,
+        /// Column (x index).
+        i: usize,
+        /// The offending value.
+        value: f64,
+    },
+    /// The sand surface lies below the non-erodible ground.
+    #[error("sand surface h = {h} m lies below the non-erodible ground {ground} m at [{j}, {i}]")]
+    SandBelowGround {
+        /// Row (y index).
+        j: usize,
+        /// Column (x index).
+        i: usize,
+        /// Surface height, m.
+        h: f64,
+        /// Ground height, m.
+        ground: f64,
+    },
+    /// A state was built for a different grid than the component or stepper.
+    #[error("state grid {found} differs from the grid {expected} this component was built for")]
+    GridMismatch {
+        /// The component's grid, as text.
+        expected: String,
+        /// The state's grid, as text.
+        found: String,
+    },
+    /// A time step is zero, negative or not finite.
+    #[error("time step dt = {dt} s must be finite and > 0")]
+    BadTimeStep {
+        /// The step given, s.
+        dt: f64,
+    },
+    /// A fixed time step exceeds the stability estimate.
+    #[error(
+        "time step dt = {dt} s exceeds the stable estimate {limit} s (opt out explicitly to force it)"
+    )]
+    UnstableTimeStep {
+        /// The step given, s.
+        dt: f64,
+        /// The stable estimate, s.
+        limit: f64,
+    },
+    /// The stepper's chain of components is inconsistent.
+    #[error("invalid chain: {component} reads {field}, which {writer} writes later in the chain")]
+    ChainOrder {
+        /// The component that reads too early.
+        component: &'static str,
+        /// The field it reads.
+        field: &'static str,
+        /// The component that writes it.
+        writer: &'static str,
+    },
+    /// The stepper was stepped before `init`, or after a component was added.
+    #[error("the stepper must be initialised with `init` before stepping")]
+    NotInitialised,
+    /// An iterative solver did not converge.
+    #[error("{component} did not converge in {iterations} iterations (residual {residual})")]
+    NotConverged {
+        /// Name of the component.
+        component: &'static str,
+        /// Iterations done.
+        iterations: usize,
+        /// Residual reached.
+        residual: f64,
+    },
+    /// A user plug-in (boundary condition, observer) failed.
+    #[error("plug-in {name} failed: {message}")]
+    PlugIn {
+        /// Name of the plug-in.
+        name: &'static str,
+        /// Its message.
+        message: String,
+    },
+    /// An internal invariant of the crate was broken. This is a bug: please report it.
+    #[error("internal error (a bug in dunefield, please report it): {0}")]
+    Internal(String),
+}
+
+impl Error {
+    /// Shorthand for a [`Error::BadParameter`].
+    pub(crate) fn param(name: &'static str, value: f64, expected: &'static str) -> Self {
+        Error::BadParameter {
+            name,
+            value,
+            expected,
+        }
+    }
+}
+
+/// Checks that `value` is finite and strictly positive.
+pub(crate) fn positive(name: &'static str, value: f64) -> Result<f64, Error> {
+    if value.is_finite() && value > 0.0 {
+        Ok(value)
+    } else {
+        Err(Error::param(name, value, "finite and > 0"))
+    }
+}
+
+/// Checks that `value` is finite and not negative.
+pub(crate) fn non_negative(name: &'static str, value: f64) -> Result<f64, Error> {
+    if value.is_finite() && value >= 0.0 {
+        Ok(value)
+    } else {
+        Err(Error::param(name, value, "finite and >= 0"))
+    }
+}

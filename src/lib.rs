@@ -1,0 +1,74 @@
+//! # dunefield
+//!
+//! A continuum model of aeolian sand dunes: the minimal dune model of Sauermann, Kroy &
+//! Herrmann as extended by Schwämmle & Herrmann, "Modelling transverse dunes". Each physical
+//! process is a component in a module of its own:
+//!
+//! | module | component | process |
+//! |---|---|---|
+//! | [`surface`] | [`surface::Grid`], [`State`], [`surface::Exner`] | grid, fields, mass-conserving surface update |
+//! | [`bubble`] | `Separation` | separation bubble in the lee of a brink |
+//! | [`shear`] | `WengFourier` | wind shear stress, in Fourier space |
+//! | [`saltation`] | `Steady2D` | steady saltation with a saturation length |
+//! | [`avalanche`] | `Bouchaud` | relaxation to the angle of repose |
+//!
+//! Components own their parameters and scratch, never the state. They are joined by the
+//! [`Model`] trait and run in an order the caller chooses by a [`Stepper`], with boundary
+//! plug-ins ([`Boundary`]) and observers around them — or called one by one from a
+//! hand-written loop. Units are SI throughout; time is in seconds ([`YEAR`], [`HOUR`] help).
+//!
+//! ```
+//! use dunefield::surface::{BoundaryKind, Exner, Grid, RHO_SAND};
+//! use dunefield::{ConstantInflux, State, Stepper};
+//!
+//! // A 200 m profile, open in x, with a sand bed 0.5 m deep and one Gaussian hill.
+//! let grid = Grid::profile(200, 1.0, BoundaryKind::Open)?;
+//! let mut state = State::flat(&grid, 0.5)?.with_hill(100.0, 0.0, 2.0, 10.0)?;
+//! let volume = state.sand_volume();
+//!
+//! // The surface update alone, fed by a constant inlet flux of 0.017 kg/m/s.
+//! let mut stepper = Stepper::new()
+//!     .with_boundary(ConstantInflux::new(0.017)?)
+//!     .with(Exner::new(&grid, RHO_SAND)?);
+//! stepper.init(&state)?;
+//! state.qx.column_mut(0).fill(0.017);
+//! let info = stepper.step(&mut state, dunefield::HOUR)?;
+//!
+//! // Every cubic metre is accounted for.
+//! let change = state.sand_volume() - volume;
+//! assert!((change - info.ledger.net()).abs() <= 1e-12 * volume);
+//! # Ok::<(), dunefield::Error>(())
+//! ```
+//!
+//! The model, its parameters and the map from equations to files are in `docs/model.md`.
+#![warn(missing_docs)]
+
+pub mod avalanche;
+pub mod boundary;
+pub mod bubble;
+mod error;
+mod model;
+pub mod saltation;
+pub mod shear;
+mod stepper;
+pub mod surface;
+#[cfg(feature = "proptest")]
+pub mod testing;
+
+pub use boundary::{Boundary, ConstantInflux};
+pub use error::Error;
+pub use model::{Field, Ledger, Model, StepInfo};
+pub use stepper::{Every, Observer, Stepper};
+pub use surface::State;
+
+/// One hour, s.
+pub const HOUR: f64 = 3600.0;
+/// One day, s.
+pub const DAY: f64 = 86_400.0;
+/// One Julian year (365.25 days), s.
+pub const YEAR: f64 = 365.25 * DAY;
+
+/// The README's usage example, compiled and run as a doctest.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+struct ReadmeDoctests;

@@ -1,0 +1,276 @@
+//! The computational grid: cell counts, spacings and the boundary kind of each axis.
+
+use std::fmt;
+
+use crate::error::{Error, positive};
+
+/// What happens at the two ends of an axis (DESIGN §2.6).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum BoundaryKind {
+    /// The axis wraps around: the last cell's downwind neighbour is the first cell. Sand that
+    /// leaves one end enters the other; the first and last face are the same face.
+    Periodic,
+    /// The ends are open: nothing enters except a prescribed influx (set by a boundary plug-in,
+    /// zero by default), and what saltation carries across an edge leaves the domain and is
+    /// counted as outflux. Avalanches do not cross an open edge.
+    Open,
+}
+
+impl BoundaryKind {
+    /// `true` for [`BoundaryKind::Periodic`].
+    pub fn is_periodic(self) -> bool {
+        matches!(self, BoundaryKind::Periodic)
+    }
+}
+
+/// A regular rectangular grid of `nx × ny` cells of size `dx × dy` (m).
+///
+/// x is the wind direction (the wind blows towards +x), y is lateral. Fields on the grid are
+/// `ndarray::Array2<f64>` of shape `(ny, nx)`, indexed `[[j, i]]`, with x the contiguous axis.
+/// Cell `(j, i)` has its centre at `((i + ½) dx, (j + ½) dy)`.
+///
+/// A profile model is simply `ny == 1` (see [`Grid::profile`]): a slice of width `dy` whose
+/// volumes are m³ per `dy` of crest length.
+///
+/// ```
+/// use dunefield::surface::{BoundaryKind, Grid};
+/// let grid = Grid::new(400, 200, 2.0, 2.0, BoundaryKind::Periodic, BoundaryKind::Open)?;
+/// assert_eq!(grid.shape(), (200, 400));
+/// assert_eq!(grid.length_x(), 800.0);
+/// # Ok::<(), dunefield::Error>(())
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Grid {
+    nx: usize,
+    ny: usize,
+    dx: f64,
+    dy: f64,
+    x_boundary: BoundaryKind,
+    y_boundary: BoundaryKind,
+}
+
+/// Number of `f64` cell fields a [`crate::State`] holds (h, ground, envelope, τx, τy, qx, qy,
+/// ρ, ux, uy) plus one byte for the bubble mask; used for the memory estimate.
+const STATE_F64_FIELDS: u128 = 10;
+
+impl Grid {
+    /// A grid of `nx × ny` cells of `dx × dy` metres with the given boundary kinds along x and y.
+    ///
+    /// # Errors
+    /// [`Error::ZeroSize`] if `nx` or `ny` is zero; [`Error::BadSpacing`] if a spacing is not
+    /// finite and positive; [`Error::GridTooLarge`] if the fields of a [`crate::State`] on this
+    /// grid would exceed the machine's memory (or the address space). Nothing is allocated.
+    pub fn new(
+        nx: usize,
+        ny: usize,
+        dx: f64,
+        dy: f64,
+        x_boundary: BoundaryKind,
+        y_boundary: BoundaryKind,
+    ) -> Result<Self, Error> {
+        if nx == 0 || ny == 0 {
+            return Err(Error::ZeroSize { nx, ny });
+        }
+        for (name, value) in [("dx", dx), ("dy", dy)] {
+            if positive(name, value).is_err() {
+                return Err(Error::BadSpacing { name, value });
+            }
+        }
+        let bytes = state_bytes(nx, ny);
+        let limit = memory_limit();
+        if bytes > limit {
+            return Err(Error::GridTooLarge {
+                nx,
+                ny,
+                bytes,
+                limit,
+            });
+        }
+        Ok(Grid {
+            nx,
+            ny,
+            dx,
+            dy,
+            x_boundary,
+            y_boundary,
+        })
+    }
+
+    /// A profile (2-D model, `ny = 1`) of `nx` cells of `dx` metres, one metre wide, with the
+    /// given boundary kind along x. The lateral axis is periodic, so no sand crosses it.
+    ///
+    /// # Errors
+    /// As [`Grid::new`].
+    pub fn profile(nx: usize, dx: f64, x_boundary: BoundaryKind) -> Result<Self, Error> {
+        Grid::new(nx, 1, dx, 1.0, x_boundary, BoundaryKind::Periodic)
+    }
+
+    /// Cells along x (the wind direction).
+    pub fn nx(&self) -> usize {
+        self.nx
+    }
+    /// Cells along y (lateral).
+    pub fn ny(&self) -> usize {
+        self.ny
+    }
+    /// Cell size along x, m.
+    pub fn dx(&self) -> f64 {
+        self.dx
+    }
+    /// Cell size along y, m.
+    pub fn dy(&self) -> f64 {
+        self.dy
+    }
+    /// Boundary kind of the x axis.
+    pub fn x_boundary(&self) -> BoundaryKind {
+        self.x_boundary
+    }
+    /// Boundary kind of the y axis.
+    pub fn y_boundary(&self) -> BoundaryKind {
+        self.y_boundary
+    }
+    /// Shape `(ny, nx)` of a cell field.
+    pub fn shape(&self) -> (usize, usize) {
+        (self.ny, self.nx)
+    }
+    /// Shape `(ny, nx + 1)` of the x-face flux field `qx`.
+    pub fn x_faces_shape(&self) -> (usize, usize) {
+        (self.ny, self.nx + 1)
+    }
+    /// Shape `(ny + 1, nx)` of the y-face flux field `qy`.
+    pub fn y_faces_shape(&self) -> (usize, usize) {
+        (self.ny + 1, self.nx)
+    }
+    /// Number of cells, `nx · ny`.
+    pub fn cells(&self) -> usize {
+        self.nx * self.ny
+    }
+    /// Area of one cell, m².
+    pub fn cell_area(&self) -> f64 {
+        self.dx * self.dy
+    }
+    /// Domain length along x, `nx · dx`, m.
+    pub fn length_x(&self) -> f64 {
+        self.nx as f64 * self.dx
+    }
+    /// Domain width along y, `ny · dy`, m.
+    pub fn length_y(&self) -> f64 {
+        self.ny as f64 * self.dy
+    }
+    /// x coordinate of the centre of column `i`, m.
+    pub fn x(&self, i: usize) -> f64 {
+        (i as f64 + 0.5) * self.dx
+    }
+    /// y coordinate of the centre of row `j`, m.
+    pub fn y(&self, j: usize) -> f64 {
+        (j as f64 + 0.5) * self.dy
+    }
+
+    /// Checks that `found` (a state's grid) is this grid.
+    ///
+    /// # Errors
+    /// [`Error::GridMismatch`] describing both grids.
+    pub fn ensure_same(&self, found: &Grid) -> Result<(), Error> {
+        if self == found {
+            Ok(())
+        } else {
+            Err(Error::GridMismatch {
+                expected: self.to_string(),
+                found: found.to_string(),
+            })
+        }
+    }
+}
+
+impl fmt::Display for Grid {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "{}x{} cells of {} m x {} m ({:?} in x, {:?} in y)",
+            self.nx, self.ny, self.dx, self.dy, self.x_boundary, self.y_boundary
+        )
+    }
+}
+
+/// Estimated bytes of a [`crate::State`] on an `nx × ny` grid (face fields counted as cell
+/// fields plus one row/column), saturating instead of overflowing.
+fn state_bytes(nx: usize, ny: usize) -> u128 {
+    let (nx, ny) = (nx as u128, ny as u128);
+    let cells = nx.saturating_mul(ny);
+    let faces = (nx + 1)
+        .saturating_mul(ny)
+        .saturating_add((ny + 1).saturating_mul(nx));
+    cells
+        .saturating_mul(STATE_F64_FIELDS * 8 + 1)
+        .saturating_add(faces.saturating_mul(8))
+}
+
+/// The memory a grid may use: the machine's physical memory where it can be read
+/// (`/proc/meminfo` on Linux), otherwise the address space (`isize::MAX` bytes).
+fn memory_limit() -> u128 {
+    let address_space = isize::MAX as u128;
+    physical_memory().map_or(address_space, |m| m.min(address_space))
+}
+
+fn physical_memory() -> Option<u128> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemTotal:"))?;
+    let kib: u128 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use BoundaryKind::{Open, Periodic};
+
+    #[test]
+    fn zero_sizes_are_rejected() {
+        assert_eq!(
+            Grid::new(0, 4, 1.0, 1.0, Open, Open),
+            Err(Error::ZeroSize { nx: 0, ny: 4 })
+        );
+        assert_eq!(
+            Grid::new(4, 0, 1.0, 1.0, Open, Open),
+            Err(Error::ZeroSize { nx: 4, ny: 0 })
+        );
+    }
+
+    #[test]
+    fn bad_spacings_are_rejected() {
+        for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+            assert!(matches!(
+                Grid::new(4, 4, bad, 1.0, Open, Open),
+                Err(Error::BadSpacing { name: "dx", .. })
+            ));
+            assert!(matches!(
+                Grid::new(4, 4, 1.0, bad, Open, Open),
+                Err(Error::BadSpacing { name: "dy", .. })
+            ));
+        }
+    }
+
+    #[test]
+    fn huge_grids_are_rejected_before_allocation() {
+        // 2^40 cells of ~90 bytes each exceed any machine's memory and the address space check.
+        let err = Grid::new(1 << 20, 1 << 20, 1.0, 1.0, Periodic, Periodic).unwrap_err();
+        assert!(matches!(err, Error::GridTooLarge { .. }), "{err}");
+        let err = Grid::new(usize::MAX, usize::MAX, 1.0, 1.0, Periodic, Periodic).unwrap_err();
+        assert!(matches!(err, Error::GridTooLarge { .. }), "{err}");
+    }
+
+    #[test]
+    fn geometry_follows_from_sizes() {
+        let g = Grid::new(10, 3, 2.0, 0.5, Periodic, Open).unwrap();
+        assert_eq!(g.shape(), (3, 10));
+        assert_eq!(g.x_faces_shape(), (3, 11));
+        assert_eq!(g.y_faces_shape(), (4, 10));
+        assert_eq!(g.cell_area(), 1.0);
+        assert_eq!(g.length_x(), 20.0);
+        assert_eq!(g.length_y(), 1.5);
+        assert_eq!(g.x(0), 1.0);
+        assert_eq!(g.y(2), 1.25);
+        let p = Grid::profile(8, 1.0, Open).unwrap();
+        assert_eq!((p.ny(), p.dy(), p.y_boundary()), (1, 1.0, Periodic));
+    }
+}

@@ -1,0 +1,409 @@
+//! The model state: every field on the grid, and the model time.
+
+use ndarray::{Array1, Array2, ArrayRef2};
+
+use crate::error::{Error, non_negative, positive};
+use crate::surface::Grid;
+
+/// All fields of the dune model on one [`Grid`], and the model time (DESIGN §3).
+///
+/// Components read and write these fields; they own only parameters and scratch. The fields are
+/// public so that a hand-written loop can read and set them; their shapes must stay as listed
+/// (every component checks them, cheaply, before it touches anything).
+///
+/// | field | shape | unit | meaning |
+/// |---|---|---|---|
+/// | `h` | `(ny, nx)` | m | height of the sand surface |
+/// | `ground` | `(ny, nx)` | m | height of the non-erodible ground, `ground ≤ h` |
+/// | `h_sep` | `(ny, nx)` | m | separation envelope `max(h, s)` (DESIGN §2.1) |
+/// | `bubble` | `(ny, nx)` | – | `true` in cells inside a separation bubble |
+/// | `tau_x`, `tau_y` | `(ny, nx)` | Pa | wind shear stress on the surface |
+/// | `qx` | `(ny, nx + 1)` | kg m⁻¹ s⁻¹ | sand flux through the x faces; `qx[[j, i]]` is the face at `x = i dx` |
+/// | `qy` | `(ny + 1, nx)` | kg m⁻¹ s⁻¹ | sand flux through the y faces; `qy[[j, i]]` is the face at `y = j dy` |
+/// | `rho` | `(ny, nx)` | kg m⁻² | saltating grain density (height-integrated) |
+/// | `ux`, `uy` | `(ny, nx)` | m s⁻¹ | grain velocity |
+/// | `inflow` | `(ny)` | kg m⁻¹ s⁻¹ | flux entering through the open x inlet (set by a boundary plug-in) |
+///
+/// On a periodic axis the first and last face are the same face; components keep them equal.
+#[derive(Debug, Clone, PartialEq)]
+pub struct State {
+    grid: Grid,
+    /// Height of the sand surface, m.
+    pub h: Array2<f64>,
+    /// Height of the non-erodible ground, m.
+    pub ground: Array2<f64>,
+    /// Separation envelope `h_sep = max(h, s)`, m.
+    pub h_sep: Array2<f64>,
+    /// Bubble mask: `true` inside a separation bubble.
+    pub bubble: Array2<bool>,
+    /// Wind shear stress along x, Pa.
+    pub tau_x: Array2<f64>,
+    /// Wind shear stress along y, Pa.
+    pub tau_y: Array2<f64>,
+    /// Mass flux through the x faces, shape `(ny, nx + 1)`, kg m⁻¹ s⁻¹.
+    pub qx: Array2<f64>,
+    /// Mass flux through the y faces, shape `(ny + 1, nx)`, kg m⁻¹ s⁻¹.
+    pub qy: Array2<f64>,
+    /// Saltating grain density, kg m⁻².
+    pub rho: Array2<f64>,
+    /// Grain velocity along x, m s⁻¹.
+    pub ux: Array2<f64>,
+    /// Grain velocity along y, m s⁻¹.
+    pub uy: Array2<f64>,
+    /// Flux entering through the open x inlet, per row, kg m⁻¹ s⁻¹ (ignored on a periodic x).
+    pub inflow: Array1<f64>,
+    /// Model time, s.
+    pub time: f64,
+    /// Steps taken since the state was made.
+    pub steps: u64,
+}
+
+impl State {
+    /// A flat sand bed `depth` metres thick over flat non-erodible ground at height 0.
+    ///
+    /// # Errors
+    /// [`Error::BadParameter`] if `depth` is negative or not finite.
+    pub fn flat(grid: &Grid, depth: f64) -> Result<Self, Error> {
+        non_negative("depth", depth)?;
+        let (ny, nx) = grid.shape();
+        Ok(Self::assemble(
+            grid,
+            Array2::from_elem((ny, nx), depth),
+            Array2::zeros((ny, nx)),
+        ))
+    }
+
+    /// The user's own surface `h` over the user's own ground (e.g. read from `.npy`).
+    ///
+    /// # Errors
+    /// [`Error::ShapeMismatch`] if a shape is not `(ny, nx)`, [`Error::NonFinite`] for NaN or
+    /// infinite values, [`Error::SandBelowGround`] where `h < ground`.
+    pub fn from_arrays(grid: &Grid, h: Array2<f64>, ground: Array2<f64>) -> Result<Self, Error> {
+        check_shape("h", &h, grid.shape())?;
+        check_shape("ground", &ground, grid.shape())?;
+        check_finite("h", &h)?;
+        check_finite("ground", &ground)?;
+        let state = Self::assemble(grid, h, ground);
+        state.check_ground()?;
+        Ok(state)
+    }
+
+    /// Adds one Gaussian hill `height · exp(−r² / (2 width²))` centred at `(x0, y0)` (m) to the
+    /// sand surface. On a profile (`ny = 1`) `r = |x − x0|` and `y0` is ignored. Distances wrap
+    /// across periodic axes, so a hill near an edge continues on the other side.
+    ///
+    /// # Errors
+    /// [`Error::BadParameter`] if a value is not finite or `width ≤ 0`.
+    pub fn with_hill(mut self, x0: f64, y0: f64, height: f64, width: f64) -> Result<Self, Error> {
+        for (name, v) in [("x0", x0), ("y0", y0), ("height", height)] {
+            if !v.is_finite() {
+                return Err(Error::param(name, v, "finite"));
+            }
+        }
+        positive("width", width)?;
+        self.add_hill(x0, y0, height, width);
+        self.check_ground()?;
+        Ok(self)
+    }
+
+    /// Adds `count` small Gaussian hills (as [`State::with_hill`]) of heights drawn uniformly in
+    /// `[0, height]` at centres drawn uniformly over the domain, from a seeded generator
+    /// (SplitMix64), so the same seed gives the same surface on every machine and version.
+    ///
+    /// # Errors
+    /// [`Error::BadParameter`] if `height < 0`, `width ≤ 0` or a value is not finite.
+    pub fn with_random_hills(
+        mut self,
+        count: usize,
+        height: f64,
+        width: f64,
+        seed: u64,
+    ) -> Result<Self, Error> {
+        non_negative("height", height)?;
+        positive("width", width)?;
+        let mut rng = SplitMix64(seed);
+        let (lx, ly) = (self.grid.length_x(), self.grid.length_y());
+        for _ in 0..count {
+            let x0 = rng.uniform() * lx;
+            let y0 = rng.uniform() * ly;
+            let hh = rng.uniform() * height;
+            self.add_hill(x0, y0, hh, width);
+        }
+        Ok(self)
+    }
+
+    fn add_hill(&mut self, x0: f64, y0: f64, height: f64, width: f64) {
+        let g = self.grid;
+        let dist = |d: f64, len: f64, periodic: bool| {
+            if periodic {
+                d - len * (d / len).round()
+            } else {
+                d
+            }
+        };
+        let px = g.x_boundary().is_periodic();
+        let py = g.y_boundary().is_periodic();
+        for ((j, i), h) in self.h.indexed_iter_mut() {
+            let rx = dist(g.x(i) - x0, g.length_x(), px);
+            let ry = if g.ny() == 1 {
+                0.0
+            } else {
+                dist(g.y(j) - y0, g.length_y(), py)
+            };
+            *h += height * (-(rx * rx + ry * ry) / (2.0 * width * width)).exp();
+        }
+        self.h_sep.assign(&self.h);
+    }
+
+    fn assemble(grid: &Grid, h: Array2<f64>, ground: Array2<f64>) -> Self {
+        let (ny, nx) = grid.shape();
+        State {
+            grid: *grid,
+            h_sep: h.clone(),
+            h,
+            ground,
+            bubble: Array2::from_elem((ny, nx), false),
+            tau_x: Array2::zeros((ny, nx)),
+            tau_y: Array2::zeros((ny, nx)),
+            qx: Array2::zeros(grid.x_faces_shape()),
+            qy: Array2::zeros(grid.y_faces_shape()),
+            rho: Array2::zeros((ny, nx)),
+            ux: Array2::zeros((ny, nx)),
+            uy: Array2::zeros((ny, nx)),
+            inflow: Array1::zeros(ny),
+            time: 0.0,
+            steps: 0,
+        }
+    }
+
+    /// The grid this state lives on.
+    pub fn grid(&self) -> &Grid {
+        &self.grid
+    }
+
+    /// Erodible sand thickness `h − ground` summed over the grid times the cell area: the bulk
+    /// sand volume, m³ (per `dy` of width on a profile).
+    pub fn sand_volume(&self) -> f64 {
+        let sum: f64 = self
+            .h
+            .iter()
+            .zip(self.ground.iter())
+            .map(|(h, g)| h - g)
+            .sum();
+        sum * self.grid.cell_area()
+    }
+
+    /// Checks every field's shape (cheap, O(1)); components call it before touching the state.
+    ///
+    /// # Errors
+    /// [`Error::ShapeMismatch`] naming the first field whose shape is wrong.
+    pub fn check_shapes(&self) -> Result<(), Error> {
+        let cell = self.grid.shape();
+        check_shape("h", &self.h, cell)?;
+        check_shape("ground", &self.ground, cell)?;
+        check_shape("h_sep", &self.h_sep, cell)?;
+        if self.bubble.dim() != cell {
+            return Err(Error::ShapeMismatch {
+                field: "bubble",
+                expected: cell,
+                found: self.bubble.dim(),
+            });
+        }
+        check_shape("tau_x", &self.tau_x, cell)?;
+        check_shape("tau_y", &self.tau_y, cell)?;
+        check_shape("qx", &self.qx, self.grid.x_faces_shape())?;
+        check_shape("qy", &self.qy, self.grid.y_faces_shape())?;
+        check_shape("rho", &self.rho, cell)?;
+        check_shape("ux", &self.ux, cell)?;
+        check_shape("uy", &self.uy, cell)?;
+        if self.inflow.len() != cell.0 {
+            return Err(Error::ShapeMismatch {
+                field: "inflow",
+                expected: (cell.0, 1),
+                found: (self.inflow.len(), 1),
+            });
+        }
+        Ok(())
+    }
+
+    /// Full validation: shapes, finite `h` and `ground`, and `h ≥ ground` everywhere.
+    ///
+    /// # Errors
+    /// The first problem found, as [`Error::ShapeMismatch`], [`Error::NonFinite`] or
+    /// [`Error::SandBelowGround`].
+    pub fn validate(&self) -> Result<(), Error> {
+        self.check_shapes()?;
+        check_finite("h", &self.h)?;
+        check_finite("ground", &self.ground)?;
+        if !self.time.is_finite() {
+            return Err(Error::param("time", self.time, "finite"));
+        }
+        self.check_ground()
+    }
+
+    fn check_ground(&self) -> Result<(), Error> {
+        for ((j, i), (&h, &g)) in self
+            .h
+            .indexed_iter()
+            .zip(self.ground.iter())
+            .map(|((ji, h), g)| (ji, (h, g)))
+        {
+            if h < g {
+                return Err(Error::SandBelowGround { j, i, h, ground: g });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Checks that `a` has shape `expected`.
+pub(crate) fn check_shape(
+    field: &'static str,
+    a: &ArrayRef2<f64>,
+    expected: (usize, usize),
+) -> Result<(), Error> {
+    if a.dim() == expected {
+        Ok(())
+    } else {
+        Err(Error::ShapeMismatch {
+            field,
+            expected,
+            found: a.dim(),
+        })
+    }
+}
+
+/// Returns the first non-finite value of `a` as an error.
+pub(crate) fn check_finite(field: &'static str, a: &ArrayRef2<f64>) -> Result<(), Error> {
+    match a.indexed_iter().find(|(_, v)| !v.is_finite()) {
+        None => Ok(()),
+        Some(((j, i), &value)) => Err(Error::NonFinite { field, j, i, value }),
+    }
+}
+
+/// SplitMix64 (Steele, Lea & Flood 2014): a tiny generator whose output for a seed is fixed
+/// forever, so seeded initial surfaces are reproducible across versions and machines.
+struct SplitMix64(u64);
+
+impl SplitMix64 {
+    fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    /// Uniform in `[0, 1)` with 53 random bits.
+    fn uniform(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::surface::BoundaryKind::{Open, Periodic};
+    use approx::assert_relative_eq;
+
+    fn grid() -> Grid {
+        Grid::new(16, 4, 1.0, 2.0, Periodic, Open).unwrap()
+    }
+
+    #[test]
+    fn flat_bed_has_the_requested_volume() {
+        let s = State::flat(&grid(), 0.5).unwrap();
+        // 64 cells of 2 m² holding 0.5 m of sand.
+        assert_relative_eq!(s.sand_volume(), 64.0, max_relative = 1e-15);
+        assert!(s.validate().is_ok());
+        assert!(State::flat(&grid(), -1.0).is_err());
+        assert!(State::flat(&grid(), f64::NAN).is_err());
+    }
+
+    #[test]
+    fn user_arrays_are_validated() {
+        let g = grid();
+        let ok = Array2::from_elem(g.shape(), 1.0);
+        let wrong = Array2::from_elem((3, 16), 1.0);
+        assert!(matches!(
+            State::from_arrays(&g, wrong.clone(), ok.clone()),
+            Err(Error::ShapeMismatch { field: "h", .. })
+        ));
+        assert!(matches!(
+            State::from_arrays(&g, ok.clone(), wrong),
+            Err(Error::ShapeMismatch {
+                field: "ground",
+                ..
+            })
+        ));
+        let mut nan = ok.clone();
+        nan[[2, 5]] = f64::NAN;
+        assert!(matches!(
+            State::from_arrays(&g, nan, ok.clone()),
+            Err(Error::NonFinite {
+                field: "h",
+                j: 2,
+                i: 5,
+                ..
+            })
+        ));
+        let mut high = ok.clone();
+        high[[1, 3]] = 1.5;
+        assert!(matches!(
+            State::from_arrays(&g, ok.clone(), high),
+            Err(Error::SandBelowGround { j: 1, i: 3, .. })
+        ));
+    }
+
+    #[test]
+    fn a_hill_wraps_across_a_periodic_axis() {
+        let g = Grid::profile(100, 1.0, Periodic).unwrap();
+        // A hill centred on the left edge is symmetric about it: cell i and cell 99 - i match.
+        let s = State::flat(&g, 0.0)
+            .unwrap()
+            .with_hill(0.0, 0.0, 2.0, 5.0)
+            .unwrap();
+        for i in 0..50 {
+            assert_relative_eq!(s.h[[0, i]], s.h[[0, 99 - i]], max_relative = 1e-14);
+        }
+        // Its peak value at x = 0.5 m is 2 exp(-0.25 / 50).
+        assert_relative_eq!(
+            s.h[[0, 0]],
+            2.0 * (-0.25f64 / 50.0).exp(),
+            max_relative = 1e-14
+        );
+    }
+
+    #[test]
+    fn random_hills_are_reproducible_and_bounded() {
+        let g = grid();
+        let a = State::flat(&g, 1.0)
+            .unwrap()
+            .with_random_hills(10, 0.2, 2.0, 7)
+            .unwrap();
+        let b = State::flat(&g, 1.0)
+            .unwrap()
+            .with_random_hills(10, 0.2, 2.0, 7)
+            .unwrap();
+        let c = State::flat(&g, 1.0)
+            .unwrap()
+            .with_random_hills(10, 0.2, 2.0, 8)
+            .unwrap();
+        assert_eq!(a.h, b.h);
+        assert_ne!(a.h, c.h);
+        assert!(a.h.iter().all(|&h| (1.0..=3.0).contains(&h)));
+        assert!(
+            State::flat(&g, 1.0)
+                .unwrap()
+                .with_random_hills(1, -1.0, 2.0, 0)
+                .is_err()
+        );
+    }
+
+    #[test]
+    fn splitmix_matches_its_reference_output() {
+        // First outputs of SplitMix64 seeded with 0, from the reference C implementation.
+        let mut r = SplitMix64(0);
+        assert_eq!(r.next_u64(), 0xE220_A839_7B1D_CDAF);
+        assert_eq!(r.next_u64(), 0x6E78_9E6A_A1B9_65F4);
+    }
+}
