@@ -206,6 +206,30 @@ impl Stepper {
         Ok(total)
     }
 
+    /// Runs adaptive steps until `state.time` reaches `t_end` (s): each step is the chain's
+    /// [`Stepper::stable_dt`] (shortened to land exactly on `t_end`). Returns the summed report.
+    ///
+    /// # Errors
+    /// [`Error::BadParameter`] if no component of the chain gives a step estimate, or as
+    /// [`Stepper::step`].
+    pub fn run_until(&mut self, state: &mut State, t_end: f64) -> Result<StepInfo, Error> {
+        let mut total = StepInfo::default();
+        while state.time < t_end {
+            let Some(dt) = self.stable_dt(state) else {
+                return Err(Error::param(
+                    "stable_dt",
+                    f64::NAN,
+                    "given by a component of the chain (add an integrator with an estimate)",
+                ));
+            };
+            let remaining = t_end - state.time;
+            // Avoid a sliver of a last step: stretch the step to the end within 1 %.
+            let dt = if remaining <= dt * 1.01 { remaining } else { dt };
+            total.absorb(&self.step(state, dt)?);
+        }
+        Ok(total)
+    }
+
     /// Each component's report from the last step, in chain order.
     pub fn last_infos(&self) -> &[StepInfo] {
         &self.infos
