@@ -43,6 +43,7 @@
 //! The model, its parameters and the map from equations to files are in `docs/model.md`.
 #![warn(missing_docs)]
 
+pub mod analysis;
 pub mod avalanche;
 pub mod boundary;
 pub mod bubble;
