@@ -27,7 +27,10 @@
 //!   crest height `h₀ − ¼ (h₋ − h₊) δ`. This is exact when the crest is a parabola over the
 //!   three cells, so slow dunes' velocities are not quantised to `dx`. Two equal highest cells
 //!   give `δ = ½` (the apex midway between them); a wider flat top (three or more equal cells)
-//!   is placed at the middle of the run, at the run's height.
+//!   is placed at the middle of the run, at the run's height. On a *sharp* crest (a kink, as
+//!   where a transverse dune's crest is its brink) the parabola is biased by up to ~0.6 cells;
+//!   [`CrestFit::Lines`] instead intersects the windward line through the two cells upwind of
+//!   the top with the lee line through the two cells downwind, which is exact there.
 //! - **Trough**: the lowest cell between two consecutive crests (the middle of the run if the
 //!   lowest cells form a flat run, e.g. a flat interdune bed; the first such run otherwise).
 //!   Each dune's *upwind trough* is the trough between it and the crest upwind of it; on a
@@ -76,6 +79,23 @@ use ndarray::{ArrayRef2, ArrayView1};
 use crate::error::{Error, non_negative, positive};
 use crate::surface::{Grid, check_finite, check_shape};
 
+/// How the sub-cell crest position is estimated from the cells around the highest one.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum CrestFit {
+    /// Vertex of the parabola through the highest cell and its two neighbours (default). Exact
+    /// on a rounded crest that is a parabola over three cells; on a sharp crest (a kink) it is
+    /// biased by up to about 0.6 cells, depending on where the kink falls between cell centres.
+    #[default]
+    Parabola,
+    /// Intersection of the windward line through the two cells upwind of the top and the lee
+    /// line through the two cells downwind of it. Exact on a sharp crest between straight
+    /// flanks (a triangular dune, a transverse dune whose crest is its brink); on a rounded
+    /// crest it gives the apex of the tangents, above and usually downwind of the true top.
+    /// Falls back to the parabola where the lines do not meet within a cell of the top, or
+    /// within two cells of an open end.
+    Lines,
+}
+
 /// Parameters of dune detection.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DuneParams {
@@ -85,6 +105,8 @@ pub struct DuneParams {
     /// Slope angle of a slip face, degrees (default 20°): the brink is where the lee slope first
     /// reaches it. In (0, 90).
     pub slip_slope_deg: f64,
+    /// Sub-cell crest estimate (default [`CrestFit::Parabola`]).
+    pub crest_fit: CrestFit,
 }
 
 impl Default for DuneParams {
@@ -92,6 +114,7 @@ impl Default for DuneParams {
         DuneParams {
             min_height: 0.1,
             slip_slope_deg: 20.0,
+            crest_fit: CrestFit::Parabola,
         }
     }
 }
@@ -106,9 +129,15 @@ impl DuneParams {
         let p = DuneParams {
             min_height,
             slip_slope_deg,
+            crest_fit: CrestFit::Parabola,
         };
         p.validate()?;
         Ok(p)
+    }
+
+    /// The same parameters with another sub-cell crest estimate.
+    pub fn with_crest_fit(self, crest_fit: CrestFit) -> Self {
+        DuneParams { crest_fit, ..self }
     }
 
     /// Checks the parameters (every function of this module does so before use).
@@ -308,6 +337,40 @@ fn peaks(s: &Slice<'_>, min_height: f64) -> Vec<Peak> {
     out
 }
 
+/// Sub-cell crest position (unrolled cells) and height of a peak.
+fn crest(s: &Slice<'_>, peak: &Peak, fit: CrestFit) -> (f64, f64) {
+    let (a, b) = (peak.a, peak.b);
+    if b - a > 1 {
+        return ((a + b) as f64 / 2.0, s.at(a));
+    }
+    if fit == CrestFit::Lines {
+        // Cells a−2, a−1 upwind (a − 2 taken one period on if periodic) and b+1, b+2 downwind.
+        let left = if s.periodic {
+            Some(a + s.n() - 2)
+        } else {
+            a.checked_sub(2)
+        };
+        let right_ok = s.periodic || b + 2 <= s.last();
+        if let (Some(l2), true) = (left, right_ok) {
+            let (y1, m1) = (s.at(a - 1), s.at(a - 1) - s.at(l2));
+            let (y2, m2) = (s.at(b + 1), s.at(b + 2) - s.at(b + 1));
+            if m1 > m2 {
+                // In cells from a (so the result does not depend on where the slice starts):
+                // y1 + m1 (x + 1) = y2 + m2 (x − w − 1), w = b − a.
+                let w = (b - a) as f64;
+                let x = (y2 - y1 - m1 - m2 * (w + 1.0)) / (m1 - m2);
+                if (-1.0..=w + 1.0).contains(&x) {
+                    return (a as f64 + x, y1 + m1 * (x + 1.0));
+                }
+            }
+        }
+    }
+    // A two-cell flat top is a parabola's apex midway between them: the formula gives δ = ½.
+    let (l, c, r) = (s.at(a - 1), s.at(a), s.at(a + 1));
+    let d = 0.5 * (l - r) / (l - 2.0 * c + r);
+    (a as f64 + d, c - 0.25 * (l - r) * d)
+}
+
 /// The slip face on the lee of a crest ending at unrolled cell `b`, searched up to the downwind
 /// trough at unrolled cell `t`, with the threshold `tan_th` in h per cell. Returns unrolled
 /// positions (brink, foot).
@@ -395,14 +458,7 @@ fn slice_dunes(
     let tan_th = params.slip_slope_deg.to_radians().tan() * dx;
     let mut dunes = Vec::with_capacity(np);
     for (p, peak) in peaks.iter().enumerate() {
-        // A two-cell flat top is a parabola's apex midway between them: the formula gives δ = ½.
-        let (pos, crest_h) = if peak.b - peak.a <= 1 {
-            let (l, c, r) = (s.at(peak.a - 1), s.at(peak.a), s.at(peak.a + 1));
-            let d = 0.5 * (l - r) / (l - 2.0 * c + r);
-            (peak.a as f64 + d, c - 0.25 * (l - r) * d)
-        } else {
-            ((peak.a + peak.b) as f64 / 2.0, s.at(peak.a))
-        };
+        let (pos, crest_h) = crest(&s, peak, params.crest_fit);
         let (_, t_pos, t_h) = troughs[p];
         // Downwind trough, unrolled beyond this crest.
         let down = if p + 1 < np {

@@ -4,7 +4,7 @@
 
 use dunefield::Error;
 use dunefield::analysis::{
-    DuneParams, TrackParams, analyse, dunes_in_slice, migration, spacings, track,
+    CrestFit, DuneParams, TrackParams, analyse, dunes_in_slice, migration, spacings, track,
 };
 use dunefield::surface::{BoundaryKind, Grid};
 use ndarray::{Array1, Array2};
@@ -178,6 +178,50 @@ fn sharp_triangles_are_located_to_within_a_cell() {
             assert!((s.drop() - t.a).abs() <= tan(LEE) * dx);
         }
     }
+}
+
+#[test]
+fn sharp_crests_are_located_exactly_by_the_flank_lines() {
+    // The two cells on either side of the top lie on the straight flanks of a sharp triangle,
+    // so the lines through them meet at the apex itself, wherever it falls between cell
+    // centres: crest, height and so a translation are exact to round-off. (The parabola is
+    // biased by up to ~0.6 cells here; see the test above for its cell-accuracy bound.)
+    let lines = p().with_crest_fit(CrestFit::Lines);
+    for k in 0..40 {
+        let xa = 50.0 + 0.025 * k as f64;
+        for (dx, periodic) in [(1.0, false), (0.5, true)] {
+            let h = profile(&[Tri::sharp(xa, 2.0)], (100.0 / dx) as usize, dx, periodic);
+            let d = dunes_in_slice(h.view(), dx, periodic, &lines).unwrap();
+            assert_eq!(d.len(), 1);
+            assert!((d[0].crest_x - xa).abs() < 1e-9, "{} vs {xa}", d[0].crest_x);
+            assert!((d[0].height - 2.0).abs() < 1e-9);
+        }
+    }
+    // Migration by 3.37 m of sharp dunes on an open slice, measured exactly.
+    let train = [Tri::sharp(40.0, 2.0), Tri::sharp(100.0, 3.0)];
+    let moved = train.map(|t| Tri {
+        xa: t.xa + 3.37,
+        ..t
+    });
+    let a = dunes_in_slice(profile(&train, 160, 1.0, false).view(), 1.0, false, &lines).unwrap();
+    let b = dunes_in_slice(profile(&moved, 160, 1.0, false).view(), 1.0, false, &lines).unwrap();
+    let t = track(
+        &a,
+        &b,
+        10.0,
+        160.0,
+        false,
+        &TrackParams::new(10.0, 0.0).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(t.len(), 2);
+    assert!(t.iter().all(|t| (t.velocity - 0.337).abs() < 1e-10));
+    // Near an open end the lines are not available and the parabola is used.
+    let h = profile(&[Tri::sharp(1.7, 0.3)], 20, 1.0, false);
+    let by_lines = dunes_in_slice(h.view(), 1.0, false, &lines).unwrap();
+    let by_parabola = dunes_in_slice(h.view(), 1.0, false, &p()).unwrap();
+    assert_eq!(by_lines, by_parabola);
+    assert_eq!(by_lines.len(), 1);
 }
 
 #[test]
@@ -514,6 +558,7 @@ fn bad_input_is_an_error_not_a_panic() {
         let params = DuneParams {
             min_height: mh,
             slip_slope_deg: deg,
+            ..p()
         };
         assert!(bad(dunes_in_slice(h.view(), 1.0, false, &params)));
     }
@@ -589,13 +634,19 @@ proptest! {
     /// Translation invariance: rolling a periodic slice by `s` whole cells moves every crest by
     /// exactly `s dx` (mod L, to round-off) and changes no height.
     #[test]
-    fn rolling_a_periodic_slice_shifts_every_crest((train, n, dx) in trains(), s in 0usize..400) {
+    fn rolling_a_periodic_slice_shifts_every_crest(
+        (train, n, dx) in trains(),
+        s in 0usize..400,
+        lines in any::<bool>(),
+    ) {
         let s = s % n;
+        let fit = if lines { CrestFit::Lines } else { CrestFit::Parabola };
+        let params = p().with_crest_fit(fit);
         let h = profile(&train, n, dx, true);
         let rolled = Array1::from_shape_fn(n, |i| h[(i + n - s) % n]);
         let l = n as f64 * dx;
-        let a = dunes_in_slice(h.view(), dx, true, &p()).unwrap();
-        let b = dunes_in_slice(rolled.view(), dx, true, &p()).unwrap();
+        let a = dunes_in_slice(h.view(), dx, true, &params).unwrap();
+        let b = dunes_in_slice(rolled.view(), dx, true, &params).unwrap();
         prop_assert_eq!(a.len(), b.len());
         prop_assert!(!a.is_empty());
         for d in &a {
