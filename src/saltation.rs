@@ -1,8 +1,333 @@
-//! Steady two-dimensional saltation transport with a saturation length — `Steady2D`
-//! (DESIGN §2.3).
+//! Steady two-dimensional saltation transport with a saturation length — [`Steady2D`]
+//! (DESIGN §2.3), after Sauermann, Kroy & Herrmann (2001) as used by Schwämmle & Herrmann,
+//! *Modelling transverse dunes*.
+//!
+//! # Equations
+//!
+//! The height-integrated grain density ρ (kg m⁻²) and grain velocity **u** (m s⁻¹) are in a
+//! steady state with the wind shear stress **τ** (Pa) over the sand surface h (m):
 //!
 //! ```text
-//! div(ρ u) = Γ,   Γ = (ρ/Ts)(1 − ρ/ρs) · [Θ(h) if ρ < ρs, else 1],   q = ρ u
+//! div(ρ u) = Γ,    q = ρ u                                              (mass)
+//! Γ = (ρ/Ts)(1 − ρ/ρs) · [Θ(h) if ρ < ρs, else 1]
+//!   = (g γ ρ / (2α |u| τt)) · (|τ| − τt − g ρ/(2α)) · [Θ ...]           (product form)
+//! ρs = (2α/g)(|τ| − τt),   Ts = (2α|u|/g) · τt / (γ (|τ| − τt)),   τt = ρair u*t²
+//! 0 = (3/4) Cd (ρair/ρquartz) d⁻¹ (v_eff − u)|v_eff − u| − (g/2α) u/|u| − g ∇h   (grains)
+//! v_eff = (τ/|τ|) · [ (2/κ) sqrt( (z1/zm) u*² + (1 − z1/zm) u*t² ) + (u*t/κ)(ln(z1/z0) − 2) ]
+//! u* = sqrt(|τ| / ρair)
 //! ```
 //!
-//! Not implemented yet: this module is filled by the saltation issue.
+//! `v_eff` is the corrected formula of Sauermann et al. (2001) (the transverse-dunes paper
+//! typesets a misplaced bracket). `z0` here is the *grain* roughness 2.5·10⁻⁵ m, not the
+//! shear roughness. Θ(h) = 1 where erodible sand lies above the non-erodible ground
+//! (`h > ground`), else 0: on bare ground sand can deposit or pass but is not eroded.
+//!
+//! On a flat bed the grain balance is explicit, `u_s = v_eff − sqrt(2 g d ρquartz / (3 α Cd
+//! ρair))`, and the saturated state is `ρs`, `q_s = ρs u_s`, `Ts`, `l_s = u_s Ts` — see
+//! [`saturated`]. Downwind of a change of flux the flux relaxes as the logistic law
+//! `q(x) = q_s / (1 + (q_s/q0 − 1) e^{−x/l_s})`.
+//!
+//! # Numerics
+//!
+//! * **Grain velocity** ([`grain_velocity`]): per cell, the balance is the stationarity
+//!   condition of the strictly convex function `Φ(u) = (A/3)|v_eff − u|³ + (g/2α)|u| + g∇h·u`
+//!   (`A = (3/4) Cd ρair/(ρquartz d)`), so it has exactly one solution. Where the minimum is at
+//!   `u = 0` — `|A v_eff|v_eff| − g∇h| ≤ g/(2α)`, a slope too steep uphill or a wind too weak —
+//!   the grains stop. Otherwise damped Newton on Φ from the one-dimensional solution converges
+//!   in a few iterations.
+//! * **Density march**: in each cell the coefficients are taken uniform and the mass equation
+//!   is integrated *exactly* across the cell along x. With the lateral exchange of §2-D below,
+//!   `ux dρ/dx = c0 + c1 ρ − c2 ρ²` is a Riccati equation with constant coefficients, solved in
+//!   closed form; its value at the downwind face gives the face flux and its mean over the cell
+//!   is stored as `rho`. On a flat bed this reproduces the logistic law to round-off at any
+//!   `dx/l_s`, including `dx > l_s` where a first-order upwind march is wrong by O(dx/l_s).
+//! * **Lateral coupling** (2-D): the y face fluxes are upwind by flux-vector splitting,
+//!   `qy = ρ̄_below max(uy_below, 0) + ρ̄_above min(uy_above, 0)` with ρ̄ the cell means. A
+//!   cell's lateral loss `ρ|uy|/dy` enters `c1`, its lateral gain from its neighbours enters
+//!   `c0`; the cells of a column are solved by symmetric Gauss–Seidel sweeps until the means
+//!   stop changing (one sweep when nothing moves laterally).
+//! * **Bubbles and stopped grains**: the equations are not solved in a bubble cell nor where
+//!   the grains stop; the flux out of such a cell is zero, so everything entering it deposits
+//!   there (avalanches then carry it down the slip face).
+//! * **Entrainment floor**: ρ = 0 is an exact fixed point (Γ ∝ ρ), so downwind of a bubble no
+//!   sand would ever be picked up again. With [`SaltationParams::entrainment_floor`] `= f > 0`
+//!   the density entering an erodible cell with `|τ| > τt` is raised to at least `f · ρs` (the
+//!   sand comes from that cell's bed, so mass stays consistent). `f = 0` turns it off.
+//!
+//! # Boundaries
+//!
+//! * Open x: the flux through the inlet face is `state.inflow[j]` (set by a boundary plug-in
+//!   such as [`crate::ConstantInflux`]); what reaches the outlet face leaves.
+//! * Periodic x: the inlet flux is the outlet flux; the march is repeated from the previous
+//!   step's inlet flux until `max_j |q_out − q_in| / max(q_max, Q_REF) ≤ periodic_tolerance`
+//!   with `Q_REF` = [`PERIODIC_FLUX_SCALE`]; the passes and the final residual are in
+//!   [`crate::StepInfo`].
+//! * Open y: nothing enters through an open y edge (DESIGN §2.6); sand moving out leaves.
+//!   Periodic y: the first and last y face are one face.
+//!
+//! # Limits
+//!
+//! The march runs downwind in +x, so grains must not move towards −x: where the balance gives
+//! `ux ≤ 0` (shear against the x direction, or an uphill slope steeper than `1/(2α)` ≈ 55°)
+//! the grains are stopped. The shear component never reverses the wind (DESIGN §2.2).
+
+mod cell;
+mod grain;
+mod steady;
+
+pub use grain::grain_velocity;
+pub use steady::{PERIODIC_FLUX_SCALE, Steady2D};
+
+use crate::error::{Error, non_negative, positive};
+
+/// Parameters of the saltation model, SI units. [`Default`] gives the seed constants of
+/// Sauermann et al. (2001) used by Schwämmle & Herrmann (DESIGN §2.3).
+///
+/// The bulk sand density of the bed (1650 kg m⁻³) is not here: it belongs to the surface
+/// update, [`crate::surface::RHO_SAND`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SaltationParams {
+    /// Gravitational acceleration g, m s⁻². Default 9.81.
+    pub g: f64,
+    /// von Kármán constant κ, –. Default 0.4.
+    pub kappa: f64,
+    /// Air density ρair, kg m⁻³. Default 1.225.
+    pub rho_air: f64,
+    /// Grain (quartz) density ρquartz, kg m⁻³. Default 2650.
+    pub rho_quartz: f64,
+    /// Reference height zm of the modified log profile, m. Default 0.04.
+    pub z_m: f64,
+    /// Height z1 at which the effective wind speed is taken, m. Default 0.005.
+    pub z_1: f64,
+    /// Grain roughness z0 (not the shear roughness), m. Default 2.5·10⁻⁵.
+    pub z0: f64,
+    /// Grain diameter d, m. Default 250·10⁻⁶.
+    pub d: f64,
+    /// Drag coefficient Cd, –. Default 3.
+    pub c_d: f64,
+    /// Threshold shear velocity u*t, m s⁻¹. Default 0.28.
+    pub u_star_t: f64,
+    /// γ of the saturation time (entrainment efficiency), –. Default 0.4.
+    pub gamma: f64,
+    /// α, the effective restitution coefficient (grain–bed friction `g/2α`), –. Default 0.35.
+    pub alpha: f64,
+    /// Entrainment floor `f`, –: the density entering an erodible cell with `|τ| > τt` is at
+    /// least `f · ρs`. In `[0, 1)`; 0 turns it off. Default 10⁻³.
+    pub entrainment_floor: f64,
+    /// Convergence tolerance of the periodic-x inlet iteration (relative flux residual), –.
+    /// Default 10⁻¹⁰.
+    pub periodic_tolerance: f64,
+    /// Largest number of march passes of the periodic-x iteration. Default 500.
+    pub max_iterations: usize,
+}
+
+impl Default for SaltationParams {
+    fn default() -> Self {
+        SaltationParams {
+            g: 9.81,
+            kappa: 0.4,
+            rho_air: 1.225,
+            rho_quartz: 2650.0,
+            z_m: 0.04,
+            z_1: 0.005,
+            z0: 2.5e-5,
+            d: 250e-6,
+            c_d: 3.0,
+            u_star_t: 0.28,
+            gamma: 0.4,
+            alpha: 0.35,
+            entrainment_floor: 1e-3,
+            periodic_tolerance: 1e-10,
+            max_iterations: 500,
+        }
+    }
+}
+
+impl SaltationParams {
+    /// Checks every parameter.
+    ///
+    /// # Errors
+    /// [`Error::BadParameter`] naming the first invalid one: every physical constant must be
+    /// finite and > 0, the heights ordered `z0 < z_1 < z_m`, `0 ≤ entrainment_floor < 1`,
+    /// `periodic_tolerance > 0`, `max_iterations ≥ 1`.
+    pub fn validate(&self) -> Result<(), Error> {
+        positive("g", self.g)?;
+        positive("kappa", self.kappa)?;
+        positive("rho_air", self.rho_air)?;
+        positive("rho_quartz", self.rho_quartz)?;
+        positive("z_m", self.z_m)?;
+        positive("z_1", self.z_1)?;
+        positive("z0", self.z0)?;
+        positive("d", self.d)?;
+        positive("c_d", self.c_d)?;
+        positive("u_star_t", self.u_star_t)?;
+        positive("gamma", self.gamma)?;
+        positive("alpha", self.alpha)?;
+        if self.z_1 >= self.z_m {
+            return Err(Error::param("z_1", self.z_1, "< z_m"));
+        }
+        if self.z0 >= self.z_1 {
+            return Err(Error::param("z0", self.z0, "< z_1"));
+        }
+        non_negative("entrainment_floor", self.entrainment_floor)?;
+        if self.entrainment_floor >= 1.0 {
+            return Err(Error::param(
+                "entrainment_floor",
+                self.entrainment_floor,
+                "< 1",
+            ));
+        }
+        positive("periodic_tolerance", self.periodic_tolerance)?;
+        if self.max_iterations == 0 {
+            return Err(Error::param("max_iterations", 0.0, ">= 1"));
+        }
+        Ok(())
+    }
+
+    /// Threshold shear stress `τt = ρair u*t²`, Pa.
+    pub fn tau_t(&self) -> f64 {
+        self.rho_air * self.u_star_t * self.u_star_t
+    }
+
+    /// Effective wind speed `v_eff(u*)` (magnitude, m s⁻¹) for a shear velocity `u* ≥ 0`
+    /// (m s⁻¹), from the modified log profile at `z1` (DESIGN §2.3).
+    pub fn v_eff(&self, u_star: f64) -> f64 {
+        let r = self.z_1 / self.z_m;
+        let ut = self.u_star_t;
+        (2.0 / self.kappa) * (r * u_star * u_star + (1.0 - r) * ut * ut).sqrt()
+            + (ut / self.kappa) * ((self.z_1 / self.z0).ln() - 2.0)
+    }
+
+    /// Drag factor `A = (3/4) Cd ρair / (ρquartz d)`, m⁻¹: the drag acceleration on a grain is
+    /// `A (v_eff − u)|v_eff − u|`.
+    pub fn drag(&self) -> f64 {
+        0.75 * self.c_d * self.rho_air / (self.rho_quartz * self.d)
+    }
+
+    /// Bed friction acceleration `g / (2α)`, m s⁻².
+    pub fn friction(&self) -> f64 {
+        self.g / (2.0 * self.alpha)
+    }
+
+    /// Slip speed of grains on a flat bed, `v_eff − u_s = sqrt(2 g d ρquartz / (3 α Cd ρair))`,
+    /// m s⁻¹.
+    pub fn slip(&self) -> f64 {
+        (self.friction() / self.drag()).sqrt()
+    }
+}
+
+/// The saturated state of saltation over a flat bed for one shear velocity (see [`saturated`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Saturated {
+    /// Effective wind speed `v_eff`, m s⁻¹.
+    pub v_eff: f64,
+    /// Grain speed `u_s = max(0, v_eff − sqrt(2 g d ρquartz / (3 α Cd ρair)))`, m s⁻¹.
+    pub u_s: f64,
+    /// Saturated grain density `ρs = (2α/g)(τ − τt)`, kg m⁻² (0 at or below threshold).
+    pub rho_s: f64,
+    /// Saturated flux `q_s = ρs u_s`, kg m⁻¹ s⁻¹ (0 at or below threshold).
+    pub q_s: f64,
+    /// Saturation time `Ts = (2α u_s/g) τt / (γ (τ − τt))`, s (`+∞` at or below threshold).
+    pub t_s: f64,
+    /// Saturation length `l_s = u_s Ts`, m (`+∞` at or below threshold).
+    pub l_s: f64,
+}
+
+/// The flat-bed saturated saltation state for a shear velocity `u_star` (m s⁻¹), with
+/// `τ = ρair u*²` (DESIGN §2.3): the flux law of the model on its own.
+///
+/// At or below the threshold (`u* ≤ u*t`) there is no saturated transport: `rho_s = q_s = 0`
+/// and `t_s = l_s = +∞` (an incoming flux only deposits); `v_eff` and `u_s` are still the
+/// speeds of the wind and of grains in transit.
+///
+/// ```
+/// use dunefield::saltation::{SaltationParams, saturated};
+/// let s = saturated(0.5, &SaltationParams::default())?;
+/// assert!((s.q_s - s.rho_s * s.u_s).abs() < 1e-15);
+/// assert!(s.l_s > 0.3 && s.l_s < 0.4); // a saturation length of about 34 cm
+/// # Ok::<(), dunefield::Error>(())
+/// ```
+///
+/// # Errors
+/// [`Error::BadParameter`] if `u_star` is negative or not finite, or a parameter is invalid.
+pub fn saturated(u_star: f64, params: &SaltationParams) -> Result<Saturated, Error> {
+    params.validate()?;
+    non_negative("u_star", u_star)?;
+    let v_eff = params.v_eff(u_star);
+    let u_s = (v_eff - params.slip()).max(0.0);
+    let tau = params.rho_air * u_star * u_star;
+    let tau_t = params.tau_t();
+    if tau <= tau_t {
+        return Ok(Saturated {
+            v_eff,
+            u_s,
+            rho_s: 0.0,
+            q_s: 0.0,
+            t_s: f64::INFINITY,
+            l_s: f64::INFINITY,
+        });
+    }
+    let excess = tau - tau_t;
+    let rho_s = 2.0 * params.alpha / params.g * excess;
+    let t_s = 2.0 * params.alpha * u_s / params.g * tau_t / (params.gamma * excess);
+    Ok(Saturated {
+        v_eff,
+        u_s,
+        rho_s,
+        q_s: rho_s * u_s,
+        t_s,
+        l_s: u_s * t_s,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_the_seed_constants_and_valid() {
+        let p = SaltationParams::default();
+        assert!(p.validate().is_ok());
+        assert_eq!(
+            (p.z0, p.d, p.u_star_t, p.alpha),
+            (2.5e-5, 250e-6, 0.28, 0.35)
+        );
+    }
+
+    #[test]
+    fn bad_parameters_are_rejected_with_their_value() {
+        let bad = SaltationParams {
+            d: -1.0,
+            ..SaltationParams::default()
+        };
+        assert!(matches!(
+            bad.validate(),
+            Err(Error::BadParameter { name: "d", value, .. }) if value == -1.0
+        ));
+        for p in [
+            SaltationParams {
+                z_1: 0.05,
+                ..Default::default()
+            },
+            SaltationParams {
+                z0: 0.01,
+                ..Default::default()
+            },
+            SaltationParams {
+                entrainment_floor: 1.0,
+                ..Default::default()
+            },
+            SaltationParams {
+                max_iterations: 0,
+                ..Default::default()
+            },
+            SaltationParams {
+                g: f64::NAN,
+                ..Default::default()
+            },
+        ] {
+            assert!(p.validate().is_err(), "{p:?}");
+        }
+        assert!(saturated(-0.1, &SaltationParams::default()).is_err());
+    }
+}
