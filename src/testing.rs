@@ -161,3 +161,25 @@ pub fn assert_stepper_ledger_exact(
         .map_err(|e| TestCaseError::fail(e.to_string()))?;
     Ok(info)
 }
+
+/// A random surface on `grid` (as [`surfaces`]) with a random wind over it: `tau_x` in
+/// `[0, 1]` Pa (never reversed, as the shear component guarantees), `tau_y` in `[−0.3, 0.3]`
+/// Pa, about one cell in eight inside a separation bubble, and a random inlet flux up to
+/// 0.1 kg m⁻¹ s⁻¹ per row.
+pub fn surface_with_wind(grid: Grid) -> impl Strategy<Value = State> {
+    let n = grid.cells();
+    (
+        surfaces(grid),
+        proptest::collection::vec(prop_oneof![1 => Just(0.0), 6 => 0.0f64..1.0], n),
+        proptest::collection::vec(-0.3f64..0.3, n),
+        proptest::collection::vec(proptest::bool::weighted(0.125), n),
+        proptest::collection::vec(0.0f64..0.1, grid.ny()),
+    )
+        .prop_map(move |(mut state, tx, ty, bubble, inflow)| {
+            state.tau_x = Array2::from_shape_vec(grid.shape(), tx).expect("n = nx ny values");
+            state.tau_y = Array2::from_shape_vec(grid.shape(), ty).expect("n = nx ny values");
+            state.bubble = Array2::from_shape_vec(grid.shape(), bubble).expect("n = nx ny values");
+            state.inflow = ndarray::Array1::from(inflow);
+            state
+        })
+}

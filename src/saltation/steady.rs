@@ -15,7 +15,7 @@ use crate::surface::{Grid, State};
 pub const PERIODIC_FLUX_SCALE: f64 = 1e-3;
 
 /// Most symmetric Gauss–Seidel sweeps of the lateral coupling in one column.
-const LATERAL_SWEEPS: usize = 200;
+const LATERAL_SWEEPS: usize = 1000;
 /// Relative change of the column's densities at which the lateral sweeps stop.
 const LATERAL_TOLERANCE: f64 = 1e-14;
 
@@ -77,6 +77,9 @@ pub struct Steady2D {
     a: Array2<f64>,
     /// Quadratic rate `b = a/ρs` (m² kg⁻¹ s⁻¹).
     b: Array2<f64>,
+    /// Whether lateral transport couples cells (false on a single periodic row, where a cell
+    /// exchanges sand only with itself).
+    lateral: bool,
 }
 
 impl Steady2D {
@@ -94,6 +97,7 @@ impl Steady2D {
             kind: Array2::from_elem(grid.shape(), BLOCKED),
             a: Array2::zeros(grid.shape()),
             b: Array2::zeros(grid.shape()),
+            lateral: !(grid.ny() == 1 && grid.y_boundary().is_periodic()),
         })
     }
 
@@ -153,13 +157,14 @@ impl Steady2D {
             let mut residual = f64::INFINITY;
             let mut passes = 0;
             while passes < self.params.max_iterations {
-                let qmax = self.march(state, passes > 0)?;
+                let pass = self.march(state, passes > 0);
                 passes += 1;
                 let mut diff: f64 = 0.0;
                 for j in 0..ny {
                     diff = diff.max((state.qx[[j, nx]] - state.qx[[j, 0]]).abs());
                     state.qx[[j, 0]] = state.qx[[j, nx]];
                 }
+                let qmax = pass?;
                 residual = diff / qmax.max(PERIODIC_FLUX_SCALE);
                 if residual <= self.params.periodic_tolerance {
                     break;
@@ -283,7 +288,11 @@ impl Steady2D {
             return (0.0, 0.0);
         }
         let ux = state.ux[[j, i]];
-        let loss = state.uy[[j, i]].abs() / self.grid.dy();
+        let loss = if self.lateral {
+            state.uy[[j, i]].abs() / self.grid.dy()
+        } else {
+            0.0
+        };
         let t = self.grid.dx() / ux;
         let (a, b) = (self.a[[j, i]], self.b[[j, i]]);
         let mut rho0 = state.qx[[j, i]] / ux;
@@ -333,8 +342,10 @@ impl Steady2D {
     fn march(&self, state: &mut State, warm: bool) -> Result<f64, Error> {
         let (ny, nx) = self.grid.shape();
         let mut qmax: f64 = 0.0;
+        let mut failure = None;
         for i in 0..nx {
-            let lateral = (0..ny).any(|j| state.uy[[j, i]] != 0.0);
+            // On a single periodic row the lateral exchange is with the cell itself: zero net.
+            let lateral = self.lateral && (0..ny).any(|j| state.uy[[j, i]] != 0.0);
             if !lateral {
                 for j in 0..ny {
                     let (q, mean) = self.cell(state, j, i, 0.0);
@@ -366,8 +377,9 @@ impl Steady2D {
                         break;
                     }
                 }
-                if !converged {
-                    return Err(Error::NotConverged {
+                if !converged && failure.is_none() {
+                    // Finish the pass so that every face is written, then report.
+                    failure = Some(Error::NotConverged {
                         component: "saltation",
                         iterations: LATERAL_SWEEPS,
                         residual: change,
@@ -379,7 +391,10 @@ impl Steady2D {
                 qmax = qmax.max(state.qx[[j, i + 1]]);
             }
         }
-        Ok(qmax)
+        match failure {
+            None => Ok(qmax),
+            Some(e) => Err(e),
+        }
     }
 
     /// The y face fluxes of column `i` by flux-vector splitting of the cell means.
