@@ -155,6 +155,19 @@ pub enum Error {
     /// An internal invariant of the crate was broken. This is a bug: please report it.
     #[error("internal error (a bug in dunefield, please report it): {0}")]
     Internal(String),
+    /// A separation streamline found no reattachment point downwind of its brink
+    /// ([`crate::bubble::Separation`]).
+    #[error(
+        "the separation streamline from the brink at [{j}, {i}] found no reattachment point within {searched} cells downwind (windward slope at the brink steeper than about 3·tan(slope limit), or a domain shorter than the bubble)"
+    )]
+    NoReattachment {
+        /// Row (y index) of the brink.
+        j: usize,
+        /// Column (x index) of the brink.
+        i: usize,
+        /// Candidate reattachment cells tested.
+        searched: usize,
+    },
 }
 
 impl Error {

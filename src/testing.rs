@@ -161,3 +161,110 @@ pub fn assert_stepper_ledger_exact(
         .map_err(|e| TestCaseError::fail(e.to_string()))?;
     Ok(info)
 }
+
+/// One idealised dune of a [`dune_field`]: a smooth windward side rising over `height /
+/// windward_slope` metres to a sharp brink at the crest, and a plane slip face at
+/// `lee_angle_deg` down to the bed. In 2-D its crest line is straight (transverse), displaced
+/// downwind by `sway · sin(2π y / Ly)`.
+///
+/// The windward side, with `u ∈ [0, 1]` from its foot to the crest and `c = crest_slope_fraction`,
+/// is `height · ((1 − c)(3u² − 2u³) + c u)`: its slope at the brink is `c · windward_slope`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Dune {
+    /// x of the crest (brink), m.
+    pub crest_x: f64,
+    /// Height above the bed, m.
+    pub height: f64,
+    /// Mean windward slope `height / windward length` (dimensionless, > 0).
+    pub windward_slope: f64,
+    /// Windward slope at the brink as a fraction of the mean, in `[0, 1]`.
+    pub crest_slope_fraction: f64,
+    /// Angle of the slip face, degrees, in (0, 90).
+    pub lee_angle_deg: f64,
+    /// Amplitude of the crest line's lateral sinuosity, m (0 for a straight crest).
+    pub sway: f64,
+}
+
+impl Dune {
+    /// Height of the dune above the bed at a distance `xi` (m) downwind of its crest.
+    pub fn profile(&self, xi: f64) -> f64 {
+        let lw = self.height / self.windward_slope;
+        let lee = self.lee_angle_deg.to_radians().tan();
+        if (-lw..=0.0).contains(&xi) {
+            let u = (xi + lw) / lw;
+            let c = self.crest_slope_fraction;
+            self.height * ((1.0 - c) * (3.0 * u * u - 2.0 * u * u * u) + c * u)
+        } else if xi > 0.0 {
+            (self.height - xi * lee).max(0.0)
+        } else {
+            0.0
+        }
+    }
+
+    /// Length of the dune along x (windward side plus slip face), m.
+    pub fn length(&self) -> f64 {
+        self.height / self.windward_slope + self.height / self.lee_angle_deg.to_radians().tan()
+    }
+}
+
+/// A dune field: a flat sand bed `depth` metres thick over flat ground at 0, with the `dunes`
+/// on it (where dunes overlap the surface is the highest of them). Distances wrap across a
+/// periodic x, so a dune may cross the boundary; a dune should be shorter than the domain.
+///
+/// # Errors
+/// As [`State::from_arrays`] (never for valid dunes and `depth ≥ 0`).
+pub fn dune_field(grid: &Grid, depth: f64, dunes: &[Dune]) -> Result<State, crate::Error> {
+    let lx = grid.length_x();
+    let ly = grid.length_y();
+    let h = Array2::from_shape_fn(grid.shape(), |(j, i)| {
+        let (x, y) = (grid.x(i), grid.y(j));
+        let top = dunes
+            .iter()
+            .map(|d| {
+                let crest = d.crest_x + d.sway * (2.0 * std::f64::consts::PI * y / ly).sin();
+                let lw = d.height / d.windward_slope;
+                let xi = if grid.x_boundary().is_periodic() {
+                    (x - crest + lw).rem_euclid(lx) - lw
+                } else {
+                    x - crest
+                };
+                d.profile(xi)
+            })
+            .fold(0.0, f64::max);
+        depth + top
+    });
+    State::from_arrays(grid, h, Array2::zeros(grid.shape()))
+}
+
+/// Random dune fields on `grid` ([`dune_field`] on a 1 m bed): one to four dunes 0.3–6 m high
+/// (each shorter than the domain), mean windward slopes 0.04–0.18, brink slopes 0–1 of the
+/// mean, slip faces at 20–34°, crest sinuosity up to 3 m in 2-D.
+pub fn dune_fields(grid: Grid) -> impl Strategy<Value = State> {
+    let dune = (
+        0.0f64..1.0,
+        0.05f64..1.0,
+        0.04f64..0.18,
+        0.0f64..1.0,
+        20.0f64..34.0,
+        0.0f64..3.0,
+    );
+    proptest::collection::vec(dune, 1..=4).prop_map(move |raw| {
+        let lx = grid.length_x();
+        let dunes: Vec<Dune> = raw
+            .into_iter()
+            .map(|(at, size, ws, c, lee, sway)| {
+                let span = 1.0 / ws + 1.0 / lee.to_radians().tan();
+                let height = (6.0 * size).min(0.8 * lx / span).max(1e-3);
+                Dune {
+                    crest_x: at * lx,
+                    height,
+                    windward_slope: ws,
+                    crest_slope_fraction: c,
+                    lee_angle_deg: lee,
+                    sway: if grid.ny() > 1 { sway } else { 0.0 },
+                }
+            })
+            .collect();
+        dune_field(&grid, 1.0, &dunes).expect("dunes lie above the ground")
+    })
+}
