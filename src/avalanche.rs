@@ -1,5 +1,678 @@
-//! Avalanches: relaxation of the surface to the angle of repose — `Bouchaud` (DESIGN §2.5).
+//! Avalanches: relaxation of the surface to the angle of repose — [`Bouchaud`] (DESIGN §2.5).
 //!
-//! Where `|∇h| > tan 34°` sand flows down the steepest descent until the surface is stable.
+//! Where the surface is steeper than the angle of repose θ (34° by default) sand slides down the
+//! steepest descent until the surface is stable again. The paper (Schwämmle & Herrmann) uses the
+//! two-species model of Bouchaud et al. (1994),
 //!
-//! Not implemented yet: this module is filled by the avalanche issue.
+//! ```text
+//! ∂h/∂t = −C_a R (|∇h| − tan θ),      ∂R/∂t + div(R u_a) = C_a R (|∇h| − tan θ),
+//! u_a = −u_a ∇h / tan θ,
+//! ```
+//!
+//! (R the height of the rolling layer) and relaxes it to its steady state at every step: the
+//! steady state has `R = 0` and `|∇h| ≤ tan θ` wherever sand lies, with the sand that was
+//! above the angle moved downhill. [`Bouchaud::relax`] computes that state directly, by local
+//! toppling (below), instead of integrating the transient.
+//!
+//! # The slope measure
+//!
+//! On the grid, `|∇h|` at cell `c` is the *downhill (upwind) gradient norm* — the one of
+//! Rouy & Tourin's scheme for the eikonal equation:
+//!
+//! ```text
+//! |∇h|_c = sqrt( (Dx / dx)² + (Dy / dy)² ),
+//! Dx = max(0, h_c − h_W, h_c − h_E),   Dy = max(0, h_c − h_S, h_c − h_N),
+//! ```
+//!
+//! the largest drop from `c` to a neighbour along x and along y. It is exact for any plane, at
+//! any orientation (a plane at 33° whose fall line runs at 45° to the grid has
+//! `|∇h| = tan 33°`), which a per-face slope `|Δh| / dx` is not: relaxing each face alone would
+//! leave diagonal slip faces at `atan(√2 tan 34°) = 43.6°`. On a profile (`ny = 1`) it is the
+//! steeper of the two one-sided slopes. Neighbours across a periodic edge wrap; beyond an open
+//! edge the ghost cell has the cell's own height (zero gradient), so that drop is zero and no
+//! sand crosses an open edge.
+//!
+//! # The relaxation
+//!
+//! A cell holding erodible sand (`h > ground`) whose `|∇h|` exceeds `tan θ + tolerance`
+//! *topples*: it lowers by the volume that brings its own `|∇h|` back to exactly the relaxed
+//! angle, `tan θr` (`θr = θ` by default), *after* that volume has landed on its downhill
+//! receivers (the lowest x- and the lowest y-neighbour; an exact tie shares equally). The
+//! volume is split between the x- and y-receivers along the steepest descent, in proportion to
+//! `(Dx/dx)·dy : (Dy/dy)·dx`, the fluxes through the two faces. A cell never gives more than its
+//! erodible sand (the non-erodible ground is never cut), and never raises a receiver above
+//! itself. Every move takes a volume from one cell and gives it to a neighbour, so the sand
+//! volume is conserved to round-off with no correction step.
+//!
+//! A topple can steepen only the cell's four neighbours, so only those are re-examined: the
+//! work follows the avalanche. One sweep over the grid finds the unstable cells; the work after
+//! that is proportional to the topples; one more sweep checks the result (only if anything
+//! moved). An *iteration* is one pass over the current list of unstable cells.
+//!
+//! # Source
+//! J.-P. Bouchaud, M. E. Cates, J. Ravi Prakash, S. F. Edwards, "A model for the dynamics of
+//! sandpile surfaces", J. Phys. I France 4 (1994) 1383; as used by V. Schwämmle &
+//! H. J. Herrmann, "Modelling transverse dunes", Earth Surf. Process. Landforms (2004).
+
+use ndarray::ArrayRef2;
+
+use crate::error::Error;
+use crate::model::{Field, Model, StepInfo};
+use crate::surface::{Grid, State, check_shape};
+
+/// Newton iterations per topple (the local problem is piecewise quadratic; 2–4 suffice).
+const NEWTON_ITERATIONS: usize = 40;
+
+/// Parameters of [`Bouchaud`]. `Default` gives the values of DESIGN §2.5.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AvalancheParams {
+    /// Angle of repose θ, degrees, in (0°, 90°): sand steeper than `tan θ` slides. Default 34°.
+    pub repose_angle_deg: f64,
+    /// Angle θr a toppling cell relaxes to, degrees, in (0°, θ]. Default: equal to the angle of
+    /// repose (34°), the steady state of the Bouchaud model. A smaller value models the paper's
+    /// "relaxes to a somewhat smaller angle" (hysteresis) and makes avalanches run down a whole
+    /// slip face at once.
+    pub relaxed_angle_deg: f64,
+    /// Slope tolerance (dimensionless, on `tan θ`), finite and > 0: a cell topples only if its
+    /// `|∇h|` exceeds `tan θ + tolerance`, so after [`Bouchaud::relax`] every cell holding sand
+    /// has `|∇h| ≤ tan θ + tolerance`. Default `1e-4` (0.003° at 34°).
+    pub tolerance: f64,
+    /// Most iterations (passes over the unstable cells) per call, ≥ 1. Default 100 000.
+    pub max_iterations: usize,
+}
+
+impl Default for AvalancheParams {
+    fn default() -> Self {
+        AvalancheParams {
+            repose_angle_deg: 34.0,
+            relaxed_angle_deg: 34.0,
+            tolerance: 1e-4,
+            max_iterations: 100_000,
+        }
+    }
+}
+
+impl AvalancheParams {
+    /// Checks every parameter.
+    ///
+    /// # Errors
+    /// [`Error::BadParameter`] naming the first parameter out of range, with its value.
+    pub fn validate(&self) -> Result<(), Error> {
+        let theta = self.repose_angle_deg;
+        if !(theta.is_finite() && theta > 0.0 && theta < 90.0) {
+            return Err(Error::param(
+                "repose_angle_deg",
+                theta,
+                "finite, in (0, 90) degrees",
+            ));
+        }
+        let relaxed = self.relaxed_angle_deg;
+        if !(relaxed.is_finite() && relaxed > 0.0 && relaxed <= theta) {
+            return Err(Error::param(
+                "relaxed_angle_deg",
+                relaxed,
+                "finite, in (0, repose_angle_deg] degrees",
+            ));
+        }
+        if !(self.tolerance.is_finite() && self.tolerance > 0.0) {
+            return Err(Error::param("tolerance", self.tolerance, "finite and > 0"));
+        }
+        if self.max_iterations == 0 {
+            return Err(Error::param("max_iterations", 0.0, ">= 1"));
+        }
+        Ok(())
+    }
+}
+
+/// What one call of [`Bouchaud::relax`] did.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct RelaxInfo {
+    /// Passes over the list of unstable cells (0 if the surface was already stable).
+    pub iterations: usize,
+    /// Topples done (each moves sand from one cell to its downhill neighbours): the work.
+    pub topples: usize,
+    /// Distinct cells whose height changed.
+    pub cells_changed: usize,
+    /// Largest remaining `|∇h|` (the measure of the module docs, dimensionless) over the cells
+    /// that hold erodible sand; bare non-erodible ground may be steeper. 0 if no cell holds sand.
+    pub max_slope: f64,
+}
+
+/// Relaxation of the sand surface to the angle of repose: the steady state of the Bouchaud et
+/// al. avalanche model (DESIGN §2.5). See the [module docs](self) for the slope measure and the
+/// scheme.
+///
+/// * **Equation**: find `h'` with the same sand volume, `ground ≤ h'`, and `|∇h'| ≤ tan θ`
+///   (+ tolerance) at every cell holding sand, sand having moved only downhill.
+/// * **Units**: heights in m; slopes dimensionless; angles in degrees.
+/// * **Boundaries**: periodic axes wrap; an open edge is a zero-gradient ghost, so no sand
+///   crosses it (DESIGN §2.6) and the ledger of a step is always zero.
+/// * **Limits**: converges (every topple lowers the potential energy `Σ h²`); returns
+///   [`Error::NotConverged`] after [`AvalancheParams::max_iterations`] passes, with `h`
+///   restored. Allocation-free after [`Bouchaud::new`].
+/// * **Source**: Bouchaud, Cates, Ravi Prakash & Edwards (1994); Schwämmle & Herrmann (2004).
+///
+/// ```
+/// use dunefield::avalanche::{AvalancheParams, Bouchaud};
+/// use dunefield::surface::{BoundaryKind, Grid};
+/// use ndarray::Array2;
+///
+/// // A 5 m column of sand on a bare floor collapses into a pile at 34°.
+/// let grid = Grid::profile(64, 1.0, BoundaryKind::Open)?;
+/// let ground = Array2::zeros(grid.shape());
+/// let mut h = Array2::zeros(grid.shape());
+/// h[[0, 32]] = 5.0;
+/// let mut avalanche = Bouchaud::new(&grid, AvalancheParams::default())?;
+/// let info = avalanche.relax(&mut h, &ground)?;
+/// assert!(info.max_slope <= 34f64.to_radians().tan() + 1e-4);
+/// assert!((h.sum() - 5.0).abs() < 1e-12);
+/// # Ok::<(), dunefield::Error>(())
+/// ```
+#[derive(Debug, Clone)]
+pub struct Bouchaud {
+    grid: Grid,
+    params: AvalancheParams,
+    /// `tan θ`, the trigger slope.
+    tan_repose: f64,
+    /// `tan θr`, the slope a toppling cell relaxes to.
+    tan_relaxed: f64,
+    /// Cells to examine in this pass.
+    current: Vec<usize>,
+    /// Cells to examine in the next pass.
+    next: Vec<usize>,
+    /// `true` while a cell is in `next`.
+    queued: Vec<bool>,
+    /// Cells changed in this call, and their heights before it (to restore on failure).
+    changed: Vec<usize>,
+    saved: Vec<f64>,
+    is_changed: Vec<bool>,
+    /// Contiguous copies for inputs that are not in standard layout.
+    h_buf: Vec<f64>,
+    ground_buf: Vec<f64>,
+}
+
+/// A neighbour slot: `None` is the cell itself (an open edge's ghost, or a periodic axis of one
+/// cell), whose drop is always zero.
+type Nbr = Option<usize>;
+
+impl Bouchaud {
+    /// An avalanche relaxation for `grid` with `params`; all scratch is made here.
+    ///
+    /// # Errors
+    /// [`Error::BadParameter`] from [`AvalancheParams::validate`].
+    pub fn new(grid: &Grid, params: AvalancheParams) -> Result<Self, Error> {
+        params.validate()?;
+        let n = grid.cells();
+        Ok(Bouchaud {
+            grid: *grid,
+            params,
+            tan_repose: params.repose_angle_deg.to_radians().tan(),
+            tan_relaxed: params.relaxed_angle_deg.to_radians().tan(),
+            current: Vec::with_capacity(n),
+            next: Vec::with_capacity(n),
+            queued: vec![false; n],
+            changed: Vec::with_capacity(n),
+            saved: vec![0.0; n],
+            is_changed: vec![false; n],
+            h_buf: Vec::with_capacity(n),
+            ground_buf: Vec::with_capacity(n),
+        })
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &AvalancheParams {
+        &self.params
+    }
+
+    /// `tan θ` of the angle of repose.
+    pub fn tan_repose(&self) -> f64 {
+        self.tan_repose
+    }
+
+    /// The grid this component was built for.
+    pub fn grid(&self) -> &Grid {
+        &self.grid
+    }
+
+    /// The slope measure `|∇h|` of the module docs at cell `(j, i)` of `h` (dimensionless).
+    ///
+    /// # Panics
+    /// If `h` does not have the grid's shape or `(j, i)` is outside it.
+    pub fn slope_at(&self, h: &ArrayRef2<f64>, j: usize, i: usize) -> f64 {
+        assert_eq!(h.dim(), self.grid.shape(), "h must have the grid's shape");
+        let n = self.neighbours(j * self.grid.nx() + i);
+        let at = |k: usize| h[[k / self.grid.nx(), k % self.grid.nx()]];
+        let c = at(j * self.grid.nx() + i);
+        let drop = |a: Nbr, b: Nbr| {
+            let d = |m: Nbr| m.map_or(0.0, |m| c - at(m));
+            d(a).max(d(b)).max(0.0)
+        };
+        let dx = drop(n[0], n[1]) / self.grid.dx();
+        let dy = drop(n[2], n[3]) / self.grid.dy();
+        (dx * dx + dy * dy).sqrt()
+    }
+
+    /// Relaxes `h` in place to the angle of repose over the non-erodible `ground`.
+    ///
+    /// A surface that is already stable (every cell holding sand at most `tan θ + tolerance`)
+    /// is left bit-identical. Allocation-free.
+    ///
+    /// # Errors
+    /// [`Error::ShapeMismatch`] if a shape is not `(ny, nx)`; [`Error::NonFinite`] for a NaN or
+    /// infinite height; [`Error::SandBelowGround`] where `h < ground`;
+    /// [`Error::NotConverged`] after `max_iterations` passes. On any error `h` is unchanged.
+    pub fn relax(
+        &mut self,
+        h: &mut ArrayRef2<f64>,
+        ground: &ArrayRef2<f64>,
+    ) -> Result<RelaxInfo, Error> {
+        let shape = self.grid.shape();
+        check_shape("h", h, shape)?;
+        check_shape("ground", ground, shape)?;
+        let mut h_buf = std::mem::take(&mut self.h_buf);
+        let mut g_buf = std::mem::take(&mut self.ground_buf);
+        let result = {
+            let g: &[f64] = match ground.as_slice() {
+                Some(s) => s,
+                None => {
+                    g_buf.clear();
+                    g_buf.extend(ground.iter());
+                    &g_buf
+                }
+            };
+            match h.as_slice_mut() {
+                Some(hs) => self.relax_slices(hs, g),
+                None => {
+                    h_buf.clear();
+                    h_buf.extend(h.iter());
+                    let r = self.relax_slices(&mut h_buf, g);
+                    if r.as_ref().is_ok_and(|info| info.cells_changed > 0) {
+                        h.iter_mut().zip(h_buf.iter()).for_each(|(a, &b)| *a = b);
+                    }
+                    r
+                }
+            }
+        };
+        self.h_buf = h_buf;
+        self.ground_buf = g_buf;
+        result
+    }
+
+    /// The four neighbours `[W, E, S, N]` of flat index `k`.
+    #[inline]
+    fn neighbours(&self, k: usize) -> [Nbr; 4] {
+        let (nx, ny) = (self.grid.nx(), self.grid.ny());
+        let (j, i) = (k / nx, k % nx);
+        let px = self.grid.x_boundary().is_periodic();
+        let py = self.grid.y_boundary().is_periodic();
+        let w = if i > 0 {
+            Some(k - 1)
+        } else if px && nx > 1 {
+            Some(k + nx - 1)
+        } else {
+            None
+        };
+        let e = if i + 1 < nx {
+            Some(k + 1)
+        } else if px && nx > 1 {
+            Some(k + 1 - nx)
+        } else {
+            None
+        };
+        let s = if j > 0 {
+            Some(k - nx)
+        } else if py && ny > 1 {
+            Some(k + (ny - 1) * nx)
+        } else {
+            None
+        };
+        let n = if j + 1 < ny {
+            Some(k + nx)
+        } else if py && ny > 1 {
+            Some(k - (ny - 1) * nx)
+        } else {
+            None
+        };
+        [w, e, s, n]
+    }
+
+    /// `|∇h|` at flat index `k`.
+    #[inline]
+    fn slope(&self, h: &[f64], k: usize) -> f64 {
+        let n = self.neighbours(k);
+        let c = h[k];
+        let low = |a: Nbr, b: Nbr| {
+            let ha = a.map_or(c, |m| h[m]);
+            let hb = b.map_or(c, |m| h[m]);
+            (c - ha.min(hb)).max(0.0)
+        };
+        let ax = low(n[0], n[1]) / self.grid.dx();
+        let ay = low(n[2], n[3]) / self.grid.dy();
+        (ax * ax + ay * ay).sqrt()
+    }
+
+    /// Marks `k` for the next pass.
+    #[inline]
+    fn enqueue(&mut self, k: usize) {
+        if !self.queued[k] {
+            self.queued[k] = true;
+            self.next.push(k);
+        }
+    }
+
+    /// Records the height of `k` before its first change in this call.
+    #[inline]
+    fn remember(&mut self, h: &[f64], k: usize) {
+        if !self.is_changed[k] {
+            self.is_changed[k] = true;
+            self.saved[k] = h[k];
+            self.changed.push(k);
+        }
+    }
+
+    fn relax_slices(&mut self, h: &mut [f64], g: &[f64]) -> Result<RelaxInfo, Error> {
+        let nx = self.grid.nx();
+        let threshold = self.tan_repose + self.params.tolerance;
+        // Detection sweep: validate, find the unstable cells, and the largest slope.
+        let mut max_slope = 0.0f64;
+        for k in 0..h.len() {
+            let (hk, gk) = (h[k], g[k]);
+            if !hk.is_finite() {
+                return Err(Error::NonFinite {
+                    field: "h",
+                    j: k / nx,
+                    i: k % nx,
+                    value: hk,
+                });
+            }
+            if !gk.is_finite() {
+                return Err(Error::NonFinite {
+                    field: "ground",
+                    j: k / nx,
+                    i: k % nx,
+                    value: gk,
+                });
+            }
+            if hk < gk {
+                return Err(Error::SandBelowGround {
+                    j: k / nx,
+                    i: k % nx,
+                    h: hk,
+                    ground: gk,
+                });
+            }
+            if hk > gk {
+                let s = self.slope(h, k);
+                max_slope = max_slope.max(s);
+                if s > threshold {
+                    self.enqueue(k);
+                }
+            }
+        }
+        let mut info = RelaxInfo {
+            max_slope,
+            ..RelaxInfo::default()
+        };
+        loop {
+            while !self.next.is_empty() {
+                if info.iterations == self.params.max_iterations {
+                    let residual = self
+                        .next
+                        .iter()
+                        .fold(0.0f64, |m, &k| m.max(self.slope(h, k) - self.tan_repose));
+                    self.restore(h);
+                    return Err(Error::NotConverged {
+                        component: "avalanche",
+                        iterations: info.iterations,
+                        residual,
+                    });
+                }
+                info.iterations += 1;
+                std::mem::swap(&mut self.current, &mut self.next);
+                for idx in 0..self.current.len() {
+                    let k = self.current[idx];
+                    self.queued[k] = false;
+                }
+                for idx in 0..self.current.len() {
+                    let k = self.current[idx];
+                    if self.topple(h, g, k, threshold) {
+                        info.topples += 1;
+                    }
+                }
+                self.current.clear();
+            }
+            if self.changed.is_empty() {
+                break;
+            }
+            // Verification sweep: the exact largest slope, and a guard that nothing was missed.
+            info.max_slope = 0.0;
+            for k in 0..h.len() {
+                if h[k] > g[k] {
+                    let s = self.slope(h, k);
+                    info.max_slope = info.max_slope.max(s);
+                    if s > threshold {
+                        self.enqueue(k);
+                    }
+                }
+            }
+            if self.next.is_empty() {
+                break;
+            }
+        }
+        info.cells_changed = self.changed.len();
+        for idx in 0..self.changed.len() {
+            let k = self.changed[idx];
+            self.is_changed[k] = false;
+        }
+        self.changed.clear();
+        Ok(info)
+    }
+
+    /// Puts back the heights saved before the first change of each cell.
+    fn restore(&mut self, h: &mut [f64]) {
+        for &k in &self.changed {
+            h[k] = self.saved[k];
+            self.is_changed[k] = false;
+        }
+        self.changed.clear();
+        for &k in &self.next {
+            self.queued[k] = false;
+        }
+        self.next.clear();
+        self.current.clear();
+    }
+
+    /// Topples cell `k` if it holds sand and is steeper than `threshold`; returns whether it did.
+    fn topple(&mut self, h: &mut [f64], g: &[f64], k: usize, threshold: f64) -> bool {
+        let c = h[k];
+        let sand = c - g[k];
+        if sand <= 0.0 {
+            return false;
+        }
+        let nb = self.neighbours(k);
+        let height = |m: Nbr| m.map_or(c, |m| h[m]);
+        let (dx, dy) = (self.grid.dx(), self.grid.dy());
+        // Receivers along each axis: the lower neighbour(s), if below c.
+        // recv[a] = (first, second-if-distinct-tie, drop)
+        let axis = |a: Nbr, b: Nbr| -> (Nbr, Nbr, f64) {
+            let (ha, hb) = (height(a), height(b));
+            let low = ha.min(hb);
+            let drop = c - low;
+            if drop <= 0.0 {
+                return (None, None, 0.0);
+            }
+            match (ha == low && a.is_some(), hb == low && b.is_some()) {
+                (true, true) if a != b => (a, b, drop),
+                (true, _) => (a, None, drop),
+                (false, true) => (b, None, drop),
+                (false, false) => (None, None, 0.0),
+            }
+        };
+        let (x1, x2, drop_x) = axis(nb[0], nb[1]);
+        let (y1, y2, drop_y) = axis(nb[2], nb[3]);
+        let (sx, sy) = (drop_x / dx, drop_y / dy);
+        let slope = (sx * sx + sy * sy).sqrt();
+        if slope <= threshold {
+            return false;
+        }
+        // Share of the x-receivers: the flux through the x faces, (Dx/dx)·dy : (Dy/dy)·dx.
+        let wx = sx * dy;
+        let wy = sy * dx;
+        let fx = wx / (wx + wy);
+        let fy = 1.0 - fx;
+        // Gain of each neighbour slot per unit lowering of c.
+        let gain_of = |m: Nbr, r1: Nbr, r2: Nbr, f: f64| -> f64 {
+            if m.is_none() || (m != r1 && m != r2) {
+                0.0
+            } else if r2.is_some() {
+                0.5 * f
+            } else {
+                f
+            }
+        };
+        let gains = [
+            gain_of(nb[0], x1, x2, fx),
+            gain_of(nb[1], x1, x2, fx),
+            gain_of(nb[2], y1, y2, fy),
+            gain_of(nb[3], y1, y2, fy),
+        ];
+        let heights = [height(nb[0]), height(nb[1]), height(nb[2]), height(nb[3])];
+        // Largest lowering that keeps every receiver at or below c, and the sand available.
+        let mut delta_max = sand;
+        for s in 0..4 {
+            if gains[s] > 0.0 {
+                delta_max = delta_max.min((c - heights[s]) / (1.0 + gains[s]));
+            }
+        }
+        // Newton on φ(δ) = |∇h|²(δ) − tan²θr, convex and decreasing: from δ = 0 it approaches
+        // the root from below, so the cell never ends below the relaxed angle.
+        let target = self.tan_relaxed;
+        let phi = |delta: f64| -> (f64, f64) {
+            let axis_drop = |s0: usize, s1: usize| -> (f64, f64) {
+                let mut best = (0.0, 0.0);
+                for s in [s0, s1] {
+                    if nb[s].is_some() {
+                        let d = (c - delta) - (heights[s] + gains[s] * delta);
+                        if d > best.0 {
+                            best = (d, -(1.0 + gains[s]));
+                        }
+                    }
+                }
+                best
+            };
+            let (ax, dax) = axis_drop(0, 1);
+            let (ay, day) = axis_drop(2, 3);
+            let v = (ax / dx).powi(2) + (ay / dy).powi(2) - target * target;
+            let dv = 2.0 * ax * dax / (dx * dx) + 2.0 * ay * day / (dy * dy);
+            (v, dv)
+        };
+        let stop = 0.25 * target * self.params.tolerance;
+        let mut delta = 0.0f64;
+        for _ in 0..NEWTON_ITERATIONS {
+            let (v, dv) = phi(delta);
+            if v <= stop || dv >= 0.0 {
+                break;
+            }
+            let next = (delta - v / dv).min(delta_max);
+            if next <= delta {
+                break;
+            }
+            delta = next;
+            if delta >= delta_max {
+                break;
+            }
+        }
+        if delta <= 0.0 {
+            return false;
+        }
+        // Apply: lower c (to the ground exactly if all its sand goes), then hand the actual
+        // lowering to the receivers so that the volume is conserved to round-off.
+        self.remember(h, k);
+        let new_c = if delta >= sand { g[k] } else { c - delta };
+        h[k] = new_c;
+        let moved = c - new_c;
+        let to_x = if fy == 0.0 { moved } else { fx * moved };
+        let to_y = moved - to_x;
+        for (r1, r2, amount) in [(x1, x2, to_x), (y1, y2, to_y)] {
+            if let Some(r1) = r1 {
+                self.remember(h, r1);
+                match r2 {
+                    Some(r2) => {
+                        self.remember(h, r2);
+                        let half = 0.5 * amount;
+                        h[r1] += half;
+                        h[r2] += amount - half;
+                    }
+                    None => h[r1] += amount,
+                }
+            }
+        }
+        // Only the neighbours (and c itself, if it could not finish) can have become steeper.
+        for m in nb.into_iter().flatten() {
+            self.enqueue(m);
+        }
+        if self.slope(h, k) > threshold && h[k] > g[k] {
+            self.enqueue(k);
+        }
+        true
+    }
+}
+
+impl Model for Bouchaud {
+    fn name(&self) -> &'static str {
+        "avalanche"
+    }
+    fn reads(&self) -> &'static [Field] {
+        &[Field::Surface, Field::Ground]
+    }
+    fn writes(&self) -> &'static [Field] {
+        &[Field::Surface]
+    }
+    fn init(&mut self, state: &State) -> Result<(), Error> {
+        self.grid.ensure_same(state.grid())?;
+        state.check_shapes()
+    }
+    /// Relaxes `state.h` (`dt` is ignored: the relaxation is instantaneous). No sand crosses a
+    /// boundary, so the ledger is zero; `iterations` and `max_slope` are those of
+    /// [`Bouchaud::relax`], `residual` is `max(0, max_slope − tan θ)`.
+    fn step(&mut self, state: &mut State, _dt: f64) -> Result<StepInfo, Error> {
+        self.grid.ensure_same(state.grid())?;
+        let info = self.relax(&mut state.h, &state.ground)?;
+        Ok(StepInfo {
+            iterations: info.iterations,
+            max_slope: info.max_slope,
+            residual: (info.max_slope - self.tan_repose).max(0.0),
+            ..StepInfo::default()
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::surface::BoundaryKind::{Open, Periodic};
+
+    #[test]
+    fn defaults_are_the_design_values() {
+        let p = AvalancheParams::default();
+        assert_eq!((p.repose_angle_deg, p.relaxed_angle_deg), (34.0, 34.0));
+        assert!(p.validate().is_ok());
+        let grid = Grid::profile(4, 1.0, Open).unwrap();
+        let b = Bouchaud::new(&grid, p).unwrap();
+        assert!((b.tan_repose() - 0.674_508_516_842_427).abs() < 1e-14);
+    }
+
+    #[test]
+    fn neighbours_wrap_on_periodic_axes_and_stop_at_open_ones() {
+        let g = Grid::new(3, 2, 1.0, 1.0, Periodic, Open).unwrap();
+        let b = Bouchaud::new(&g, AvalancheParams::default()).unwrap();
+        // Cell (0, 0): W wraps to (0, 2); S is an open-edge ghost; N is (1, 0).
+        assert_eq!(b.neighbours(0), [Some(2), Some(1), None, Some(3)]);
+        // Cell (1, 2): E wraps to (1, 0); N is a ghost.
+        assert_eq!(b.neighbours(5), [Some(4), Some(3), Some(2), None]);
+        // A periodic axis of one cell has no neighbour but the cell itself.
+        let g = Grid::profile(1, 1.0, Periodic).unwrap();
+        let b = Bouchaud::new(&g, AvalancheParams::default()).unwrap();
+        assert_eq!(b.neighbours(0), [None; 4]);
+    }
+}
