@@ -182,6 +182,8 @@ pub fn surface_with_wind(grid: Grid) -> impl Strategy<Value = State> {
             state.inflow = ndarray::Array1::from(inflow);
             state
         })
+}
+
 /// One idealised dune of a [`dune_field`]: a smooth windward side rising over `height /
 /// windward_slope` metres to a sharp brink at the crest, and a plane slip face at
 /// `lee_angle_deg` down to the bed. In 2-D its crest line is straight (transverse), displaced
