@@ -1,12 +1,582 @@
-//! Wind shear stress over the surface and its separation bubble — `WengFourier` (DESIGN §2.2).
+//! Wind shear stress over the surface and its separation bubble — [`WengFourier`] (DESIGN §2.2).
 //!
-//! The first-order Weng et al. (1991) / Kroy et al. (2002) perturbation of the shear stress,
-//! computed in Fourier space on the separation envelope `h_sep`:
+//! The first-order Weng et al. (1991) / Kroy, Sauermann & Herrmann (2002) perturbation of the
+//! shear stress, computed in Fourier space on the separation envelope `h_sep`:
 //!
 //! ```text
-//! τ̂x(k) = ĥ(k) · kx²/|k| · 2/U(l)² · [1 + (2 ln(L|kx|) + 4γE + 1 + i sign(kx) π) / ln(l/z0)]
-//! τ̂y(k) = ĥ(k) · kx ky/|k| · 2/U(l)²
+//! τ̂x'(k) = ĥ(k) · kx²/|k| · 2/U(l)² · [1 + (2 ln(L|kx|) + 4γE + 1 + i sign(kx) π) / ln(l/z0)]
+//! τ̂y'(k) = ĥ(k) · kx ky/|k| · 2/U(l)²
 //! τx = τ0 (1 + τx'),  τy = τ0 τy',  τ0 = ρair u*²
 //! ```
 //!
-//! Not implemented yet: this module is filled by the shear-stress issue.
+//! with `h(x, y) = Σ ĥ(k) e^{+i(kx x + ky y)}` (so the `+ i sign(kx) π` term puts the stress
+//! maximum *upwind* of a crest), `k` the angular wavenumber (rad m⁻¹), γE = 0.5772156649, the
+//! shear roughness `z0` (0.0025 m), the characteristic length `L` (10 m) and the layer heights
+//!
+//! ```text
+//! l · ln(l/z0) = 2 κ² L              (inner layer)
+//! hm · sqrt(ln(hm/z0)) = L           (middle layer)
+//! U(l) = ln(l/z0) / ln(hm/z0)
+//! ```
+//!
+//! solved to machine precision by [`layer_heights`]. The transfer function is [`Kernel`] (and
+//! the one-shot [`kernel`]); the rules it adds to the formula are:
+//!
+//! * `kx = 0` (including `k = 0`) contributes nothing: raising the bed, or a ridge parallel to
+//!   the wind, leaves `τ = τ0`.
+//! * **Long waves**: the in-phase factor `1 + (2 ln(L|kx|) + 4γE + 1)/ln(l/z0)` turns negative
+//!   for wavelengths above λc ≈ 5.0 km (an artefact of the fixed `L`); it is held at zero there,
+//!   leaving only the quadrature part (see [`Kernel`]).
+//! * **Nyquist modes** of an even transform length are the equal sum of `e^{+ikN x}` and
+//!   `e^{−ikN x}`, so their transfer function is the average over both signs: the odd parts (the
+//!   quadrature term of `τx`, all of `τy`) vanish there, as for any odd derivative.
+//!
+//! After the inverse transform: inside the separation bubble both components are zero, and
+//! where `1 + τx'` would be negative (deep lee of a large hill) both are set to zero rather than
+//! reversing the wind. `τ'` does not depend on u*, so u* may change every step at no cost.
+//!
+//! # Open axes: padding and continuation
+//! The discrete transform is periodic. Along an **open** axis of `n` cells the transform length
+//! is the smallest `N ≥ padding · n` (default `padding = 2`) of the form 2^a 3^b 5^c with
+//! a ≥ 1, and the surface is continued smoothly into the `N − n` pad cells:
+//!
+//! 1. The domain mean of `h_sep` is subtracted (a constant has `kx = 0`: no effect).
+//! 2. **x (wind) axis**: from each row the straight line through its first and last cell is
+//!    removed. A ramp has no perturbation in the linear theory (its transform is confined to
+//!    `kx = 0`; in 1-D the stress is the Hilbert transform of the slope, zero for a constant
+//!    slope), so a uniformly tilted bed gives exactly τ0. In 2-D this neglects the lateral stress
+//!    of an inlet-to-outlet ramp that varies across the wind, which is of order of the ramp's
+//!    slope `Δh / (nx dx)`.
+//! 3. Each end of the remaining profile `r` is continued with its value and its one-sided slope,
+//!    tapered to zero: `r_end + s·t` times `W(t / T)`, where `t` is the distance past the end,
+//!    `W(u) = 1 − 10u³ + 15u⁴ − 6u⁵` (`W(0) = 1`, `W' = W'' = 0` at both ends, 0 for `u ≥ 1`)
+//!    and the taper length `T` is one eighth of the domain length. The continuation is C¹ at
+//!    the joints (C² where the surface has no curvature there) and is zero over the middle of
+//!    the pad (`2T` ≤ a quarter of the pad). The continued surface does not depend on the
+//!    padding length, so neither does the stress, beyond the images of the domain one period
+//!    away: measured on a 400 m profile with a 4 m hill straddling the outlet, changing the
+//!    padding from 2× to 3×, 4× or 8× changes τ by ≈ 1e-4 τ0 (1e-5 τ0 on a 4 km profile). A
+//!    longer taper makes a taller continuation of a steep edge and a larger dependence (2e-3 τ0
+//!    for `T` = half the domain).
+//! 4. **y axis** (open, `ny ≥ 2`): each column of the x-continued field is continued the same
+//!    way (without removing a line, since a function of x alone does act on the wind), i.e.
+//!    the edge rows decay to the mean level over an eighth of the domain width. A profile (`ny = 1`) has
+//!    no lateral structure and is never padded, whatever its y boundary kind.
+//!
+//! A periodic axis is transformed as it is, with no padding, at any length.
+//!
+//! # Spectral filter
+//! [`Filter::Exponential`] multiplies the transfer function by
+//! `exp(−α((|kx| dx/π)^p + (|ky| dy/π)^p))`, damping grid-scale modes of the stress. Off by
+//! default.
+//!
+//! # Numerics
+//! realfft (real-to-complex along the contiguous x axis) and rustfft (along y, on a transposed
+//! spectrum so each y transform is contiguous); plans, transfer functions (with the `1/N`
+//! normalisation folded in), continuation weights and every buffer are made in
+//! [`WengFourier::new`]; [`WengFourier::shear_into`] allocates nothing. The pad rows of an open
+//! y axis are formed directly in spectral space, as the continuation is linear in the edge rows.
+
+mod kernel;
+
+use std::fmt;
+use std::sync::Arc;
+
+use ndarray::ArrayRef2;
+use num_complex::Complex64;
+use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
+use rustfft::{Fft, FftPlanner};
+
+pub use kernel::{EULER_GAMMA, Filter, Kernel, LayerHeights, ShearParams, kernel, layer_heights};
+
+use crate::error::{Error, non_negative};
+use crate::model::{Field, Model, StepInfo};
+use crate::surface::{Grid, State, check_shape};
+
+/// The Fourier shear-stress model of DESIGN §2.2 on one [`Grid`]: the seed's first-order
+/// Weng/Kroy kernel applied to the separation envelope.
+///
+/// * **Equation**: see the [module docs](self): `τx = τ0 (1 + τx')`, `τy = τ0 τy'`,
+///   `τ0 = ρair u*²`, `τ̂' = T(k) ĥ(k)` with the transfer function [`Kernel`].
+/// * **Units**: heights in m, wavenumbers in rad m⁻¹, u* in m s⁻¹, stresses in Pa.
+/// * **Boundaries**: a periodic axis is transformed as it is; an open axis is padded (≥ 2×,
+///   a 2^a 3^b 5^c length) and the surface continued smoothly into the pad (module docs).
+/// * **Limits**: a linear (small-slope) theory; zero stress in the bubble, and both components
+///   zero where `1 + τx' < 0`. The seed kernel is the O(1/ln(l/z0)) expansion of the full Weng
+///   kernel (≈ 10° of phase apart at λ = 20 m); wavelengths above ≈ 5 km keep only the
+///   quadrature part.
+/// * **Source**: Weng et al. (1991), Kroy, Sauermann & Herrmann (2002), as used by Schwämmle &
+///   Herrmann, *Modelling transverse dunes*.
+///
+/// ```
+/// use dunefield::shear::{ShearParams, WengFourier};
+/// use dunefield::surface::{BoundaryKind, Grid};
+/// use dunefield::State;
+///
+/// // A 2 m high Gaussian hill on a 256 m open profile.
+/// let grid = Grid::profile(256, 1.0, BoundaryKind::Open)?;
+/// let mut state = State::flat(&grid, 1.0)?.with_hill(128.0, 0.0, 2.0, 15.0)?;
+/// let mut shear = WengFourier::new(&grid, ShearParams::default())?;
+/// let u_star = 0.4;
+/// shear.shear_into(&state.h_sep, &state.bubble, u_star, &mut state.tau_x, &mut state.tau_y)?;
+///
+/// // The wind speeds up over the hill; the maximum lies upwind of the crest (i = 127).
+/// let tau0 = 1.225 * u_star * u_star;
+/// let (i_max, &tau_max) = state.tau_x.row(0).indexed_iter()
+///     .max_by(|a, b| a.1.total_cmp(b.1)).unwrap();
+/// assert!(tau_max > 1.2 * tau0 && i_max < 127);
+/// # Ok::<(), dunefield::Error>(())
+/// ```
+#[derive(Clone)]
+pub struct WengFourier {
+    grid: Grid,
+    params: ShearParams,
+    kernel: Kernel,
+    u_star: f64,
+    /// Transform length along x and y.
+    nxp: usize,
+    nyp: usize,
+    /// Complex length along x, `nxp / 2 + 1`.
+    nkx: usize,
+    r2c: Arc<dyn RealToComplex<f64>>,
+    c2r: Arc<dyn ComplexToReal<f64>>,
+    fft_y: Option<YPlans>,
+    /// Transfer functions of τx', τy' in the transposed layout `[m · nyp + n]`, with the
+    /// filter and `1 / (nxp nyp)` folded in.
+    tx: Vec<Complex64>,
+    ty: Vec<Complex64>,
+    /// Transposed spectrum `[m · nyp + n]` (becomes τ̂x'), and τ̂y'.
+    spec: Vec<Complex64>,
+    spec_y: Vec<Complex64>,
+    /// One real row of the transform domain and one complex row.
+    row: Vec<f64>,
+    row_c: Vec<Complex64>,
+    scratch: Vec<Complex64>,
+    /// Open x: per pad cell `p`, (distance past the outlet, its taper weight, distance before
+    /// the inlet, its taper weight), distances in cells.
+    x_taper: Vec<[f64; 4]>,
+    /// Open y: per pad row `p`, the weights of rows `ny − 1`, `ny − 2`, `0`, `1`.
+    y_weights: Vec<[f64; 4]>,
+}
+
+impl fmt::Debug for WengFourier {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("WengFourier")
+            .field("grid", &self.grid)
+            .field("params", &self.params)
+            .field("kernel", &self.kernel)
+            .field("u_star", &self.u_star)
+            .field("transform", &(self.nyp, self.nxp))
+            .finish_non_exhaustive()
+    }
+}
+
+/// Taper length of the continuation into the pad, as a fraction of the domain length.
+const TAPER_FRACTION: f64 = 0.125;
+
+/// Forward and inverse complex plans along y.
+type YPlans = (Arc<dyn Fft<f64>>, Arc<dyn Fft<f64>>);
+
+/// The taper `W(u) = 1 − 10u³ + 15u⁴ − 6u⁵` on `[0, 1]`, 0 beyond: C² at both ends.
+fn taper(u: f64) -> f64 {
+    if u >= 1.0 {
+        0.0
+    } else {
+        let u3 = u * u * u;
+        1.0 - u3 * (10.0 - 15.0 * u + 6.0 * u * u)
+    }
+}
+
+/// Smallest even `n ≥ target` whose only prime factors are 2, 3 and 5.
+fn fast_len(target: usize) -> usize {
+    let mut n = target.max(2);
+    loop {
+        if n % 2 == 0 {
+            let mut m = n;
+            for p in [2, 3, 5] {
+                while m % p == 0 {
+                    m /= p;
+                }
+            }
+            if m == 1 {
+                return n;
+            }
+        }
+        n += 1;
+    }
+}
+
+/// Transform length along an axis of `n` cells.
+fn transform_len(n: usize, open: bool, padding: f64) -> usize {
+    if open {
+        fast_len((padding * n as f64).ceil() as usize)
+    } else {
+        n
+    }
+}
+
+/// Signed angular wavenumber of FFT bin `m` of a length-`n` transform with spacing `d`.
+fn wavenumber(m: usize, n: usize, d: f64) -> f64 {
+    let signed = if m <= n / 2 {
+        m as f64
+    } else {
+        m as f64 - n as f64
+    };
+    2.0 * std::f64::consts::PI * signed / (n as f64 * d)
+}
+
+impl WengFourier {
+    /// A shear model for `grid`: solves the layer heights, plans the transforms and
+    /// precomputes the transfer functions and the continuation weights.
+    ///
+    /// # Errors
+    /// [`Error::BadParameter`] for an invalid parameter (see [`ShearParams::validate`]);
+    /// [`Error::GridTooLarge`] if the padded transform would not fit in memory.
+    pub fn new(grid: &Grid, params: ShearParams) -> Result<Self, Error> {
+        params.validate()?;
+        let kernel = Kernel::new(&params)?;
+        let (ny, nx) = grid.shape();
+        let open_x = !grid.x_boundary().is_periodic();
+        let open_y = !grid.y_boundary().is_periodic() && ny > 1;
+        let nxp = transform_len(nx, open_x, params.padding);
+        let nyp = transform_len(ny, open_y, params.padding);
+        let nkx = nxp / 2 + 1;
+        let too_large = || Error::GridTooLarge {
+            nx,
+            ny,
+            bytes: (nkx as u128) * (nyp as u128) * 64,
+            limit: isize::MAX as u128 / 2,
+        };
+        let cells = nkx.checked_mul(nyp).ok_or_else(too_large)?;
+        if (cells as u128) * 64 > isize::MAX as u128 / 2 {
+            return Err(too_large());
+        }
+
+        let mut real_planner = RealFftPlanner::<f64>::new();
+        let r2c = real_planner.plan_fft_forward(nxp);
+        let c2r = real_planner.plan_fft_inverse(nxp);
+        let mut scratch_len = r2c.get_scratch_len().max(c2r.get_scratch_len());
+        let fft_y = if nyp > 1 {
+            let mut planner = FftPlanner::<f64>::new();
+            let forward = planner.plan_fft_forward(nyp);
+            let inverse = planner.plan_fft_inverse(nyp);
+            scratch_len = scratch_len
+                .max(forward.get_inplace_scratch_len())
+                .max(inverse.get_inplace_scratch_len());
+            Some((forward, inverse))
+        } else {
+            None
+        };
+
+        // Transfer functions, averaged over the two signs of a Nyquist wavenumber.
+        let (dx, dy) = (grid.dx(), grid.dy());
+        let norm = 1.0 / (nxp as f64 * nyp as f64);
+        let mut tx = vec![Complex64::new(0.0, 0.0); cells];
+        let mut ty = vec![Complex64::new(0.0, 0.0); cells];
+        for m in 0..nkx {
+            let kx = wavenumber(m, nxp, dx);
+            let x_nyquist = nxp % 2 == 0 && m == nxp / 2;
+            for n in 0..nyp {
+                let ky = wavenumber(n, nyp, dy);
+                let y_nyquist = nyp % 2 == 0 && n == nyp / 2;
+                let xs: &[f64] = if x_nyquist { &[1.0, -1.0] } else { &[1.0] };
+                let ys: &[f64] = if y_nyquist { &[1.0, -1.0] } else { &[1.0] };
+                let (mut sx, mut sy) = (Complex64::new(0.0, 0.0), Complex64::new(0.0, 0.0));
+                for &a in xs {
+                    for &b in ys {
+                        let (t1, t2) = kernel.eval(a * kx, b * ky);
+                        sx += t1;
+                        sy += t2;
+                    }
+                }
+                let w = norm * params.filter.factor(kx, ky, dx, dy) / (xs.len() * ys.len()) as f64;
+                tx[m * nyp + n] = sx * w;
+                ty[m * nyp + n] = sy * w;
+            }
+        }
+
+        // Continuation weights of the open axes (taper length: an eighth of the domain, in cells).
+        let x_taper = if open_x {
+            let t = nx as f64 * TAPER_FRACTION;
+            let pad = nxp - nx;
+            (0..pad)
+                .map(|p| {
+                    let q_out = (p + 1) as f64;
+                    let q_in = (pad - p) as f64;
+                    [q_out, taper(q_out / t), q_in, taper(q_in / t)]
+                })
+                .collect()
+        } else {
+            Vec::new()
+        };
+        let y_weights = if open_y {
+            let t = ny as f64 * TAPER_FRACTION;
+            let pad = nyp - ny;
+            (0..pad)
+                .map(|p| {
+                    let q_top = (p + 1) as f64;
+                    let q_bot = (pad - p) as f64;
+                    let (w_top, w_bot) = (taper(q_top / t), taper(q_bot / t));
+                    // (R[ny-1] + (R[ny-1] − R[ny-2]) q_top) W_top + (R[0] − (R[1] − R[0]) q_bot) W_bot
+                    [
+                        (1.0 + q_top) * w_top,
+                        -q_top * w_top,
+                        (1.0 + q_bot) * w_bot,
+                        -q_bot * w_bot,
+                    ]
+                })
+                .collect()
+        } else {
+            Vec::new()
+        };
+
+        Ok(WengFourier {
+            grid: *grid,
+            params,
+            kernel,
+            u_star: params.u_star,
+            nxp,
+            nyp,
+            nkx,
+            r2c,
+            c2r,
+            fft_y,
+            tx,
+            ty,
+            spec: vec![Complex64::new(0.0, 0.0); cells],
+            spec_y: vec![Complex64::new(0.0, 0.0); cells],
+            row: vec![0.0; nxp],
+            row_c: vec![Complex64::new(0.0, 0.0); nkx],
+            scratch: vec![Complex64::new(0.0, 0.0); scratch_len],
+            x_taper,
+            y_weights,
+        })
+    }
+
+    /// The grid this model was built for.
+    pub fn grid(&self) -> &Grid {
+        &self.grid
+    }
+
+    /// The parameters (`u_star` as given to [`WengFourier::new`]; see [`WengFourier::u_star`]).
+    pub fn params(&self) -> &ShearParams {
+        &self.params
+    }
+
+    /// The transfer function in use.
+    pub fn kernel(&self) -> &Kernel {
+        &self.kernel
+    }
+
+    /// Transform lengths `(ny_pad, nx_pad)` (equal to the grid's along periodic axes).
+    pub fn transform_shape(&self) -> (usize, usize) {
+        (self.nyp, self.nxp)
+    }
+
+    /// Shear velocity (m s⁻¹) the [`Model`] adapter uses.
+    pub fn u_star(&self) -> f64 {
+        self.u_star
+    }
+
+    /// Sets the shear velocity (m s⁻¹) the [`Model`] adapter uses from now on (e.g. a u*(t)
+    /// forcing); nothing is recomputed.
+    ///
+    /// # Errors
+    /// [`Error::BadParameter`] if `u` is negative or not finite.
+    pub fn set_u_star(&mut self, u: f64) -> Result<(), Error> {
+        self.u_star = non_negative("u_star", u)?;
+        Ok(())
+    }
+
+    /// Computes the shear stress (Pa) over the envelope `h_sep` (m) for shear velocity
+    /// `u_star` (m s⁻¹) into `tau_x`, `tau_y`, all of shape `(ny, nx)`. Cells where `bubble` is
+    /// `true` get zero stress, as do cells where `1 + τx' < 0`. Allocates nothing.
+    ///
+    /// # Errors
+    /// [`Error::BadParameter`] for a negative or non-finite `u_star`;
+    /// [`Error::ShapeMismatch`] for a wrong shape; [`Error::NonFinite`] for a non-finite
+    /// height. The outputs are untouched on error.
+    pub fn shear_into(
+        &mut self,
+        h_sep: &ArrayRef2<f64>,
+        bubble: &ArrayRef2<bool>,
+        u_star: f64,
+        tau_x: &mut ArrayRef2<f64>,
+        tau_y: &mut ArrayRef2<f64>,
+    ) -> Result<(), Error> {
+        non_negative("u_star", u_star)?;
+        let shape = self.grid.shape();
+        check_shape("h_sep", h_sep, shape)?;
+        if bubble.dim() != shape {
+            return Err(Error::ShapeMismatch {
+                field: "bubble",
+                expected: shape,
+                found: bubble.dim(),
+            });
+        }
+        check_shape("tau_x", tau_x, shape)?;
+        check_shape("tau_y", tau_y, shape)?;
+        let (ny, nx) = shape;
+
+        // Mean level, and the finiteness check in the same pass.
+        let mut sum = 0.0;
+        for ((j, i), &v) in h_sep.indexed_iter() {
+            if !v.is_finite() {
+                return Err(Error::NonFinite {
+                    field: "h_sep",
+                    j,
+                    i,
+                    value: v,
+                });
+            }
+            sum += v;
+        }
+        let mean = sum / (nx * ny) as f64;
+
+        let (nxp, nyp, nkx) = (self.nxp, self.nyp, self.nkx);
+        let open_x = nxp != nx;
+
+        // Rows: remove the mean (and on an open x the inlet→outlet line), continue into the
+        // pad, transform, store transposed.
+        for j in 0..ny {
+            let src = h_sep.row(j);
+            for (r, &v) in self.row.iter_mut().zip(src.iter()) {
+                *r = v - mean;
+            }
+            if open_x {
+                let first = self.row[0];
+                let ramp = if nx > 1 {
+                    (self.row[nx - 1] - first) / (nx - 1) as f64
+                } else {
+                    0.0
+                };
+                for (i, r) in self.row[..nx].iter_mut().enumerate() {
+                    *r -= first + ramp * i as f64;
+                }
+                let (r_out, s_out, r_in, s_in) = if nx > 1 {
+                    (
+                        self.row[nx - 1],
+                        self.row[nx - 1] - self.row[nx - 2],
+                        self.row[0],
+                        self.row[1] - self.row[0],
+                    )
+                } else {
+                    (self.row[0], 0.0, self.row[0], 0.0)
+                };
+                for (r, w) in self.row[nx..].iter_mut().zip(&self.x_taper) {
+                    *r = (r_out + s_out * w[0]) * w[1] + (r_in - s_in * w[2]) * w[3];
+                }
+            }
+            self.r2c
+                .process_with_scratch(&mut self.row, &mut self.row_c, &mut self.scratch)
+                .map_err(|e| Error::Internal(format!("forward real FFT: {e}")))?;
+            for (m, &c) in self.row_c.iter().enumerate() {
+                self.spec[m * nyp + j] = c;
+            }
+        }
+
+        // Open y: the pad rows are a fixed linear combination of the edge rows' spectra.
+        if !self.y_weights.is_empty() {
+            let (a, b, c, d) = (ny - 1, ny - 2, 0, 1);
+            for col in self.spec.chunks_exact_mut(nyp) {
+                let (ra, rb, rc, rd) = (col[a], col[b], col[c], col[d]);
+                for (dst, w) in col[ny..].iter_mut().zip(&self.y_weights) {
+                    *dst = ra * w[0] + rb * w[1] + rc * w[2] + rd * w[3];
+                }
+            }
+        }
+
+        if let Some((forward, _)) = &self.fft_y {
+            forward.process_with_scratch(&mut self.spec, &mut self.scratch);
+        }
+        for ((s, sy), (tx, ty)) in self
+            .spec
+            .iter_mut()
+            .zip(self.spec_y.iter_mut())
+            .zip(self.tx.iter().zip(&self.ty))
+        {
+            *sy = *s * ty;
+            *s *= tx;
+        }
+        if let Some((_, inverse)) = &self.fft_y {
+            inverse.process_with_scratch(&mut self.spec, &mut self.scratch);
+            inverse.process_with_scratch(&mut self.spec_y, &mut self.scratch);
+        }
+
+        // τx' of each domain row into tau_x (temporarily), then τy' and the final stresses.
+        let tau0 = self.params.rho_air * u_star * u_star;
+        let nyquist = nxp % 2 == 0;
+        for j in 0..ny {
+            for (m, c) in self.row_c.iter_mut().enumerate() {
+                *c = self.spec[m * nyp + j];
+            }
+            self.row_c[0].im = 0.0;
+            if nyquist {
+                self.row_c[nkx - 1].im = 0.0;
+            }
+            self.c2r
+                .process_with_scratch(&mut self.row_c, &mut self.row, &mut self.scratch)
+                .map_err(|e| Error::Internal(format!("inverse real FFT: {e}")))?;
+            for (t, &r) in tau_x.row_mut(j).iter_mut().zip(&self.row) {
+                *t = r;
+            }
+            for (m, c) in self.row_c.iter_mut().enumerate() {
+                *c = self.spec_y[m * nyp + j];
+            }
+            self.row_c[0].im = 0.0;
+            if nyquist {
+                self.row_c[nkx - 1].im = 0.0;
+            }
+            self.c2r
+                .process_with_scratch(&mut self.row_c, &mut self.row, &mut self.scratch)
+                .map_err(|e| Error::Internal(format!("inverse real FFT: {e}")))?;
+            for (((tx, ty), &b), &py) in tau_x
+                .row_mut(j)
+                .iter_mut()
+                .zip(tau_y.row_mut(j).iter_mut())
+                .zip(bubble.row(j).iter())
+                .zip(&self.row)
+            {
+                let px = *tx;
+                if b || 1.0 + px < 0.0 {
+                    *tx = 0.0;
+                    *ty = 0.0;
+                } else {
+                    *tx = tau0 * (1.0 + px);
+                    *ty = tau0 * py;
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Model for WengFourier {
+    fn name(&self) -> &'static str {
+        "shear"
+    }
+    fn reads(&self) -> &'static [Field] {
+        &[Field::Envelope]
+    }
+    fn writes(&self) -> &'static [Field] {
+        &[Field::Shear]
+    }
+    fn init(&mut self, state: &State) -> Result<(), Error> {
+        self.grid.ensure_same(state.grid())?;
+        state.check_shapes()
+    }
+    /// Computes `state.tau_x`, `state.tau_y` from `state.h_sep` and `state.bubble` with the
+    /// stored u* ([`WengFourier::set_u_star`]); `dt` is ignored.
+    fn step(&mut self, state: &mut State, _dt: f64) -> Result<StepInfo, Error> {
+        self.grid.ensure_same(state.grid())?;
+        let u = self.u_star;
+        self.shear_into(
+            &state.h_sep,
+            &state.bubble,
+            u,
+            &mut state.tau_x,
+            &mut state.tau_y,
+        )?;
+        Ok(StepInfo::default())
+    }
+}
