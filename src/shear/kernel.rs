@@ -142,7 +142,7 @@ pub struct LayerHeights {
 /// `[z0, rhs + e·z0]`, run until the bracket cannot shrink any further (adjacent floating-point
 /// numbers) — no truncated series.
 ///
-/// With the defaults (z0 = 0.0025 m, L = 10 m, κ = 0.4): l ≈ 0.586 m, hm ≈ 3.73 m.
+/// With the defaults (z0 = 0.0025 m, L = 10 m, κ = 0.4): l ≈ 0.586 m, hm ≈ 3.70 m.
 ///
 /// # Errors
 /// [`Error::BadParameter`] for a non-finite or non-positive input; [`Error::NotConverged`]
