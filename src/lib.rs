@@ -51,6 +51,8 @@ mod error;
 mod model;
 pub mod saltation;
 pub mod shear;
+pub mod stability;
+pub mod integrator;
 mod stepper;
 pub mod surface;
 #[cfg(feature = "proptest")]

@@ -1,0 +1,414 @@
+//! Time integration of the transport chain: explicit Runge–Kutta schemes in flux form, and the
+//! step-size estimate that goes with them (DESIGN §2.4 "Time step"; analysis in
+//! `docs/time_stepping.md`).
+//!
+//! The transport chain (separation bubble → shear → saltation) maps a surface `h` to face
+//! fluxes `q(h)`; the surface update turns fluxes into `∂h/∂t = −div q / ρsand`. A Runge–Kutta
+//! step evaluates the chain at a few stage surfaces and applies **one** flux-form update with
+//! the weighted mean of the stage fluxes, so mass is conserved exactly whatever the scheme:
+//!
+//! ```text
+//! SSP-RK3 (Shu–Osher):  q0 = q(h),  h1 = h − dt div q0 / ρ
+//!                       q1 = q(h1), h2 = h − dt div((q0 + q1)/4) / ρ
+//!                       q2 = q(h2), h' = h − dt div(q0/6 + q1/6 + 2 q2/3) / ρ
+//! ```
+//!
+//! The stage surfaces are limited like the final one (never below the ground). Avalanches are
+//! an instantaneous relaxation and run after the step, outside the integrator.
+
+use ndarray::Array2;
+use num_complex::Complex64;
+
+use crate::error::{Error, positive};
+use crate::model::{Field, Model, StepInfo};
+use crate::stability::Dispersion;
+use crate::surface::{Exner, Grid, State};
+
+/// An explicit Runge–Kutta scheme for the transport chain.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Scheme {
+    /// Forward Euler: one chain evaluation per step, first order. Amplifies every travelling
+    /// mode (`|1 + iθ| > 1`): for reference and tests only.
+    ForwardEuler,
+    /// Heun's method (explicit trapezoid), two evaluations, second order. Travelling modes grow
+    /// slowly (`|R(iθ)|² = 1 + θ⁴/4`).
+    Heun,
+    /// Strong-stability-preserving third-order Runge–Kutta (Shu & Osher 1988), three
+    /// evaluations. Stable for travelling modes up to `|σ dt| = √3`. The default.
+    SspRk3,
+}
+
+impl Scheme {
+    /// Chain evaluations per step.
+    pub fn stages(self) -> usize {
+        match self {
+            Scheme::ForwardEuler => 1,
+            Scheme::Heun => 2,
+            Scheme::SspRk3 => 3,
+        }
+    }
+
+    /// Amplification factor `R(z)` of one step for the linear mode `ḣ = σ h`, `z = σ dt`
+    /// (the exact factor is `e^z`).
+    pub fn amplification(self, z: Complex64) -> Complex64 {
+        let one = Complex64::new(1.0, 0.0);
+        match self {
+            Scheme::ForwardEuler => one + z,
+            Scheme::Heun => one + z + z * z / 2.0,
+            Scheme::SspRk3 => one + z + z * z / 2.0 + z * z * z / 6.0,
+        }
+    }
+
+    /// Weights of the stage fluxes in the final update, and of the earlier stage fluxes in
+    /// each stage surface: `stage_weights()[s]` gives, for stage surface `s + 1`, the weights
+    /// of `q0 … qs`; the last row is the final update.
+    fn weights(self) -> &'static [&'static [f64]] {
+        match self {
+            Scheme::ForwardEuler => &[&[1.0]],
+            Scheme::Heun => &[&[1.0], &[0.5, 0.5]],
+            Scheme::SspRk3 => &[&[1.0], &[0.25, 0.25], &[1.0 / 6.0, 1.0 / 6.0, 2.0 / 3.0]],
+        }
+    }
+}
+
+/// How the step size is chosen: the accuracy and stability criteria of
+/// `docs/time_stepping.md`, evaluated on the dispersion relation of the flat bed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepPolicy {
+    /// Largest step, s.
+    pub max_dt: f64,
+    /// Relative error allowed per mode in the growth rate and in the migration speed, over the
+    /// accuracy band (default 1 %).
+    pub tolerance: f64,
+    /// The accuracy band, in multiples of the neutral wavelength (default 2 to 10).
+    pub band: (f64, f64),
+    /// Fraction of the largest linearly stable step that is used (default 0.8).
+    pub safety: f64,
+}
+
+impl Default for StepPolicy {
+    fn default() -> Self {
+        StepPolicy {
+            max_dt: 24.0 * 3600.0,
+            tolerance: 0.01,
+            band: (2.0, 10.0),
+            safety: 0.8,
+        }
+    }
+}
+
+impl StepPolicy {
+    fn validate(&self) -> Result<(), Error> {
+        positive("max_dt", self.max_dt)?;
+        positive("tolerance", self.tolerance)?;
+        positive("band.0", self.band.0)?;
+        if !(self.band.1.is_finite() && self.band.1 > self.band.0) {
+            return Err(Error::param("band.1", self.band.1, "finite and > band.0"));
+        }
+        if !(self.safety > 0.0 && self.safety <= 1.0) {
+            return Err(Error::param("safety", self.safety, "in (0, 1]"));
+        }
+        Ok(())
+    }
+}
+
+/// The step-size estimate of a scheme on a grid, from the flat-bed dispersion relation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepEstimate {
+    /// Largest step whose amplification of every resolved decaying mode is ≤ 1, s.
+    pub stable_dt: f64,
+    /// Largest step that keeps the growth rate and the migration speed of every mode of the
+    /// accuracy band within the tolerance, s.
+    pub accurate_dt: f64,
+    /// The step used: `min(max_dt, accurate_dt, safety · stable_dt)`, s.
+    pub dt: f64,
+    /// Neutral wavelength of the flat bed, m.
+    pub neutral_wavelength: f64,
+}
+
+impl StepEstimate {
+    /// Evaluates the criteria for `scheme` on `grid`. `shear_gain(k)` is the factor (in
+    /// `[0, 1]`) by which the shear model's low-pass filter multiplies the perturbation at
+    /// wavenumber `k` (1 without a filter).
+    ///
+    /// # Errors
+    /// [`Error::NotConverged`] if the dispersion relation has no neutral wavelength.
+    pub fn new(
+        dispersion: &Dispersion,
+        grid: &Grid,
+        scheme: Scheme,
+        policy: &StepPolicy,
+        shear_gain: impl Fn(f64) -> f64,
+    ) -> Result<Self, Error> {
+        policy.validate()?;
+        let neutral = dispersion.neutral_wavelength()?;
+        let two_pi = 2.0 * std::f64::consts::PI;
+        // Resolved wavenumbers: from the domain length (at least the padded 2× of an open
+        // axis) up to the grid Nyquist, sampled densely on a log scale.
+        let k_min = two_pi / (2.0 * grid.length_x());
+        let k_max = std::f64::consts::PI / grid.dx();
+        let samples = 600;
+        let ks = (0..=samples).map(|n| k_min * (k_max / k_min).powf(n as f64 / samples as f64));
+        let sigmas: Vec<(f64, Complex64)> = ks
+            .map(|k| (k, dispersion.sigma_with_gain(k, shear_gain(k))))
+            .collect();
+
+        // Stability: |R(σ dt)| ≤ 1 for every decaying mode (bisection on dt, in log space).
+        let unstable_at = |dt: f64| {
+            sigmas
+                .iter()
+                .any(|&(_, s)| s.re <= 0.0 && scheme.amplification(s * dt).norm() > 1.0 + 1e-12)
+        };
+        let stable_dt = largest_passing(|dt| !unstable_at(dt));
+
+        // Accuracy over the band: growth rate and celerity from ln R(σ dt) / dt.
+        let (k_lo, k_hi) = (two_pi / (policy.band.1 * neutral), two_pi / (policy.band.0 * neutral));
+        let band: Vec<Complex64> = (0..=100)
+            .map(|n| k_lo * (k_hi / k_lo).powf(n as f64 / 100.0))
+            .filter(|&k| k >= k_min && k <= k_max)
+            .map(|k| dispersion.sigma_with_gain(k, shear_gain(k)))
+            .collect();
+        let accurate = |dt: f64| {
+            band.iter().all(|&s| {
+                let rate = scheme.amplification(s * dt).ln() / dt;
+                (rate.re - s.re).abs() <= policy.tolerance * s.re.abs()
+                    && (rate.im - s.im).abs() <= policy.tolerance * s.im.abs()
+            })
+        };
+        let accurate_dt = largest_passing(accurate);
+        let dt = policy.max_dt.min(accurate_dt).min(policy.safety * stable_dt);
+        Ok(StepEstimate {
+            stable_dt,
+            accurate_dt,
+            dt,
+            neutral_wavelength: neutral,
+        })
+    }
+}
+
+/// Largest `dt` in [1 s, 10⁹ s] for which `pass(dt)` holds, assuming `pass` holds below some
+/// threshold and fails above it (bisection in log space to 0.1 %).
+fn largest_passing(pass: impl Fn(f64) -> bool) -> f64 {
+    let (mut lo, mut hi) = (1.0f64, 1e9f64);
+    if !pass(lo) {
+        return lo;
+    }
+    if pass(hi) {
+        return hi;
+    }
+    while hi / lo > 1.001 {
+        let mid = (lo * hi).sqrt();
+        if pass(mid) {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    lo
+}
+
+/// A Runge–Kutta integrator for a transport chain: the components that compute the face
+/// fluxes from the surface (e.g. bubble → shear → saltation), and the surface update.
+///
+/// Usable from a hand-written loop ([`Integrator::advance`]) and as a [`Model`]. The stage
+/// surfaces are evaluated on a scratch copy of the state made once in [`Integrator::new`]; the
+/// state itself sees the chain evaluated at the start of the step (its `tau`, `h_sep`, `bubble`,
+/// `rho`, `u` are those of stage 0) and, in `qx`, `qy`, the weighted fluxes actually applied.
+pub struct Integrator {
+    grid: Grid,
+    chain: Vec<Box<dyn Model>>,
+    exner: Exner,
+    scheme: Scheme,
+    estimate: Option<StepEstimate>,
+    allow_unstable: bool,
+    stage: State,
+    stage_qx: Vec<Array2<f64>>,
+    stage_qy: Vec<Array2<f64>>,
+}
+
+impl Integrator {
+    /// An integrator of `scheme` for the flux `chain` (run in order on each stage surface; the
+    /// last must write the face fluxes) followed by the surface update `exner`, on `grid`.
+    ///
+    /// # Errors
+    /// [`Error::BadParameter`] if the chain is empty.
+    pub fn new(
+        grid: &Grid,
+        chain: Vec<Box<dyn Model>>,
+        exner: Exner,
+        scheme: Scheme,
+    ) -> Result<Self, Error> {
+        if !chain.iter().any(|m| m.writes().contains(&Field::Flux)) {
+            return Err(Error::param(
+                "chain",
+                chain.len() as f64,
+                "a chain with a component that writes the face fluxes",
+            ));
+        }
+        let stage = State::flat(grid, 0.0)?;
+        let n = scheme.stages();
+        Ok(Integrator {
+            grid: *grid,
+            chain,
+            exner,
+            scheme,
+            estimate: None,
+            allow_unstable: false,
+            stage_qx: vec![Array2::zeros(grid.x_faces_shape()); n],
+            stage_qy: vec![Array2::zeros(grid.y_faces_shape()); n],
+            stage,
+        })
+    }
+
+    /// Sets the step-size estimate that [`Model::stable_dt`] reports and that a fixed `dt` is
+    /// checked against.
+    pub fn with_estimate(mut self, estimate: StepEstimate) -> Self {
+        self.estimate = Some(estimate);
+        self
+    }
+
+    /// Allows steps longer than the stable estimate (for tests and experiments).
+    pub fn allow_unstable(mut self, allow: bool) -> Self {
+        self.allow_unstable = allow;
+        self
+    }
+
+    /// The scheme.
+    pub fn scheme(&self) -> Scheme {
+        self.scheme
+    }
+
+    /// The step-size estimate, if one was set.
+    pub fn estimate(&self) -> Option<&StepEstimate> {
+        self.estimate.as_ref()
+    }
+
+    /// The components of the flux chain, in order (to adjust parameters between steps).
+    pub fn chain_mut(&mut self) -> &mut [Box<dyn Model>] {
+        &mut self.chain
+    }
+
+    /// Advances `state` by one step of `dt` seconds.
+    ///
+    /// # Errors
+    /// [`Error::BadTimeStep`]; [`Error::UnstableTimeStep`] if `dt` exceeds the stable estimate
+    /// and [`Integrator::allow_unstable`] was not set; or the first error of a component (the
+    /// surface `h` of `state` is then unchanged).
+    pub fn advance(&mut self, state: &mut State, dt: f64) -> Result<StepInfo, Error> {
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(Error::BadTimeStep { dt });
+        }
+        if let Some(e) = &self.estimate {
+            let limit = e.stable_dt;
+            if dt > limit * (1.0 + 1e-9) && !self.allow_unstable {
+                return Err(Error::UnstableTimeStep { dt, limit });
+            }
+        }
+        self.grid.ensure_same(state.grid())?;
+        state.check_shapes()?;
+        let mut info = StepInfo::default();
+        let stages = self.scheme.stages();
+        for (s, w) in self.scheme.weights().iter().enumerate() {
+            // Evaluate the chain on stage surface s (stage 0 is the state itself).
+            let target = if s == 0 { &mut *state } else { &mut self.stage };
+            for model in &mut self.chain {
+                let i = model.step(target, dt)?;
+                info.iterations += i.iterations;
+                info.residual = info.residual.max(i.residual);
+            }
+            self.stage_qx[s].assign(&target.qx);
+            self.stage_qy[s].assign(&target.qy);
+            if s + 1 < stages {
+                // Next stage surface: h − dt div(Σ w q) / ρ, on the scratch state.
+                self.stage.h.assign(&state.h);
+                self.stage.ground.assign(&state.ground);
+                self.stage.inflow.assign(&state.inflow);
+                self.stage.time = state.time;
+                combine(&mut self.stage.qx, &self.stage_qx[..=s], w);
+                combine(&mut self.stage.qy, &self.stage_qy[..=s], w);
+                self.exner.update(&mut self.stage, dt)?;
+            } else {
+                combine(&mut state.qx, &self.stage_qx[..=s], w);
+                combine(&mut state.qy, &self.stage_qy[..=s], w);
+                let applied = self.exner.update(state, dt)?;
+                info.ledger = applied.ledger;
+                info.cells_limited = applied.cells_limited;
+            }
+        }
+        Ok(info)
+    }
+}
+
+/// `out = Σ w[s] q[s]`.
+fn combine(out: &mut Array2<f64>, q: &[Array2<f64>], w: &[f64]) {
+    out.fill(0.0);
+    for (qs, &ws) in q.iter().zip(w) {
+        out.scaled_add(ws, qs);
+    }
+}
+
+impl Model for Integrator {
+    fn name(&self) -> &'static str {
+        "integrator"
+    }
+    fn reads(&self) -> &'static [Field] {
+        &[Field::Surface, Field::Ground, Field::Inflow]
+    }
+    fn writes(&self) -> &'static [Field] {
+        &[Field::Surface, Field::Envelope, Field::Shear, Field::Flux]
+    }
+    fn init(&mut self, state: &State) -> Result<(), Error> {
+        self.grid.ensure_same(state.grid())?;
+        for model in &mut self.chain {
+            model.init(state)?;
+        }
+        self.exner.init(state)
+    }
+    fn step(&mut self, state: &mut State, dt: f64) -> Result<StepInfo, Error> {
+        self.advance(state, dt)
+    }
+    fn stable_dt(&self, _state: &State) -> Option<f64> {
+        self.estimate.map(|e| e.dt)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn amplification_factors_match_the_taylor_series_of_exp() {
+        // For small z each scheme agrees with e^z to its order: error O(z^{p+1}).
+        let z = Complex64::new(-1e-3, 2e-3);
+        for (scheme, order) in [
+            (Scheme::ForwardEuler, 1),
+            (Scheme::Heun, 2),
+            (Scheme::SspRk3, 3),
+        ] {
+            let err = (scheme.amplification(z) - z.exp()).norm();
+            let bound = z.norm().powi(order + 1); // (1/(p+1)!) |z|^{p+1} < |z|^{p+1}
+            assert!(err < bound, "{scheme:?}: {err} vs {bound}");
+            assert!(err > 1e-3 * bound, "{scheme:?} is more accurate than its order");
+        }
+    }
+
+    #[test]
+    fn rk3_is_stable_on_the_imaginary_axis_up_to_sqrt_3() {
+        // |R(iθ)|² = 1 − θ⁴/12 + θ⁶/36 ≤ 1 ⇔ θ² ≤ 3.
+        let r = |t: f64| Scheme::SspRk3.amplification(Complex64::new(0.0, t)).norm();
+        assert!(r(1.7) <= 1.0);
+        assert!(r(1.74) > 1.0);
+        assert!(Scheme::ForwardEuler.amplification(Complex64::new(0.0, 0.1)).norm() > 1.0);
+        assert!(Scheme::Heun.amplification(Complex64::new(0.0, 0.1)).norm() > 1.0);
+    }
+
+    #[test]
+    fn weights_are_consistent() {
+        // Each final row sums to 1 (consistency) and there is one row per stage.
+        for scheme in [Scheme::ForwardEuler, Scheme::Heun, Scheme::SspRk3] {
+            let w = scheme.weights();
+            assert_eq!(w.len(), scheme.stages());
+            assert!((w.last().unwrap().iter().sum::<f64>() - 1.0).abs() < 1e-15);
+        }
+    }
+}
