@@ -162,7 +162,10 @@ impl StepEstimate {
         let stable_dt = largest_passing(|dt| !unstable_at(dt));
 
         // Accuracy over the band: growth rate and celerity from ln R(σ dt) / dt.
-        let (k_lo, k_hi) = (two_pi / (policy.band.1 * neutral), two_pi / (policy.band.0 * neutral));
+        let (k_lo, k_hi) = (
+            two_pi / (policy.band.1 * neutral),
+            two_pi / (policy.band.0 * neutral),
+        );
         let band: Vec<Complex64> = (0..=100)
             .map(|n| k_lo * (k_hi / k_lo).powf(n as f64 / 100.0))
             .filter(|&k| k >= k_min && k <= k_max)
@@ -176,7 +179,10 @@ impl StepEstimate {
             })
         };
         let accurate_dt = largest_passing(accurate);
-        let dt = policy.max_dt.min(accurate_dt).min(policy.safety * stable_dt);
+        let dt = policy
+            .max_dt
+            .min(accurate_dt)
+            .min(policy.safety * stable_dt);
         Ok(StepEstimate {
             stable_dt,
             accurate_dt,
@@ -221,6 +227,7 @@ pub struct Integrator {
     scheme: Scheme,
     estimate: Option<StepEstimate>,
     allow_unstable: bool,
+    relaxation: Option<Box<dyn Model>>,
     stage: State,
     stage_qx: Vec<Array2<f64>>,
     stage_qy: Vec<Array2<f64>>,
@@ -254,6 +261,7 @@ impl Integrator {
             scheme,
             estimate: None,
             allow_unstable: false,
+            relaxation: None,
             stage_qx: vec![Array2::zeros(grid.x_faces_shape()); n],
             stage_qy: vec![Array2::zeros(grid.y_faces_shape()); n],
             stage,
@@ -264,6 +272,16 @@ impl Integrator {
     /// checked against.
     pub fn with_estimate(mut self, estimate: StepEstimate) -> Self {
         self.estimate = Some(estimate);
+        self
+    }
+
+    /// Applies an instantaneous relaxation (e.g. [`crate::avalanche::Bouchaud`]) to every
+    /// intermediate stage surface, so that the chain is never evaluated on a surface steeper
+    /// than the angle of repose (the sand a stage deposits at a brink is carried down the slip
+    /// face before the next stage sees it). The final surface is not relaxed here: keep the
+    /// relaxation after the integrator in the chain.
+    pub fn with_stage_relaxation(mut self, relaxation: Box<dyn Model>) -> Self {
+        self.relaxation = Some(relaxation);
         self
     }
 
@@ -327,6 +345,9 @@ impl Integrator {
                 combine(&mut self.stage.qx, &self.stage_qx[..=s], w);
                 combine(&mut self.stage.qy, &self.stage_qy[..=s], w);
                 self.exner.update(&mut self.stage, dt)?;
+                if let Some(relax) = &mut self.relaxation {
+                    relax.step(&mut self.stage, dt)?;
+                }
             } else {
                 combine(&mut state.qx, &self.stage_qx[..=s], w);
                 combine(&mut state.qy, &self.stage_qy[..=s], w);
@@ -362,6 +383,9 @@ impl Model for Integrator {
         for model in &mut self.chain {
             model.init(state)?;
         }
+        if let Some(relax) = &mut self.relaxation {
+            relax.init(state)?;
+        }
         self.exner.init(state)
     }
     fn step(&mut self, state: &mut State, dt: f64) -> Result<StepInfo, Error> {
@@ -388,7 +412,10 @@ mod tests {
             let err = (scheme.amplification(z) - z.exp()).norm();
             let bound = z.norm().powi(order + 1); // (1/(p+1)!) |z|^{p+1} < |z|^{p+1}
             assert!(err < bound, "{scheme:?}: {err} vs {bound}");
-            assert!(err > 1e-3 * bound, "{scheme:?} is more accurate than its order");
+            assert!(
+                err > 1e-3 * bound,
+                "{scheme:?} is more accurate than its order"
+            );
         }
     }
 
@@ -398,7 +425,12 @@ mod tests {
         let r = |t: f64| Scheme::SspRk3.amplification(Complex64::new(0.0, t)).norm();
         assert!(r(1.7) <= 1.0);
         assert!(r(1.74) > 1.0);
-        assert!(Scheme::ForwardEuler.amplification(Complex64::new(0.0, 0.1)).norm() > 1.0);
+        assert!(
+            Scheme::ForwardEuler
+                .amplification(Complex64::new(0.0, 0.1))
+                .norm()
+                > 1.0
+        );
         assert!(Scheme::Heun.amplification(Complex64::new(0.0, 0.1)).norm() > 1.0);
     }
 

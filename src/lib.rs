@@ -7,10 +7,15 @@
 //! | module | component | process |
 //! |---|---|---|
 //! | [`surface`] | [`surface::Grid`], [`State`], [`surface::Exner`] | grid, fields, mass-conserving surface update |
-//! | [`bubble`] | `Separation` | separation bubble in the lee of a brink |
-//! | [`shear`] | `WengFourier` | wind shear stress, in Fourier space |
-//! | [`saltation`] | `Steady2D` | steady saltation with a saturation length |
-//! | [`avalanche`] | `Bouchaud` | relaxation to the angle of repose |
+//! | [`bubble`] | [`bubble::Separation`] | separation bubble in the lee of a brink |
+//! | [`shear`] | [`shear::WengFourier`] | wind shear stress, in Fourier space |
+//! | [`saltation`] | [`saltation::Steady2D`] | steady saltation with a saturation length |
+//! | [`avalanche`] | [`avalanche::Bouchaud`] | relaxation to the angle of repose |
+//!
+//! Around them: [`integrator`] (flux-form Runge–Kutta time stepping and the step estimate),
+//! [`stability`] (the flat bed's dispersion relation), [`standard`] (the paper's chain with its
+//! defaults, [`standard::standard_model`]) and [`analysis`] (dunes, heights, spacing,
+//! migration).
 //!
 //! Components own their parameters and scratch, never the state. They are joined by the
 //! [`Model`] trait and run in an order the caller chooses by a [`Stepper`], with boundary
@@ -48,11 +53,12 @@ pub mod avalanche;
 pub mod boundary;
 pub mod bubble;
 mod error;
+pub mod integrator;
 mod model;
 pub mod saltation;
 pub mod shear;
 pub mod stability;
-pub mod integrator;
+pub mod standard;
 mod stepper;
 pub mod surface;
 #[cfg(feature = "proptest")]

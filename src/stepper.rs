@@ -224,7 +224,11 @@ impl Stepper {
             };
             let remaining = t_end - state.time;
             // Avoid a sliver of a last step: stretch the step to the end within 1 %.
-            let dt = if remaining <= dt * 1.01 { remaining } else { dt };
+            let dt = if remaining <= dt * 1.01 {
+                remaining
+            } else {
+                dt
+            };
             total.absorb(&self.step(state, dt)?);
         }
         Ok(total)

@@ -90,6 +90,17 @@ pub enum Filter {
         /// Damping `α ≥ 0` at the Nyquist wavenumber (dimensionless).
         strength: f64,
     },
+    /// A low-pass at a physical wavelength, independent of the grid:
+    /// `σ = exp(−ln 2 · (λc |k| / 2π)^order)` with `|k| = sqrt(kx² + ky²)`, so the factor is ½
+    /// at the cutoff wavelength `λc` and → 1 for longer waves (at order 16: 0.998 at 1.5 λc,
+    /// 0.98 at 1.25 λc, 0.016 at 0.8 λc). Used by the time integration to remove the stiff,
+    /// strongly decaying short modes of the flat bed (see `docs/time_stepping.md`).
+    Cutoff {
+        /// Cutoff wavelength `λc`, m (> 0).
+        wavelength: f64,
+        /// Exponent `p > 0` (dimensionless; 16 is sharp).
+        order: f64,
+    },
 }
 
 impl Filter {
@@ -105,6 +116,11 @@ impl Filter {
                 non_negative("filter.strength", strength)?;
                 Ok(())
             }
+            Filter::Cutoff { wavelength, order } => {
+                positive("filter.wavelength", wavelength)?;
+                positive("filter.order", order)?;
+                Ok(())
+            }
         }
     }
 
@@ -117,6 +133,11 @@ impl Filter {
                 let ex = (kx.abs() * dx / std::f64::consts::PI).powf(order);
                 let ey = (ky.abs() * dy / std::f64::consts::PI).powf(order);
                 (-strength * (ex + ey)).exp()
+            }
+            Filter::Cutoff { wavelength, order } => {
+                let k = kx.hypot(ky);
+                let eta = wavelength * k / (2.0 * std::f64::consts::PI);
+                (-std::f64::consts::LN_2 * eta.powf(order)).exp()
             }
         }
     }

@@ -1,0 +1,158 @@
+//! The standard model: the paper's chain, assembled from the public components with the
+//! paper's defaults.
+//!
+//! ```text
+//! boundary (influx) → integrator [ bubble → shear → saltation ; surface update ] → avalanches
+//! ```
+//!
+//! [`standard_model`] returns an ordinary [`Stepper`]; to swap one component, build the same
+//! chain by hand (the function's body is the recipe) with your own part in its place.
+
+use crate::avalanche::{AvalancheParams, Bouchaud};
+use crate::boundary::ConstantInflux;
+use crate::bubble::{Separation, SeparationParams};
+use crate::error::{Error, positive};
+use crate::integrator::{Integrator, Scheme, StepEstimate, StepPolicy};
+use crate::model::Model;
+use crate::saltation::{SaltationParams, Steady2D};
+use crate::shear::{Filter, ShearParams, WengFourier};
+use crate::stability::Dispersion;
+use crate::stepper::Stepper;
+use crate::surface::{Exner, Grid, RHO_SAND};
+
+/// Parameters of the standard model; `Default` gives the paper's set-up at u* = 0.45 m s⁻¹.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StandardParams {
+    /// Shear velocity of the undisturbed wind, m s⁻¹ (overrides `shear.u_star`).
+    pub u_star: f64,
+    /// Separation bubble.
+    pub separation: SeparationParams,
+    /// Shear stress.
+    pub shear: ShearParams,
+    /// Saltation.
+    pub saltation: SaltationParams,
+    /// Avalanches.
+    pub avalanche: AvalancheParams,
+    /// Bulk density of the sand bed, kg m⁻³.
+    pub rho_sand: f64,
+    /// Time-integration scheme of the transport chain.
+    pub scheme: Scheme,
+    /// Step-size policy.
+    pub policy: StepPolicy,
+    /// Sand influx through an open x inlet, kg m⁻¹ s⁻¹ (ignored on a periodic x).
+    pub influx: f64,
+    /// Control of the stiff short modes: when `Some(f)`, the shear perturbation is low-passed
+    /// at `f` times the flat bed's neutral wavelength ([`Filter::Cutoff`], order 16), replacing
+    /// `shear.filter`; `None` keeps `shear.filter` as given. Default `Some(0.7)`: the factor is
+    /// 0.998 at the neutral wavelength, so the unstable band is untouched, while the decaying
+    /// modes shorter than 0.7 λc no longer limit the step (`docs/time_stepping.md`).
+    pub filter_fraction: Option<f64>,
+}
+
+/// Order of the standard model's shear low-pass ([`Filter::Cutoff`]).
+pub const FILTER_ORDER: f64 = 16.0;
+
+impl Default for StandardParams {
+    fn default() -> Self {
+        StandardParams {
+            u_star: 0.45,
+            separation: SeparationParams::default(),
+            shear: ShearParams::default(),
+            saltation: SaltationParams::default(),
+            avalanche: AvalancheParams::default(),
+            rho_sand: RHO_SAND,
+            scheme: Scheme::SspRk3,
+            policy: StepPolicy::default(),
+            influx: 0.0,
+            filter_fraction: Some(0.7),
+        }
+    }
+}
+
+/// The step-size estimate of the standard model's transport chain on `grid` (from the flat-bed
+/// dispersion relation at `params.u_star`, with the shear filter of `params.shear`).
+///
+/// # Errors
+/// As [`Dispersion::new`] and [`StepEstimate::new`].
+pub fn step_estimate(grid: &Grid, params: &StandardParams) -> Result<StepEstimate, Error> {
+    let shear = shear_params(params)?;
+    let dispersion = Dispersion::new(params.u_star, &shear, &params.saltation, params.rho_sand)?;
+    let filter = shear.filter;
+    let (dx, dy) = (grid.dx(), grid.dy());
+    StepEstimate::new(&dispersion, grid, params.scheme, &params.policy, |k| {
+        filter.factor(k, 0.0, dx, dy)
+    })
+}
+
+/// The standard chain on `grid`: an [`Integrator`] (bubble → shear → saltation, then the
+/// surface update) with the step estimate of [`step_estimate`], followed by avalanches; on an
+/// open x axis a [`ConstantInflux`] of `params.influx`.
+///
+/// ```
+/// use dunefield::standard::{StandardParams, standard_model};
+/// use dunefield::surface::{BoundaryKind, Grid};
+/// use dunefield::State;
+///
+/// let grid = Grid::profile(128, 1.0, BoundaryKind::Periodic)?;
+/// let mut state = State::flat(&grid, 1.0)?.with_hill(64.0, 0.0, 1.0, 10.0)?;
+/// let mut model = standard_model(&grid, &StandardParams::default())?;
+/// model.init(&state)?;
+/// let dt = model.stable_dt(&state).unwrap();
+/// let volume = state.sand_volume();
+/// model.run(&mut state, dt, 5)?;
+/// assert!((state.sand_volume() - volume).abs() < 1e-12 * volume);
+/// # Ok::<(), dunefield::Error>(())
+/// ```
+///
+/// # Errors
+/// Any component's parameter error.
+pub fn standard_model(grid: &Grid, params: &StandardParams) -> Result<Stepper, Error> {
+    let shear = shear_params(params)?;
+    let chain: Vec<Box<dyn Model>> = vec![
+        Box::new(Separation::new(grid, params.separation)?),
+        Box::new(WengFourier::new(grid, shear)?),
+        Box::new(Steady2D::new(grid, params.saltation)?),
+    ];
+    let exner = Exner::new(grid, params.rho_sand)?;
+    let estimate = step_estimate(grid, params)?;
+    let integrator = Integrator::new(grid, chain, exner, params.scheme)?
+        .with_estimate(estimate)
+        .with_stage_relaxation(Box::new(Bouchaud::new(grid, params.avalanche)?));
+    let mut stepper = Stepper::new()
+        .with(integrator)
+        .with(Bouchaud::new(grid, params.avalanche)?);
+    if !grid.x_boundary().is_periodic() {
+        stepper = stepper.with_boundary(ConstantInflux::new(params.influx)?);
+    }
+    Ok(stepper)
+}
+
+/// The shear parameters the standard model uses: `params.shear` with `u_star` set and, for
+/// `filter_fraction = Some(f)`, the low-pass at `f` times the neutral wavelength.
+///
+/// # Errors
+/// [`Error::BadParameter`] for a bad `u_star` or `filter_fraction`, or as [`Dispersion::new`].
+pub fn shear_params(params: &StandardParams) -> Result<ShearParams, Error> {
+    positive("u_star", params.u_star)?;
+    let mut shear = params.shear;
+    shear.u_star = params.u_star;
+    if let Some(f) = params.filter_fraction {
+        positive("filter_fraction", f)?;
+        let unfiltered = ShearParams {
+            filter: Filter::Off,
+            ..shear
+        };
+        let neutral = Dispersion::new(
+            params.u_star,
+            &unfiltered,
+            &params.saltation,
+            params.rho_sand,
+        )?
+        .neutral_wavelength()?;
+        shear.filter = Filter::Cutoff {
+            wavelength: f * neutral,
+            order: FILTER_ORDER,
+        };
+    }
+    Ok(shear)
+}

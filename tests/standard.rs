@@ -1,0 +1,171 @@
+//! The standard chain as a whole: exact ledger of a full step, the linear stability of a flat
+//! bed through the full chain against the dispersion relation, and a smoke run of a field.
+
+use std::f64::consts::PI;
+
+use dunefield::bubble::{Separation, SeparationParams};
+use dunefield::saltation::{SaltationParams, Steady2D, saturated};
+use dunefield::shear::{ShearParams, WengFourier};
+use dunefield::stability::Dispersion;
+use dunefield::standard::{StandardParams, standard_model};
+use dunefield::surface::{BoundaryKind, Grid, RHO_SAND};
+use dunefield::testing::{assert_stepper_ledger_exact, dune_fields};
+use dunefield::{HOUR, Model, State};
+use num_complex::Complex64;
+use proptest::prelude::*;
+
+fn profile_grids() -> impl Strategy<Value = Grid> {
+    (
+        64usize..=160,
+        prop_oneof![Just(0.5), Just(1.0), Just(2.0)],
+        prop_oneof![Just(BoundaryKind::Periodic), Just(BoundaryKind::Open)],
+    )
+        .prop_map(|(nx, dx, bx)| Grid::profile(nx, dx, bx).unwrap())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(24))]
+    /// A full step of the standard model (integrator stages, surface update, avalanches, the
+    /// influx plug-in) changes the sand volume by exactly the ledger, periodic (ΔV = 0) and open
+    /// with influx (ΔV = V_in − V_out): |ΔV − (V_in − V_out)| ≤ 1e-12 V_total.
+    #[test]
+    fn full_step_keeps_the_ledger_exact(
+        state in profile_grids().prop_flat_map(dune_fields),
+        u_star in 0.35f64..0.55,
+        influx in 0.0f64..0.05,
+    ) {
+        let mut state = state;
+        let grid = *state.grid();
+        let params = StandardParams { u_star, influx, ..StandardParams::default() };
+        let mut model = standard_model(&grid, &params).unwrap();
+        model.init(&state).unwrap();
+        let dt = model.stable_dt(&state).unwrap();
+        for _ in 0..3 {
+            let info = assert_stepper_ledger_exact(&mut model, &mut state, dt)?;
+            if grid.x_boundary().is_periodic() {
+                prop_assert_eq!(info.ledger.volume_in, 0.0);
+                prop_assert_eq!(info.ledger.volume_out, 0.0);
+            } else {
+                // The influx entered through the inlet face.
+                let expected = influx * grid.dy() * dt / RHO_SAND;
+                prop_assert!((info.ledger.volume_in - expected).abs() <= 1e-12 * expected + 1e-300);
+            }
+        }
+    }
+}
+
+/// One evaluation of the chain on a flat saturated bed with a 1 mm sinusoid gives
+/// `∂h/∂t = −div q / ρsand`; its projection on the mode is `σ ε`. The dispersion relation is
+/// derived separately (`stability`), from the continuous equations.
+fn chain_sigma(u_star: f64, lambda: f64, dx: f64) -> Complex64 {
+    let n = (8.0 * lambda / dx).round() as usize;
+    let grid = Grid::profile(n, dx, BoundaryKind::Periodic).unwrap();
+    let k = 2.0 * PI / lambda;
+    let eps = 1e-3;
+    let mut s = State::flat(&grid, 1.0).unwrap();
+    for i in 0..n {
+        s.h[[0, i]] += eps * (k * grid.x(i)).cos();
+    }
+    let salt = SaltationParams {
+        entrainment_floor: 0.0,
+        ..SaltationParams::default()
+    };
+    // Warm start of the periodic march at the saturated flux.
+    s.qx.fill(saturated(u_star, &salt).unwrap().q_s);
+    let shear = ShearParams {
+        u_star,
+        ..ShearParams::default()
+    };
+    let mut chain: Vec<Box<dyn Model>> = vec![
+        Box::new(Separation::new(&grid, SeparationParams::default()).unwrap()),
+        Box::new(WengFourier::new(&grid, shear).unwrap()),
+        Box::new(Steady2D::new(&grid, salt).unwrap()),
+    ];
+    for m in chain.iter_mut() {
+        m.step(&mut s, 1.0).unwrap();
+    }
+    assert!(!s.bubble.iter().any(|&b| b), "a 1 mm ripple has no bubble");
+    let mut proj = Complex64::new(0.0, 0.0);
+    for i in 0..n {
+        let dhdt = -(s.qx[[0, i + 1]] - s.qx[[0, i]]) / dx / RHO_SAND;
+        proj += dhdt * Complex64::from_polar(1.0, -k * grid.x(i));
+    }
+    proj * 2.0 / (n as f64) / eps
+}
+
+#[test]
+fn flat_bed_growth_through_the_chain_matches_the_dispersion_relation() {
+    let u = 0.45;
+    let d = Dispersion::new(
+        u,
+        &ShearParams::default(),
+        &SaltationParams::default(),
+        RHO_SAND,
+    )
+    .unwrap();
+    let dx = 0.25;
+    // Long waves grow, short ones decay.
+    assert!(chain_sigma(u, 40.0, dx).re > 0.0);
+    assert!(chain_sigma(u, 6.0, dx).re < 0.0);
+    // Migration speed within 1 %, growth rate within 10 % over the growing band (the chain
+    // converges to σ at first order in dx: see docs/time_stepping.md).
+    for lambda in [20.0, 40.0, 100.0] {
+        let k = 2.0 * PI / lambda;
+        let (num, theory) = (chain_sigma(u, lambda, dx), d.sigma(k));
+        assert!(
+            (num.im / theory.im - 1.0).abs() < 0.01,
+            "λ = {lambda}: {num} vs {theory}"
+        );
+        assert!(
+            (num.re / theory.re - 1.0).abs() < 0.10,
+            "λ = {lambda}: {num} vs {theory}"
+        );
+    }
+    // The neutral wavelength of the chain (first growing λ on a 0.25 m scan) lies within 5 %
+    // of the dispersion relation's.
+    let neutral = d.neutral_wavelength().unwrap();
+    let mut lambda = 0.8 * neutral;
+    while chain_sigma(u, lambda, dx).re <= 0.0 {
+        lambda += 0.25;
+        assert!(lambda < 2.0 * neutral, "no neutral wavelength found");
+    }
+    assert!(
+        (lambda / neutral - 1.0).abs() < 0.05,
+        "chain neutral {lambda} vs {neutral}"
+    );
+}
+
+#[test]
+fn smoke_run_of_a_small_field_stays_finite_with_an_exact_ledger_and_slip_faces_at_repose() {
+    let grid = Grid::profile(200, 1.0, BoundaryKind::Periodic).unwrap();
+    let mut state = State::flat(&grid, 0.5)
+        .unwrap()
+        .with_random_hills(6, 1.5, 8.0, 11)
+        .unwrap();
+    let params = StandardParams::default();
+    let mut model = standard_model(&grid, &params).unwrap();
+    model.init(&state).unwrap();
+    let dt = model.stable_dt(&state).unwrap();
+    assert!(dt >= 3.0 * HOUR, "step {dt} s");
+    let v0 = state.sand_volume();
+    let tan_repose = params.avalanche.repose_angle_deg.to_radians().tan();
+    for _ in 0..2000 {
+        model.step(&mut state, dt).unwrap();
+    }
+    assert!(state.h.iter().all(|h| h.is_finite()));
+    assert!(((state.sand_volume() - v0) / v0).abs() < 1e-12);
+    // Slopes (cell to cell, where there is sand) do not exceed the angle of repose beyond
+    // the avalanche tolerance.
+    let h = state.h.row(0);
+    let mut steepest: f64 = 0.0;
+    for i in 0..grid.nx() {
+        let j = (i + 1) % grid.nx();
+        steepest = steepest.max((h[i] - h[j]).abs() / grid.dx());
+    }
+    assert!(steepest <= tan_repose + 2e-3, "steepest slope {steepest}");
+    // Dunes with slip faces formed: some cell-to-cell drop is close to the angle of repose.
+    assert!(
+        steepest > 0.9 * tan_repose,
+        "no slip face: steepest {steepest}"
+    );
+}
