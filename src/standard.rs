@@ -18,7 +18,7 @@ use crate::saltation::{SaltationParams, Steady2D};
 use crate::shear::{Filter, ShearParams, WengFourier};
 use crate::stability::Dispersion;
 use crate::stepper::Stepper;
-use crate::surface::{Exner, Grid, RHO_SAND};
+use crate::surface::{Exner, Grid, RHO_SAND, State};
 
 /// Parameters of the standard model; `Default` gives the paper's set-up at u* = 0.45 m s⁻¹.
 #[derive(Debug, Clone, PartialEq)]
@@ -43,10 +43,12 @@ pub struct StandardParams {
     pub influx: f64,
     /// Control of the stiff short modes: when `Some(f)`, the shear perturbation is low-passed
     /// at `f` times the flat bed's neutral wavelength ([`Filter::Cutoff`], order 16), replacing
-    /// `shear.filter`; `None` keeps `shear.filter` as given. Default `Some(0.7)`: the factor is
-    /// 0.998 at the neutral wavelength, so the unstable band is untouched, while the decaying
-    /// modes shorter than 0.7 λc no longer limit the step (`docs/time_stepping.md`).
+    /// `shear.filter`; `None` keeps `shear.filter` as given. Default `Some(0.75)`: the factor is
+    /// 0.993 at the neutral wavelength, so the unstable band is untouched, while the decaying
+    /// modes shorter than 0.75 λc no longer limit the step (`docs/time_stepping.md`).
     pub filter_fraction: Option<f64>,
+    /// Allows fixed steps above the stable estimate (tests and experiments only).
+    pub allow_unstable: bool,
 }
 
 /// Order of the standard model's shear low-pass ([`Filter::Cutoff`]).
@@ -64,7 +66,8 @@ impl Default for StandardParams {
             scheme: Scheme::SspRk3,
             policy: StepPolicy::default(),
             influx: 0.0,
-            filter_fraction: Some(0.7),
+            filter_fraction: Some(0.75),
+            allow_unstable: false,
         }
     }
 }
@@ -117,6 +120,7 @@ pub fn standard_model(grid: &Grid, params: &StandardParams) -> Result<Stepper, E
     let estimate = step_estimate(grid, params)?;
     let integrator = Integrator::new(grid, chain, exner, params.scheme)?
         .with_estimate(estimate)
+        .allow_unstable(params.allow_unstable)
         .with_stage_relaxation(Box::new(Bouchaud::new(grid, params.avalanche)?));
     let mut stepper = Stepper::new()
         .with(integrator)
@@ -155,4 +159,76 @@ pub fn shear_params(params: &StandardParams) -> Result<ShearParams, Error> {
         };
     }
     Ok(shear)
+}
+
+/// What [`measure_mode`] measured: the mode's σ through the full model, and the set-up.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ModeResponse {
+    /// Measured `σ` (s⁻¹): `Re` the growth rate, `−Im / k` the migration speed.
+    pub sigma: num_complex::Complex64,
+    /// The wavelength used (a whole number of cells per box), m.
+    pub wavelength: f64,
+    /// Steps taken.
+    pub steps: usize,
+}
+
+/// Runs the standard model (`params`, but without the entrainment floor) on a flat bed in
+/// saturated transport disturbed by a sinusoid of `amplitude` (m) and wavelength close to
+/// `wavelength` (m; rounded so that four wavelengths fill a periodic box of cells of `dx`), for
+/// `steps` steps of `dt` (s), and measures the mode's `σ` from the growth and phase of its
+/// Fourier coefficient, step by step. The reference problem of the time-stepping analysis
+/// (`docs/time_stepping.md`), shipped so that tests and users measure the same thing.
+///
+/// # Errors
+/// Any error of the model; [`Error::BadParameter`] for a non-positive argument.
+pub fn measure_mode(
+    params: &StandardParams,
+    wavelength: f64,
+    dx: f64,
+    amplitude: f64,
+    dt: f64,
+    steps: usize,
+) -> Result<ModeResponse, Error> {
+    use num_complex::Complex64;
+    positive("wavelength", wavelength)?;
+    positive("amplitude", amplitude)?;
+    let per_wave = (wavelength / dx).round().max(4.0) as usize;
+    let nx = 4 * per_wave;
+    let grid = Grid::profile(nx, dx, crate::surface::BoundaryKind::Periodic)?;
+    let lambda = per_wave as f64 * dx;
+    let k = 2.0 * std::f64::consts::PI / lambda;
+    let mut state = State::flat(&grid, 2.0)?;
+    for i in 0..nx {
+        state.h[[0, i]] += amplitude * (k * grid.x(i)).cos();
+    }
+    let params = StandardParams {
+        saltation: SaltationParams {
+            entrainment_floor: 0.0,
+            ..params.saltation
+        },
+        ..params.clone()
+    };
+    state
+        .qx
+        .fill(crate::saltation::saturated(params.u_star, &params.saltation)?.q_s);
+    let mut model = standard_model(&grid, &params)?;
+    model.init(&state)?;
+    let project = |s: &State| -> Complex64 {
+        (0..nx)
+            .map(|i| s.h[[0, i]] * Complex64::from_polar(1.0, -k * grid.x(i)))
+            .sum()
+    };
+    let mut before = project(&state);
+    let mut log_sum = Complex64::new(0.0, 0.0);
+    for _ in 0..steps {
+        model.step(&mut state, dt)?;
+        let after = project(&state);
+        log_sum += (after / before).ln();
+        before = after;
+    }
+    Ok(ModeResponse {
+        sigma: log_sum / (steps as f64 * dt),
+        wavelength: lambda,
+        steps,
+    })
 }
