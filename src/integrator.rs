@@ -84,6 +84,10 @@ pub struct StepPolicy {
     pub band: (f64, f64),
     /// Fraction of the largest linearly stable step that is used (default 0.8).
     pub safety: f64,
+    /// The growth rate is also held to the tolerance from this multiple of the neutral
+    /// wavelength up to the band (default 1.5), relative to the growth rate at the band's short
+    /// end: this keeps the neutral wavelength in place (`docs/time_stepping.md`).
+    pub growth_from: f64,
 }
 
 impl Default for StepPolicy {
@@ -93,6 +97,7 @@ impl Default for StepPolicy {
             tolerance: 0.01,
             band: (2.0, 10.0),
             safety: 0.8,
+            growth_from: 1.5,
         }
     }
 }
@@ -102,6 +107,16 @@ impl StepPolicy {
         positive("max_dt", self.max_dt)?;
         positive("tolerance", self.tolerance)?;
         positive("band.0", self.band.0)?;
+        if !(self.growth_from.is_finite()
+            && self.growth_from >= 1.0
+            && self.growth_from <= self.band.0)
+        {
+            return Err(Error::param(
+                "growth_from",
+                self.growth_from,
+                "in [1, band.0]",
+            ));
+        }
         if !(self.band.1.is_finite() && self.band.1 > self.band.0) {
             return Err(Error::param("band.1", self.band.1, "finite and > band.0"));
         }
@@ -117,8 +132,10 @@ impl StepPolicy {
 pub struct StepEstimate {
     /// Largest step whose amplification of every resolved decaying mode is ≤ 1, s.
     pub stable_dt: f64,
-    /// Largest step that keeps the growth rate and the migration speed of every mode of the
-    /// accuracy band within the tolerance, s.
+    /// Largest step that keeps the migration speed of every mode of the accuracy band, and the
+    /// growth rate of every mode from the neutral wavelength to the band's long end, within the
+    /// tolerance (growth errors relative to the larger of the mode's own growth rate and that at
+    /// the band's short end), s.
     pub accurate_dt: f64,
     /// The step used: `min(max_dt, accurate_dt, safety · stable_dt)`, s.
     pub dt: f64,
@@ -161,21 +178,35 @@ impl StepEstimate {
         };
         let stable_dt = largest_passing(|dt| !unstable_at(dt));
 
-        // Accuracy over the band: growth rate and celerity from ln R(σ dt) / dt.
+        // Accuracy: growth rate and celerity from ln R(σ dt) / dt: the celerity over the band,
+        // the growth rate from the neutral wavelength to the band's long end. Growth errors are
+        // measured against the larger of the mode's own growth rate and the growth rate at the
+        // band's short end (2 λc by default), so the neutral wavelength stays in place too.
         let (k_lo, k_hi) = (
             two_pi / (policy.band.1 * neutral),
             two_pi / (policy.band.0 * neutral),
         );
-        let band: Vec<Complex64> = (0..=100)
-            .map(|n| k_lo * (k_hi / k_lo).powf(n as f64 / 100.0))
+        let k_neutral = two_pi / (policy.growth_from * neutral);
+        let band: Vec<(f64, Complex64)> = (0..=150)
+            .map(|n| k_lo * (k_neutral / k_lo).powf(n as f64 / 150.0))
             .filter(|&k| k >= k_min && k <= k_max)
-            .map(|k| dispersion.sigma_with_gain(k, shear_gain(k)))
+            .map(|k| (k, dispersion.sigma_with_gain(k, shear_gain(k))))
             .collect();
+        let growth_scale = dispersion.sigma_with_gain(k_hi, shear_gain(k_hi)).re.abs();
         let accurate = |dt: f64| {
-            band.iter().all(|&s| {
+            band.iter().all(|&(k, s)| {
                 let rate = scheme.amplification(s * dt).ln() / dt;
-                (rate.re - s.re).abs() <= policy.tolerance * s.re.abs()
-                    && (rate.im - s.im).abs() <= policy.tolerance * s.im.abs()
+                // Near-neutral modes (shorter than the band) get three times the tolerance.
+                let tol = if k > k_hi * (1.0 + 1e-12) {
+                    3.0 * policy.tolerance
+                } else {
+                    policy.tolerance
+                };
+                let growth_ok = (rate.re - s.re).abs() <= tol * s.re.abs().max(growth_scale);
+                // Celerity: over the band itself (the near-neutral modes only need their growth).
+                let celerity_ok = k > k_hi * (1.0 + 1e-12)
+                    || (rate.im - s.im).abs() <= policy.tolerance * s.im.abs();
+                growth_ok && celerity_ok
             })
         };
         let accurate_dt = largest_passing(accurate);

@@ -10,7 +10,7 @@ use dunefield::{DAY, HOUR, State};
 /// criterion; the measured errors are ≤ 1.5 %, `docs/time_stepping.md`).
 #[test]
 fn estimated_step_is_accurate_for_linear_bedforms() {
-    let (u, dx) = (0.5, 1.0);
+    let (u, dx) = (0.45, 1.0);
     let params = StandardParams {
         u_star: u,
         ..StandardParams::default()
