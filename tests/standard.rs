@@ -169,3 +169,84 @@ fn smoke_run_of_a_small_field_stays_finite_with_an_exact_ledger_and_slip_faces_a
         "no slip face: steepest {steepest}"
     );
 }
+
+/// Centre of mass of the sand along x (m), unwrapped around `reference` on a periodic profile.
+fn centroid(state: &State, reference: f64) -> f64 {
+    let g = state.grid();
+    let l = g.length_x();
+    let (mut m, mut mx) = (0.0, 0.0);
+    for i in 0..g.nx() {
+        let w = state.h[[0, i]] - state.ground[[0, i]];
+        let mut x = g.x(i);
+        x -= l * ((x - reference) / l).round();
+        m += w;
+        mx += w * x;
+    }
+    mx / m
+}
+
+/// A dune of fixed shape migrates with `v = (q_brink − q_foot) / (ρsand (h_brink − h_foot))`:
+/// all sand crossing the brink is deposited on the slip face, which advances by that volume.
+/// Here the dune sits on bare ground (`q_foot = 0`, `h_foot = 0`); `v` is measured from the
+/// displacement of the dune's centre of mass, which is exact for a shape-preserving dune.
+#[test]
+fn steady_dune_migrates_with_the_flux_over_its_brink() {
+    let grid = Grid::profile(300, 1.0, BoundaryKind::Periodic).unwrap();
+    let mut state = State::flat(&grid, 0.0)
+        .unwrap()
+        .with_hill(100.0, 0.0, 3.0, 15.0)
+        .unwrap();
+    let params = StandardParams::default();
+    let mut model = standard_model(&grid, &params).unwrap();
+    model.init(&state).unwrap();
+    let dt = model.stable_dt(&state).unwrap();
+    // Reach a steady shape (about half a year), then measure over 40 days.
+    model.run_until(&mut state, 1.0 * dunefield::YEAR).unwrap();
+    let steps = (40.0 * dunefield::DAY / dt).round() as usize;
+    let x0 = centroid(&state, 150.0);
+    let mut predicted = 0.0;
+    for _ in 0..steps {
+        model.step(&mut state, dt).unwrap();
+        let first = (0..grid.nx())
+            .find(|&i| state.bubble[[0, i]] && !state.bubble[[0, (i + grid.nx() - 1) % grid.nx()]])
+            .expect("the dune has a bubble");
+        let brink = (first + grid.nx() - 1) % grid.nx();
+        let q_brink = state.qx[[0, first]];
+        // Height at the brink face, interpolated between the cells on either side of it.
+        let h_brink = 0.5 * (state.h[[0, brink]] + state.h[[0, first]]) - state.ground[[0, first]];
+        predicted += q_brink / (RHO_SAND * h_brink) / steps as f64;
+    }
+    let measured = (centroid(&state, x0) - x0) / (steps as f64 * dt);
+    eprintln!("migration: measured {measured:.4e} m/s, from the brink flux {predicted:.4e} m/s");
+    assert!(
+        (measured / predicted - 1.0).abs() < 0.03,
+        "measured {measured} vs {predicted}"
+    );
+}
+
+/// The entrainment floor (DESIGN §2.3) only restarts transport where no sand arrives; a dune's
+/// migration and height after a few months change by less than 2 % when it changes tenfold.
+#[test]
+fn entrainment_floor_changes_a_dune_by_less_than_two_percent_per_decade() {
+    let run = |floor: f64| {
+        let grid = Grid::profile(300, 1.0, BoundaryKind::Periodic).unwrap();
+        let mut state = State::flat(&grid, 0.0)
+            .unwrap()
+            .with_hill(100.0, 0.0, 3.0, 15.0)
+            .unwrap();
+        let mut params = StandardParams::default();
+        params.saltation.entrainment_floor = floor;
+        let mut model = standard_model(&grid, &params).unwrap();
+        model.init(&state).unwrap();
+        model.run_until(&mut state, 0.25 * dunefield::YEAR).unwrap();
+        let height = state.h.iter().cloned().fold(0.0, f64::max);
+        (centroid(&state, 100.0) - 100.0, height)
+    };
+    let (d3, h3) = run(1e-3);
+    for floor in [1e-4, 1e-2] {
+        let (d, h) = run(floor);
+        eprintln!("floor {floor:e}: moved {d:.3} m (vs {d3:.3}), height {h:.3} m (vs {h3:.3})");
+        assert!((d / d3 - 1.0).abs() < 0.02, "floor {floor}: {d} vs {d3}");
+        assert!((h / h3 - 1.0).abs() < 0.02, "floor {floor}: {h} vs {h3}");
+    }
+}
