@@ -43,9 +43,27 @@
 //!   `dx/l_s`, including `dx > l_s` where a first-order upwind march is wrong by O(dx/l_s).
 //! * **Lateral coupling** (2-D): the y face fluxes are upwind by flux-vector splitting,
 //!   `qy = ρ̄_below max(uy_below, 0) + ρ̄_above min(uy_above, 0)` with ρ̄ the cell means. A
-//!   cell's lateral loss `ρ|uy|/dy` enters `c1`, its lateral gain from its neighbours enters
-//!   `c0`; the cells of a column are solved by symmetric Gauss–Seidel sweeps until the means
-//!   stop changing (one sweep when nothing moves laterally).
+//!   cell's lateral loss `ρ|uy|/dy` enters `c1` (exactly integrated, implicit in the cell), its
+//!   lateral gain `c0` from its neighbours couples the cells of a column: `ρ̄_j = F_j(c0_j)`,
+//!   `c0_j = (ρ̄_{j−1} max(uy_{j−1}, 0) − ρ̄_{j+1} min(uy_{j+1}, 0))/dy`. This implicit system
+//!   is solved *linearly implicitly*: each cell is integrated once with the gain `c0*` of
+//!   the upwind column's means (the inlet densities in the first column), together with the
+//!   closed-form derivatives `∂ρ̄/∂c0`, `∂q/∂c0`; the means then follow from one (cyclic)
+//!   tridiagonal solve of the system linearised about `c0*`, and the outgoing flux from its
+//!   linearisation. One cell integration per cell and call, no iteration. The system matrix
+//!   has unit diagonal and off-diagonal column sums `(∂ρ̄/∂c0)_nb |uy|/dy`; with
+//!   `∂ρ̄/∂c0 ≤ min(dx/(2ux), dy/|uy|)` in cells that do not grow, it is diagonally dominant
+//!   (an M-matrix: unique, non-negative means) when `|uy|/ux · dx/dy ≤ 2` — the resolution
+//!   condition of the lateral coupling. Beyond it (grains crossing more than a cell
+//!   sideways per cell downwind) the solve is still carried out and its means clamped at
+//!   ≥ 0, but lateral transport is then under-resolved and the grid should be refined in x.
+//!   The result is
+//!   exact where `F` is affine in the gain (transit without saturation, pure lateral
+//!   transport) and differs from the fully implicit solution by `O((c0 − c0*)²)` elsewhere —
+//!   second order in the change from one column to the next (≈ 10⁻⁶ relative on the bench
+//!   field of smooth hills). A purely explicit lag of the gain (no linearised solve) would
+//!   instead slow the lateral drift by the factor `1/(1 + |uy| dx/(ux dy))` — an O(1) error
+//!   at fixed cell aspect ratio — which is why it is not used.
 //! * **Bubbles and stopped grains**: the equations are not solved in a bubble cell nor where
 //!   the grains stop; the flux out of such a cell is zero, so everything entering it deposits
 //!   there (avalanches then carry it down the slip face).

@@ -66,6 +66,74 @@ pub(super) fn riccati(c0: f64, c1: f64, c2: f64, rho0: f64, t: f64) -> (f64, f64
     (end.max(0.0), integral.max(0.0))
 }
 
+/// `d/dλ (1 − e^{−λ t})/λ`, given `e = e^{−λ t}` and `h = (1 − e)/λ`; stable as `λ → 0`.
+fn d_one_minus_exp_over(lambda: f64, t: f64, e: f64, h: f64) -> f64 {
+    let z = lambda * t;
+    if z < 1e-3 {
+        t * t * (-0.5 + z / 3.0 - z * z / 8.0)
+    } else {
+        (t * e - h) / lambda
+    }
+}
+
+/// The value at `t` and the integral of [`riccati`] (first two entries) with their
+/// derivatives with respect to the gain `c0` (last two): `[ρ(t), ∫ρ, ∂ρ(t)/∂c0, ∂∫ρ/∂c0]`.
+pub(super) fn riccati_d(c0: f64, c1: f64, c2: f64, rho0: f64, t: f64) -> [f64; 4] {
+    if c2 == 0.0 || (c0 == 0.0 && rho0 == 0.0) {
+        // Linear in c0 (c2 = 0), or the zero fixed point, whose response to a small gain is
+        // that of the linearised equation ρ' = c0 + c1 ρ.
+        let (end, integral) = riccati(c0, c1, c2, rho0, t);
+        return [end, integral, phi1(c1, t), phi2(c1, t)];
+    }
+    let lambda = (c1 * c1 + 4.0 * c0 * c2).sqrt();
+    if lambda * t < 1e-6 {
+        // λ ∝ sqrt(c0) here (c1 ≈ 0, c0 ≈ 0): the closed-form derivative is 0·∞.
+        return riccati_fd(
+            |g| riccati(g, c1, c2, rho0, t),
+            c0,
+            rho0 / t + c1.abs() * rho0,
+        );
+    }
+    let plus = if c1 >= 0.0 {
+        (c1 + lambda) / (2.0 * c2)
+    } else {
+        2.0 * c0 / (lambda - c1)
+    };
+    let y0 = rho0 - plus;
+    let h = one_minus_exp_over(lambda, t);
+    let e = (-lambda * t).exp();
+    let denom = 1.0 + c2 * y0 * h;
+    let end = plus + y0 * e / denom;
+    let integral = plus * t + (c2 * y0 * h).ln_1p() / c2;
+    // ρ+ is a root of c2 ρ² − c1 ρ − c0, so ∂ρ+/∂c0 = 1/(2 c2 ρ+ − c1) = 1/λ; ∂λ/∂c0 = 2c2/λ.
+    let d_lambda = 2.0 * c2 / lambda;
+    let d_plus = 1.0 / lambda;
+    let d_y0 = -d_plus;
+    let d_h = d_one_minus_exp_over(lambda, t, e, h) * d_lambda;
+    let d_e = -t * e * d_lambda;
+    let d_c2y0h = c2 * (d_y0 * h + y0 * d_h);
+    let d_end = d_plus + (d_y0 * e + y0 * d_e) / denom - y0 * e * d_c2y0h / (denom * denom);
+    let d_integral = d_plus * t + d_c2y0h / (c2 * denom);
+    [end.max(0.0), integral.max(0.0), d_end, d_integral]
+}
+
+/// `[value, integral, ∂value/∂c0, ∂integral/∂c0]` of a cell map `f(c0)` by a one-sided
+/// difference (forward, so that `c0 ≥ 0` stays valid) with a step relative to `scale`
+/// (a gain, kg m⁻² s⁻¹, typical of the cell).
+fn riccati_fd(f: impl Fn(f64) -> (f64, f64), c0: f64, scale: f64) -> [f64; 4] {
+    let (end, integral) = f(c0);
+    let step = 1e-7 * (c0 + scale).max(f64::MIN_POSITIVE.sqrt());
+    let (e1, i1) = f(c0 + step);
+    [end, integral, (e1 - end) / step, (i1 - integral) / step]
+}
+
+/// [`bare`] with its derivatives with respect to `c0`, as [`riccati_d`] (by a difference:
+/// the branch switch makes the closed form piecewise).
+pub(super) fn bare_d(c0: f64, k: f64, a: f64, b: f64, rho0: f64, t: f64) -> [f64; 4] {
+    let scale = (k + a) * (a / b).max(rho0);
+    riccati_fd(|g| bare(g, k, a, b, rho0, t), c0, scale)
+}
+
 /// As [`riccati`] for a cell on bare ground with `a > 0` (erosion possible but no sand to
 /// erode): `ρ' = c0 − k ρ + min(0, a ρ − b ρ²)`, i.e. the linear transit branch below
 /// `ρs = a/b` and the full Riccati branch above it. The solution crosses `ρs` at most once
@@ -168,6 +236,49 @@ mod tests {
                 "{c0} {c1} {c2} {r0}: {integral} vs {ri}"
             );
         }
+    }
+
+    #[test]
+    fn gain_derivatives_match_central_differences_of_the_closed_form() {
+        // ∂/∂c0 of the value and the integral, against a central difference of `riccati`
+        // (a derivation independent of the closed-form derivative), including the zero fixed
+        // point (one-sided there, c0 ≥ 0) and the linear case.
+        for &(c0, c1, c2, r0, t) in &[
+            (0.0, 6.0, 400.0, 0.001, 0.5),
+            (0.01, 6.0, 400.0, 0.0, 2.0),
+            (0.02, -3.0, 400.0, 0.01, 1.0),
+            (0.001, -1.5, 450.0, 0.02, 0.1),
+            (0.003, -0.5, 0.0, 0.01, 4.0),
+            (0.0, -0.2, 450.0, 0.0, 0.3),
+            (0.05, 1e-4, 450.0, 0.02, 1e-3),
+        ] {
+            let [end, integral, de, di] = riccati_d(c0, c1, c2, r0, t);
+            let (e0, i0) = riccati(c0, c1, c2, r0, t);
+            assert_eq!((end, integral), (e0, i0));
+            let step = 1e-6 * (c0 + 1e-3);
+            let (lo, hi) = if c0 >= step {
+                (c0 - step, c0 + step)
+            } else {
+                (c0, c0 + step)
+            };
+            let (el, il) = riccati(lo, c1, c2, r0, t);
+            let (eh, ih) = riccati(hi, c1, c2, r0, t);
+            let (fe, fi) = ((eh - el) / (hi - lo), (ih - il) / (hi - lo));
+            assert!(
+                (de - fe).abs() <= 1e-5 * fe.abs().max(1e-3 * t),
+                "{c0} {c1}: {de} vs {fe}"
+            );
+            assert!(
+                (di - fi).abs() <= 1e-5 * fi.abs().max(1e-3 * t * t),
+                "{c0} {c1}: {di} vs {fi}"
+            );
+        }
+        // Bare ground, across the branch switch.
+        let [_, _, de, di] = bare_d(0.2, 2.0, 6.0, 400.0, 0.0, 1.5);
+        let (el, il) = bare(0.2 - 1e-6, 2.0, 6.0, 400.0, 0.0, 1.5);
+        let (eh, ih) = bare(0.2 + 1e-6, 2.0, 6.0, 400.0, 0.0, 1.5);
+        assert!((de - (eh - el) / 2e-6).abs() <= 1e-4 * de.abs());
+        assert!((di - (ih - il) / 2e-6).abs() <= 1e-4 * di.abs());
     }
 
     #[test]

@@ -2,6 +2,13 @@
 
 use super::SaltationParams;
 
+/// `|(x, y)|` without the overflow guard of `hypot` (several times faster; the arguments here
+/// are velocities, slopes and stresses of order one, far from overflow).
+#[inline]
+pub(super) fn norm(x: f64, y: f64) -> f64 {
+    (x * x + y * y).sqrt()
+}
+
 /// Constants of the grain balance, computed once from the parameters.
 #[derive(Debug, Clone, Copy)]
 pub(super) struct GrainBalance {
@@ -33,9 +40,9 @@ impl GrainBalance {
 
     /// Φ(u) = (A/3)|v − u|³ + s|u| + G·u, whose minimiser is the grain velocity.
     fn phi(&self, v: [f64; 2], big_g: [f64; 2], u: [f64; 2]) -> f64 {
-        let w = (v[0] - u[0]).hypot(v[1] - u[1]);
+        let w = norm(v[0] - u[0], v[1] - u[1]);
         self.drag / 3.0 * w * w * w
-            + self.friction * u[0].hypot(u[1])
+            + self.friction * norm(u[0], u[1])
             + big_g[0] * u[0]
             + big_g[1] * u[1]
     }
@@ -43,7 +50,7 @@ impl GrainBalance {
     /// The grain velocity (m s⁻¹) for shear stress `(tx, ty)` (Pa) and surface slope
     /// `(sx, sy)` (–). See [`grain_velocity`].
     pub fn solve(&self, tx: f64, ty: f64, sx: f64, sy: f64) -> [f64; 2] {
-        let tau = tx.hypot(ty);
+        let tau = norm(tx, ty);
         let (ex, ey) = if tau > 0.0 {
             (tx / tau, ty / tau)
         } else {
@@ -55,7 +62,7 @@ impl GrainBalance {
         let (a, s) = (self.drag, self.friction);
         // Subgradient of Φ at u = 0 contains 0: the grains stop.
         let p = [a * veff * v[0] - big_g[0], a * veff * v[1] - big_g[1]];
-        let pn = p[0].hypot(p[1]);
+        let pn = norm(p[0], p[1]);
         if pn <= s || !pn.is_finite() {
             return [0.0, 0.0];
         }
@@ -63,7 +70,7 @@ impl GrainBalance {
         // Exact solution when u is known to be along e0: A w|w| = s e0 + G.
         let along = |e: [f64; 2]| {
             let r = [(s * e[0] + big_g[0]) / a, (s * e[1] + big_g[1]) / a];
-            let rn = r[0].hypot(r[1]);
+            let rn = norm(r[0], r[1]);
             if rn > 0.0 {
                 let k = 1.0 / rn.sqrt();
                 [v[0] - r[0] * k, v[1] - r[1] * k]
@@ -82,15 +89,15 @@ impl GrainBalance {
         }
         let scale = s + a * veff * veff;
         for _ in 0..NEWTON_ITERATIONS {
-            let un = u[0].hypot(u[1]);
+            let un = norm(u[0], u[1]);
             let w = [v[0] - u[0], v[1] - u[1]];
-            let wn = w[0].hypot(w[1]);
+            let wn = norm(w[0], w[1]);
             let uh = [u[0] / un, u[1] / un];
             let grad = [
                 -a * w[0] * wn + s * uh[0] + big_g[0],
                 -a * w[1] * wn + s * uh[1] + big_g[1],
             ];
-            let gn = grad[0].hypot(grad[1]);
+            let gn = norm(grad[0], grad[1]);
             if gn <= 1e-15 * scale {
                 break;
             }

@@ -3,8 +3,8 @@
 use ndarray::Array2;
 
 use super::SaltationParams;
-use super::cell::{bare, riccati};
-use super::grain::GrainBalance;
+use super::cell::{bare, bare_d, riccati, riccati_d};
+use super::grain::{GrainBalance, norm};
 use crate::error::Error;
 use crate::model::{Field, Model, StepInfo};
 use crate::surface::{Grid, State};
@@ -13,11 +13,6 @@ use crate::surface::{Grid, State};
 /// residual is `max_j |q_out − q_in| / max(q_max, PERIODIC_FLUX_SCALE)`, so a field whose flux
 /// dies out (below threshold) converges instead of chasing relative changes of vanishing fluxes.
 pub const PERIODIC_FLUX_SCALE: f64 = 1e-3;
-
-/// Most symmetric Gauss–Seidel sweeps of the lateral coupling in one column.
-const LATERAL_SWEEPS: usize = 1000;
-/// Relative change of the column's densities at which the lateral sweeps stop.
-const LATERAL_TOLERANCE: f64 = 1e-14;
 
 /// Cell kinds of the march.
 const BLOCKED: u8 = 0;
@@ -80,6 +75,62 @@ pub struct Steady2D {
     /// Whether lateral transport couples cells (false on a single periodic row, where a cell
     /// exchanges sand only with itself).
     lateral: bool,
+    /// Column scratch (length ny) of the linearised lateral solve.
+    column: Column,
+}
+
+/// Per-column scratch of the linearised lateral coupling, allocated in [`Steady2D::new`].
+#[derive(Debug, Clone)]
+struct Column {
+    /// Linearisation gain `c0*` of each cell, kg m⁻² s⁻¹.
+    gain: Vec<f64>,
+    /// Outgoing face flux at `c0*` and its derivative in `c0` (kg m⁻¹ s⁻¹, m).
+    end: Vec<f64>,
+    d_end: Vec<f64>,
+    /// Sub- and super-diagonal of the (cyclic) tridiagonal system for the cell means.
+    lo: Vec<f64>,
+    up: Vec<f64>,
+    /// Right-hand side in, solution (the cell means) out.
+    x: Vec<f64>,
+    /// Elimination scratch.
+    cp: Vec<f64>,
+    bb: Vec<f64>,
+    z: Vec<f64>,
+}
+
+impl Column {
+    fn new(ny: usize) -> Self {
+        let v = || vec![0.0; ny];
+        Column {
+            gain: v(),
+            end: v(),
+            d_end: v(),
+            lo: v(),
+            up: v(),
+            x: v(),
+            cp: v(),
+            bb: v(),
+            z: v(),
+        }
+    }
+}
+
+/// Thomas elimination of `lo[j] x[j−1] + bb[j] x[j] + up[j] x[j+1] = x[j]` (no corner terms,
+/// `lo[0]` and `up[n−1]` ignored), in place in `x`. Stable without pivoting for the diagonally
+/// dominant systems here.
+fn thomas(lo: &[f64], bb: &[f64], up: &[f64], x: &mut [f64], cp: &mut [f64]) {
+    let n = x.len();
+    let mut den = bb[0];
+    cp[0] = up[0] / den;
+    x[0] /= den;
+    for j in 1..n {
+        den = bb[j] - lo[j] * cp[j - 1];
+        cp[j] = up[j] / den;
+        x[j] = (x[j] - lo[j] * x[j - 1]) / den;
+    }
+    for j in (0..n - 1).rev() {
+        x[j] -= cp[j] * x[j + 1];
+    }
 }
 
 impl Steady2D {
@@ -98,6 +149,7 @@ impl Steady2D {
             a: Array2::zeros(grid.shape()),
             b: Array2::zeros(grid.shape()),
             lateral: !(grid.ny() == 1 && grid.y_boundary().is_periodic()),
+            column: Column::new(grid.ny()),
         })
     }
 
@@ -120,8 +172,8 @@ impl Steady2D {
     /// # Errors
     /// [`Error::GridMismatch`], [`Error::ShapeMismatch`], [`Error::NonFinite`] for a
     /// non-finite `h`, `ground`, `tau_x`, `tau_y` or `inflow`, [`Error::BadParameter`] for a
-    /// negative `inflow`, [`Error::NotConverged`] if the periodic iteration (or a column's
-    /// lateral sweeps) did not converge — the fluxes of the last pass are then in `state`.
+    /// negative `inflow`, [`Error::NotConverged`] if the periodic iteration did not converge —
+    /// the fluxes of the last pass are then in `state`.
     pub fn flux_into(&mut self, state: &mut State) -> Result<StepInfo, Error> {
         self.grid.ensure_same(state.grid())?;
         state.check_shapes()?;
@@ -144,7 +196,7 @@ impl Steady2D {
                 }
                 state.qx[[j, 0]] = q;
             }
-            self.march(state, false)?;
+            self.march(state);
             info.iterations = 1;
         } else {
             // Warm start from the previous inlet flux.
@@ -157,14 +209,13 @@ impl Steady2D {
             let mut residual = f64::INFINITY;
             let mut passes = 0;
             while passes < self.params.max_iterations {
-                let pass = self.march(state, passes > 0);
+                let qmax = self.march(state);
                 passes += 1;
                 let mut diff: f64 = 0.0;
                 for j in 0..ny {
                     diff = diff.max((state.qx[[j, nx]] - state.qx[[j, 0]]).abs());
                     state.qx[[j, 0]] = state.qx[[j, nx]];
                 }
-                let qmax = pass?;
                 residual = diff / qmax.max(PERIODIC_FLUX_SCALE);
                 if residual <= self.params.periodic_tolerance {
                     break;
@@ -257,9 +308,9 @@ impl Steady2D {
                 };
                 let moving = u[0] > 0.0 && u[0].is_finite() && u[1].is_finite();
                 if moving {
-                    let speed = u[0].hypot(u[1]);
+                    let speed = norm(u[0], u[1]);
                     let common = rate / speed;
-                    self.a[[j, i]] = common * (tx.hypot(ty) - self.tau_t);
+                    self.a[[j, i]] = common * (norm(tx, ty) - self.tau_t);
                     self.b[[j, i]] = common * friction;
                     self.kind[[j, i]] = if h[[j, i]] > state.ground[[j, i]] {
                         ERODIBLE
@@ -283,9 +334,16 @@ impl Steady2D {
     /// Exact integration across cell `(j, i)` with lateral gain `c0` (kg m⁻² s⁻¹): returns
     /// the outgoing face flux and the cell-mean density.
     fn cell(&self, state: &State, j: usize, i: usize, c0: f64) -> (f64, f64) {
+        let [q, mean, _, _] = self.cell_with(state, j, i, c0, false);
+        (q, mean)
+    }
+
+    /// As [`Self::cell`], returning `[q, mean, ∂q/∂c0, ∂mean/∂c0]`; the derivatives only if
+    /// `derivative` (else zero).
+    fn cell_with(&self, state: &State, j: usize, i: usize, c0: f64, derivative: bool) -> [f64; 4] {
         let kind = self.kind[[j, i]];
         if kind == BLOCKED {
-            return (0.0, 0.0);
+            return [0.0; 4];
         }
         let ux = state.ux[[j, i]];
         let loss = if self.lateral {
@@ -296,21 +354,28 @@ impl Steady2D {
         let t = self.grid.dx() / ux;
         let (a, b) = (self.a[[j, i]], self.b[[j, i]]);
         let mut rho0 = state.qx[[j, i]] / ux;
-        let (end, integral) = if kind == ERODIBLE {
-            if a > 0.0 {
-                rho0 = rho0.max(self.params.entrainment_floor * a / b);
+        let bare_branches = kind == BARE && a > 0.0;
+        if kind == ERODIBLE && a > 0.0 {
+            rho0 = rho0.max(self.params.entrainment_floor * a / b);
+        }
+        let [end, integral, d_end, d_integral] = match (bare_branches, derivative) {
+            (true, true) => bare_d(c0, loss, a, b, rho0, t),
+            (false, true) => riccati_d(c0, a - loss, b, rho0, t),
+            (true, false) => {
+                let (e, m) = bare(c0, loss, a, b, rho0, t);
+                [e, m, 0.0, 0.0]
             }
-            riccati(c0, a - loss, b, rho0, t)
-        } else if a > 0.0 {
-            bare(c0, loss, a, b, rho0, t)
-        } else {
-            riccati(c0, a - loss, b, rho0, t)
+            (false, false) => {
+                let (e, m) = riccati(c0, a - loss, b, rho0, t);
+                [e, m, 0.0, 0.0]
+            }
         };
-        (end * ux, integral / t)
+        [end * ux, integral / t, d_end * ux, d_integral / t]
     }
 
-    /// Lateral gain of cell `(j, i)` from its y neighbours, kg m⁻² s⁻¹.
-    fn gain(&self, state: &State, j: usize, i: usize) -> f64 {
+    /// Lateral gain of cell `(j, i)` from its y neighbours, kg m⁻² s⁻¹, with the neighbours'
+    /// densities `rho(k)` (kg m⁻²) and the lateral grain velocities of column `i`.
+    fn gain(&self, state: &State, j: usize, i: usize, rho: impl Fn(usize) -> f64) -> f64 {
         let ny = self.grid.ny();
         let py = self.grid.y_boundary().is_periodic();
         let below = if j > 0 {
@@ -329,61 +394,30 @@ impl Steady2D {
         };
         let mut gain = 0.0;
         if let Some(k) = below {
-            gain += state.rho[[k, i]] * state.uy[[k, i]].max(0.0);
+            gain += rho(k) * state.uy[[k, i]].max(0.0);
         }
         if let Some(k) = above {
-            gain -= state.rho[[k, i]] * state.uy[[k, i]].min(0.0);
+            gain -= rho(k) * state.uy[[k, i]].min(0.0);
         }
         gain / self.grid.dy()
     }
 
     /// One downwind pass over all columns from the inlet faces `qx[[·, 0]]`. Returns the
     /// largest outgoing x face flux.
-    fn march(&self, state: &mut State, warm: bool) -> Result<f64, Error> {
+    fn march(&mut self, state: &mut State) -> f64 {
         let (ny, nx) = self.grid.shape();
         let mut qmax: f64 = 0.0;
-        let mut failure = None;
+        let mut column = std::mem::replace(&mut self.column, Column::new(0));
         for i in 0..nx {
             // On a single periodic row the lateral exchange is with the cell itself: zero net.
             let lateral = self.lateral && (0..ny).any(|j| state.uy[[j, i]] != 0.0);
-            if !lateral {
+            if lateral {
+                self.lateral_column(state, i, &mut column);
+            } else {
                 for j in 0..ny {
                     let (q, mean) = self.cell(state, j, i, 0.0);
                     state.qx[[j, i + 1]] = q;
                     state.rho[[j, i]] = mean;
-                }
-            } else {
-                if !warm {
-                    for j in 0..ny {
-                        state.rho[[j, i]] = 0.0;
-                    }
-                }
-                let mut converged = false;
-                let mut change = f64::INFINITY;
-                for sweep in 0..LATERAL_SWEEPS {
-                    let mut biggest: f64 = 0.0;
-                    change = 0.0;
-                    for k in 0..ny {
-                        let j = if sweep % 2 == 0 { k } else { ny - 1 - k };
-                        let c0 = self.gain(state, j, i);
-                        let (q, mean) = self.cell(state, j, i, c0);
-                        change = change.max((mean - state.rho[[j, i]]).abs());
-                        biggest = biggest.max(mean);
-                        state.qx[[j, i + 1]] = q;
-                        state.rho[[j, i]] = mean;
-                    }
-                    if change <= LATERAL_TOLERANCE * biggest {
-                        converged = true;
-                        break;
-                    }
-                }
-                if !converged && failure.is_none() {
-                    // Finish the pass so that every face is written, then report.
-                    failure = Some(Error::NotConverged {
-                        component: "saltation",
-                        iterations: LATERAL_SWEEPS,
-                        residual: change,
-                    });
                 }
             }
             self.lateral_faces(state, i);
@@ -391,9 +425,86 @@ impl Steady2D {
                 qmax = qmax.max(state.qx[[j, i + 1]]);
             }
         }
-        match failure {
-            None => Ok(qmax),
-            Some(e) => Err(e),
+        self.column = column;
+        qmax
+    }
+
+    /// Column `i` with lateral exchange, linearly implicit: every cell is integrated once
+    /// with the gain `c0*` of the upwind densities (the means of column `i − 1`; the inlet
+    /// densities in column 0), and the coupled cell means `ρ̄ = F(c0(ρ̄))` are then solved
+    /// with `F` linearised about `c0*` — one (cyclic) tridiagonal solve. Exact where `F` is
+    /// affine in the gain; else the difference from the fully implicit solution is
+    /// `O((c0 − c0*)²)`, second order in the column-to-column change.
+    fn lateral_column(&self, state: &mut State, i: usize, col: &mut Column) {
+        let ny = self.grid.ny();
+        let dy = self.grid.dy();
+        let py = self.grid.y_boundary().is_periodic();
+        for j in 0..ny {
+            let c0 = if i > 0 {
+                self.gain(state, j, i, |k| state.rho[[k, i - 1]])
+            } else {
+                self.gain(state, j, i, |k| {
+                    let ux = state.ux[[k, 0]];
+                    if ux > 0.0 { state.qx[[k, 0]] / ux } else { 0.0 }
+                })
+            };
+            let [q, mean, dq, dmean] = self.cell_with(state, j, i, c0, true);
+            col.gain[j] = c0;
+            col.end[j] = q;
+            col.d_end[j] = dq;
+            // Row j: ρ̄_j − dmean (w⁺_{j−1} ρ̄_{j−1} + w⁻_{j+1} ρ̄_{j+1}) / dy = mean − dmean c0*.
+            let below = if j > 0 {
+                Some(j - 1)
+            } else if py {
+                Some(ny - 1)
+            } else {
+                None
+            };
+            let above = if j + 1 < ny {
+                Some(j + 1)
+            } else if py {
+                Some(0)
+            } else {
+                None
+            };
+            col.lo[j] = below.map_or(0.0, |k| -dmean * state.uy[[k, i]].max(0.0) / dy);
+            col.up[j] = above.map_or(0.0, |k| dmean * state.uy[[k, i]].min(0.0) / dy);
+            col.bb[j] = 1.0;
+            col.x[j] = mean - dmean * c0;
+        }
+        if !py || ny == 1 {
+            thomas(&col.lo, &col.bb, &col.up, &mut col.x, &mut col.cp);
+        } else if ny == 2 {
+            // Both neighbours of a cell are the other cell.
+            let (e0, e1) = (col.lo[0] + col.up[0], col.lo[1] + col.up[1]);
+            let det = 1.0 - e0 * e1;
+            let (r0, r1) = (col.x[0], col.x[1]);
+            col.x[0] = (r0 - e0 * r1) / det;
+            col.x[1] = (r1 - e1 * r0) / det;
+        } else {
+            // Cyclic: Sherman–Morrison on the corners A[0][n−1] = lo[0], A[n−1][0] = up[n−1].
+            let (beta, alpha) = (col.lo[0], col.up[ny - 1]);
+            let gamma = -col.bb[0];
+            col.bb[0] -= gamma;
+            col.bb[ny - 1] -= alpha * beta / gamma;
+            thomas(&col.lo, &col.bb, &col.up, &mut col.x, &mut col.cp);
+            col.z.fill(0.0);
+            col.z[0] = gamma;
+            col.z[ny - 1] = alpha;
+            thomas(&col.lo, &col.bb, &col.up, &mut col.z, &mut col.cp);
+            let fact = (col.x[0] + beta * col.x[ny - 1] / gamma)
+                / (1.0 + col.z[0] + beta * col.z[ny - 1] / gamma);
+            for j in 0..ny {
+                col.x[j] -= fact * col.z[j];
+            }
+        }
+        for j in 0..ny {
+            state.rho[[j, i]] = col.x[j].max(0.0);
+        }
+        for j in 0..ny {
+            let c0 = self.gain(state, j, i, |k| state.rho[[k, i]]);
+            let q = col.end[j] + col.d_end[j] * (c0 - col.gain[j]);
+            state.qx[[j, i + 1]] = q.max(0.0);
         }
     }
 
