@@ -448,3 +448,49 @@ fn bad_input_is_refused() {
     };
     assert!(Steady2D::new(s.grid(), bad).is_err());
 }
+
+#[test]
+fn lateral_transport_conserves_mass_and_drifts_at_the_grain_direction() {
+    // Transit of a thin stripe of sand over bare ground (no erosion, density ≪ ρs) under an
+    // oblique uniform wind: `ux ∂ρ/∂x + uy ∂ρ/∂y = 0`. The discrete column equations are
+    // linear here, so the sum over a column of the x fluxes is conserved from column to
+    // column and its centroid moves sideways by exactly `uy/ux · dx` per column (first
+    // moment of the implicit upwind coupling, independent of the numerical spreading). A
+    // purely explicit lag of the lateral gain would drift by `(uy/ux) dx/(1 + uy dx/(ux dy))`.
+    let (nx, ny) = (40, 61);
+    let grid = Grid::new(nx, ny, 1.0, 1.0, Open, Open).unwrap();
+    let mut s = State::flat(&grid, 1.0).unwrap();
+    s.ground.assign(&s.h);
+    let tau = RHO_AIR * 0.45 * 0.45;
+    s.tau_x.fill(tau);
+    s.tau_y.fill(0.3 * tau);
+    for j in 10..15 {
+        s.inflow[j] = 1e-4;
+    }
+    Steady2D::new(&grid, no_floor())
+        .unwrap()
+        .flux_into(&mut s)
+        .unwrap();
+    let ratio = s.uy[[0, 0]] / s.ux[[0, 0]];
+    assert!(
+        (ratio - 0.3).abs() < 1e-9,
+        "grains follow the wind on a flat bed: {ratio}"
+    );
+    let moments = |i: usize| {
+        let m: f64 = (0..ny).map(|j| s.qx[[j, i]]).sum();
+        let y: f64 = (0..ny).map(|j| j as f64 * s.qx[[j, i]]).sum();
+        (m, y / m)
+    };
+    let (m0, y0) = moments(0);
+    for i in 1..=nx {
+        let (m, y) = moments(i);
+        assert!(rel(m, m0) <= 1e-9, "mass at face {i}: {m} vs {m0}");
+        let expected = y0 + ratio * i as f64;
+        assert!(
+            (y - expected).abs() <= 1e-7,
+            "centroid at face {i}: {y} vs {expected}"
+        );
+    }
+    // Nothing reached the y edges (so the moments above are those of an unbounded domain).
+    assert!((0..=nx).all(|i| s.qx[[ny - 1, i]] < 1e-12 * m0 && s.qx[[0, i]] < 1e-12 * m0));
+}
