@@ -97,7 +97,7 @@ impl Default for StepPolicy {
             tolerance: 0.01,
             band: (2.0, 10.0),
             safety: 0.8,
-            growth_from: 1.5,
+            growth_from: 1.2,
         }
     }
 }

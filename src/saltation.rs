@@ -130,7 +130,7 @@ pub struct SaltationParams {
     /// α, the effective restitution coefficient (grain–bed friction `g/2α`), –. Default 0.35.
     pub alpha: f64,
     /// Entrainment floor `f`, –: the density entering an erodible cell with `|τ| > τt` is at
-    /// least `f · ρs`. In `[0, 1)`; 0 turns it off. Default 10⁻³.
+    /// least `f · ρs`. In `[0, 1)`; 0 turns it off. Default 10⁻⁴.
     pub entrainment_floor: f64,
     /// Convergence tolerance of the periodic-x inlet iteration (relative flux residual), –.
     /// Default 10⁻¹⁰.
@@ -154,7 +154,7 @@ impl Default for SaltationParams {
             u_star_t: 0.28,
             gamma: 0.4,
             alpha: 0.35,
-            entrainment_floor: 1e-3,
+            entrainment_floor: 1e-4,
             periodic_tolerance: 1e-10,
             max_iterations: 500,
         }

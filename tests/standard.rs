@@ -146,7 +146,7 @@ fn smoke_run_of_a_small_field_stays_finite_with_an_exact_ledger_and_slip_faces_a
     let mut model = standard_model(&grid, &params).unwrap();
     model.init(&state).unwrap();
     let dt = model.stable_dt(&state).unwrap();
-    assert!(dt >= 3.0 * HOUR, "step {dt} s");
+    assert!(dt >= 2.0 * HOUR, "step {dt} s");
     let v0 = state.sand_volume();
     let tan_repose = params.avalanche.repose_angle_deg.to_radians().tan();
     for _ in 0..2000 {
@@ -242,8 +242,9 @@ fn entrainment_floor_changes_a_dune_by_less_than_two_percent_per_decade() {
         let height = state.h.iter().cloned().fold(0.0, f64::max);
         (centroid(&state, 100.0) - 100.0, height)
     };
-    let (d3, h3) = run(1e-3);
-    for floor in [1e-4, 1e-2] {
+    // Around the default of 1e-4.
+    let (d3, h3) = run(1e-4);
+    for floor in [1e-5, 1e-3] {
         let (d, h) = run(floor);
         eprintln!("floor {floor:e}: moved {d:.3} m (vs {d3:.3}), height {h:.3} m (vs {h3:.3})");
         assert!((d / d3 - 1.0).abs() < 0.02, "floor {floor}: {d} vs {d3}");

@@ -17,7 +17,7 @@ fn estimated_step_is_accurate_for_linear_bedforms() {
     };
     let grid = Grid::profile(256, dx, BoundaryKind::Periodic).unwrap();
     let est = step_estimate(&grid, &params).unwrap();
-    assert!(est.dt >= 3.0 * HOUR, "step {} h", est.dt / HOUR);
+    assert!(est.dt >= 2.0 * HOUR, "step {} h", est.dt / HOUR);
     let t = 20.0 * DAY;
     let n = (t / est.dt).ceil() as usize;
     for f in [2.0, 10.0] {
@@ -73,7 +73,7 @@ fn roughness_after(params: &StandardParams, dt: f64, steps: usize) -> (f64, f64)
 
 /// A flat bed with grid-scale noise does not roughen at the estimated step (the shear
 /// low-pass leaves the short modes only their slope diffusion); with the low-pass switched
-/// off, the same step — more than ten times the unfiltered stable step — roughens it.
+/// off, the same step — more than four times the unfiltered stable step — roughens it.
 #[test]
 fn grid_noise_stays_smooth_at_the_estimated_step_and_not_without_the_control() {
     let grid = Grid::profile(256, 1.0, BoundaryKind::Periodic).unwrap();
@@ -86,7 +86,7 @@ fn grid_noise_stays_smooth_at_the_estimated_step_and_not_without_the_control() {
     };
     let unfiltered = step_estimate(&grid, &off).unwrap();
     assert!(
-        dt > 10.0 * unfiltered.stable_dt,
+        dt > 4.0 * unfiltered.stable_dt,
         "{dt} vs {}",
         unfiltered.stable_dt
     );

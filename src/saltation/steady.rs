@@ -299,11 +299,35 @@ impl Steady2D {
                         });
                     }
                 }
-                let (tx, ty) = (state.tau_x[[j, i]], state.tau_y[[j, i]]);
+                let (mut tx, mut ty) = (state.tau_x[[j, i]], state.tau_y[[j, i]]);
                 let u = if state.bubble[[j, i]] {
                     [0.0, 0.0]
                 } else {
-                    let (sx, sy) = slope(j, i);
+                    let (mut sx, mut sy) = slope(j, i);
+                    // Sample the cell's coefficients a fraction θ of a cell downwind of its
+                    // centre (see `sampling_shift`), towards the next cell unless that one is in
+                    // a bubble or beyond an open outlet.
+                    let next = if i + 1 < nx {
+                        Some(i + 1)
+                    } else if px {
+                        Some(0)
+                    } else {
+                        None
+                    };
+                    if let Some(n) = next.filter(|&n| !state.bubble[[j, n]]) {
+                        let tn = norm(tx, ty);
+                        if tn > self.tau_t {
+                            // Saturation length of the flat bed at this stress (slope ignored).
+                            let us = (p.v_eff((tn / p.rho_air).sqrt()) - p.slip()).max(1e-3);
+                            let ls = us * us / (rate * (tn - self.tau_t));
+                            let theta = sampling_shift(dx / ls);
+                            let (sxn, syn) = slope(j, n);
+                            tx += theta * (state.tau_x[[j, n]] - tx);
+                            ty += theta * (state.tau_y[[j, n]] - ty);
+                            sx += theta * (sxn - sx);
+                            sy += theta * (syn - sy);
+                        }
+                    }
                     self.balance.solve(tx, ty, sx, sy)
                 };
                 let moving = u[0] > 0.0 && u[0].is_finite() && u[1].is_finite();
@@ -554,5 +578,52 @@ impl Model for Steady2D {
 
     fn writes(&self) -> &'static [Field] {
         &[Field::Flux]
+    }
+}
+
+/// Where in a cell its uniform coefficients are sampled, as a fraction of a cell downwind of
+/// the centre, for `r = dx / ls`.
+///
+/// The march integrates each cell with uniform coefficients. For the linearised relaxation
+/// `ls dq/dx = qs(x) − q` with `qs` varying linearly across the cell, the exact outflow equals
+/// the uniform-coefficient one if `qs` is sampled at `x* = dx / (1 − e^{−r}) − ls` from the
+/// upwind face, i.e. `θ = 1/(1 − e^{−r}) − 1/r − 1/2` cells downwind of the centre: 0 (the
+/// midpoint) when `ls ≫ dx`, → ½ (the downwind face) when `ls ≪ dx`. Sampling at the centre
+/// instead delays the flux by up to half a cell, a first-order error in the growth rate of
+/// bedforms (`docs/time_stepping.md`).
+pub(crate) fn sampling_shift(r: f64) -> f64 {
+    if r.is_nan() || r <= 0.0 {
+        return 0.0;
+    }
+    if r < 1e-3 {
+        // Series: 1/(1 − e^{−r}) = 1/r + 1/2 + r/12 − r³/720 + …
+        return r / 12.0 - r * r * r / 720.0;
+    }
+    1.0 / (-(-r).exp_m1()) - 1.0 / r - 0.5
+}
+
+#[cfg(test)]
+mod sampling_tests {
+    use super::sampling_shift;
+
+    /// The shifted sample makes the uniform-coefficient outflow exact for a linear target:
+    /// with `qs(x) = a + b x`, the exact solution of `ls q' = qs − q` from `q0` over `dx` is
+    /// `a + b (dx − ls) + (q0 − a + b ls) e^{−r}`.
+    #[test]
+    fn shifted_sample_is_exact_for_a_linear_target() {
+        let (a, b, q0) = (0.02, 0.003, 0.011);
+        for &(dx, ls) in &[(1.0, 0.3), (1.0, 3.0), (0.25, 0.5), (2.0, 0.05), (1.0, 1e5)] {
+            let r: f64 = dx / ls;
+            let exact = a + b * (dx - ls) + (q0 - a + b * ls) * (-r).exp();
+            let x_star = (0.5 + sampling_shift(r)) * dx;
+            let target = a + b * x_star;
+            let uniform = target + (q0 - target) * (-r).exp();
+            assert!(
+                (uniform - exact).abs() < 1e-10 * exact.abs(),
+                "dx {dx}, ls {ls}: {uniform} vs {exact}"
+            );
+        }
+        assert!(sampling_shift(1e-9).abs() < 1e-9);
+        assert!((sampling_shift(1e6) - 0.5).abs() < 1e-5);
     }
 }
