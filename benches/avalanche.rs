@@ -1,7 +1,9 @@
 //! Criterion group `avalanche`: one relaxation call on a developed dune field (a few slip faces
 //! at the angle of repose receiving the sand of one step over their brinks) at 4096×1 and
-//! 512×128, and the worst case, a freshly dumped pile. Setup (copying the surface back) is
-//! outside the timed routine via `iter_batched`.
+//! 512×128 — `dune-field` (0.1 m dumped on each brink cell) and `dune-field-step` (the
+//! per-step situation: a thin 1.5 cm layer on the brink and the three cells below it, making
+//! the top of every slip face slightly over-steep) — and the worst case, a freshly dumped pile.
+//! Setup (copying the surface back) is outside the timed routine via `iter_batched`.
 
 use criterion::{BatchSize, BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use dunefield::avalanche::{AvalancheParams, Bouchaud};
@@ -9,12 +11,15 @@ use dunefield::surface::{BoundaryKind, Grid};
 use ndarray::Array2;
 
 /// Transverse dunes every `spacing` m along x: a 10° stoss slope and a slip face at the angle,
-/// relaxed once; then 0.1 m of sand is added at each brink (the deposit of one step).
+/// relaxed once; then `layer` m of sand is added on each of the `cells` cells from the brink
+/// down the slip face (the deposit of one step).
 fn dune_field(
     nx: usize,
     ny: usize,
     spacing: usize,
     params: AvalancheParams,
+    layer: f64,
+    cells: usize,
 ) -> (Grid, Array2<f64>) {
     let grid = Grid::new(
         nx,
@@ -44,7 +49,9 @@ fn dune_field(
     av.relax(&mut h, &ground).expect("converges");
     for j in 0..ny {
         for d in 0..nx / spacing {
-            h[[j, d * spacing + stoss]] += 0.1;
+            for c in 0..cells {
+                h[[j, d * spacing + stoss + c]] += layer;
+            }
         }
     }
     (grid, h)
@@ -57,13 +64,18 @@ fn avalanche(c: &mut Criterion) {
             relaxed_angle_deg: relaxed,
             ..Default::default()
         };
-        for &(nx, ny) in &[(4096usize, 1usize), (512, 128)] {
-            let (grid, h0) = dune_field(nx, ny, 128, params);
+        for (case, layer, cells, nx, ny) in [
+            ("dune-field", 0.1, 1, 4096usize, 1usize),
+            ("dune-field", 0.1, 1, 512, 128),
+            ("dune-field-step", 0.015, 4, 4096, 1),
+            ("dune-field-step", 0.015, 4, 512, 128),
+        ] {
+            let (grid, h0) = dune_field(nx, ny, 128, params, layer, cells);
             let ground = Array2::zeros(grid.shape());
             let mut av = Bouchaud::new(&grid, params).expect("valid params");
             group.throughput(Throughput::Elements(grid.cells() as u64));
             group.bench_function(
-                BenchmarkId::new(format!("dune-field{label}"), format!("{nx}x{ny}")),
+                BenchmarkId::new(format!("{case}{label}"), format!("{nx}x{ny}")),
                 |b| {
                     b.iter_batched_ref(
                         || h0.clone(),

@@ -44,10 +44,28 @@
 //! itself. Every move takes a volume from one cell and gives it to a neighbour, so the sand
 //! volume is conserved to round-off with no correction step.
 //!
+//! *Rolling on.* A receiver that is itself at the angle (its `|∇h|` within `tolerance` of
+//! `tan θr`) and drains onto cells at the angle cannot keep what lands on it: that sand rolls
+//! on down the face (the rolling layer `R` of the model, which deposits only where the surface
+//! is below the angle). So the toppling cell relaxes against such a receiver raised by at most
+//! its *room* (the rise that would bring the receiver itself to `tan θr`, ≤ the tolerance),
+//! not by all that lands; the receiver then topples the surplus further down within the
+//! following passes. Excess at the top of a slip face already at the angle is thereby carried
+//! down the face instead of coming back as a halving topple at every step of its way. Where
+//! the rolling sand comes to rest (a receiver below the angle, or one draining onto cells below
+//! it) the plain rule applies, which keeps the flanks of a pile exactly at the angle.
+//!
 //! A topple can steepen only the cell's four neighbours, so only those are re-examined: the
 //! work follows the avalanche. One sweep over the grid finds the unstable cells; the work after
 //! that is proportional to the topples; one more sweep checks the result (only if anything
-//! moved). An *iteration* is one pass over the current list of unstable cells.
+//! moved). An *iteration* is one pass over the current list of unstable cells, examined
+//! highest first.
+//!
+//! *Cost.* On a slip face already at the angle, excess sand at the brink ends spread over the
+//! whole face (the face advances by a uniform shift, the end state of the plain rule too);
+//! local topples reach that state only by a diffusion down the face, costly in 2-D: the
+//! per-step case of the `avalanche` bench (1.5 cm on the top four cells of every face) takes
+//! ≈ 5 700 topples at 4096×1 but ≈ 500 000 at 512×128 (`RelaxInfo::topples`).
 //!
 //! # Source
 //! J.-P. Bouchaud, M. E. Cates, J. Ravi Prakash, S. F. Edwards, "A model for the dynamics of
@@ -429,6 +447,10 @@ impl Bouchaud {
                 }
                 info.iterations += 1;
                 std::mem::swap(&mut self.current, &mut self.next);
+                // Highest first, so that sand toppled onto a cell of this pass lands before
+                // that cell is examined (in place, no allocation).
+                self.current
+                    .sort_unstable_by(|&a, &b| h[b].total_cmp(&h[a]));
                 for idx in 0..self.current.len() {
                     let k = self.current[idx];
                     self.queued[k] = false;
@@ -480,6 +502,71 @@ impl Bouchaud {
         }
         self.next.clear();
         self.current.clear();
+    }
+
+    /// The room of receiver `m` for the lookahead of [`Self::topple`]: [`Self::room`] if `m`
+    /// is *at the angle* (its `|∇h|` within `tolerance` of `tan θr`, so what lands on it rolls
+    /// on) and so is every lower neighbour it could pass that sand to; otherwise infinite (`m`
+    /// keeps what lands, as in a plain topple). The second level keeps the end state exact at
+    /// the foot of a face, where the rolling sand comes to rest: there the plain topple rule
+    /// (relax against the receiver *after* landing) applies.
+    fn pass_through_room(&self, h: &[f64], m: usize) -> f64 {
+        let room = self.room(h, m);
+        if room == f64::INFINITY {
+            return room;
+        }
+        let hm = h[m];
+        for q in self.neighbours(m).into_iter().flatten() {
+            if h[q] < hm && self.room(h, q) == f64::INFINITY {
+                return f64::INFINITY;
+            }
+        }
+        room
+    }
+
+    /// How far cell `m` can rise (m) before its own `|∇h|` exceeds `tan θr`, its neighbours
+    /// held at their heights, if it is at the angle (`|∇h| ≥ tan θr − tolerance`): 0 if it is
+    /// already at or above `tan θr`. Infinite if it is below the angle by more than the
+    /// tolerance, or has no neighbour that could ever be below it.
+    fn room(&self, h: &[f64], m: usize) -> f64 {
+        let nb = self.neighbours(m);
+        let c = h[m];
+        // Drop to the lowest real neighbour on an axis (−∞ if the axis has none: a ghost
+        // rises with the cell, so its drop stays zero).
+        let lowest = |a: Nbr, b: Nbr| -> f64 {
+            let ha = a.map_or(f64::INFINITY, |k| h[k]);
+            let hb = b.map_or(f64::INFINITY, |k| h[k]);
+            c - ha.min(hb)
+        };
+        let (dx, dy) = (self.grid.dx(), self.grid.dy());
+        let (ux, uy) = (lowest(nb[0], nb[1]), lowest(nb[2], nb[3]));
+        let target = self.tan_relaxed;
+        let (sx, sy) = (ux.max(0.0) / dx, uy.max(0.0) / dy);
+        if sx * sx + sy * sy >= target * target {
+            return 0.0;
+        }
+        if (sx * sx + sy * sy).sqrt() < target - self.params.tolerance {
+            return f64::INFINITY;
+        }
+        // Rise a with one axis active: (u + a)/d = target.
+        let one = |u: f64, d: f64| target * d - u;
+        if ux == f64::NEG_INFINITY && uy == f64::NEG_INFINITY {
+            return f64::INFINITY;
+        }
+        let (a_x, a_y) = (one(ux, dx), one(uy, dy));
+        // The axis that reaches the target first alone, if the other is still inactive there.
+        let a1 = a_x.min(a_y);
+        let other = if a_x <= a_y { uy } else { ux };
+        if other + a1 <= 0.0 {
+            return a1.max(0.0);
+        }
+        // Both active: (ux + a)²/dx² + (uy + a)²/dy² = target².
+        let (ix, iy) = (1.0 / (dx * dx), 1.0 / (dy * dy));
+        let qa = ix + iy;
+        let qb = 2.0 * (ux * ix + uy * iy);
+        let qc = ux * ux * ix + uy * uy * iy - target * target;
+        let disc = (qb * qb - 4.0 * qa * qc).max(0.0);
+        ((-qb + disc.sqrt()) / (2.0 * qa)).max(0.0)
     }
 
     /// Topples cell `k` if it holds sand and is steeper than `threshold`; returns whether it did.
@@ -537,6 +624,17 @@ impl Bouchaud {
             gain_of(nb[3], y1, y2, fy),
         ];
         let heights = [height(nb[0]), height(nb[1]), height(nb[2]), height(nb[3])];
+        // Room of each receiver that is at the angle (and drains onto cells at the angle):
+        // sand landing on it beyond that room rolls on, so the cell relaxes against the
+        // receiver raised by at most its room. Other receivers keep what lands (room ∞).
+        let mut rooms = [f64::INFINITY; 4];
+        for s in 0..4 {
+            if gains[s] > 0.0
+                && let Some(m) = nb[s]
+            {
+                rooms[s] = self.pass_through_room(h, m);
+            }
+        }
         // Largest lowering that keeps every receiver at or below c, and the sand available.
         let mut delta_max = sand;
         for s in 0..4 {
@@ -544,17 +642,24 @@ impl Bouchaud {
                 delta_max = delta_max.min((c - heights[s]) / (1.0 + gains[s]));
             }
         }
-        // Newton on φ(δ) = |∇h|²(δ) − tan²θr, convex and decreasing: from δ = 0 it approaches
-        // the root from below, so the cell never ends below the relaxed angle.
+        // Newton on φ(δ) = |∇h|²(δ) − tan²θr, convex and decreasing (each receiver rises by
+        // min(gain·δ, room), concave in δ): from δ = 0 it approaches the root from below, so
+        // the cell does not lower past the relaxed angle against the receivers' assumed rise.
         let target = self.tan_relaxed;
         let phi = |delta: f64| -> (f64, f64) {
             let axis_drop = |s0: usize, s1: usize| -> (f64, f64) {
                 let mut best = (0.0, 0.0);
                 for s in [s0, s1] {
                     if nb[s].is_some() {
-                        let d = (c - delta) - (heights[s] + gains[s] * delta);
+                        let landed = gains[s] * delta;
+                        let (rise, slope) = if landed < rooms[s] {
+                            (landed, -(1.0 + gains[s]))
+                        } else {
+                            (rooms[s], -1.0)
+                        };
+                        let d = (c - delta) - (heights[s] + rise);
                         if d > best.0 {
-                            best = (d, -(1.0 + gains[s]));
+                            best = (d, slope);
                         }
                     }
                 }
@@ -674,5 +779,61 @@ mod tests {
         let g = Grid::profile(1, 1.0, Periodic).unwrap();
         let b = Bouchaud::new(&g, AvalancheParams::default()).unwrap();
         assert_eq!(b.neighbours(0), [None; 4]);
+    }
+
+    /// `room` is the rise that brings a cell at the angle exactly to `tan θr`: checked against
+    /// a bisection on the slope measure itself, for cells whose drops make x alone, y alone
+    /// or both axes active at the root, and 0 / ∞ outside the band of the tolerance.
+    #[test]
+    fn room_is_the_rise_to_the_relaxed_angle() {
+        let grid = Grid::new(3, 3, 1.0, 2.0, Open, Open).unwrap();
+        let b = Bouchaud::new(&grid, AvalancheParams::default()).unwrap();
+        let t = b.tan_relaxed;
+        let tol = b.params.tolerance;
+        let bisect = |h: &[f64]| {
+            let (mut lo, mut hi) = (0.0, 10.0);
+            for _ in 0..200 {
+                let mid = 0.5 * (lo + hi);
+                let mut g = h.to_vec();
+                g[4] += mid;
+                if b.slope(&g, 4) > t {
+                    hi = mid
+                } else {
+                    lo = mid
+                }
+            }
+            0.5 * (lo + hi)
+        };
+        // Centre cell 4 at height c; its W neighbour (3) and S neighbour (1) set the drops.
+        let cases = [
+            // x only (S above the cell), y only (dy = 2; W level with the cell), and both.
+            (t - 0.5 * tol, -5.0),
+            (0.0, 2.0 * t - 0.3 * tol),
+            (0.6, 2.0 * ((t * t - 0.36).sqrt() - 0.3 * tol)),
+        ];
+        for (drop_x, drop_y) in cases {
+            let mut h = vec![1.0 + 100.0; 9];
+            h[4] = 1.0;
+            h[3] = 1.0 - drop_x;
+            h[1] = 1.0 - drop_y;
+            let s0 = b.slope(&h, 4);
+            assert!(
+                s0 < t && s0 >= t - tol,
+                "case ({drop_x}, {drop_y}) not in the band"
+            );
+            let r = b.room(&h, 4);
+            assert!(r > 0.0);
+            let expect = bisect(&h);
+            assert!(
+                (r - expect).abs() < 1e-12,
+                "room {r} vs bisection {expect} ({drop_x}, {drop_y})"
+            );
+        }
+        // Already steeper than the angle: no room. Well below it: unbounded.
+        let mut h = vec![5.0; 9];
+        h[3] = 5.0 - 2.0 * t;
+        assert_eq!(b.room(&h, 4), 0.0);
+        h[3] = 5.0 - 0.5 * t;
+        assert_eq!(b.room(&h, 4), f64::INFINITY);
     }
 }

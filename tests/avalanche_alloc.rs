@@ -1,0 +1,66 @@
+//! `Bouchaud::relax` allocates nothing after construction: a counting global allocator (this
+//! test binary only, one test so no other thread allocates while it counts) sees no
+//! allocation during relaxations of a dumped column and of a dune field receiving a thin
+//! layer at its brinks, on periodic and open grids, for owned arrays and strided views.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use dunefield::avalanche::{AvalancheParams, Bouchaud};
+use dunefield::surface::{BoundaryKind, Grid};
+use ndarray::{Array2, s};
+
+struct Counting;
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn relax_does_not_allocate() {
+    let t = 34f64.to_radians().tan();
+    for bx in [BoundaryKind::Periodic, BoundaryKind::Open] {
+        let grid = Grid::new(96, 6, 1.0, 1.0, bx, BoundaryKind::Periodic).unwrap();
+        let ground = Array2::zeros(grid.shape());
+        // A dune: 10° stoss to a brink at x = 40 m, slip face at the angle, a thin layer on top.
+        let mut dune = Array2::from_shape_fn(grid.shape(), |(_, i)| {
+            let x = i as f64;
+            let z = if x <= 40.0 {
+                x * 0.176
+            } else {
+                40.0 * 0.176 - (x - 40.0) * t
+            };
+            1.0 + z.max(0.0)
+        });
+        dune.slice_mut(s![.., 40..44]).mapv_inplace(|v| v + 0.015);
+        let mut column = Array2::zeros(grid.shape());
+        column[[3, 48]] = 12.0;
+        // A strided view (not in standard layout) uses the scratch copies made in `new`.
+        let mut wide = Array2::zeros((6, 100));
+        wide.slice_mut(s![.., 2..98]).assign(&column);
+        let mut av = Bouchaud::new(&grid, AvalancheParams::default()).unwrap();
+        let before = ALLOCATIONS.load(Ordering::SeqCst);
+        let a = av.relax(&mut dune, &ground).unwrap();
+        let b = av.relax(&mut column, &ground).unwrap();
+        let c = av
+            .relax(&mut wide.slice_mut(s![.., 2..98]), &ground)
+            .unwrap();
+        let after = ALLOCATIONS.load(Ordering::SeqCst);
+        assert!(a.topples > 0 && b.topples > 0 && c.topples > 0);
+        assert_eq!(after - before, 0, "{bx:?}");
+    }
+}
