@@ -44,33 +44,42 @@
 //! itself. Every move takes a volume from one cell and gives it to a neighbour, so the sand
 //! volume is conserved to round-off with no correction step.
 //!
-//! *Rolling on.* A receiver that is itself at the angle (its `|∇h|` within `tolerance` of
-//! `tan θr`) and drains onto cells at the angle cannot keep what lands on it: that sand rolls
-//! on down the face (the rolling layer `R` of the model, which deposits only where the surface
-//! is below the angle). So the toppling cell relaxes against such a receiver raised by at most
-//! its *room* (the rise that would bring the receiver itself to `tan θr`, ≤ the tolerance),
-//! not by all that lands; the receiver then topples the surplus further down within the
-//! following passes. Excess at the top of a slip face already at the angle is thereby carried
-//! down the face instead of coming back as a halving topple at every step of its way. Where
-//! the rolling sand comes to rest (a receiver below the angle, or one draining onto cells below
-//! it) the plain rule applies, which keeps the flanks of a pile exactly at the angle.
+//! *Rolling on.* A receiver that drains onto cells at the angle (their `|∇h|` within
+//! `tolerance` of `tan θr`) keeps only its *room* — the rise that brings it to `tan θr` — of
+//! what lands on it: the rest rolls on down the face (the rolling layer `R` of the model, which
+//! deposits only where the surface is below the angle). So the toppling cell relaxes against
+//! such a receiver raised by at most its room, not by all that lands; the receiver then
+//! topples the surplus further down. Excess at the top of a slip face already at the angle is
+//! thereby carried down the face instead of coming back as a halving topple at every step of
+//! its way. Where the rolling sand comes to rest (a receiver draining onto cells below the
+//! angle) the plain rule applies, which keeps the flanks of a pile exactly at the angle.
+//!
+//! *Split.* The x/y shares of a topple are those of the drops the move *leaves* (found by a
+//! few fixed-point rounds from the present drops): a side drop that the move itself removes —
+//! typically a neighbour of the same row pair that has just toppled — sends nothing sideways.
 //!
 //! A topple can steepen only the cell's four neighbours, so only those are re-examined: the
 //! work follows the avalanche. One sweep over the grid finds the unstable cells; the work after
 //! that is proportional to the topples; one more sweep checks the result (only if anything
-//! moved). An *iteration* is one pass over the current list of unstable cells, examined
-//! highest first.
+//! moved). An *iteration* is one pass: a descent through the heights over the cells queued
+//! for it, highest first, so a cell is toppled after the cells above it have passed it their
+//! sand, and sand toppled onto lower cells is carried on within the same pass (a cell
+//! steepened above the current height waits for the next pass). The queue is a binary heap
+//! with its capacity made in [`Bouchaud::new`].
 //!
-//! *Cost.* On a slip face already at the angle, excess sand at the brink ends spread over the
-//! whole face (the face advances by a uniform shift, the end state of the plain rule too);
-//! local topples reach that state only by a diffusion down the face, costly in 2-D: the
-//! per-step case of the `avalanche` bench (1.5 cm on the top four cells of every face) takes
-//! ≈ 5 700 topples at 4096×1 but ≈ 500 000 at 512×128 (`RelaxInfo::topples`).
+//! *Cost.* On a slip face already at the angle, excess sand at the brink rolls down to the
+//! foot, where it comes to rest (and, within a few cells of the foot, diffuses by the plain
+//! rule). On a profile that is a handful of passes; on an oblique 2-D face the sand still
+//! arrives at most cells in many small parcels over many passes (the per-step case of the
+//! `avalanche` bench at 512×128 takes ≈ 480 000 topples in ≈ 90 passes), see `RelaxInfo`.
 //!
 //! # Source
 //! J.-P. Bouchaud, M. E. Cates, J. Ravi Prakash, S. F. Edwards, "A model for the dynamics of
 //! sandpile surfaces", J. Phys. I France 4 (1994) 1383; as used by V. Schwämmle &
 //! H. J. Herrmann, "Modelling transverse dunes", Earth Surf. Process. Landforms (2004).
+
+use std::cmp::Ordering;
+use std::collections::BinaryHeap;
 
 use ndarray::ArrayRef2;
 
@@ -80,6 +89,9 @@ use crate::surface::{Grid, State, check_shape};
 
 /// Newton iterations per topple (the local problem is piecewise quadratic; 2–4 suffice).
 const NEWTON_ITERATIONS: usize = 40;
+
+/// Rounds of the fixed point that takes the x/y split of a topple from the drops it leaves.
+const SPLIT_ROUNDS: usize = 4;
 
 /// Parameters of [`Bouchaud`]. `Default` gives the values of DESIGN §2.5.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -194,8 +206,11 @@ pub struct Bouchaud {
     tan_repose: f64,
     /// `tan θr`, the slope a toppling cell relaxes to.
     tan_relaxed: f64,
-    /// Cells to examine in this pass.
-    current: Vec<usize>,
+    /// Cells to examine in this pass, highest first.
+    current: BinaryHeap<Queued>,
+    /// Height of the cell being toppled (−∞ outside a pass): a cell queued below it joins
+    /// this pass, one at or above it the next.
+    level: f64,
     /// Cells to examine in the next pass.
     next: Vec<usize>,
     /// `true` while a cell is in `next`.
@@ -207,6 +222,27 @@ pub struct Bouchaud {
     /// Contiguous copies for inputs that are not in standard layout.
     h_buf: Vec<f64>,
     ground_buf: Vec<f64>,
+}
+
+/// A queued cell: its height when queued (m) and flat index; ordered by height, then index.
+#[derive(Debug, Clone, Copy)]
+struct Queued(f64, usize);
+
+impl PartialEq for Queued {
+    fn eq(&self, other: &Self) -> bool {
+        self.cmp(other) == Ordering::Equal
+    }
+}
+impl Eq for Queued {}
+impl PartialOrd for Queued {
+    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+        Some(self.cmp(other))
+    }
+}
+impl Ord for Queued {
+    fn cmp(&self, other: &Self) -> Ordering {
+        self.0.total_cmp(&other.0).then(other.1.cmp(&self.1))
+    }
 }
 
 /// A neighbour slot: `None` is the cell itself (an open edge's ghost, or a periodic axis of one
@@ -226,7 +262,8 @@ impl Bouchaud {
             params,
             tan_repose: params.repose_angle_deg.to_radians().tan(),
             tan_relaxed: params.relaxed_angle_deg.to_radians().tan(),
-            current: Vec::with_capacity(n),
+            current: BinaryHeap::with_capacity(n),
+            level: f64::NEG_INFINITY,
             next: Vec::with_capacity(n),
             queued: vec![false; n],
             changed: Vec::with_capacity(n),
@@ -371,10 +408,14 @@ impl Bouchaud {
 
     /// Marks `k` for the next pass.
     #[inline]
-    fn enqueue(&mut self, k: usize) {
+    fn enqueue(&mut self, h: &[f64], k: usize) {
         if !self.queued[k] {
             self.queued[k] = true;
-            self.next.push(k);
+            if h[k] < self.level {
+                self.current.push(Queued(h[k], k));
+            } else {
+                self.next.push(k);
+            }
         }
     }
 
@@ -423,7 +464,7 @@ impl Bouchaud {
                 let s = self.slope(h, k);
                 max_slope = max_slope.max(s);
                 if s > threshold {
-                    self.enqueue(k);
+                    self.enqueue(h, k);
                 }
             }
         }
@@ -446,22 +487,23 @@ impl Bouchaud {
                     });
                 }
                 info.iterations += 1;
-                std::mem::swap(&mut self.current, &mut self.next);
-                // Highest first, so that sand toppled onto a cell of this pass lands before
-                // that cell is examined (in place, no allocation).
-                self.current
-                    .sort_unstable_by(|&a, &b| h[b].total_cmp(&h[a]));
-                for idx in 0..self.current.len() {
-                    let k = self.current[idx];
-                    self.queued[k] = false;
+                // One pass: a descent through the heights, highest cell first, so a cell is
+                // toppled after the cells above it have passed their sand to it, and sand
+                // rolls on down a face within the pass. Cells steepened above the current
+                // height wait for the next pass.
+                for idx in 0..self.next.len() {
+                    let k = self.next[idx];
+                    self.current.push(Queued(h[k], k));
                 }
-                for idx in 0..self.current.len() {
-                    let k = self.current[idx];
+                self.next.clear();
+                while let Some(Queued(_, k)) = self.current.pop() {
+                    self.queued[k] = false;
+                    self.level = h[k];
                     if self.topple(h, g, k, threshold) {
                         info.topples += 1;
                     }
                 }
-                self.current.clear();
+                self.level = f64::NEG_INFINITY;
             }
             if self.changed.is_empty() {
                 break;
@@ -473,7 +515,7 @@ impl Bouchaud {
                     let s = self.slope(h, k);
                     info.max_slope = info.max_slope.max(s);
                     if s > threshold {
-                        self.enqueue(k);
+                        self.enqueue(h, k);
                     }
                 }
             }
@@ -500,28 +542,37 @@ impl Bouchaud {
         for &k in &self.next {
             self.queued[k] = false;
         }
+        for &Queued(_, k) in self.current.iter() {
+            self.queued[k] = false;
+        }
         self.next.clear();
         self.current.clear();
+        self.level = f64::NEG_INFINITY;
     }
 
-    /// The room of receiver `m` for the lookahead of [`Self::topple`]: [`Self::room`] if `m`
-    /// is *at the angle* (its `|∇h|` within `tolerance` of `tan θr`, so what lands on it rolls
-    /// on) and so is every lower neighbour it could pass that sand to; otherwise infinite (`m`
-    /// keeps what lands, as in a plain topple). The second level keeps the end state exact at
-    /// the foot of a face, where the rolling sand comes to rest: there the plain topple rule
-    /// (relax against the receiver *after* landing) applies.
+    /// The room of receiver `m` for the lookahead of [`Self::topple`]: the rise that brings
+    /// `m` to `tan θr` ([`Self::room_any`]) if each of its receivers (its lowest neighbour on
+    /// each axis, if below it) is *at the angle* ([`Self::room`] finite: what lands there rolls on, so `m` ends exactly
+    /// raised by its room); otherwise infinite (`m` keeps what lands, as in a plain topple).
+    /// This second level keeps the end state exact where the rolling sand comes to rest (the
+    /// foot of a face, the flanks of a growing pile): there the plain rule applies.
     fn pass_through_room(&self, h: &[f64], m: usize) -> f64 {
-        let room = self.room(h, m);
-        if room == f64::INFINITY {
-            return room;
-        }
         let hm = h[m];
-        for q in self.neighbours(m).into_iter().flatten() {
-            if h[q] < hm && self.room(h, q) == f64::INFINITY {
-                return f64::INFINITY;
+        let nb = self.neighbours(m);
+        let height = |q: Nbr| q.map_or(f64::INFINITY, |q| h[q]);
+        for (a, b) in [(nb[0], nb[1]), (nb[2], nb[3])] {
+            // The receivers of m on this axis: its lower neighbour(s) there, if below m.
+            let low = height(a).min(height(b));
+            if low >= hm {
+                continue;
+            }
+            for q in [a, b].into_iter().flatten() {
+                if h[q] == low && self.room(h, q) == f64::INFINITY {
+                    return f64::INFINITY;
+                }
             }
         }
-        room
+        self.room_any(h, m)
     }
 
     /// How far cell `m` can rise (m) before its own `|∇h|` exceeds `tan θr`, its neighbours
@@ -529,6 +580,17 @@ impl Bouchaud {
     /// already at or above `tan θr`. Infinite if it is below the angle by more than the
     /// tolerance, or has no neighbour that could ever be below it.
     fn room(&self, h: &[f64], m: usize) -> f64 {
+        self.room_impl(h, m, false)
+    }
+
+    /// How far cell `m` can rise before its `|∇h|` exceeds `tan θr`, whatever its slope now:
+    /// 0 if it is at or above `tan θr`, infinite if no neighbour could ever be below it.
+    fn room_any(&self, h: &[f64], m: usize) -> f64 {
+        self.room_impl(h, m, true)
+    }
+
+    /// [`Self::room`] (`any = false`) or [`Self::room_any`] (`any = true`).
+    fn room_impl(&self, h: &[f64], m: usize, any: bool) -> f64 {
         let nb = self.neighbours(m);
         let c = h[m];
         // Drop to the lowest real neighbour on an axis (−∞ if the axis has none: a ghost
@@ -545,7 +607,7 @@ impl Bouchaud {
         if sx * sx + sy * sy >= target * target {
             return 0.0;
         }
-        if (sx * sx + sy * sy).sqrt() < target - self.params.tolerance {
+        if !any && (sx * sx + sy * sy).sqrt() < target - self.params.tolerance {
             return f64::INFINITY;
         }
         // Rise a with one axis active: (u + a)/d = target.
@@ -602,91 +664,119 @@ impl Bouchaud {
         if slope <= threshold {
             return false;
         }
-        // Share of the x-receivers: the flux through the x faces, (Dx/dx)·dy : (Dy/dy)·dx.
-        let wx = sx * dy;
-        let wy = sy * dx;
-        let fx = wx / (wx + wy);
-        let fy = 1.0 - fx;
-        // Gain of each neighbour slot per unit lowering of c.
-        let gain_of = |m: Nbr, r1: Nbr, r2: Nbr, f: f64| -> f64 {
+        // Share of each neighbour slot within its axis (ties halve), and the room of each
+        // receiver that is at the angle (and drains onto cells at the angle): sand landing on
+        // it beyond that room rolls on, so the cell relaxes against the receiver raised by at
+        // most its room. Other receivers keep what lands (room ∞).
+        let share = |m: Nbr, r1: Nbr, r2: Nbr| -> f64 {
             if m.is_none() || (m != r1 && m != r2) {
                 0.0
             } else if r2.is_some() {
-                0.5 * f
+                0.5
             } else {
-                f
+                1.0
             }
         };
-        let gains = [
-            gain_of(nb[0], x1, x2, fx),
-            gain_of(nb[1], x1, x2, fx),
-            gain_of(nb[2], y1, y2, fy),
-            gain_of(nb[3], y1, y2, fy),
+        let shares = [
+            share(nb[0], x1, x2),
+            share(nb[1], x1, x2),
+            share(nb[2], y1, y2),
+            share(nb[3], y1, y2),
         ];
         let heights = [height(nb[0]), height(nb[1]), height(nb[2]), height(nb[3])];
-        // Room of each receiver that is at the angle (and drains onto cells at the angle):
-        // sand landing on it beyond that room rolls on, so the cell relaxes against the
-        // receiver raised by at most its room. Other receivers keep what lands (room ∞).
         let mut rooms = [f64::INFINITY; 4];
         for s in 0..4 {
-            if gains[s] > 0.0
+            if shares[s] > 0.0
                 && let Some(m) = nb[s]
             {
                 rooms[s] = self.pass_through_room(h, m);
             }
         }
-        // Largest lowering that keeps every receiver at or below c, and the sand available.
-        let mut delta_max = sand;
-        for s in 0..4 {
-            if gains[s] > 0.0 {
-                delta_max = delta_max.min((c - heights[s]) / (1.0 + gains[s]));
-            }
-        }
-        // Newton on φ(δ) = |∇h|²(δ) − tan²θr, convex and decreasing (each receiver rises by
-        // min(gain·δ, room), concave in δ): from δ = 0 it approaches the root from below, so
-        // the cell does not lower past the relaxed angle against the receivers' assumed rise.
         let target = self.tan_relaxed;
-        let phi = |delta: f64| -> (f64, f64) {
-            let axis_drop = |s0: usize, s1: usize| -> (f64, f64) {
-                let mut best = (0.0, 0.0);
-                for s in [s0, s1] {
-                    if nb[s].is_some() {
-                        let landed = gains[s] * delta;
-                        let (rise, slope) = if landed < rooms[s] {
-                            (landed, -(1.0 + gains[s]))
-                        } else {
-                            (rooms[s], -1.0)
-                        };
-                        let d = (c - delta) - (heights[s] + rise);
-                        if d > best.0 {
-                            best = (d, slope);
-                        }
+        let stop = 0.25 * target * self.params.tolerance;
+        // Drop along the axis of slots (s0, s1) after lowering δ with the given gains, and
+        // its derivative in δ: each receiver rises by min(gain·δ, room).
+        let axis_drop = |gains: &[f64; 4], delta: f64, s0: usize, s1: usize| -> (f64, f64) {
+            let mut best = (0.0, 0.0);
+            for s in [s0, s1] {
+                if nb[s].is_some() {
+                    let landed = gains[s] * delta;
+                    let (rise, slope) = if landed < rooms[s] {
+                        (landed, -(1.0 + gains[s]))
+                    } else {
+                        (rooms[s], -1.0)
+                    };
+                    let d = (c - delta) - (heights[s] + rise);
+                    if d > best.0 {
+                        best = (d, slope);
                     }
                 }
-                best
-            };
-            let (ax, dax) = axis_drop(0, 1);
-            let (ay, day) = axis_drop(2, 3);
-            let v = (ax / dx).powi(2) + (ay / dy).powi(2) - target * target;
-            let dv = 2.0 * ax * dax / (dx * dx) + 2.0 * ay * day / (dy * dy);
-            (v, dv)
+            }
+            best
         };
-        let stop = 0.25 * target * self.params.tolerance;
+        // Share of the x-receivers: the flux through the x faces, (Dx/dx)·dy : (Dy/dy)·dx,
+        // taken from the drops the move leaves (the steepest descent of the relaxed cell; a
+        // transient side drop that the move itself removes sends nothing sideways). A few
+        // fixed-point rounds, starting from the present drops.
+        let mut fx = sx * dy / (sx * dy + sy * dx);
         let mut delta = 0.0f64;
-        for _ in 0..NEWTON_ITERATIONS {
-            let (v, dv) = phi(delta);
-            if v <= stop || dv >= 0.0 {
+        for round in 0..SPLIT_ROUNDS {
+            let fy = 1.0 - fx;
+            let gains = [
+                shares[0] * fx,
+                shares[1] * fx,
+                shares[2] * fy,
+                shares[3] * fy,
+            ];
+            // Largest lowering that keeps every receiver at or below c, and the sand available.
+            let mut delta_max = sand;
+            for s in 0..4 {
+                if gains[s] > 0.0 {
+                    delta_max = delta_max.min((c - heights[s]) / (1.0 + gains[s]));
+                }
+            }
+            // Newton on φ(δ) = |∇h|²(δ) − tan²θr, convex and decreasing (each receiver rises
+            // by min(gain·δ, room), concave in δ): from δ = 0 it approaches the root from
+            // below, so the cell does not lower past the relaxed angle against the receivers'
+            // assumed rise.
+            let phi = |delta: f64| -> (f64, f64) {
+                let (ax, dax) = axis_drop(&gains, delta, 0, 1);
+                let (ay, day) = axis_drop(&gains, delta, 2, 3);
+                let v = (ax / dx).powi(2) + (ay / dy).powi(2) - target * target;
+                let dv = 2.0 * ax * dax / (dx * dx) + 2.0 * ay * day / (dy * dy);
+                (v, dv)
+            };
+            delta = 0.0;
+            for _ in 0..NEWTON_ITERATIONS {
+                let (v, dv) = phi(delta);
+                if v <= stop || dv >= 0.0 {
+                    break;
+                }
+                let next = (delta - v / dv).min(delta_max);
+                if next <= delta {
+                    break;
+                }
+                delta = next;
+                if delta >= delta_max {
+                    break;
+                }
+            }
+            let (ax, _) = axis_drop(&gains, delta, 0, 1);
+            let (ay, _) = axis_drop(&gains, delta, 2, 3);
+            let (wx, wy) = (ax / dx * dy, ay / dy * dx);
+            if wx + wy <= 0.0 {
                 break;
             }
-            let next = (delta - v / dv).min(delta_max);
-            if next <= delta {
+            let fx_new = wx / (wx + wy);
+            // An axis whose drop the move removes gets nothing; re-solve without it, since
+            // "never raise a receiver above the cell" bound δ by that (tiny) drop.
+            let axis_dropped = (fx_new == 1.0 && fx < 1.0) || (fx_new == 0.0 && fx > 0.0);
+            if ((fx_new - fx).abs() <= 1e-9 && !axis_dropped) || round + 1 == SPLIT_ROUNDS {
                 break;
             }
-            delta = next;
-            if delta >= delta_max {
-                break;
-            }
+            fx = fx_new;
         }
+        let fy = 1.0 - fx;
         if delta <= 0.0 {
             return false;
         }
@@ -714,10 +804,12 @@ impl Bouchaud {
         }
         // Only the neighbours (and c itself, if it could not finish) can have become steeper.
         for m in nb.into_iter().flatten() {
-            self.enqueue(m);
+            self.enqueue(h, m);
         }
-        if self.slope(h, k) > threshold && h[k] > g[k] {
-            self.enqueue(k);
+        if self.slope(h, k) > threshold && h[k] > g[k] && !self.queued[k] {
+            // Not finished (a receiver capped it): again in the next pass.
+            self.queued[k] = true;
+            self.next.push(k);
         }
         true
     }

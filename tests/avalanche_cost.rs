@@ -1,0 +1,101 @@
+//! `avalanche::Bouchaud`: the work of a relaxation follows the sand. A thin layer on the top of
+//! a slip face already at the angle of repose (the situation after every surface update) is
+//! carried down the face in one cascade per released parcel instead of diffusing down it, and
+//! a surface made of identical rows relaxes row by row exactly as the profile does (no
+//! spurious sideways flow from the order in which the cells are visited).
+
+use dunefield::avalanche::{AvalancheParams, Bouchaud, RelaxInfo};
+use dunefield::surface::{BoundaryKind, Grid};
+use ndarray::Array2;
+
+use BoundaryKind::{Open, Periodic};
+
+fn tan_deg(a: f64) -> f64 {
+    a.to_radians().tan()
+}
+
+/// A profile of `nx` cells: a 10° stoss slope up to a brink at x = 60 m, a slip face at exactly
+/// 34° down to a 1 m sand floor; then `layer` m on the brink and the three cells below it.
+fn dune_with_layer(nx: usize, layer: f64) -> Array2<f64> {
+    let (t10, t) = (tan_deg(10.0), tan_deg(34.0));
+    let mut h = Array2::from_shape_fn((1, nx), |(_, i)| {
+        let x = i as f64;
+        let z = if x <= 60.0 {
+            x * t10
+        } else {
+            60.0 * t10 - (x - 60.0) * t
+        };
+        1.0 + z.max(0.0)
+    });
+    for i in 60..64 {
+        h[[0, i]] += layer;
+    }
+    h
+}
+
+fn relax(grid: &Grid, h: &mut Array2<f64>) -> RelaxInfo {
+    let ground = Array2::zeros(grid.shape());
+    Bouchaud::new(grid, AvalancheParams::default())
+        .unwrap()
+        .relax(h, &ground)
+        .unwrap()
+}
+
+/// Cost bound: the layer makes only the lowest layer cell over-steep; once it has passed its
+/// excess down, the next one up is, and so on: four parcels, each rolling over at most the
+/// face (crest height / tan 34° ≈ 15.7 cells) plus the four layer cells before coming to rest.
+/// A diffusing relaxation needs hundreds of topples here (each halves the excess it passes).
+#[test]
+fn a_thin_layer_on_a_slip_face_costs_one_cascade_per_parcel() {
+    let grid = Grid::profile(120, 1.0, Open).unwrap();
+    let mut h = dune_with_layer(120, 0.015);
+    let volume = h.sum();
+    let info = relax(&grid, &mut h);
+    let face = (60.0 * tan_deg(10.0) / tan_deg(34.0)).ceil() as usize;
+    assert!(info.topples > 0);
+    assert!(
+        info.topples <= 4 * (face + 4),
+        "{} topples for a face of {face} cells",
+        info.topples
+    );
+    assert!(info.max_slope <= tan_deg(34.0) + 1e-4);
+    assert!((h.sum() - volume).abs() <= 1e-12 * volume);
+}
+
+/// Identical rows on a periodic y axis have no y drop anywhere, so the relaxed surface must
+/// be the relaxed profile in every row, with `ny` times its topples: every row keeps its own
+/// volume and its heights match the profile's, both to 1e-6 m — the accuracy of the local
+/// Newton solves (stopped at 1/4 of the slope tolerance), far below the 4 × 1.5 cm of sand
+/// that moves and the tolerance band of 1e-4 m per cell. Before the x/y split was taken from
+/// the drops a topple leaves, the order of the visits sent sand sideways here (a 2-D field of
+/// identical rows took ≈ 17× the topples of its rows as profiles).
+#[test]
+fn identical_rows_relax_like_the_profile() {
+    let nx = 120;
+    let profile = Grid::profile(nx, 1.0, Open).unwrap();
+    let mut h1 = dune_with_layer(nx, 0.015);
+    let info1 = relax(&profile, &mut h1);
+    for ny in [2, 5] {
+        let grid = Grid::new(nx, ny, 1.0, 1.0, Open, Periodic).unwrap();
+        let row = dune_with_layer(nx, 0.015);
+        let mut h = Array2::from_shape_fn((ny, nx), |(_, i)| row[[0, i]]);
+        let info = relax(&grid, &mut h);
+        for j in 0..ny {
+            let row_volume: f64 = h.row(j).sum();
+            assert!(
+                (row_volume - h1.sum()).abs() <= 1e-6,
+                "ny {ny}: row {j} holds {row_volume}, the profile {}",
+                h1.sum()
+            );
+            for i in 0..nx {
+                assert!(
+                    (h[[j, i]] - h1[[0, i]]).abs() <= 1e-6,
+                    "ny {ny}: row {j} cell {i}: {} vs {}",
+                    h[[j, i]],
+                    h1[[0, i]]
+                );
+            }
+        }
+        assert_eq!(info.topples, ny * info1.topples, "ny {ny}");
+    }
+}
