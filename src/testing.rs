@@ -290,3 +290,32 @@ pub fn dune_fields(grid: Grid) -> impl Strategy<Value = State> {
         dune_field(&grid, 1.0, &dunes).expect("dunes lie above the ground")
     })
 }
+
+/// A developed transverse-dune field for benchmarks and tests, the same on every machine: on
+/// an `nx × ny` grid of `dx` metres (periodic in x and y), one dune every 128 cells, 3–7 m high,
+/// mean windward slope 0.1, brink slope 0.3 of it, 34° slip faces, on a 2 m sand bed, with
+/// crests swaying 3 m in 2-D.
+///
+/// # Errors
+/// As [`Grid::new`].
+pub fn developed_field(nx: usize, ny: usize, dx: f64) -> Result<State, crate::Error> {
+    let grid = Grid::new(
+        nx,
+        ny,
+        dx,
+        dx,
+        BoundaryKind::Periodic,
+        BoundaryKind::Periodic,
+    )?;
+    let dunes: Vec<Dune> = (0..(nx / 128).max(1))
+        .map(|k| Dune {
+            crest_x: (128.0 * k as f64 + 90.0) * dx,
+            height: 3.0 + 4.0 * ((k * 7919) % 11) as f64 / 10.0,
+            windward_slope: 0.1,
+            crest_slope_fraction: 0.3,
+            lee_angle_deg: 34.0,
+            sway: if ny > 1 { 3.0 } else { 0.0 },
+        })
+        .collect();
+    dune_field(&grid, 2.0, &dunes)
+}
