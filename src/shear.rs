@@ -507,29 +507,11 @@ impl WengFourier {
         let tau0 = self.params.rho_air * u_star * u_star;
         let nyquist = nxp % 2 == 0;
         for j in 0..ny {
-            for (m, c) in self.row_c.iter_mut().enumerate() {
-                *c = self.spec[m * nyp + j];
-            }
-            self.row_c[0].im = 0.0;
-            if nyquist {
-                self.row_c[nkx - 1].im = 0.0;
-            }
-            self.c2r
-                .process_with_scratch(&mut self.row_c, &mut self.row, &mut self.scratch)
-                .map_err(|e| Error::Internal(format!("inverse real FFT: {e}")))?;
+            self.inverse_row(false, j, nyp, nkx, nyquist)?;
             for (t, &r) in tau_x.row_mut(j).iter_mut().zip(&self.row) {
                 *t = r;
             }
-            for (m, c) in self.row_c.iter_mut().enumerate() {
-                *c = self.spec_y[m * nyp + j];
-            }
-            self.row_c[0].im = 0.0;
-            if nyquist {
-                self.row_c[nkx - 1].im = 0.0;
-            }
-            self.c2r
-                .process_with_scratch(&mut self.row_c, &mut self.row, &mut self.scratch)
-                .map_err(|e| Error::Internal(format!("inverse real FFT: {e}")))?;
+            self.inverse_row(true, j, nyp, nkx, nyquist)?;
             for (((tx, ty), &b), &py) in tau_x
                 .row_mut(j)
                 .iter_mut()
@@ -548,6 +530,30 @@ impl WengFourier {
             }
         }
         Ok(())
+    }
+
+    /// Inverse real FFT along x of row `j` of the τx' (`y = false`) or τy' (`y = true`)
+    /// spectrum into `self.row`; the imaginary parts at DC and Nyquist are zeroed first, as the
+    /// c2r transform requires.
+    fn inverse_row(
+        &mut self,
+        y: bool,
+        j: usize,
+        nyp: usize,
+        nkx: usize,
+        nyquist: bool,
+    ) -> Result<(), Error> {
+        let spec = if y { &self.spec_y } else { &self.spec };
+        for (m, c) in self.row_c.iter_mut().enumerate() {
+            *c = spec[m * nyp + j];
+        }
+        self.row_c[0].im = 0.0;
+        if nyquist {
+            self.row_c[nkx - 1].im = 0.0;
+        }
+        self.c2r
+            .process_with_scratch(&mut self.row_c, &mut self.row, &mut self.scratch)
+            .map_err(|e| Error::Internal(format!("inverse real FFT: {e}")))
     }
 }
 
