@@ -1,0 +1,872 @@
+//! The paper's 2-D open field with a constant sand influx (Schwämmle & Herrmann, section
+//! "two dimensional dunes with constant sand influx", Figs. of the profiles at 0.23, 1.14, 4.56
+//! and 45.58 years and of the laws of the first dunes).
+//!
+//! A flat sand bed (no seed: the dunes start at the inlet, where the influx differs from the
+//! saturated flux) on a profile open in x, the standard model with `q_in` at the inlet.
+//!
+//! ```sh
+//! cargo run --release --example influx_field             # the paper's set-up (4 km, 45.6 yr)
+//! cargo run --release --example influx_field -- --quick  # 1 km, 1 yr, under a minute
+//! cargo run --release --example influx_field -- --help   # options
+//! ```
+//!
+//! Writes into the output folder it names on start:
+//! - `profiles.csv`, `profiles.png`: h(x) at the four snapshot times;
+//! - `timeseries.csv`: height of the first three dunes (most upwind first), dune count, mean
+//!   crest spacing, first spacing, largest height, against time (log-spaced samples);
+//! - `dunes.csv`: every dune of every sample (height, crest, spacing to the next dune downwind);
+//! - `velocity.csv`: crest velocities tracked between each sample and a partner snapshot shortly
+//!   after it (`analysis::track`), with the dune height;
+//! - `height_vs_time.png` (log–log, fitted exponent), `spacing_vs_time.png`,
+//!   `spacing_vs_height.png`, `velocity_vs_height.png` (fit of v = Φ/(h + C)).
+//!
+//! Snapshot times: the paper's when the run reaches 45.58 years; otherwise the paper's times
+//! scaled by `years / 45.58` (so `--quick` has the same outputs).
+
+use std::error::Error as StdError;
+use std::fs;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use clap::Parser;
+use dunefield::analysis::{CrestFit, Dune, DuneParams, TrackParams, dunes_in_slice, track};
+use dunefield::saltation::saturated;
+use dunefield::standard::{StandardParams, standard_model};
+use dunefield::surface::{BoundaryKind, Grid};
+use dunefield::{HOUR, State, YEAR};
+use indicatif::{ProgressBar, ProgressStyle};
+use plotters::prelude::*;
+
+/// The paper's snapshot times, years.
+const PAPER_SNAPSHOTS: [f64; 4] = [0.23, 1.14, 4.56, 45.58];
+
+/// Open 2-D dune field fed by a constant sand influx.
+#[derive(Parser, Debug)]
+#[command(version, about)]
+struct Args {
+    /// Shear velocity, m/s (the paper: 0.5, and 0.4 for the laws at the lower wind).
+    #[arg(long, default_value_t = 0.5)]
+    u_star: f64,
+    /// Simulated time, years.
+    #[arg(long, default_value_t = 45.6)]
+    years: f64,
+    /// Profile length, m.
+    #[arg(long, default_value_t = 4000.0)]
+    length: f64,
+    /// Grid spacing, m.
+    #[arg(long, default_value_t = 1.0)]
+    dx: f64,
+    /// Depth of the initial flat sand bed over the non-erodible ground, m.
+    #[arg(long, default_value_t = 5.0)]
+    depth: f64,
+    /// Sand influx at the inlet, kg/m/s.
+    #[arg(long, default_value_t = 0.017)]
+    influx: f64,
+    /// Smallest dune (crest prominence), m. The default, 1 m, leaves out the bedforms of ≈ 5 m
+    /// wavelength and < 1 m relief that ride on the windward sides (`docs/time_stepping.md`).
+    #[arg(long, default_value_t = 1.0)]
+    min_height: f64,
+    /// Number of log-spaced samples of the time series.
+    #[arg(long, default_value_t = 200)]
+    samples: usize,
+    /// A short run: 1 km and 1 year (overrides --length and --years).
+    #[arg(long)]
+    quick: bool,
+    /// Output folder.
+    #[arg(long, default_value = "output/influx_field")]
+    out: PathBuf,
+}
+
+/// One sample of the time series.
+struct Sample {
+    t: f64,
+    dunes: Vec<Dune>,
+}
+
+/// A crest velocity with the dune's height.
+struct Velocity {
+    t: f64,
+    height: f64,
+    v: f64,
+}
+
+fn main() -> Result<(), Box<dyn StdError>> {
+    let mut args = Args::parse();
+    if args.quick {
+        args.length = 1000.0;
+        args.years = 1.0;
+    }
+    fs::create_dir_all(&args.out)?;
+    println!("writing to {}", args.out.display());
+    let wall = Instant::now();
+
+    let nx = (args.length / args.dx).round() as usize;
+    let grid = Grid::profile(nx, args.dx, BoundaryKind::Open)?;
+    let mut state = State::flat(&grid, args.depth)?;
+    let params = StandardParams {
+        u_star: args.u_star,
+        influx: args.influx,
+        ..StandardParams::default()
+    };
+    let q_s = saturated(args.u_star, &params.saltation)?.q_s;
+    let mut model = standard_model(&grid, &params)?;
+    model.init(&state)?;
+    let dt = model.stable_dt(&state).ok_or("no step estimate")?;
+    println!(
+        "{} cells of {} m (open), sand {} m deep, u* = {} m/s, influx {} kg/m/s (saturated flux {:.4} kg/m/s), step {:.2} h, {:.2} years",
+        nx,
+        args.dx,
+        args.depth,
+        args.u_star,
+        args.influx,
+        q_s,
+        dt / HOUR,
+        args.years
+    );
+
+    let t_end = args.years * YEAR;
+    let scale = if args.years >= PAPER_SNAPSHOTS[3] {
+        1.0
+    } else {
+        args.years / PAPER_SNAPSHOTS[3]
+    };
+    let snap_times: Vec<f64> = PAPER_SNAPSHOTS.iter().map(|t| t * scale * YEAR).collect();
+    // Log-spaced samples from t_end / 1000 to t_end; each has a partner snapshot a third of
+    // the way to the next sample (at least one step later), for the crest velocities.
+    let n = args.samples.max(2);
+    let sample_times: Vec<f64> = (0..n)
+        .map(|k| t_end * 1e-3f64.powf(1.0 - k as f64 / (n - 1) as f64))
+        .collect();
+    let partner_times: Vec<f64> = sample_times
+        .windows(2)
+        .map(|w| w[0] + ((w[1] - w[0]) / 3.0).max(dt))
+        .collect();
+
+    let dune_params = DuneParams::new(args.min_height, 20.0)?.with_crest_fit(CrestFit::Lines);
+    let bar = ProgressBar::new(t_end.ceil() as u64);
+    bar.set_style(ProgressStyle::with_template(
+        "{bar:40} {percent:>3}% {msg} [{elapsed_precise} < {eta_precise}]",
+    )?);
+
+    let volume0 = state.sand_volume();
+    let mut entered = 0.0;
+    let mut left = 0.0;
+    let mut samples: Vec<Sample> = Vec::new();
+    let mut velocities: Vec<Velocity> = Vec::new();
+    let mut snapshots: Vec<(f64, Vec<f64>)> = Vec::new();
+    let (mut ks, mut kp, mut kn) = (0usize, 0usize, 0usize);
+    let mut pending: Option<Sample> = None;
+    let mut steps = 0usize;
+    loop {
+        // Record whatever is due at this time.
+        let t = state.time;
+        let due = |target: f64| t >= target * (1.0 - 1e-9);
+        if kn < snap_times.len() && due(snap_times[kn]) {
+            snapshots.push((t, state.h.row(0).to_vec()));
+            kn += 1;
+        }
+        if kp < partner_times.len() && due(partner_times[kp]) {
+            if let Some(before) = pending.take() {
+                let after = dunes_in_slice(state.h.row(0), args.dx, false, &dune_params)?;
+                velocities.extend(tracked_velocities(&before, &after, t, &grid)?);
+            }
+            kp += 1;
+        }
+        if ks < sample_times.len() && due(sample_times[ks]) {
+            let dunes = dunes_in_slice(state.h.row(0), args.dx, false, &dune_params)?;
+            let sample = Sample { t, dunes };
+            if ks < partner_times.len() {
+                pending = Some(Sample {
+                    t,
+                    dunes: sample.dunes.clone(),
+                });
+            }
+            samples.push(sample);
+            ks += 1;
+        }
+        if t >= t_end * (1.0 - 1e-12) {
+            break;
+        }
+        let next = [
+            snap_times.get(kn),
+            partner_times.get(kp),
+            sample_times.get(ks),
+            Some(&t_end),
+        ]
+        .into_iter()
+        .flatten()
+        .copied()
+        .fold(f64::INFINITY, f64::min);
+        let remaining = next - t;
+        // Land on the next event; stretch the step by up to 1 % rather than leave a sliver.
+        let step = if remaining <= dt * 1.01 {
+            remaining
+        } else {
+            dt
+        };
+        let info = model.step(&mut state, step)?;
+        entered += info.ledger.volume_in;
+        left += info.ledger.volume_out;
+        steps += 1;
+        if steps % 64 == 0 {
+            bar.set_position(state.time as u64);
+            bar.set_message(format!("t = {:.3} yr", state.time / YEAR));
+        }
+    }
+    bar.finish();
+    let elapsed = wall.elapsed().as_secs_f64();
+    let balance = state.sand_volume() - volume0 - (entered - left);
+    println!(
+        "{steps} steps in {elapsed:.1} s ({:.1} s per simulated year); sand in {entered:.1} m³/m, out {left:.1} m³/m, balance error {balance:.2e} m³/m",
+        elapsed / args.years
+    );
+
+    write_profiles(&args.out.join("profiles.csv"), &grid, &snapshots)?;
+    plot_profiles(&args.out.join("profiles.png"), &grid, &snapshots, &args)?;
+    write_timeseries(&args.out.join("timeseries.csv"), &samples)?;
+    write_dunes(&args.out.join("dunes.csv"), &samples)?;
+    write_velocities(&args.out.join("velocity.csv"), &velocities)?;
+
+    // Fits. Height and spacing against time from t_end / 100 on (the last two decades).
+    let fit_from = t_end / 100.0;
+    let late: Vec<&Sample> = samples.iter().filter(|s| s.t >= fit_from).collect();
+    let first_h: Vec<(f64, f64)> = late
+        .iter()
+        .filter_map(|s| s.dunes.first().map(|d| (s.t / YEAR, d.height)))
+        .collect();
+    let spacing: Vec<(f64, f64)> = late
+        .iter()
+        .filter_map(|s| mean_spacing(&s.dunes).map(|d| (s.t / YEAR, d)))
+        .collect();
+    let first_spacing: Vec<(f64, f64)> = late
+        .iter()
+        .filter_map(|s| first_spacing(&s.dunes).map(|d| (s.t / YEAR, d)))
+        .collect();
+    let h_fit = power_fit(&first_h);
+    let s_fit = power_fit(&spacing);
+    let s1_fit = power_fit(&first_spacing);
+    // Spacing rate b of d = sqrt(b t): least squares of d² = b t through the origin, m²/s.
+    let b_rate = |pts: &[(f64, f64)]| {
+        let num: f64 = pts.iter().map(|&(t, d)| d * d * t * YEAR).sum();
+        let den: f64 = pts.iter().map(|&(t, _)| (t * YEAR) * (t * YEAR)).sum();
+        (den > 0.0).then(|| num / den)
+    };
+    let b_mean = b_rate(&spacing);
+    let b_first = b_rate(&first_spacing);
+
+    // Spacing against height: each dune's height and its distance to the next crest downwind,
+    // over the samples of the last two decades.
+    let sh: Vec<(f64, f64)> = late
+        .iter()
+        .flat_map(|s| {
+            s.dunes
+                .windows(2)
+                .map(|w| (w[0].height, w[1].crest_x - w[0].crest_x))
+        })
+        .collect();
+    let sh_fit = linear_fit(&sh);
+
+    // Bagnold: 1/v = (h + C)/Φ, linear in h (v in m/yr, so Φ in m²/yr).
+    // The fit is of the medians of height bins (equal counts), not of the raw points: a crest
+    // that barely moved between the snapshots (a jitter of the sub-cell fit) has a huge 1/v and
+    // would dominate a raw least-squares fit.
+    let medians = binned_medians(&velocities, 20);
+    let inv: Vec<(f64, f64)> = medians.iter().map(|&(h, v)| (h, 1.0 / v)).collect();
+    let bagnold = linear_fit(&inv)
+        .and_then(|f| (f.slope > 0.0).then(|| (1.0 / f.slope, f.intercept / f.slope, f.r2)));
+
+    plot_height_vs_time(&args.out.join("height_vs_time.png"), &samples, h_fit, &args)?;
+    plot_spacing_vs_time(
+        &args.out.join("spacing_vs_time.png"),
+        &samples,
+        s_fit,
+        b_mean,
+        &args,
+    )?;
+    plot_spacing_vs_height(&args.out.join("spacing_vs_height.png"), &sh, sh_fit, &args)?;
+    plot_velocity(
+        &args.out.join("velocity_vs_height.png"),
+        &velocities,
+        &medians,
+        bagnold,
+        &args,
+    )?;
+
+    println!("fits (from t = {:.3} yr on):", fit_from / YEAR);
+    match h_fit {
+        Some(f) => println!(
+            "  first dune height h = {:.3} m · (t/yr)^{:.3}  (R² {:.3}, {} samples; paper: exponent 0.5)",
+            f.intercept.exp(),
+            f.slope,
+            f.r2,
+            first_h.len()
+        ),
+        None => println!("  first dune height: too few samples"),
+    }
+    for (name, fit, b, n) in [
+        ("mean spacing", s_fit, b_mean, spacing.len()),
+        ("first spacing", s1_fit, b_first, first_spacing.len()),
+    ] {
+        match (fit, b) {
+            (Some(f), Some(b)) => println!(
+                "  {name} d = {:.2} m · (t/yr)^{:.3} (R² {:.3}, {n} samples); d = sqrt(b t) with b = {:.3e} m²/s (paper: 8.53e-5 at u* = 0.4, 1.56e-4 at 0.5)",
+                f.intercept.exp(),
+                f.slope,
+                f.r2,
+                b
+            ),
+            _ => println!("  {name}: too few samples"),
+        }
+    }
+    match sh_fit {
+        Some(f) => println!(
+            "  spacing = {:.2} · h + {:.2} m (R² {:.3}, {} dunes)",
+            f.slope,
+            f.intercept,
+            f.r2,
+            sh.len()
+        ),
+        None => println!("  spacing vs height: too few dunes"),
+    }
+    match bagnold {
+        Some((phi, c, r2)) => println!(
+            "  Bagnold v = Φ/(h + C): Φ = {:.1} m²/yr ({:.3e} m²/s), C = {:.2} m (R² of 1/v {:.3}, {} bins of {} velocities; paper: Φ = 454.5, C = 0.45 at u* = 0.4; Φ = 833.3, C = 1.08 at 0.5)",
+            phi,
+            phi / YEAR,
+            c,
+            r2,
+            medians.len(),
+            velocities.len()
+        ),
+        None => println!("  Bagnold: too few velocities"),
+    }
+    if let Some(s) = samples.last() {
+        if let Some(d) = s.dunes.iter().max_by(|a, b| a.height.total_cmp(&b.height)) {
+            println!(
+                "  at {:.2} yr: {} dunes, highest {:.2} m at x = {:.0} m, first {:.2} m at x = {:.0} m",
+                s.t / YEAR,
+                s.dunes.len(),
+                d.height,
+                d.crest_x,
+                s.dunes[0].height,
+                s.dunes[0].crest_x
+            );
+        }
+    }
+    println!("wrote profiles.csv/png, timeseries.csv, dunes.csv, velocity.csv, and 4 figures");
+    Ok(())
+}
+
+/// Velocities of the crests tracked from `before` to `after` (taken at time `t`): a crest moves
+/// downwind by less than half the smallest spacing of `before` (or back by at most a quarter
+/// cell); a match whose height changed by more than 20 % is dropped, as is a non-positive
+/// velocity (1/v is fitted).
+fn tracked_velocities(
+    before: &Sample,
+    after: &[Dune],
+    t: f64,
+    grid: &Grid,
+) -> Result<Vec<Velocity>, Box<dyn StdError>> {
+    let dt = t - before.t;
+    if before.dunes.is_empty() || after.is_empty() || dt <= 0.0 {
+        return Ok(Vec::new());
+    }
+    let min_spacing = before
+        .dunes
+        .windows(2)
+        .map(|w| w[1].crest_x - w[0].crest_x)
+        .fold(grid.length_x(), f64::min);
+    let limits = TrackParams::new(0.5 * min_spacing, 0.25 * grid.dx())?;
+    let tracked = track(&before.dunes, after, dt, grid.length_x(), false, &limits)?;
+    Ok(tracked
+        .iter()
+        .filter(|m| {
+            let mean = 0.5 * (m.height + m.height_before);
+            m.velocity > 0.0 && (m.height - m.height_before).abs() <= 0.2 * mean
+        })
+        .map(|m| Velocity {
+            t,
+            height: 0.5 * (m.height + m.height_before),
+            v: m.velocity,
+        })
+        .collect())
+}
+
+/// Median height and median velocity (m/yr) of `bins` bins of equal count, in order of height.
+fn binned_medians(v: &[Velocity], bins: usize) -> Vec<(f64, f64)> {
+    let mut sorted: Vec<(f64, f64)> = v.iter().map(|v| (v.height, v.v * YEAR)).collect();
+    sorted.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let per = sorted.len() / bins;
+    if per < 3 {
+        return Vec::new();
+    }
+    let median = |mut x: Vec<f64>| {
+        x.sort_by(f64::total_cmp);
+        x[x.len() / 2]
+    };
+    sorted
+        .chunks(per)
+        .filter(|c| c.len() >= 3)
+        .map(|c| {
+            (
+                median(c.iter().map(|p| p.0).collect()),
+                median(c.iter().map(|p| p.1).collect()),
+            )
+        })
+        .collect()
+}
+
+fn mean_spacing(dunes: &[Dune]) -> Option<f64> {
+    (dunes.len() >= 2)
+        .then(|| (dunes[dunes.len() - 1].crest_x - dunes[0].crest_x) / (dunes.len() - 1) as f64)
+}
+
+fn first_spacing(dunes: &[Dune]) -> Option<f64> {
+    (dunes.len() >= 2).then(|| dunes[1].crest_x - dunes[0].crest_x)
+}
+
+/// A least-squares line `y = slope x + intercept` and its coefficient of determination.
+#[derive(Debug, Clone, Copy)]
+struct Fit {
+    slope: f64,
+    intercept: f64,
+    r2: f64,
+}
+
+fn linear_fit(pts: &[(f64, f64)]) -> Option<Fit> {
+    if pts.len() < 3 {
+        return None;
+    }
+    let n = pts.len() as f64;
+    let mx = pts.iter().map(|p| p.0).sum::<f64>() / n;
+    let my = pts.iter().map(|p| p.1).sum::<f64>() / n;
+    let sxx: f64 = pts.iter().map(|p| (p.0 - mx).powi(2)).sum();
+    let sxy: f64 = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+    let syy: f64 = pts.iter().map(|p| (p.1 - my).powi(2)).sum();
+    if sxx <= 0.0 {
+        return None;
+    }
+    let slope = sxy / sxx;
+    let r2 = if syy > 0.0 {
+        sxy * sxy / (sxx * syy)
+    } else {
+        1.0
+    };
+    Some(Fit {
+        slope,
+        intercept: my - slope * mx,
+        r2,
+    })
+}
+
+/// `y = A x^p` by least squares on `ln y = ln A + p ln x` (slope `p`, intercept `ln A`).
+fn power_fit(pts: &[(f64, f64)]) -> Option<Fit> {
+    let logs: Vec<(f64, f64)> = pts
+        .iter()
+        .filter(|p| p.0 > 0.0 && p.1 > 0.0)
+        .map(|p| (p.0.ln(), p.1.ln()))
+        .collect();
+    linear_fit(&logs)
+}
+
+fn write_profiles(
+    path: &Path,
+    grid: &Grid,
+    snapshots: &[(f64, Vec<f64>)],
+) -> Result<(), Box<dyn StdError>> {
+    let mut f = fs::File::create(path)?;
+    write!(f, "x_m")?;
+    for (t, _) in snapshots {
+        write!(f, ",h_m_at_{:.2}_yr", t / YEAR)?;
+    }
+    writeln!(f)?;
+    for i in 0..grid.nx() {
+        write!(f, "{:.3}", grid.x(i))?;
+        for (_, h) in snapshots {
+            write!(f, ",{:.5}", h[i])?;
+        }
+        writeln!(f)?;
+    }
+    Ok(())
+}
+
+fn write_timeseries(path: &Path, samples: &[Sample]) -> Result<(), Box<dyn StdError>> {
+    let mut f = fs::File::create(path)?;
+    writeln!(
+        f,
+        "time_yr,h1_m,h2_m,h3_m,x1_m,count,mean_spacing_m,first_spacing_m,max_height_m"
+    )?;
+    let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.4}"));
+    for s in samples {
+        let h = |k: usize| opt(s.dunes.get(k).map(|d| d.height));
+        writeln!(
+            f,
+            "{:.6},{},{},{},{},{},{},{},{}",
+            s.t / YEAR,
+            h(0),
+            h(1),
+            h(2),
+            opt(s.dunes.first().map(|d| d.crest_x)),
+            s.dunes.len(),
+            opt(mean_spacing(&s.dunes)),
+            opt(first_spacing(&s.dunes)),
+            opt(s.dunes.iter().map(|d| d.height).reduce(f64::max)),
+        )?;
+    }
+    Ok(())
+}
+
+fn write_dunes(path: &Path, samples: &[Sample]) -> Result<(), Box<dyn StdError>> {
+    let mut f = fs::File::create(path)?;
+    writeln!(
+        f,
+        "time_yr,rank,crest_x_m,height_m,spacing_to_next_m,slip_face_m"
+    )?;
+    for s in samples {
+        for (k, d) in s.dunes.iter().enumerate() {
+            let next = s
+                .dunes
+                .get(k + 1)
+                .map_or(String::new(), |n| format!("{:.3}", n.crest_x - d.crest_x));
+            let slip = d
+                .slip_face
+                .map_or(0.0, |sf| sf.foot_x - sf.brink_x)
+                .max(0.0);
+            writeln!(
+                f,
+                "{:.6},{},{:.3},{:.4},{},{:.3}",
+                s.t / YEAR,
+                k,
+                d.crest_x,
+                d.height,
+                next,
+                slip
+            )?;
+        }
+    }
+    Ok(())
+}
+
+fn write_velocities(path: &Path, v: &[Velocity]) -> Result<(), Box<dyn StdError>> {
+    let mut f = fs::File::create(path)?;
+    writeln!(f, "time_yr,height_m,velocity_m_per_yr")?;
+    for v in v {
+        writeln!(f, "{:.6},{:.4},{:.4}", v.t / YEAR, v.height, v.v * YEAR)?;
+    }
+    Ok(())
+}
+
+fn setup(args: &Args) -> String {
+    format!(
+        "u* = {} m/s, q_in = {} kg/m/s, dx = {} m",
+        args.u_star, args.influx, args.dx
+    )
+}
+
+fn plot_profiles(
+    path: &Path,
+    grid: &Grid,
+    snapshots: &[(f64, Vec<f64>)],
+    args: &Args,
+) -> Result<(), Box<dyn StdError>> {
+    let root = BitMapBackend::new(path, (1400, 260 * snapshots.len().max(1) as u32 + 40))
+        .into_drawing_area();
+    root.fill(&WHITE)?;
+    let root = root.titled(
+        &format!(
+            "Open field with constant influx ({}), wind from the left",
+            setup(args)
+        ),
+        ("sans-serif", 22),
+    )?;
+    let panels = root.split_evenly((snapshots.len().max(1), 1));
+    let xs: Vec<f64> = (0..grid.nx()).map(|i| grid.x(i)).collect();
+    for (panel, (t, h)) in panels.iter().zip(snapshots) {
+        let lo = h.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = h.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let pad = 0.05 * (hi - lo).max(0.1);
+        let mut c = ChartBuilder::on(panel)
+            .caption(format!("t = {:.2} years", t / YEAR), ("sans-serif", 18))
+            .margin(8)
+            .x_label_area_size(30)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0.0..grid.length_x(), (lo - pad)..(hi + pad))?;
+        c.configure_mesh().x_desc("x (m)").y_desc("h (m)").draw()?;
+        c.draw_series(LineSeries::new(
+            xs.iter().zip(h).map(|(&x, &y)| (x, y)),
+            ShapeStyle::from(&BLACK).stroke_width(1),
+        ))?;
+    }
+    root.present()?;
+    Ok(())
+}
+
+/// Range of positive values, widened by a factor on each side (for log axes).
+fn log_range(v: impl Iterator<Item = f64>) -> std::ops::Range<f64> {
+    let (lo, hi) = v
+        .filter(|&x| x > 0.0 && x.is_finite())
+        .fold((f64::INFINITY, 0.0f64), |(a, b), x| (a.min(x), b.max(x)));
+    if lo.is_finite() && hi > lo {
+        lo / 1.2..hi * 1.2
+    } else {
+        0.1..10.0
+    }
+}
+
+fn lin_range(v: impl Iterator<Item = f64>) -> std::ops::Range<f64> {
+    let (lo, hi) = v
+        .filter(|x| x.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+            (a.min(x), b.max(x))
+        });
+    if lo.is_finite() && hi > lo {
+        (lo.min(0.0))..hi * 1.05
+    } else {
+        0.0..1.0
+    }
+}
+
+fn plot_height_vs_time(
+    path: &Path,
+    samples: &[Sample],
+    fit: Option<Fit>,
+    args: &Args,
+) -> Result<(), Box<dyn StdError>> {
+    let series: Vec<Vec<(f64, f64)>> = (0..3)
+        .map(|k| {
+            samples
+                .iter()
+                .filter_map(|s| s.dunes.get(k).map(|d| (s.t / YEAR, d.height)))
+                .collect()
+        })
+        .collect();
+    let root = BitMapBackend::new(path, (1000, 700)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let title = match fit {
+        Some(f) => format!(
+            "Height of the first dunes: fit h ∝ t^{:.3} (paper: t^0.5); {}",
+            f.slope,
+            setup(args)
+        ),
+        None => format!("Height of the first dunes; {}", setup(args)),
+    };
+    let xr = log_range(series.iter().flatten().map(|p| p.0));
+    let yr = log_range(series.iter().flatten().map(|p| p.1));
+    let mut c = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 20))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(xr.clone().log_scale(), yr.log_scale())?;
+    c.configure_mesh()
+        .x_desc("t (years)")
+        .y_desc("height (m)")
+        .draw()?;
+    for (k, (pts, colour)) in series.iter().zip([BLACK, BLUE, GREEN]).enumerate() {
+        c.draw_series(
+            pts.iter()
+                .map(|&p| Circle::new(p, 3, ShapeStyle::from(&colour).filled())),
+        )?
+        .label(["first dune", "second dune", "third dune"][k])
+        .legend(move |(x, y)| Circle::new((x + 10, y), 3, colour.filled()));
+    }
+    if let Some(f) = fit {
+        let t0 = samples.last().map_or(1.0, |s| s.t / YEAR) / 100.0;
+        let t1 = xr.end;
+        c.draw_series(LineSeries::new(
+            [t0, t1].map(|t| (t, f.intercept.exp() * t.powf(f.slope))),
+            ShapeStyle::from(&RED).stroke_width(2),
+        ))?
+        .label(format!("fit {:.2} m · t^{:.3}", f.intercept.exp(), f.slope))
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
+    }
+    c.configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()?;
+    root.present()?;
+    Ok(())
+}
+
+fn plot_spacing_vs_time(
+    path: &Path,
+    samples: &[Sample],
+    fit: Option<Fit>,
+    b: Option<f64>,
+    args: &Args,
+) -> Result<(), Box<dyn StdError>> {
+    let mean: Vec<(f64, f64)> = samples
+        .iter()
+        .filter_map(|s| mean_spacing(&s.dunes).map(|d| (s.t / YEAR, d)))
+        .collect();
+    let first: Vec<(f64, f64)> = samples
+        .iter()
+        .filter_map(|s| first_spacing(&s.dunes).map(|d| (s.t / YEAR, d)))
+        .collect();
+    let root = BitMapBackend::new(path, (1000, 700)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let title = match (fit, b) {
+        (Some(f), Some(b)) => format!(
+            "Mean crest spacing ∝ t^{:.3}, b = {:.2e} m²/s; {}",
+            f.slope,
+            b,
+            setup(args)
+        ),
+        _ => format!("Crest spacing; {}", setup(args)),
+    };
+    let xr = log_range(mean.iter().chain(&first).map(|p| p.0));
+    let yr = log_range(mean.iter().chain(&first).map(|p| p.1));
+    let mut c = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 20))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(xr.clone().log_scale(), yr.log_scale())?;
+    c.configure_mesh()
+        .x_desc("t (years)")
+        .y_desc("spacing (m)")
+        .draw()?;
+    c.draw_series(
+        mean.iter()
+            .map(|&p| Circle::new(p, 3, ShapeStyle::from(&BLACK).filled())),
+    )?
+    .label("mean crest spacing")
+    .legend(|(x, y)| Circle::new((x + 10, y), 3, BLACK.filled()));
+    c.draw_series(
+        first
+            .iter()
+            .map(|&p| Circle::new(p, 3, ShapeStyle::from(&BLUE).filled())),
+    )?
+    .label("first to second crest")
+    .legend(|(x, y)| Circle::new((x + 10, y), 3, BLUE.filled()));
+    if let Some(f) = fit {
+        let t0 = samples.last().map_or(1.0, |s| s.t / YEAR) / 100.0;
+        c.draw_series(LineSeries::new(
+            [t0, xr.end].map(|t| (t, f.intercept.exp() * t.powf(f.slope))),
+            ShapeStyle::from(&RED).stroke_width(2),
+        ))?
+        .label(format!("fit {:.2} m · t^{:.3}", f.intercept.exp(), f.slope))
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
+    }
+    c.configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()?;
+    root.present()?;
+    Ok(())
+}
+
+fn plot_spacing_vs_height(
+    path: &Path,
+    pts: &[(f64, f64)],
+    fit: Option<Fit>,
+    args: &Args,
+) -> Result<(), Box<dyn StdError>> {
+    let root = BitMapBackend::new(path, (1000, 700)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let title = match fit {
+        Some(f) => format!(
+            "Spacing to the next crest = {:.2} h + {:.1} m; {}",
+            f.slope,
+            f.intercept,
+            setup(args)
+        ),
+        None => format!("Spacing against height; {}", setup(args)),
+    };
+    let xr = lin_range(pts.iter().map(|p| p.0));
+    let yr = lin_range(pts.iter().map(|p| p.1));
+    let mut c = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 20))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(xr.clone(), yr)?;
+    c.configure_mesh()
+        .x_desc("dune height h (m)")
+        .y_desc("spacing to the next dune downwind (m)")
+        .draw()?;
+    c.draw_series(
+        pts.iter()
+            .map(|&p| Circle::new(p, 2, ShapeStyle::from(&BLACK.mix(0.5)).filled())),
+    )?;
+    if let Some(f) = fit {
+        c.draw_series(LineSeries::new(
+            [xr.start, xr.end].map(|h| (h, f.slope * h + f.intercept)),
+            ShapeStyle::from(&RED).stroke_width(2),
+        ))?;
+    }
+    root.present()?;
+    Ok(())
+}
+
+fn plot_velocity(
+    path: &Path,
+    v: &[Velocity],
+    medians: &[(f64, f64)],
+    fit: Option<(f64, f64, f64)>,
+    args: &Args,
+) -> Result<(), Box<dyn StdError>> {
+    let root = BitMapBackend::new(path, (1000, 700)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let title = match fit {
+        Some((phi, c, _)) => format!(
+            "Dune velocity: v = Φ/(h + C), Φ = {:.0} m²/yr, C = {:.2} m; {}",
+            phi,
+            c,
+            setup(args)
+        ),
+        None => format!("Dune velocity; {}", setup(args)),
+    };
+    let pts: Vec<(f64, f64)> = v.iter().map(|v| (v.height, v.v * YEAR)).collect();
+    let xr = lin_range(pts.iter().map(|p| p.0));
+    // Up to three times the 95th percentile (a few crest jumps would flatten the rest).
+    let mut vs: Vec<f64> = pts.iter().map(|p| p.1).collect();
+    vs.sort_by(f64::total_cmp);
+    let top = vs.get(vs.len() * 95 / 100).copied().unwrap_or(1.0) * 3.0;
+    let yr = 0.0..top.max(1e-3);
+    let mut c = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 20))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(xr.clone(), yr.clone())?;
+    c.configure_mesh()
+        .x_desc("dune height h (m)")
+        .y_desc("crest velocity (m/yr)")
+        .draw()?;
+    c.draw_series(
+        pts.iter()
+            .filter(|p| p.1 <= yr.end)
+            .map(|&p| Circle::new(p, 2, ShapeStyle::from(&BLACK.mix(0.5)).filled())),
+    )?;
+    c.draw_series(
+        medians
+            .iter()
+            .map(|&p| Circle::new(p, 5, ShapeStyle::from(&BLUE).filled())),
+    )?
+    .label("bin medians (fitted)")
+    .legend(|(x, y)| Circle::new((x + 10, y), 4, BLUE.filled()));
+    if let Some((phi, cc, _)) = fit {
+        let lo = xr.start.max(1e-3);
+        let curve = (0..=200)
+            .map(|k| lo + (xr.end - lo) * k as f64 / 200.0)
+            .map(|h| (h, phi / (h + cc)))
+            .filter(|p| p.1 <= yr.end && p.1 >= 0.0);
+        c.draw_series(LineSeries::new(
+            curve,
+            ShapeStyle::from(&RED).stroke_width(2),
+        ))?
+        .label("fit Φ/(h + C)")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
+    }
+    c.configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()?;
+    root.present()?;
+    Ok(())
+}
