@@ -319,3 +319,39 @@ pub fn developed_field(nx: usize, ny: usize, dx: f64) -> Result<State, crate::Er
         .collect();
     dune_field(&grid, 2.0, &dunes)
 }
+
+/// A global allocator that counts allocations (and reallocations), for tests that a hot path
+/// allocates nothing. Install it in a test binary of its own and read [`allocations`]:
+///
+/// ```ignore
+/// #[global_allocator]
+/// static GLOBAL: dunefield::testing::CountingAllocator = dunefield::testing::CountingAllocator;
+/// ```
+///
+/// Keep one test per such binary, so no other test thread allocates while it counts.
+pub struct CountingAllocator;
+
+static ALLOCATIONS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+
+// SAFETY: every call is forwarded unchanged to the system allocator; only a counter is added.
+unsafe impl std::alloc::GlobalAlloc for CountingAllocator {
+    unsafe fn alloc(&self, layout: std::alloc::Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+        // SAFETY: the caller's contract for `alloc` is passed on as it is.
+        unsafe { std::alloc::System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: std::alloc::Layout) {
+        // SAFETY: `ptr` came from `System` through this allocator.
+        unsafe { std::alloc::System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: std::alloc::Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+        // SAFETY: `ptr` came from `System` through this allocator.
+        unsafe { std::alloc::System.realloc(ptr, layout, new_size) }
+    }
+}
+
+/// Allocations counted by [`CountingAllocator`] so far in this process.
+pub fn allocations() -> usize {
+    ALLOCATIONS.load(std::sync::atomic::Ordering::SeqCst)
+}

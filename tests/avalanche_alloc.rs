@@ -3,32 +3,13 @@
 //! allocation during relaxations of a dumped column and of a dune field receiving a thin
 //! layer at its brinks, on periodic and open grids, for owned arrays and strided views.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
 use dunefield::avalanche::{AvalancheParams, Bouchaud};
 use dunefield::surface::{BoundaryKind, Grid};
+use dunefield::testing::{CountingAllocator, allocations};
 use ndarray::{Array2, s};
 
-struct Counting;
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: CountingAllocator = CountingAllocator;
 
 #[test]
 fn relax_does_not_allocate() {
@@ -53,13 +34,13 @@ fn relax_does_not_allocate() {
         let mut wide = Array2::zeros((6, 100));
         wide.slice_mut(s![.., 2..98]).assign(&column);
         let mut av = Bouchaud::new(&grid, AvalancheParams::default()).unwrap();
-        let before = ALLOCATIONS.load(Ordering::SeqCst);
+        let before = allocations();
         let a = av.relax(&mut dune, &ground).unwrap();
         let b = av.relax(&mut column, &ground).unwrap();
         let c = av
             .relax(&mut wide.slice_mut(s![.., 2..98]), &ground)
             .unwrap();
-        let after = ALLOCATIONS.load(Ordering::SeqCst);
+        let after = allocations();
         assert!(a.topples > 0 && b.topples > 0 && c.topples > 0);
         assert_eq!(after - before, 0, "{bx:?}");
     }

@@ -2,28 +2,13 @@
 //! allocator (this test binary only) sees no allocation during repeated calls on a 2-D dune
 //! field, with and without the brink filter, on periodic and open grids.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
 use dunefield::bubble::{BrinkFilter, Separation, SeparationParams};
 use dunefield::surface::{BoundaryKind, Grid};
+use dunefield::testing::{CountingAllocator, allocations};
 use dunefield::testing::{Dune, dune_field};
 
-struct Counting;
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: CountingAllocator = CountingAllocator;
 
 #[test]
 fn envelope_into_does_not_allocate() {
@@ -44,14 +29,14 @@ fn envelope_into_does_not_allocate() {
                 ..Default::default()
             };
             let mut sep = Separation::new(&grid, params).unwrap();
-            let before = ALLOCATIONS.load(Ordering::SeqCst);
+            let before = allocations();
             let mut found = 0;
             for _ in 0..3 {
                 found = sep
                     .envelope_into(&state.h, &mut state.h_sep, &mut state.bubble)
                     .unwrap();
             }
-            let after = ALLOCATIONS.load(Ordering::SeqCst);
+            let after = allocations();
             assert!(found >= 8 * 2, "{bx:?} {filter:?}: {found} bubbles");
             assert_eq!(after - before, 0, "{bx:?} {filter:?}");
         }

@@ -2,32 +2,13 @@
 //! global allocator wrapper. This file holds a single test so no other thread allocates while
 //! it counts.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
 use dunefield::State;
 use dunefield::saltation::{SaltationParams, Steady2D};
 use dunefield::surface::{BoundaryKind::Open, BoundaryKind::Periodic, Grid};
-
-struct Counting;
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
+use dunefield::testing::{CountingAllocator, allocations};
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: CountingAllocator = CountingAllocator;
 
 #[test]
 fn flux_into_allocates_nothing() {
@@ -50,20 +31,16 @@ fn flux_into_allocates_nothing() {
         state.tau_x.fill(tau);
         state.tau_y.fill(if ny > 1 { 0.15 * tau } else { 0.0 });
         state.inflow.fill(0.01);
-        let counted = ALLOCATIONS.load(Ordering::SeqCst);
+        let counted = allocations();
         let mut saltation = Steady2D::new(&grid, SaltationParams::default()).unwrap();
         // The counter is live: construction does allocate (scratch).
-        assert!(ALLOCATIONS.load(Ordering::SeqCst) > counted);
-        let before = ALLOCATIONS.load(Ordering::SeqCst);
+        assert!(allocations() > counted);
+        let before = allocations();
         for scale in [1.0, 1.2, 0.9] {
             state.tau_x.fill(scale * tau);
             saltation.flux_into(&mut state).unwrap();
         }
-        assert_eq!(
-            ALLOCATIONS.load(Ordering::SeqCst),
-            before,
-            "{nx}x{ny} {bx:?} {by:?}"
-        );
+        assert_eq!(allocations(), before, "{nx}x{ny} {bx:?} {by:?}");
         // The fluxes are really there (the calls did the work).
         assert!(state.qx.iter().any(|&q| q > 0.0));
         if ny > 1 {

@@ -2,32 +2,13 @@
 //! global allocator wrapper. This file holds a single test so no other thread allocates while
 //! it counts.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
 use dunefield::State;
 use dunefield::shear::{Filter, ShearParams, WengFourier};
 use dunefield::surface::{BoundaryKind::Open, BoundaryKind::Periodic, Grid};
-
-struct Counting;
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
+use dunefield::testing::{CountingAllocator, allocations};
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: CountingAllocator = CountingAllocator;
 
 #[test]
 fn shear_into_allocates_nothing() {
@@ -50,11 +31,11 @@ fn shear_into_allocates_nothing() {
             },
             ..ShearParams::default()
         };
-        let counted = ALLOCATIONS.load(Ordering::SeqCst);
+        let counted = allocations();
         let mut shear = WengFourier::new(&grid, params).unwrap();
         // The counter is live: construction does allocate (plans, buffers).
-        assert!(ALLOCATIONS.load(Ordering::SeqCst) > counted);
-        let before = ALLOCATIONS.load(Ordering::SeqCst);
+        assert!(allocations() > counted);
+        let before = allocations();
         for u in [0.3, 0.4, 0.5] {
             shear
                 .shear_into(
@@ -66,7 +47,7 @@ fn shear_into_allocates_nothing() {
                 )
                 .unwrap();
         }
-        let after = ALLOCATIONS.load(Ordering::SeqCst);
+        let after = allocations();
         assert_eq!(after - before, 0, "{nx}x{ny} {bx:?}/{by:?}");
     }
 }

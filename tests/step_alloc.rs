@@ -2,39 +2,20 @@
 //! global allocator wrapper, for periodic and open (with influx) grids, 1-D and 2-D. This file
 //! holds a single test so no other thread allocates while it counts.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
 use dunefield::standard::{StandardParams, standard_model};
 use dunefield::surface::{BoundaryKind, Grid};
+use dunefield::testing::{CountingAllocator, allocations};
 use dunefield::testing::{Dune, dune_field};
 
-struct Counting;
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: CountingAllocator = CountingAllocator;
 
 #[test]
 fn standard_step_allocates_nothing_after_the_first() {
     // The counter is live: a vector allocates once.
-    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    let before = allocations();
     let v = std::hint::black_box(vec![0u8; 64]);
-    assert!(ALLOCATIONS.load(Ordering::SeqCst) > before);
+    assert!(allocations() > before);
     drop(v);
     for (nx, ny, bx, by) in [
         (256, 1, BoundaryKind::Periodic, BoundaryKind::Periodic),
@@ -60,11 +41,11 @@ fn standard_step_allocates_nothing_after_the_first() {
         model.init(&state).unwrap();
         let dt = model.stable_dt(&state).unwrap();
         model.step(&mut state, dt).unwrap();
-        let before = ALLOCATIONS.load(Ordering::SeqCst);
+        let before = allocations();
         for _ in 0..5 {
             model.step(&mut state, dt).unwrap();
         }
-        let allocated = ALLOCATIONS.load(Ordering::SeqCst) - before;
+        let allocated = allocations() - before;
         assert_eq!(
             allocated, 0,
             "{nx}x{ny} {bx:?}/{by:?}: {allocated} allocations in 5 steps"
