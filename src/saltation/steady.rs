@@ -307,14 +307,7 @@ impl Steady2D {
                     // Sample the cell's coefficients a fraction θ of a cell downwind of its
                     // centre (see `sampling_shift`), towards the next cell unless that one is in
                     // a bubble or beyond an open outlet.
-                    let next = if i + 1 < nx {
-                        Some(i + 1)
-                    } else if px {
-                        Some(0)
-                    } else {
-                        None
-                    };
-                    if let Some(n) = next.filter(|&n| !state.bubble[[j, n]]) {
+                    if let Some(n) = g.x_after(i).filter(|&n| !state.bubble[[j, n]]) {
                         let tn = norm(tx, ty);
                         if tn > self.tau_t {
                             // Saturation length of the flat bed at this stress (slope ignored).
@@ -400,22 +393,7 @@ impl Steady2D {
     /// Lateral gain of cell `(j, i)` from its y neighbours, kg m⁻² s⁻¹, with the neighbours'
     /// densities `rho(k)` (kg m⁻²) and the lateral grain velocities of column `i`.
     fn gain(&self, state: &State, j: usize, i: usize, rho: impl Fn(usize) -> f64) -> f64 {
-        let ny = self.grid.ny();
-        let py = self.grid.y_boundary().is_periodic();
-        let below = if j > 0 {
-            Some(j - 1)
-        } else if py {
-            Some(ny - 1)
-        } else {
-            None
-        };
-        let above = if j + 1 < ny {
-            Some(j + 1)
-        } else if py {
-            Some(0)
-        } else {
-            None
-        };
+        let (below, above) = (self.grid.y_before(j), self.grid.y_after(j));
         let mut gain = 0.0;
         if let Some(k) = below {
             gain += rho(k) * state.uy[[k, i]].max(0.0);
@@ -477,20 +455,7 @@ impl Steady2D {
             col.end[j] = q;
             col.d_end[j] = dq;
             // Row j: ρ̄_j − dmean (w⁺_{j−1} ρ̄_{j−1} + w⁻_{j+1} ρ̄_{j+1}) / dy = mean − dmean c0*.
-            let below = if j > 0 {
-                Some(j - 1)
-            } else if py {
-                Some(ny - 1)
-            } else {
-                None
-            };
-            let above = if j + 1 < ny {
-                Some(j + 1)
-            } else if py {
-                Some(0)
-            } else {
-                None
-            };
+            let (below, above) = (self.grid.y_before(j), self.grid.y_after(j));
             col.lo[j] = below.map_or(0.0, |k| -dmean * state.uy[[k, i]].max(0.0) / dy);
             col.up[j] = above.map_or(0.0, |k| dmean * state.uy[[k, i]].min(0.0) / dy);
             col.bb[j] = 1.0;

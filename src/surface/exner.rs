@@ -138,36 +138,15 @@ impl Exner {
     /// the cell it comes from (1 for sand entering from outside an open edge).
     fn in_rate(&self, qx: &Array2<f64>, qy: &Array2<f64>, j: usize, i: usize) -> f64 {
         let g = &self.grid;
-        let (ny, nx) = g.shape();
         let f = &self.factor;
-        let left = if i > 0 {
-            f[[j, i - 1]]
-        } else if g.x_boundary().is_periodic() {
-            f[[j, nx - 1]]
-        } else {
-            1.0
+        // Sand from beyond an open edge is not limited (factor 1).
+        let factor = |n: Option<usize>, row: bool| {
+            n.map_or(1.0, |k| if row { f[[k, i]] } else { f[[j, k]] })
         };
-        let right = if i + 1 < nx {
-            f[[j, i + 1]]
-        } else if g.x_boundary().is_periodic() {
-            f[[j, 0]]
-        } else {
-            1.0
-        };
-        let below = if j > 0 {
-            f[[j - 1, i]]
-        } else if g.y_boundary().is_periodic() {
-            f[[ny - 1, i]]
-        } else {
-            1.0
-        };
-        let above = if j + 1 < ny {
-            f[[j + 1, i]]
-        } else if g.y_boundary().is_periodic() {
-            f[[0, i]]
-        } else {
-            1.0
-        };
+        let left = factor(g.x_before(i), false);
+        let right = factor(g.x_after(i), false);
+        let below = factor(g.y_before(j), true);
+        let above = factor(g.y_after(j), true);
         g.dy() * (qx[[j, i]].max(0.0) * left + (-qx[[j, i + 1]]).max(0.0) * right)
             + g.dx() * (qy[[j, i]].max(0.0) * below + (-qy[[j + 1, i]]).max(0.0) * above)
     }

@@ -166,6 +166,23 @@ impl Grid {
         (j as f64 + 0.5) * self.dy
     }
 
+    /// The column upwind of `i` (`i − 1`): wraps on a periodic x, `None` beyond an open inlet.
+    pub fn x_before(&self, i: usize) -> Option<usize> {
+        neighbour_before(i, self.nx, self.x_boundary)
+    }
+    /// The column downwind of `i` (`i + 1`): wraps on a periodic x, `None` beyond an open outlet.
+    pub fn x_after(&self, i: usize) -> Option<usize> {
+        neighbour_after(i, self.nx, self.x_boundary)
+    }
+    /// The row below `j` (`j − 1`): wraps on a periodic y, `None` beyond an open edge.
+    pub fn y_before(&self, j: usize) -> Option<usize> {
+        neighbour_before(j, self.ny, self.y_boundary)
+    }
+    /// The row above `j` (`j + 1`): wraps on a periodic y, `None` beyond an open edge.
+    pub fn y_after(&self, j: usize) -> Option<usize> {
+        neighbour_after(j, self.ny, self.y_boundary)
+    }
+
     /// Checks that `found` (a state's grid) is this grid.
     ///
     /// # Errors
@@ -189,6 +206,26 @@ impl fmt::Display for Grid {
             "{}x{} cells of {} m x {} m ({:?} in x, {:?} in y)",
             self.nx, self.ny, self.dx, self.dy, self.x_boundary, self.y_boundary
         )
+    }
+}
+
+fn neighbour_before(k: usize, n: usize, kind: BoundaryKind) -> Option<usize> {
+    if k > 0 {
+        Some(k - 1)
+    } else if kind.is_periodic() {
+        Some(n - 1)
+    } else {
+        None
+    }
+}
+
+fn neighbour_after(k: usize, n: usize, kind: BoundaryKind) -> Option<usize> {
+    if k + 1 < n {
+        Some(k + 1)
+    } else if kind.is_periodic() {
+        Some(0)
+    } else {
+        None
     }
 }
 
@@ -270,6 +307,11 @@ mod tests {
         assert_eq!(g.length_y(), 1.5);
         assert_eq!(g.x(0), 1.0);
         assert_eq!(g.y(2), 1.25);
+        assert_eq!((g.x_before(0), g.x_after(9)), (Some(9), Some(0)));
+        assert_eq!(
+            (g.y_before(0), g.y_after(2), g.y_after(1)),
+            (None, None, Some(2))
+        );
         let p = Grid::profile(8, 1.0, Open).unwrap();
         assert_eq!((p.ny(), p.dy(), p.y_boundary()), (1, 1.0, Periodic));
     }
