@@ -168,6 +168,18 @@ pub enum Error {
         /// Candidate reattachment cells tested.
         searched: usize,
     },
+    /// A checkpoint could not be written or read, or does not fit what the caller expects
+    /// (see `docs/reliability.md`): an I/O failure (the operating system's message is in
+    /// `reason`), a missing, truncated or malformed file, a format version this build does not
+    /// read, an array of the wrong shape or with a non-finite value, a checksum that does not
+    /// match, or a grid or parameter that differs from the caller's.
+    #[error("checkpoint {path}: {reason}")]
+    Checkpoint {
+        /// The checkpoint directory or the file in it.
+        path: String,
+        /// What went wrong, with the values involved.
+        reason: String,
+    },
 }
 
 impl Error {

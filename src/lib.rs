@@ -15,7 +15,8 @@
 //! Around them: [`integrator`] (flux-form Runge–Kutta time stepping and the step estimate),
 //! [`stability`] (the flat bed's dispersion relation), [`standard`] (the paper's chain with its
 //! defaults, [`standard::standard_model`]) and [`analysis`] (dunes, heights, spacing,
-//! migration).
+//! migration). With the `checkpoint` feature, [`checkpoint`](crate#modules) writes and reads
+//! restartable checkpoints (`docs/reliability.md`).
 //!
 //! Components own their parameters and scratch, never the state. They are joined by the
 //! [`Model`] trait and run in an order the caller chooses by a [`Stepper`], with boundary
@@ -52,6 +53,8 @@ pub mod analysis;
 pub mod avalanche;
 pub mod boundary;
 pub mod bubble;
+#[cfg(feature = "checkpoint")]
+pub mod checkpoint;
 mod error;
 pub mod integrator;
 mod model;

@@ -226,19 +226,84 @@ impl State {
         Ok(())
     }
 
-    /// Full validation: shapes, finite `h` and `ground`, and `h ≥ ground` everywhere.
+    /// Full validation (O(cells), run once by [`crate::Stepper::init`]): shapes, every field
+    /// finite (`h`, `ground`, `h_sep`, `tau_x`, `tau_y`, `qx`, `qy`, `rho`, `ux`, `uy`,
+    /// `inflow`, `time`), and `h ≥ ground` everywhere.
     ///
     /// # Errors
-    /// The first problem found, as [`Error::ShapeMismatch`], [`Error::NonFinite`] or
-    /// [`Error::SandBelowGround`].
+    /// The first problem found, as [`Error::ShapeMismatch`], [`Error::NonFinite`] (naming the
+    /// field and index; `inflow[j]` is reported at `[j, 0]`), [`Error::BadParameter`] for a
+    /// non-finite `time`, or [`Error::SandBelowGround`].
     pub fn validate(&self) -> Result<(), Error> {
         self.check_shapes()?;
-        check_finite("h", &self.h)?;
-        check_finite("ground", &self.ground)?;
+        for (field, a) in self.f64_fields() {
+            check_finite(field, a)?;
+        }
+        if let Some((j, &value)) = self.inflow.indexed_iter().find(|(_, v)| !v.is_finite()) {
+            return Err(Error::NonFinite {
+                field: "inflow",
+                j,
+                i: 0,
+                value,
+            });
+        }
         if !self.time.is_finite() {
             return Err(Error::param("time", self.time, "finite"));
         }
         self.check_ground()
+    }
+
+    /// The `f64` cell and face fields with their names, in a fixed order (`h`, `ground`,
+    /// `h_sep`, `tau_x`, `tau_y`, `qx`, `qy`, `rho`, `ux`, `uy`). Destructures the state
+    /// exhaustively, so a field added to `State` fails to compile here until it is listed (the
+    /// checkpoint writes what this lists).
+    pub(crate) fn f64_fields(&self) -> [(&'static str, &Array2<f64>); 10] {
+        let State {
+            grid: _,
+            h,
+            ground,
+            h_sep,
+            bubble: _,
+            tau_x,
+            tau_y,
+            qx,
+            qy,
+            rho,
+            ux,
+            uy,
+            inflow: _,
+            time: _,
+            steps: _,
+        } = self;
+        [
+            ("h", h),
+            ("ground", ground),
+            ("h_sep", h_sep),
+            ("tau_x", tau_x),
+            ("tau_y", tau_y),
+            ("qx", qx),
+            ("qy", qy),
+            ("rho", rho),
+            ("ux", ux),
+            ("uy", uy),
+        ]
+    }
+
+    /// As [`State::f64_fields`], mutable.
+    pub(crate) fn f64_fields_mut(&mut self) -> [(&'static str, &mut Array2<f64>); 10] {
+        let s = self;
+        [
+            ("h", &mut s.h),
+            ("ground", &mut s.ground),
+            ("h_sep", &mut s.h_sep),
+            ("tau_x", &mut s.tau_x),
+            ("tau_y", &mut s.tau_y),
+            ("qx", &mut s.qx),
+            ("qy", &mut s.qy),
+            ("rho", &mut s.rho),
+            ("ux", &mut s.ux),
+            ("uy", &mut s.uy),
+        ]
     }
 
     fn check_ground(&self) -> Result<(), Error> {
