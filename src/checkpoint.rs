@@ -39,7 +39,7 @@
 //! # Ok::<(), dunefield::Error>(())
 //! ```
 //!
-//! **Atomic replacement.** [`write`] writes into a sibling directory `<dir>.partial`, syncs
+//! **Atomic replacement.** [`write()`] writes into a sibling directory `<dir>.partial`, syncs
 //! every file and the directory to disk, moves the previous checkpoint aside to
 //! `<dir>.previous`, renames the new one to `<dir>` and only then deletes the previous one. A
 //! crash at any point leaves a complete checkpoint at `<dir>` or, between the two renames, at
@@ -151,7 +151,7 @@ pub fn write(dir: impl AsRef<Path>, state: &State, params: &StandardParams) -> R
 }
 
 /// Reads the checkpoint in `dir` (or, if `dir` does not exist, the `<dir>.previous` that an
-/// interrupted [`write`] left), checking its format version, every key of the parameter file,
+/// interrupted [`write()`] left), checking its format version, every key of the parameter file,
 /// every array's shape against the grid, every value's finiteness, every array's checksum and
 /// the state's invariants (`h ≥ ground`).
 ///
@@ -311,7 +311,7 @@ impl Checkpointer {
     /// whether it did.
     ///
     /// # Errors
-    /// As [`write`].
+    /// As [`write()`].
     pub fn after_step(&mut self, state: &State) -> Result<bool, Error> {
         if state.steps % self.every != 0 {
             return Ok(false);

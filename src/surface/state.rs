@@ -290,6 +290,7 @@ impl State {
     }
 
     /// As [`State::f64_fields`], mutable.
+    #[cfg(feature = "checkpoint")]
     pub(crate) fn f64_fields_mut(&mut self) -> [(&'static str, &mut Array2<f64>); 10] {
         let s = self;
         [
