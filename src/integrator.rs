@@ -342,7 +342,8 @@ impl Integrator {
     /// # Errors
     /// [`Error::BadTimeStep`]; [`Error::UnstableTimeStep`] if `dt` exceeds the stable estimate
     /// and [`Integrator::allow_unstable`] was not set; or the first error of a component (the
-    /// surface `h` of `state` is then unchanged).
+    /// surface `h` of `state` is then unchanged) — [`Error::NonFiniteInStep`] naming the chain
+    /// component that wrote a non-finite value into a field it declares.
     pub fn advance(&mut self, state: &mut State, dt: f64) -> Result<StepInfo, Error> {
         if !(dt.is_finite() && dt > 0.0) {
             return Err(Error::BadTimeStep { dt });
@@ -362,6 +363,7 @@ impl Integrator {
             let target = if s == 0 { &mut *state } else { &mut self.stage };
             for model in &mut self.chain {
                 let i = model.step(target, dt)?;
+                crate::model::check_written(model.as_ref(), target)?;
                 info.iterations += i.iterations;
                 info.residual = info.residual.max(i.residual);
             }

@@ -169,3 +169,69 @@ pub trait Model {
         None
     }
 }
+
+/// Checks that the fields `model` declares it writes ([`Model::writes`]) hold only finite
+/// values after it ran on `state`, so that a non-finite value is stopped where it arises —
+/// before the surface update applies it — and reported with the component that produced it.
+/// Scans `h` ([`Field::Surface`]), `h_sep` ([`Field::Envelope`]), `tau_x`, `tau_y`
+/// ([`Field::Shear`]), `qx`, `qy`, `rho`, `ux`, `uy` ([`Field::Flux`]) and `inflow`
+/// ([`Field::Inflow`]); one comparison per value, no allocation.
+///
+/// # Errors
+/// [`Error::NonFiniteInStep`] naming `model`, the field and the first offending index.
+pub(crate) fn check_written(model: &dyn Model, state: &State) -> Result<(), Error> {
+    let found = |field: &'static str, a: &ndarray::Array2<f64>| -> Result<(), Error> {
+        let all_finite = match a.as_slice_memory_order() {
+            Some(s) => s.iter().all(|v| v.is_finite()),
+            None => a.iter().all(|v| v.is_finite()),
+        };
+        if all_finite {
+            return Ok(());
+        }
+        match a.indexed_iter().find(|(_, v)| !v.is_finite()) {
+            None => Ok(()),
+            Some(((j, i), &value)) => Err(Error::NonFiniteInStep {
+                component: model.name(),
+                field,
+                j,
+                i,
+                value,
+            }),
+        }
+    };
+    for &field in model.writes() {
+        match field {
+            Field::Surface => found("h", &state.h)?,
+            Field::Ground => found("ground", &state.ground)?,
+            Field::Envelope => found("h_sep", &state.h_sep)?,
+            Field::Shear => {
+                found("tau_x", &state.tau_x)?;
+                found("tau_y", &state.tau_y)?;
+            }
+            Field::Flux => {
+                for (name, a) in [
+                    ("qx", &state.qx),
+                    ("qy", &state.qy),
+                    ("rho", &state.rho),
+                    ("ux", &state.ux),
+                    ("uy", &state.uy),
+                ] {
+                    found(name, a)?;
+                }
+            }
+            Field::Inflow => {
+                if let Some((j, &value)) = state.inflow.indexed_iter().find(|(_, v)| !v.is_finite())
+                {
+                    return Err(Error::NonFiniteInStep {
+                        component: model.name(),
+                        field: "inflow",
+                        j,
+                        i: 0,
+                        value,
+                    });
+                }
+            }
+        }
+    }
+    Ok(())
+}

@@ -63,6 +63,8 @@ impl Dispersion {
         rho_sand: f64,
     ) -> Result<Self, Error> {
         positive("rho_sand", rho_sand)?;
+        // First, so that a bad threshold is reported as itself, not as a u* below it.
+        saltation.validate()?;
         if !(u_star.is_finite() && u_star > saltation.u_star_t) {
             return Err(Error::param(
                 "u_star",

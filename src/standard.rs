@@ -11,7 +11,7 @@
 use crate::avalanche::{AvalancheParams, Bouchaud};
 use crate::boundary::ConstantInflux;
 use crate::bubble::{Separation, SeparationParams};
-use crate::error::{Error, positive};
+use crate::error::{Error, non_negative, positive};
 use crate::integrator::{Integrator, Scheme, StepEstimate, StepPolicy};
 use crate::model::Model;
 use crate::saltation::{SaltationParams, Steady2D};
@@ -108,8 +108,11 @@ pub fn step_estimate(grid: &Grid, params: &StandardParams) -> Result<StepEstimat
 /// ```
 ///
 /// # Errors
-/// Any component's parameter error.
+/// Any component's parameter error ([`Error::BadParameter`] naming the field), e.g. a negative
+/// or non-finite `influx` (checked on a periodic x too, where it is unused).
 pub fn standard_model(grid: &Grid, params: &StandardParams) -> Result<Stepper, Error> {
+    // Checked on every grid, also where it is unused (periodic x): a NaN is a bug upstream.
+    non_negative("influx", params.influx)?;
     let shear = shear_params(params)?;
     let chain: Vec<Box<dyn Model>> = vec![
         Box::new(Separation::new(grid, params.separation)?),

@@ -77,7 +77,10 @@ impl<O: Observer> Observer for Every<O> {
 ///
 /// If a component fails, the step stops there with its error; the state then holds what the
 /// components before it wrote (the surface is only changed by components that succeeded) and
-/// the time is not advanced.
+/// the time is not advanced. After each component the fields it declares in
+/// [`Model::writes`] are checked for non-finite values ([`Error::NonFiniteInStep`] names the
+/// component), so a NaN a component produces stops the step before a later component (such as
+/// the surface update) applies it.
 #[derive(Default)]
 pub struct Stepper {
     models: Vec<Box<dyn Model>>,
@@ -181,6 +184,7 @@ impl Stepper {
         }
         for (model, info) in self.models.iter_mut().zip(self.infos.iter_mut()) {
             *info = model.step(state, dt)?;
+            crate::model::check_written(model.as_ref(), state)?;
             total.absorb(info);
         }
         for boundary in &mut self.boundaries {
