@@ -9,6 +9,8 @@
 //! cargo run --release --example influx_field             # the paper's set-up (4 km, 45.6 yr)
 //! cargo run --release --example influx_field -- --quick  # 1 km, 1 yr, under a minute
 //! cargo run --release --example influx_field -- --help   # options
+//! cargo run --release --example influx_field -- --checkpoint-every 5000
+//! cargo run --release --example influx_field -- --resume output/influx_field/checkpoint
 //! ```
 //!
 //! Writes into the output folder it names on start:
@@ -38,6 +40,10 @@ use dunefield::surface::{BoundaryKind, Grid};
 use dunefield::{HOUR, State, YEAR};
 use indicatif::{ProgressBar, ProgressStyle};
 use plotters::prelude::*;
+
+#[path = "common/checkpoint.rs"]
+mod checkpoint_args;
+use checkpoint_args::CheckpointArgs;
 
 /// The paper's snapshot times, years.
 const PAPER_SNAPSHOTS: [f64; 4] = [0.23, 1.14, 4.56, 45.58];
@@ -77,6 +83,8 @@ struct Args {
     /// Output folder.
     #[arg(long, default_value = "output/influx_field")]
     out: PathBuf,
+    #[command(flatten)]
+    checkpoint: CheckpointArgs,
 }
 
 /// One sample of the time series.
@@ -104,12 +112,15 @@ fn main() -> Result<(), Box<dyn StdError>> {
 
     let nx = (args.length / args.dx).round() as usize;
     let grid = Grid::profile(nx, args.dx, BoundaryKind::Open)?;
-    let mut state = State::flat(&grid, args.depth)?;
     let params = StandardParams {
         u_star: args.u_star,
         influx: args.influx,
         ..StandardParams::default()
     };
+    let mut state = args
+        .checkpoint
+        .start(&grid, &params, || State::flat(&grid, args.depth))?;
+    let mut checkpoints = args.checkpoint.checkpoints(&args.out, &params)?;
     let q_s = saturated(args.u_star, &params.saltation)?.q_s;
     let mut model = standard_model(&grid, &params)?;
     model.init(&state)?;
@@ -156,7 +167,14 @@ fn main() -> Result<(), Box<dyn StdError>> {
     let mut samples: Vec<Sample> = Vec::new();
     let mut velocities: Vec<Velocity> = Vec::new();
     let mut snapshots: Vec<(f64, Vec<f64>)> = Vec::new();
-    let (mut ks, mut kp, mut kn) = (0usize, 0usize, 0usize);
+    // On a resumed run, the events before the checkpoint are past.
+    let past = |times: &[f64]| {
+        times
+            .iter()
+            .filter(|&&x| x < state.time * (1.0 - 1e-9))
+            .count()
+    };
+    let (mut ks, mut kp, mut kn) = (past(&sample_times), past(&partner_times), past(&snap_times));
     let mut pending: Option<Sample> = None;
     let mut steps = 0usize;
     loop {
@@ -207,6 +225,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
             dt
         };
         let info = model.step(&mut state, step)?;
+        checkpoints.after_step(&state)?;
         entered += info.ledger.volume_in;
         left += info.ledger.volume_out;
         steps += 1;
@@ -216,6 +235,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
         }
     }
     bar.finish();
+    checkpoints.finish(&state)?;
     let elapsed = wall.elapsed().as_secs_f64();
     let balance = state.sand_volume() - volume0 - (entered - left);
     println!(

@@ -5,6 +5,8 @@
 //! ```sh
 //! cargo run --release --example transverse_dune            # defaults
 //! cargo run --release --example transverse_dune -- --help  # options
+//! cargo run --release --example transverse_dune -- --checkpoint-every 1000  # restartable
+//! cargo run --release --example transverse_dune -- --resume output/transverse_dune/checkpoint --years 2
 //! ```
 //!
 //! Writes `profile.csv` (x, h, s = envelope, q, bubble), `history.csv` (time, height, crest,
@@ -22,6 +24,10 @@ use dunefield::surface::{BoundaryKind, Grid};
 use dunefield::{DAY, HOUR, State, YEAR};
 use indicatif::{ProgressBar, ProgressStyle};
 use plotters::prelude::*;
+
+#[path = "common/checkpoint.rs"]
+mod checkpoint_args;
+use checkpoint_args::CheckpointArgs;
 
 /// A Gaussian hill in a periodic box becomes a transverse dune.
 #[derive(Parser, Debug)]
@@ -54,6 +60,8 @@ struct Args {
     /// Output folder.
     #[arg(long, default_value = "output/transverse_dune")]
     out: PathBuf,
+    #[command(flatten)]
+    checkpoint: CheckpointArgs,
 }
 
 fn main() -> Result<(), Box<dyn StdError>> {
@@ -63,16 +71,14 @@ fn main() -> Result<(), Box<dyn StdError>> {
 
     let nx = (args.length / args.dx).round() as usize;
     let grid = Grid::profile(nx, args.dx, BoundaryKind::Periodic)?;
-    let mut state = State::flat(&grid, args.depth)?.with_hill(
-        args.length / 3.0,
-        0.0,
-        args.height,
-        args.width,
-    )?;
     let params = StandardParams {
         u_star: args.u_star,
         ..StandardParams::default()
     };
+    let mut state = args.checkpoint.start(&grid, &params, || {
+        State::flat(&grid, args.depth)?.with_hill(args.length / 3.0, 0.0, args.height, args.width)
+    })?;
+    let mut checkpoints = args.checkpoint.checkpoints(&args.out, &params)?;
     let mut model = standard_model(&grid, &params)?;
     model.init(&state)?;
     let dt = args.step_fraction * model.stable_dt(&state).ok_or("no step estimate")?;
@@ -98,7 +104,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
         "time_days,height_m,crest_x_m,brink_x_m,slip_face_length_m"
     )?;
     let sample = 5.0 * DAY;
-    let mut next_sample = 0.0;
+    let mut next_sample = state.time;
     let mut steps = 0usize;
     while state.time < t_end {
         if state.time >= next_sample {
@@ -107,12 +113,14 @@ fn main() -> Result<(), Box<dyn StdError>> {
         }
         let step = dt.min(t_end - state.time);
         model.step(&mut state, step)?;
+        checkpoints.after_step(&state)?;
         steps += 1;
         bar.set_position(state.time as u64);
         bar.set_message(format!("t = {:.0} d", state.time / DAY));
     }
     record(&mut history, &state, &grid, &dune_params)?;
     bar.finish();
+    checkpoints.finish(&state)?;
 
     let drift = (state.sand_volume() - volume0) / volume0;
     println!("{steps} steps; relative change of sand volume {drift:.2e}");

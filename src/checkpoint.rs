@@ -316,8 +316,16 @@ impl Checkpointer {
         if state.steps % self.every != 0 {
             return Ok(false);
         }
-        write(&self.dir, state, &self.params)?;
+        self.write(state)?;
         Ok(true)
+    }
+
+    /// Writes a checkpoint of `state` now (e.g. at the end of a run).
+    ///
+    /// # Errors
+    /// As [`write()`].
+    pub fn write(&self, state: &State) -> Result<(), Error> {
+        write(&self.dir, state, &self.params)
     }
 }
 
