@@ -595,6 +595,23 @@ fn a_checkpoint_of_another_run_is_rejected_by_read_matching() {
 // ---------------------------------------------------------------------------------------------
 // Atomic replacement
 
+/// After a simulated crash that left `leftover` beside `dir`: reading gives the last good
+/// `state`, and the next write publishes a newer one and removes `leftover`.
+fn reads_the_old_then_writes_over(
+    dir: &Path,
+    state: &State,
+    params: &StandardParams,
+    leftover: &Path,
+) {
+    assert_eq!(&checkpoint::read(dir).unwrap().state, state);
+    let mut later = state.clone();
+    later.steps += 1;
+    checkpoint::write(dir, &later, params).unwrap();
+    assert!(!leftover.exists());
+    assert_eq!(checkpoint::read(dir).unwrap().state.steps, state.steps + 1);
+    fs::remove_dir_all(dir.parent().unwrap()).unwrap();
+}
+
 /// A crash while writing leaves a partial directory: it does not disturb reading the last good
 /// checkpoint, and the next write clears it.
 #[test]
@@ -603,13 +620,7 @@ fn a_crash_mid_write_keeps_the_last_good_checkpoint() {
     let partial = dir.with_file_name("ckpt.partial");
     fs::create_dir(&partial).unwrap();
     fs::write(partial.join("h.npy"), b"\x93NUMPY half a fi").unwrap();
-    assert_eq!(checkpoint::read(&dir).unwrap().state, state);
-    let mut later = state.clone();
-    later.steps += 1;
-    checkpoint::write(&dir, &later, &params).unwrap();
-    assert!(!partial.exists());
-    assert_eq!(checkpoint::read(&dir).unwrap().state.steps, state.steps + 1);
-    fs::remove_dir_all(dir.parent().unwrap()).unwrap();
+    reads_the_old_then_writes_over(&dir, &state, &params, &partial);
 }
 
 /// A crash between the two renames leaves only `<dir>.previous`: reading falls back to it, and
@@ -619,13 +630,7 @@ fn a_crash_between_the_renames_falls_back_to_the_previous_checkpoint() {
     let (dir, state, params) = written("renames");
     let previous = dir.with_file_name("ckpt.previous");
     fs::rename(&dir, &previous).unwrap();
-    assert_eq!(checkpoint::read(&dir).unwrap().state, state);
-    let mut later = state.clone();
-    later.steps += 1;
-    checkpoint::write(&dir, &later, &params).unwrap();
-    assert!(!previous.exists());
-    assert_eq!(checkpoint::read(&dir).unwrap().state.steps, state.steps + 1);
-    fs::remove_dir_all(dir.parent().unwrap()).unwrap();
+    reads_the_old_then_writes_over(&dir, &state, &params, &previous);
 }
 
 /// A state that could not be resumed (a NaN in a flux) is refused, and the checkpoint on disk
