@@ -214,9 +214,12 @@ impl Stepper {
     /// [`Stepper::stable_dt`] (shortened to land exactly on `t_end`). Returns the summed report.
     ///
     /// # Errors
-    /// [`Error::BadParameter`] if no component of the chain gives a step estimate, or as
-    /// [`Stepper::step`].
+    /// [`Error::BadParameter`] if `t_end` is not finite or no component of the chain gives a
+    /// step estimate, or as [`Stepper::step`].
     pub fn run_until(&mut self, state: &mut State, t_end: f64) -> Result<StepInfo, Error> {
+        if !t_end.is_finite() {
+            return Err(Error::param("t_end", t_end, "finite"));
+        }
         let mut total = StepInfo::default();
         while state.time < t_end {
             let Some(dt) = self.stable_dt(state) else {

@@ -550,3 +550,20 @@ fn a_nan_flux_in_a_stepper_chain_is_named_and_never_applied() {
     assert_eq!(s.h, before.h);
     assert_eq!((s.time, s.steps), (before.time, before.steps));
 }
+
+/// `run_until` with an end time that is not finite is refused (NaN would return at once having
+/// done nothing, +∞ would never return).
+#[test]
+fn run_until_refuses_a_non_finite_end() {
+    let grid = Grid::profile(32, 1.0, BoundaryKind::Periodic).unwrap();
+    let mut s = dune(&grid);
+    let mut model = standard_model(&grid, &StandardParams::default()).unwrap();
+    model.init(&s).unwrap();
+    for t_end in [f64::NAN, f64::INFINITY] {
+        assert!(matches!(
+            model.run_until(&mut s, t_end),
+            Err(Error::BadParameter { name: "t_end", .. })
+        ));
+    }
+    assert_eq!(s.steps, 0);
+}
