@@ -36,8 +36,10 @@ use dunefield::saltation::saturated;
 use dunefield::standard::{StandardParams, standard_model};
 use dunefield::surface::{BoundaryKind, Grid};
 use dunefield::{HOUR, State, YEAR};
-use indicatif::{ProgressBar, ProgressStyle};
 use plotters::prelude::*;
+
+mod common;
+use common::lin_range;
 
 /// The paper's snapshot times, years.
 const PAPER_SNAPSHOTS: [f64; 4] = [0.23, 1.14, 4.56, 45.58];
@@ -145,10 +147,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
         .collect();
 
     let dune_params = DuneParams::new(args.min_height, 20.0)?.with_crest_fit(CrestFit::Lines);
-    let bar = ProgressBar::new(t_end.ceil() as u64);
-    bar.set_style(ProgressStyle::with_template(
-        "{bar:40} {percent:>3}% {msg} [{elapsed_precise} < {eta_precise}]",
-    )?);
+    let bar = common::time_bar(t_end)?;
 
     let volume0 = state.sand_volume();
     let mut entered = 0.0;
@@ -162,7 +161,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
     loop {
         // Record whatever is due at this time.
         let t = state.time;
-        let due = |target: f64| t >= target * (1.0 - 1e-9);
+        let due = |target: f64| common::reached(t, target);
         if kn < snap_times.len() && due(snap_times[kn]) {
             snapshots.push((t, state.h.row(0).to_vec()));
             kn += 1;
@@ -199,13 +198,8 @@ fn main() -> Result<(), Box<dyn StdError>> {
         .flatten()
         .copied()
         .fold(f64::INFINITY, f64::min);
-        let remaining = next - t;
         // Land on the next event; stretch the step by up to 1 % rather than leave a sliver.
-        let step = if remaining <= dt * 1.01 {
-            remaining
-        } else {
-            dt
-        };
+        let step = common::step_towards(next - t, dt);
         let info = model.step(&mut state, step)?;
         entered += info.ledger.volume_in;
         left += info.ledger.volume_out;
@@ -612,19 +606,6 @@ fn log_range(v: impl Iterator<Item = f64>) -> std::ops::Range<f64> {
         lo / 1.2..hi * 1.2
     } else {
         0.1..10.0
-    }
-}
-
-fn lin_range(v: impl Iterator<Item = f64>) -> std::ops::Range<f64> {
-    let (lo, hi) = v
-        .filter(|x| x.is_finite())
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
-            (a.min(x), b.max(x))
-        });
-    if lo.is_finite() && hi > lo {
-        (lo.min(0.0))..hi * 1.05
-    } else {
-        0.0..1.0
     }
 }
 

@@ -20,8 +20,9 @@ use dunefield::analysis::{CrestFit, DuneParams, dunes_in_slice};
 use dunefield::standard::{StandardParams, standard_model};
 use dunefield::surface::{BoundaryKind, Grid};
 use dunefield::{DAY, HOUR, State, YEAR};
-use indicatif::{ProgressBar, ProgressStyle};
 use plotters::prelude::*;
+
+mod common;
 
 /// A Gaussian hill in a periodic box becomes a transverse dune.
 #[derive(Parser, Debug)]
@@ -86,10 +87,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
     );
 
     let t_end = args.years * YEAR;
-    let bar = ProgressBar::new(t_end.ceil() as u64);
-    bar.set_style(ProgressStyle::with_template(
-        "{bar:40} {percent:>3}% {msg} [{elapsed_precise} < {eta_precise}]",
-    )?);
+    let bar = common::time_bar(t_end)?;
     let volume0 = state.sand_volume();
     let dune_params = DuneParams::new(0.2, 20.0)?.with_crest_fit(CrestFit::Lines);
     let mut history = fs::File::create(args.out.join("history.csv"))?;

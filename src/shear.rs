@@ -58,10 +58,15 @@
 //!    padding from 2× to 3×, 4× or 8× changes τ by ≈ 1e-4 τ0 (1e-5 τ0 on a 4 km profile). A
 //!    longer taper makes a taller continuation of a steep edge and a larger dependence (2e-3 τ0
 //!    for `T` = half the domain).
-//! 4. **y axis** (open, `ny ≥ 2`): each column of the x-continued field is continued the same
-//!    way (without removing a line, since a function of x alone does act on the wind), i.e.
-//!    the edge rows decay to the mean level over an eighth of the domain width. A profile (`ny = 1`) has
-//!    no lateral structure and is never padded, whatever its y boundary kind.
+//! 4. **y axis** (open, `ny ≥ 2`): beyond an open lateral edge the field continues as its
+//!    lateral mean row `M(x)` (the mean over y of the x-continued field): each column's
+//!    deviation from `M` is continued the same way as along x, with its edge value and slope
+//!    tapered to zero over an eighth of the domain width (without removing a line, since a
+//!    function of x alone does act on the wind), and `M` fills the rest of the pad. So a field
+//!    that does not depend on y stays y-independent in the pad (transverse crests run on past
+//!    the edges, as in a wide field: `τy = 0`, and every row sees the same `τx`), while the
+//!    lateral structure at one edge fades out before it could reach the other. A profile
+//!    (`ny = 1`) has no lateral structure and is never padded, whatever its y boundary kind.
 //!
 //! A periodic axis is transformed as it is, with no padding, at any length.
 //!
@@ -155,8 +160,9 @@ pub struct WengFourier {
     /// Open x: per pad cell `p`, (distance past the outlet, its taper weight, distance before
     /// the inlet, its taper weight), distances in cells.
     x_taper: Vec<[f64; 4]>,
-    /// Open y: per pad row `p`, the weights of rows `ny − 1`, `ny − 2`, `0`, `1`.
-    y_weights: Vec<[f64; 4]>,
+    /// Open y: per pad row `p`, the weights of rows `ny − 1`, `ny − 2`, `0`, `1` and of the
+    /// lateral mean row.
+    y_weights: Vec<[f64; 5]>,
 }
 
 impl fmt::Debug for WengFourier {
@@ -317,12 +323,14 @@ impl WengFourier {
                     let q_top = (p + 1) as f64;
                     let q_bot = (pad - p) as f64;
                     let (w_top, w_bot) = (taper(q_top / t), taper(q_bot / t));
-                    // (R[ny-1] + (R[ny-1] − R[ny-2]) q_top) W_top + (R[0] − (R[1] − R[0]) q_bot) W_bot
+                    // M + (R[ny-1] − M + (R[ny-1] − R[ny-2]) q_top) W_top
+                    //   + (R[0] − M − (R[1] − R[0]) q_bot) W_bot,  M the lateral mean row.
                     [
                         (1.0 + q_top) * w_top,
                         -q_top * w_top,
                         (1.0 + q_bot) * w_bot,
                         -q_bot * w_bot,
+                        1.0 - w_top - w_bot,
                     ]
                 })
                 .collect()
@@ -475,13 +483,16 @@ impl WengFourier {
             }
         }
 
-        // Open y: the pad rows are a fixed linear combination of the edge rows' spectra.
+        // Open y: the pad rows are a fixed linear combination of the edge rows' spectra and
+        // of the lateral mean row's.
         if !self.y_weights.is_empty() {
             let (a, b, c, d) = (ny - 1, ny - 2, 0, 1);
+            let inv_ny = 1.0 / ny as f64;
             for col in self.spec.chunks_exact_mut(nyp) {
                 let (ra, rb, rc, rd) = (col[a], col[b], col[c], col[d]);
+                let mean = col[..ny].iter().sum::<Complex64>() * inv_ny;
                 for (dst, w) in col[ny..].iter_mut().zip(&self.y_weights) {
-                    *dst = ra * w[0] + rb * w[1] + rc * w[2] + rd * w[3];
+                    *dst = ra * w[0] + rb * w[1] + rc * w[2] + rd * w[3] + mean * w[4];
                 }
             }
         }

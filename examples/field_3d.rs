@@ -1,0 +1,779 @@
+//! The paper's three-dimensional transverse dune fields and translational invariance
+//! (Schwämmle & Herrmann, section "The model of three dimensional dunes and translational
+//! invariance", Figs. of the surfaces after 1.49, 1.19 and 9.5 years).
+//!
+//! A flat sand bed with many low Gaussian hills (seeded) under the standard model with the 2-D
+//! shear (τx and τy), lateral saltation and 2-D avalanches all active.
+//!
+//! ```sh
+//! cargo run --release --example field_3d                      # 400 m × 200 m, periodic x, open y, u* = 0.45, 1.5 yr
+//! cargo run --release --example field_3d -- --setup periodic  # 400 m × 400 m, periodic x and y, u* = 0.4, 9.5 yr
+//! cargo run --release --example field_3d -- --quick          # a small field, under a minute
+//! cargo run --release --example field_3d -- --help           # options
+//! ```
+//!
+//! Writes into the output folder it names on start:
+//! - `relief_<k>.png`: shaded relief of the surface at snapshot `k` (light from upwind),
+//!   separation bubbles tinted blue, slip faces (lee slope steeper than 30°) red;
+//! - `snapshot_<k>_{h,tau_x,tau_y,qx,qy,bubble}.npy` at each snapshot (`numpy.load`; shapes
+//!   `(ny, nx)`, `qx` `(ny, nx + 1)`, `qy` `(ny + 1, nx)`; units m, Pa, kg m⁻¹ s⁻¹; bubble 0/1),
+//!   listed with their times in `snapshots.csv`;
+//! - `timeseries.csv`: the measures below against time;
+//! - `invariance.png`: the lateral share of the height variance and the lateral scatter of the
+//!   crest positions against time, with the mergers marked; `dune_count.png`: the number of
+//!   dunes and of slip faces against time.
+//!
+//! Measures (each sample):
+//! - **lateral variance share** `Σ (h − h̄(x))² / Σ (h − ⟨h⟩)²`, with `h̄(x)` the mean over y of
+//!   column x: 0 for a field invariant in y, 1 for one with no mean profile. On a periodic y axis
+//!   it is, by Parseval, exactly the share of the height field's spectral energy at ky ≠ 0.
+//! - **crest scatter**: the crests of each row (`analysis::analyse`) matched to the crests of
+//!   the mean profile `h̄(x)` (the nearest row crest within half the smallest mean spacing); the
+//!   standard deviation over rows of each matched crest's position, root-mean-square over the
+//!   crest lines, m, and the share of (line, row) pairs that found a crest ("coverage").
+//! - **dunes**: the mean number of crests per row and the crests of the mean profile; a
+//!   **merger** is a drop of the rounded per-row mean.
+//! - **slip faces**: the connected patches of separation-bubble cells (4-neighbours, wrapping
+//!   across periodic axes); each patch's lateral extent is the share of rows it touches. The
+//!   widest patch and the number spanning the full width are recorded.
+
+use std::error::Error as StdError;
+use std::fs;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use clap::{Parser, ValueEnum};
+use dunefield::analysis::{CrestFit, Dune, DuneParams, analyse, dunes_in_slice};
+use dunefield::standard::{StandardParams, standard_model};
+use dunefield::surface::{BoundaryKind, Grid};
+use dunefield::{HOUR, State, YEAR};
+use ndarray::{Array1, Array2};
+use ndarray_npy::write_npy;
+use plotters::prelude::*;
+
+mod common;
+
+/// The two set-ups of the paper.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum Setup {
+    /// 400 m × 200 m, periodic in x, open in y, u* = 0.45 m/s, 1.5 years.
+    Open,
+    /// 400 m × 400 m, periodic in x and y, u* = 0.4 m/s, 9.5 years.
+    Periodic,
+}
+
+/// Three-dimensional transverse dune field from many low Gaussian hills.
+#[derive(Parser, Debug)]
+#[command(version, about)]
+struct Args {
+    /// Set-up: `open` (the paper's 400 × 200 m field, open lateral edges) or `periodic` (400 ×
+    /// 400 m, periodic in both directions).
+    #[arg(long, value_enum, default_value_t = Setup::Open)]
+    setup: Setup,
+    /// Field length along the wind, m (default: 400).
+    #[arg(long)]
+    length: Option<f64>,
+    /// Field width, m (default: 200 open, 400 periodic).
+    #[arg(long)]
+    width: Option<f64>,
+    /// Grid spacing in x and y, m.
+    #[arg(long, default_value_t = 2.0)]
+    dx: f64,
+    /// Shear velocity, m/s (default: 0.45 open, 0.4 periodic).
+    #[arg(long)]
+    u_star: Option<f64>,
+    /// Simulated time, years (default: 1.5 open, 9.5 periodic).
+    #[arg(long)]
+    years: Option<f64>,
+    /// Depth of the flat sand bed over the non-erodible ground, m (the paper: a completely
+    /// filled bed).
+    #[arg(long, default_value_t = 5.0)]
+    depth: f64,
+    /// Number of Gaussian hills per 10 000 m² of bed.
+    #[arg(long, default_value_t = 12.5)]
+    hill_density: f64,
+    /// Largest hill height, m (heights are uniform in [0, this]).
+    #[arg(long, default_value_t = 0.5)]
+    hill_height: f64,
+    /// Hill width (standard deviation of the Gaussian), m.
+    #[arg(long, default_value_t = 5.0)]
+    hill_width: f64,
+    /// Seed of the hills.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Smallest dune (crest prominence), m.
+    #[arg(long, default_value_t = 0.5)]
+    min_height: f64,
+    /// Number of samples of the time series.
+    #[arg(long, default_value_t = 150)]
+    samples: usize,
+    /// Step as a fraction of the estimated stable and accurate step (≤ 1).
+    #[arg(long, default_value_t = 1.0)]
+    step_fraction: f64,
+    /// A small field for a run under a minute: a quarter of the length and width and a third
+    /// of the time (snapshot times scaled with it).
+    #[arg(long)]
+    quick: bool,
+    /// Output folder (default: output/field_3d_open or output/field_3d_periodic).
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+/// The set-up resolved from the options.
+struct Config {
+    length: f64,
+    width: f64,
+    u_star: f64,
+    years: f64,
+    y_boundary: BoundaryKind,
+    snapshots: Vec<f64>,
+    out: PathBuf,
+}
+
+impl Config {
+    fn new(args: &Args) -> Self {
+        let (width, u_star, years, y_boundary, paper, name) = match args.setup {
+            Setup::Open => (
+                200.0,
+                0.45,
+                1.5,
+                BoundaryKind::Open,
+                vec![0.25, 0.5, 1.0, 1.49],
+                "output/field_3d_open",
+            ),
+            Setup::Periodic => (
+                400.0,
+                0.4,
+                9.5,
+                BoundaryKind::Periodic,
+                vec![0.3, 1.19, 4.0, 9.5],
+                "output/field_3d_periodic",
+            ),
+        };
+        let scale = if args.quick { 0.25 } else { 1.0 };
+        let time_scale = if args.quick { 1.0 / 3.0 } else { 1.0 };
+        let years = args.years.unwrap_or(years * time_scale);
+        // The start, the paper's snapshot times (scaled with --quick) up to the end, and the
+        // end itself unless a paper time lies within 2 % of it.
+        let mut snapshots: Vec<f64> = std::iter::once(0.0)
+            .chain(paper.iter().map(|t| t * time_scale))
+            .filter(|&t| t <= years * 1.02)
+            .map(|t| t.min(years))
+            .collect();
+        if snapshots.last().is_none_or(|&t| t < years) {
+            snapshots.push(years);
+        }
+        Config {
+            length: args.length.unwrap_or(400.0 * scale),
+            width: args.width.unwrap_or(width * scale),
+            u_star: args.u_star.unwrap_or(u_star),
+            years,
+            y_boundary,
+            snapshots,
+            out: args.out.clone().unwrap_or_else(|| PathBuf::from(name)),
+        }
+    }
+}
+
+/// One sample of the time series.
+#[derive(Debug, Clone)]
+struct Sample {
+    t: f64,
+    lateral_share: f64,
+    crest_scatter: Option<f64>,
+    coverage: f64,
+    dunes_per_row: f64,
+    mean_profile_dunes: usize,
+    mean_height: Option<f64>,
+    max_height: Option<f64>,
+    slip_faces: usize,
+    widest_slip_face: f64,
+    full_width_slip_faces: usize,
+    outflux: f64,
+}
+
+fn main() -> Result<(), Box<dyn StdError>> {
+    let args = Args::parse();
+    let cfg = Config::new(&args);
+    fs::create_dir_all(&cfg.out)?;
+    println!("writing to {}", cfg.out.display());
+
+    let nx = (cfg.length / args.dx).round() as usize;
+    let ny = (cfg.width / args.dx).round() as usize;
+    let grid = Grid::new(
+        nx,
+        ny,
+        args.dx,
+        args.dx,
+        BoundaryKind::Periodic,
+        cfg.y_boundary,
+    )?;
+    let area = grid.length_x() * grid.length_y();
+    let hills = (args.hill_density * area / 1e4).round() as usize;
+    let mut state = State::flat(&grid, args.depth)?.with_random_hills(
+        hills,
+        args.hill_height,
+        args.hill_width,
+        args.seed,
+    )?;
+    let params = StandardParams {
+        u_star: cfg.u_star,
+        ..StandardParams::default()
+    };
+    let mut model = standard_model(&grid, &params)?;
+    model.init(&state)?;
+    let dt = args.step_fraction * model.stable_dt(&state).ok_or("no step estimate")?;
+    let t_end = cfg.years * YEAR;
+    println!(
+        "{nx} × {ny} cells of {} m ({} m × {} m, x periodic, y {}), u* = {} m/s, {hills} hills ≤ {} m (σ {} m, seed {}) on a {} m bed; fixed step {:.2} h (the estimate × {}), {:.2} years ≈ {} steps",
+        args.dx,
+        grid.length_x(),
+        grid.length_y(),
+        if cfg.y_boundary.is_periodic() {
+            "periodic"
+        } else {
+            "open"
+        },
+        cfg.u_star,
+        args.hill_height,
+        args.hill_width,
+        args.seed,
+        args.depth,
+        dt / HOUR,
+        args.step_fraction,
+        cfg.years,
+        (t_end / dt).ceil()
+    );
+
+    let dune_params = DuneParams::new(args.min_height, 20.0)?.with_crest_fit(CrestFit::Lines);
+    let snap_times: Vec<f64> = cfg.snapshots.iter().map(|t| t * YEAR).collect();
+    let n = args.samples.max(2);
+    let sample_times: Vec<f64> = (0..n).map(|k| t_end * k as f64 / (n - 1) as f64).collect();
+    let bar = common::time_bar(t_end)?;
+
+    let volume0 = state.sand_volume();
+    let (mut entered, mut left) = (0.0, 0.0);
+    let mut samples: Vec<Sample> = Vec::new();
+    let mut snapshots: Vec<(usize, f64)> = Vec::new();
+    let (mut kn, mut ks) = (0usize, 0usize);
+    let mut steps = 0usize;
+    let mut step_wall = 0.0;
+    loop {
+        let t = state.time;
+        if ks < sample_times.len() && common::reached(t, sample_times[ks]) {
+            samples.push(sample(&state, &grid, &dune_params, left)?);
+            ks += 1;
+        }
+        if kn < snap_times.len() && common::reached(t, snap_times[kn]) {
+            write_snapshot(&cfg.out, kn, &state)?;
+            plot_relief(&cfg.out.join(format!("relief_{kn}.png")), &state, &cfg)?;
+            snapshots.push((kn, t));
+            // Printed also when the bar is hidden (output not a terminal), for logs.
+            bar.suspend(|| {
+                println!(
+                    "snapshot {kn} at {:.3} yr after {steps} steps ({:.0} s of stepping)",
+                    t / YEAR,
+                    step_wall
+                )
+            });
+            kn += 1;
+        }
+        if common::reached(t, t_end) {
+            break;
+        }
+        let next = [snap_times.get(kn), sample_times.get(ks), Some(&t_end)]
+            .into_iter()
+            .flatten()
+            .copied()
+            .fold(f64::INFINITY, f64::min);
+        let step = common::step_towards(next - t, dt);
+        let clock = Instant::now();
+        let info = model.step(&mut state, step)?;
+        step_wall += clock.elapsed().as_secs_f64();
+        entered += info.ledger.volume_in;
+        left += info.ledger.volume_out;
+        steps += 1;
+        if steps % 8 == 0 {
+            bar.set_position(state.time as u64);
+            bar.set_message(format!("t = {:.3} yr", state.time / YEAR));
+        }
+    }
+    bar.finish();
+    let balance = state.sand_volume() - volume0 - (entered - left);
+    println!(
+        "{steps} steps, {step_wall:.1} s stepping ({:.1} ms per step); sand {volume0:.1} m³, out through the open edges {left:.2} m³, ledger error {balance:.2e} m³ ({:.1e} of the volume)",
+        1e3 * step_wall / steps.max(1) as f64,
+        balance.abs() / volume0
+    );
+
+    write_timeseries(&cfg.out.join("timeseries.csv"), &samples)?;
+    let mut f = fs::File::create(cfg.out.join("snapshots.csv"))?;
+    writeln!(f, "k,time_yr")?;
+    for (k, t) in &snapshots {
+        writeln!(f, "{k},{:.6}", t / YEAR)?;
+    }
+    let mergers = merger_times(&samples);
+    plot_invariance(&cfg.out.join("invariance.png"), &samples, &mergers, &cfg)?;
+    plot_counts(&cfg.out.join("dune_count.png"), &samples, &mergers, &cfg)?;
+
+    println!(
+        "time (yr)  lateral share  crest scatter (m)  dunes/row  slip faces (full width)  widest  max height (m)"
+    );
+    let every = (samples.len() / 12).max(1);
+    for s in samples.iter().step_by(every).chain(samples.last()) {
+        println!(
+            "{:9.3}  {:13.4}  {:>17}  {:9.2}  {:>10} ({:>2})  {:10.2}  {:>14}",
+            s.t / YEAR,
+            s.lateral_share,
+            s.crest_scatter.map_or("–".into(), |c| format!(
+                "{c:.2} ({:.0} %)",
+                100.0 * s.coverage
+            )),
+            s.dunes_per_row,
+            s.slip_faces,
+            s.full_width_slip_faces,
+            s.widest_slip_face,
+            s.max_height.map_or("–".into(), |h| format!("{h:.2}")),
+        );
+    }
+    println!(
+        "mergers (drop of the rounded dunes per row) at: {}",
+        if mergers.is_empty() {
+            "none".into()
+        } else {
+            mergers
+                .iter()
+                .map(|t| format!("{t:.3}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+                + " yr"
+        }
+    );
+    println!(
+        "wrote {} relief maps, {} npy snapshots, timeseries.csv, snapshots.csv, invariance.png, dune_count.png",
+        snapshots.len(),
+        snapshots.len()
+    );
+    Ok(())
+}
+
+/// The measures of one sample (see the module docs).
+fn sample(
+    state: &State,
+    grid: &Grid,
+    params: &DuneParams,
+    outflux: f64,
+) -> Result<Sample, Box<dyn StdError>> {
+    let ny = grid.ny();
+    let h = &state.h;
+    let profile: Array1<f64> = h.mean_axis(ndarray::Axis(0)).ok_or("empty field")?;
+    let mean = profile.mean().ok_or("empty field")?;
+    let mut total = 0.0;
+    let mut lateral = 0.0;
+    for ((_, i), &v) in h.indexed_iter() {
+        total += (v - mean) * (v - mean);
+        lateral += (v - profile[i]) * (v - profile[i]);
+    }
+    let lateral_share = if total > 0.0 { lateral / total } else { 0.0 };
+
+    let periodic = grid.x_boundary().is_periodic();
+    let stats = analyse(h, grid, params)?;
+    let mean_dunes = dunes_in_slice(profile.view(), grid.dx(), periodic, params)?;
+    let (crest_scatter, coverage) = crest_scatter(&stats.slices, &mean_dunes, grid.length_x());
+    let patches = bubble_patches(&state.bubble, grid);
+    Ok(Sample {
+        t: state.time,
+        lateral_share,
+        crest_scatter,
+        coverage,
+        dunes_per_row: stats.count as f64 / ny as f64,
+        mean_profile_dunes: mean_dunes.len(),
+        mean_height: stats.mean_height,
+        max_height: stats.max_height,
+        slip_faces: patches.len(),
+        widest_slip_face: patches.iter().copied().fold(0.0, f64::max),
+        full_width_slip_faces: patches.iter().filter(|&&w| w >= 1.0).count(),
+        outflux,
+    })
+}
+
+/// Lateral scatter of the crest lines: each crest of the mean profile matched, row by row, to
+/// the nearest row crest within half the smallest spacing of the mean crests (periodic x
+/// distance); the standard deviation over rows of the matched positions, RMS over the lines,
+/// and the share of (line, row) pairs matched.
+fn crest_scatter(rows: &[Vec<Dune>], mean: &[Dune], length: f64) -> (Option<f64>, f64) {
+    if mean.is_empty() || rows.is_empty() {
+        return (None, 0.0);
+    }
+    let wrap = |d: f64| d - length * (d / length).round();
+    let xs: Vec<f64> = mean.iter().map(|d| d.crest_x).collect();
+    let window = if xs.len() > 1 {
+        0.5 * (0..xs.len())
+            .map(|k| wrap(xs[(k + 1) % xs.len()] - xs[k]).abs())
+            .fold(f64::INFINITY, f64::min)
+    } else {
+        0.5 * length
+    };
+    let (mut sum_var, mut weight, mut matched) = (0.0, 0.0, 0usize);
+    for &xm in &xs {
+        let d: Vec<f64> = rows
+            .iter()
+            .filter_map(|row| {
+                row.iter()
+                    .map(|c| wrap(c.crest_x - xm))
+                    .min_by(|a, b| a.abs().total_cmp(&b.abs()))
+                    .filter(|d| d.abs() <= window)
+            })
+            .collect();
+        matched += d.len();
+        if d.len() >= 2 {
+            let m = d.iter().sum::<f64>() / d.len() as f64;
+            let var = d.iter().map(|v| (v - m) * (v - m)).sum::<f64>() / d.len() as f64;
+            sum_var += var * d.len() as f64;
+            weight += d.len() as f64;
+        }
+    }
+    let coverage = matched as f64 / (xs.len() * rows.len()) as f64;
+    ((weight > 0.0).then(|| (sum_var / weight).sqrt()), coverage)
+}
+
+/// Lateral extents (share of the rows touched) of the connected patches of bubble cells,
+/// 4-neighbours, wrapping across periodic axes.
+fn bubble_patches(bubble: &Array2<bool>, grid: &Grid) -> Vec<f64> {
+    let (ny, nx) = grid.shape();
+    let mut seen = Array2::from_elem((ny, nx), false);
+    let mut extents = Vec::new();
+    let mut stack = Vec::new();
+    let mut rows = vec![false; ny];
+    for j0 in 0..ny {
+        for i0 in 0..nx {
+            if !bubble[[j0, i0]] || seen[[j0, i0]] {
+                continue;
+            }
+            rows.fill(false);
+            seen[[j0, i0]] = true;
+            stack.push((j0, i0));
+            while let Some((j, i)) = stack.pop() {
+                rows[j] = true;
+                let neighbours = [
+                    grid.x_before(i).map(|i| (j, i)),
+                    grid.x_after(i).map(|i| (j, i)),
+                    grid.y_before(j).map(|j| (j, i)),
+                    grid.y_after(j).map(|j| (j, i)),
+                ];
+                for (jn, iw) in neighbours.into_iter().flatten() {
+                    if bubble[[jn, iw]] && !seen[[jn, iw]] {
+                        seen[[jn, iw]] = true;
+                        stack.push((jn, iw));
+                    }
+                }
+            }
+            extents.push(rows.iter().filter(|&&r| r).count() as f64 / ny as f64);
+        }
+    }
+    extents
+}
+
+/// Times (years) at which the rounded number of dunes per row drops: the mergers.
+fn merger_times(samples: &[Sample]) -> Vec<f64> {
+    samples
+        .windows(2)
+        .filter(|w| w[1].dunes_per_row.round() < w[0].dunes_per_row.round())
+        .map(|w| w[1].t / YEAR)
+        .collect()
+}
+
+fn write_snapshot(out: &Path, k: usize, state: &State) -> Result<(), Box<dyn StdError>> {
+    let name = |field: &str| out.join(format!("snapshot_{k}_{field}.npy"));
+    write_npy(name("h"), &state.h)?;
+    write_npy(name("tau_x"), &state.tau_x)?;
+    write_npy(name("tau_y"), &state.tau_y)?;
+    write_npy(name("qx"), &state.qx)?;
+    write_npy(name("qy"), &state.qy)?;
+    write_npy(name("bubble"), &state.bubble.mapv(u8::from))?;
+    Ok(())
+}
+
+fn write_timeseries(path: &Path, samples: &[Sample]) -> Result<(), Box<dyn StdError>> {
+    let mut f = fs::File::create(path)?;
+    writeln!(
+        f,
+        "time_yr,lateral_variance_share,crest_scatter_m,crest_coverage,dunes_per_row,mean_profile_dunes,mean_height_m,max_height_m,slip_faces,widest_slip_face_share,full_width_slip_faces,outflux_m3"
+    )?;
+    let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.4}"));
+    for s in samples {
+        writeln!(
+            f,
+            "{:.6},{:.6e},{},{:.4},{:.4},{},{},{},{},{:.4},{},{:.6e}",
+            s.t / YEAR,
+            s.lateral_share,
+            opt(s.crest_scatter),
+            s.coverage,
+            s.dunes_per_row,
+            s.mean_profile_dunes,
+            opt(s.mean_height),
+            opt(s.max_height),
+            s.slip_faces,
+            s.widest_slip_face,
+            s.full_width_slip_faces,
+            s.outflux
+        )?;
+    }
+    Ok(())
+}
+
+fn setup_label(cfg: &Config) -> String {
+    format!(
+        "{} m × {} m, y {}, u* = {} m/s",
+        cfg.length,
+        cfg.width,
+        if cfg.y_boundary.is_periodic() {
+            "periodic"
+        } else {
+            "open"
+        },
+        cfg.u_star
+    )
+}
+
+/// Shaded relief: light from upwind (−x) and from +y, 40° above the horizon, vertical
+/// exaggeration 3; colour from the sand height; bubble cells tinted blue, slip faces (the lee
+/// slope to the next cell downwind steeper than 30°) red.
+fn plot_relief(path: &Path, state: &State, cfg: &Config) -> Result<(), Box<dyn StdError>> {
+    let grid = *state.grid();
+    let (ny, nx) = grid.shape();
+    let px = (900 / nx).clamp(2, 10) as u32;
+    let (w, hgt) = (nx as u32 * px, ny as u32 * px);
+    let root = BitMapBackend::new(path, (w + 70, hgt + 110)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let root = root.titled(
+        &format!(
+            "{}; wind from the left; blue: bubble, red: slip face",
+            setup_label(cfg)
+        ),
+        ("sans-serif", 14),
+    )?;
+    let h = &state.h;
+    let (lo, hi) = h
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+            (a.min(v), b.max(v))
+        });
+    let span = (hi - lo).max(1e-6);
+    let mut c = ChartBuilder::on(&root)
+        .caption(
+            format!(
+                "t = {:.2} yr, h from {:.2} to {:.2} m",
+                state.time / YEAR,
+                lo,
+                hi
+            ),
+            ("sans-serif", 16),
+        )
+        .margin(6)
+        .x_label_area_size(30)
+        .y_label_area_size(45)
+        .build_cartesian_2d(0.0..grid.length_x(), 0.0..grid.length_y())?;
+    c.configure_mesh()
+        .disable_mesh()
+        .x_desc("x (m)")
+        .y_desc("y (m)")
+        .draw()?;
+    let light = {
+        let (az, el) = (135f64.to_radians(), 40f64.to_radians());
+        // Azimuth measured from +x: 135° points to −x, +y.
+        (el.cos() * az.cos(), el.cos() * az.sin(), el.sin())
+    };
+    let exaggeration = 3.0;
+    let slip = 30f64.to_radians().tan();
+    // Central differences; one-sided at an open edge.
+    let gradient =
+        |at: usize, before: Option<usize>, after: Option<usize>, v: &dyn Fn(usize) -> f64| {
+            let n = usize::from(before.is_some()) + usize::from(after.is_some());
+            if n == 0 {
+                0.0
+            } else {
+                (v(after.unwrap_or(at)) - v(before.unwrap_or(at))) / n as f64
+            }
+        };
+    let (dx, dy) = (grid.dx(), grid.dy());
+    c.draw_series(
+        (0..ny)
+            .flat_map(|j| (0..nx).map(move |i| (j, i)))
+            .map(|(j, i)| {
+                let hx = gradient(i, grid.x_before(i), grid.x_after(i), &|k| h[[j, k]]) / dx;
+                let hy = gradient(j, grid.y_before(j), grid.y_after(j), &|k| h[[k, i]]) / dy;
+                let (nxv, nyv, nzv) = (-exaggeration * hx, -exaggeration * hy, 1.0);
+                let norm = (nxv * nxv + nyv * nyv + nzv * nzv).sqrt();
+                let shade = ((nxv * light.0 + nyv * light.1 + nzv * light.2) / norm).max(0.0);
+                let u = (h[[j, i]] - lo) / span;
+                let base = [170.0 + 80.0 * u, 135.0 + 90.0 * u, 90.0 + 90.0 * u];
+                let lit = 0.25 + 0.75 * shade;
+                let mut rgb = base.map(|b| b * lit);
+                let tint = |rgb: &mut [f64; 3], t: [f64; 3], a: f64| {
+                    for k in 0..3 {
+                        rgb[k] = (1.0 - a) * rgb[k] + a * t[k];
+                    }
+                };
+                if state.bubble[[j, i]] {
+                    tint(&mut rgb, [60.0, 110.0, 220.0], 0.35);
+                }
+                let lee = grid
+                    .x_after(i)
+                    .map_or(0.0, |k| (h[[j, i]] - h[[j, k]]) / dx);
+                if lee > slip {
+                    tint(&mut rgb, [210.0, 40.0, 30.0], 0.6);
+                }
+                let colour = RGBColor(rgb[0] as u8, rgb[1] as u8, rgb[2] as u8);
+                let (x0, y0) = (i as f64 * dx, j as f64 * dy);
+                Rectangle::new([(x0, y0), (x0 + dx, y0 + dy)], colour.filled())
+            }),
+    )?;
+    root.present()?;
+    Ok(())
+}
+
+fn plot_invariance(
+    path: &Path,
+    samples: &[Sample],
+    mergers: &[f64],
+    cfg: &Config,
+) -> Result<(), Box<dyn StdError>> {
+    let root = BitMapBackend::new(path, (1000, 800)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let root = root.titled(
+        &format!(
+            "Translational invariance; {} (grey: mergers)",
+            setup_label(cfg)
+        ),
+        ("sans-serif", 20),
+    )?;
+    let (top, bottom) = root.split_vertically(380);
+    let t_max = samples.last().map_or(1.0, |s| s.t / YEAR).max(1e-6);
+    let share: Vec<(f64, f64)> = samples
+        .iter()
+        .filter(|s| s.lateral_share > 0.0)
+        .map(|s| (s.t / YEAR, s.lateral_share))
+        .collect();
+    let lo = share.iter().map(|p| p.1).fold(1.0, f64::min).max(1e-8) / 2.0;
+    let mut c = ChartBuilder::on(&top)
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(70)
+        .build_cartesian_2d(0.0..t_max, (lo..1.0).log_scale())?;
+    c.configure_mesh()
+        .x_desc("t (years)")
+        .y_desc("lateral share of height variance")
+        .draw()?;
+    for &t in mergers {
+        c.draw_series(LineSeries::new(
+            [(t, lo), (t, 1.0)],
+            ShapeStyle::from(&BLACK.mix(0.25)).stroke_width(1),
+        ))?;
+    }
+    c.draw_series(LineSeries::new(
+        share.iter().copied(),
+        ShapeStyle::from(&BLUE).stroke_width(2),
+    ))?;
+    let scatter: Vec<(f64, f64)> = samples
+        .iter()
+        .filter_map(|s| s.crest_scatter.map(|c| (s.t / YEAR, c)))
+        .collect();
+    let yr = common::lin_range(scatter.iter().map(|p| p.1));
+    let mut c = ChartBuilder::on(&bottom)
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(70)
+        .build_cartesian_2d(0.0..t_max, yr.clone())?;
+    c.configure_mesh()
+        .x_desc("t (years)")
+        .y_desc("crest scatter across rows (m)")
+        .draw()?;
+    for &t in mergers {
+        c.draw_series(LineSeries::new(
+            [(t, yr.start), (t, yr.end)],
+            ShapeStyle::from(&BLACK.mix(0.25)).stroke_width(1),
+        ))?;
+    }
+    c.draw_series(LineSeries::new(
+        scatter.iter().copied(),
+        ShapeStyle::from(&RED).stroke_width(2),
+    ))?;
+    root.present()?;
+    Ok(())
+}
+
+/// A labelled, coloured line of (time in years, value) points.
+type Series = (&'static str, RGBColor, Vec<(f64, f64)>);
+
+fn plot_counts(
+    path: &Path,
+    samples: &[Sample],
+    mergers: &[f64],
+    cfg: &Config,
+) -> Result<(), Box<dyn StdError>> {
+    let root = BitMapBackend::new(path, (1000, 600)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let t_max = samples.last().map_or(1.0, |s| s.t / YEAR).max(1e-6);
+    let series: [Series; 3] = [
+        (
+            "dunes per row (mean over rows)",
+            BLACK,
+            samples
+                .iter()
+                .map(|s| (s.t / YEAR, s.dunes_per_row))
+                .collect(),
+        ),
+        (
+            "dunes of the mean profile",
+            BLUE,
+            samples
+                .iter()
+                .map(|s| (s.t / YEAR, s.mean_profile_dunes as f64))
+                .collect(),
+        ),
+        (
+            "slip faces spanning the full width",
+            RED,
+            samples
+                .iter()
+                .map(|s| (s.t / YEAR, s.full_width_slip_faces as f64))
+                .collect(),
+        ),
+    ];
+    let yr = common::lin_range(series.iter().flat_map(|s| s.2.iter().map(|p| p.1)));
+    let mut c = ChartBuilder::on(&root)
+        .caption(
+            format!("Number of dunes; {} (grey: mergers)", setup_label(cfg)),
+            ("sans-serif", 20),
+        )
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(50)
+        .build_cartesian_2d(0.0..t_max, yr.start..yr.end.max(1.0))?;
+    c.configure_mesh()
+        .x_desc("t (years)")
+        .y_desc("count")
+        .draw()?;
+    for &t in mergers {
+        c.draw_series(LineSeries::new(
+            [(t, yr.start), (t, yr.end.max(1.0))],
+            ShapeStyle::from(&BLACK.mix(0.25)).stroke_width(1),
+        ))?;
+    }
+    for (label, colour, pts) in series {
+        c.draw_series(LineSeries::new(
+            pts,
+            ShapeStyle::from(&colour).stroke_width(2),
+        ))?
+        .label(label)
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour));
+    }
+    c.configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()?;
+    root.present()?;
+    Ok(())
+}
