@@ -27,12 +27,14 @@
 //! - **lateral variance share** `Σ (h − h̄(x))² / Σ (h − ⟨h⟩)²`, with `h̄(x)` the mean over y of
 //!   column x: 0 for a field invariant in y, 1 for one with no mean profile. On a periodic y axis
 //!   it is, by Parseval, exactly the share of the height field's spectral energy at ky ≠ 0.
+//!   With open y edges it is also given over the central half of the width, away from the
+//!   edges (which lose sand: nothing enters through them).
 //! - **crest scatter**: the crests of each row (`analysis::analyse`) matched to the crests of
 //!   the mean profile `h̄(x)` (the nearest row crest within half the smallest mean spacing); the
 //!   standard deviation over rows of each matched crest's position, root-mean-square over the
 //!   crest lines, m, and the share of (line, row) pairs that found a crest ("coverage").
 //! - **dunes**: the mean number of crests per row and the crests of the mean profile; a
-//!   **merger** is a drop of the rounded per-row mean.
+//!   **merger** is a drop of the median count per row that lasts for the next two samples.
 //! - **slip faces**: the connected patches of separation-bubble cells (4-neighbours, wrapping
 //!   across periodic axes); each patch's lateral extent is the share of rows it touches. The
 //!   widest patch and the number spanning the full width are recorded.
@@ -111,8 +113,8 @@ struct Args {
     /// Step as a fraction of the estimated stable and accurate step (≤ 1).
     #[arg(long, default_value_t = 1.0)]
     step_fraction: f64,
-    /// A small field for a run under a minute: a quarter of the length and width and a third
-    /// of the time (snapshot times scaled with it).
+    /// A small field for a run under a minute: a quarter of the length and width, and 0.5
+    /// years (open) or 1.19 years (periodic), the snapshot times scaled with it.
     #[arg(long)]
     quick: bool,
     /// Output folder (default: output/field_3d_open or output/field_3d_periodic).
@@ -152,7 +154,12 @@ impl Config {
             ),
         };
         let scale = if args.quick { 0.25 } else { 1.0 };
-        let time_scale = if args.quick { 1.0 / 3.0 } else { 1.0 };
+        // --quick: 0.5 years open, 1.19 years (the paper's first snapshot) periodic.
+        let time_scale = match (args.quick, args.setup) {
+            (false, _) => 1.0,
+            (true, Setup::Open) => 1.0 / 3.0,
+            (true, Setup::Periodic) => 1.19 / 9.5,
+        };
         let years = args.years.unwrap_or(years * time_scale);
         // The start, the paper's snapshot times (scaled with --quick) up to the end, and the
         // end itself unless a paper time lies within 2 % of it.
@@ -181,9 +188,11 @@ impl Config {
 struct Sample {
     t: f64,
     lateral_share: f64,
+    core_share: f64,
     crest_scatter: Option<f64>,
     coverage: f64,
     dunes_per_row: f64,
+    median_dunes_per_row: usize,
     mean_profile_dunes: usize,
     mean_height: Option<f64>,
     max_height: Option<f64>,
@@ -318,14 +327,15 @@ fn main() -> Result<(), Box<dyn StdError>> {
     plot_counts(&cfg.out.join("dune_count.png"), &samples, &mergers, &cfg)?;
 
     println!(
-        "time (yr)  lateral share  crest scatter (m)  dunes/row  slip faces (full width)  widest  max height (m)"
+        "time (yr)  lateral share (central half)  crest scatter (m)  dunes/row  slip faces (full width)  widest  max height (m)"
     );
     let every = (samples.len() / 12).max(1);
     for s in samples.iter().step_by(every).chain(samples.last()) {
         println!(
-            "{:9.3}  {:13.4}  {:>17}  {:9.2}  {:>10} ({:>2})  {:10.2}  {:>14}",
+            "{:9.3}  {:13.4} ({:.4})  {:>17}  {:9.2}  {:>10} ({:>2})  {:10.2}  {:>14}",
             s.t / YEAR,
             s.lateral_share,
+            s.core_share,
             s.crest_scatter.map_or("–".into(), |c| format!(
                 "{c:.2} ({:.0} %)",
                 100.0 * s.coverage
@@ -338,7 +348,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
         );
     }
     println!(
-        "mergers (drop of the rounded dunes per row) at: {}",
+        "mergers (lasting drops of the median dunes per row) at: {}",
         if mergers.is_empty() {
             "none".into()
         } else {
@@ -368,14 +378,12 @@ fn sample(
     let ny = grid.ny();
     let h = &state.h;
     let profile: Array1<f64> = h.mean_axis(ndarray::Axis(0)).ok_or("empty field")?;
-    let mean = profile.mean().ok_or("empty field")?;
-    let mut total = 0.0;
-    let mut lateral = 0.0;
-    for ((_, i), &v) in h.indexed_iter() {
-        total += (v - mean) * (v - mean);
-        lateral += (v - profile[i]) * (v - profile[i]);
-    }
-    let lateral_share = if total > 0.0 { lateral / total } else { 0.0 };
+    let whole_share = lateral_share(h.view())?;
+    let core_share = if grid.y_boundary().is_periodic() {
+        whole_share
+    } else {
+        lateral_share(h.slice(ndarray::s![ny / 4..ny - ny / 4, ..]))?
+    };
 
     let periodic = grid.x_boundary().is_periodic();
     let stats = analyse(h, grid, params)?;
@@ -384,10 +392,16 @@ fn sample(
     let patches = bubble_patches(&state.bubble, grid);
     Ok(Sample {
         t: state.time,
-        lateral_share,
+        lateral_share: whole_share,
+        core_share,
         crest_scatter,
         coverage,
         dunes_per_row: stats.count as f64 / ny as f64,
+        median_dunes_per_row: {
+            let mut counts: Vec<usize> = stats.slices.iter().map(Vec::len).collect();
+            counts.sort_unstable();
+            counts[counts.len() / 2]
+        },
         mean_profile_dunes: mean_dunes.len(),
         mean_height: stats.mean_height,
         max_height: stats.max_height,
@@ -396,6 +410,18 @@ fn sample(
         full_width_slip_faces: patches.iter().filter(|&&w| w >= 1.0).count(),
         outflux,
     })
+}
+
+/// `Σ (h − h̄(x))² / Σ (h − ⟨h⟩)²` over the rows of `h`, with `h̄` their mean row (0 if flat).
+fn lateral_share(h: ndarray::ArrayView2<'_, f64>) -> Result<f64, Box<dyn StdError>> {
+    let profile: Array1<f64> = h.mean_axis(ndarray::Axis(0)).ok_or("empty field")?;
+    let mean = profile.mean().ok_or("empty field")?;
+    let (mut total, mut lateral) = (0.0, 0.0);
+    for ((_, i), &v) in h.indexed_iter() {
+        total += (v - mean) * (v - mean);
+        lateral += (v - profile[i]) * (v - profile[i]);
+    }
+    Ok(if total > 0.0 { lateral / total } else { 0.0 })
 }
 
 /// Lateral scatter of the crest lines: each crest of the mean profile matched, row by row, to
@@ -475,12 +501,14 @@ fn bubble_patches(bubble: &Array2<bool>, grid: &Grid) -> Vec<f64> {
     extents
 }
 
-/// Times (years) at which the rounded number of dunes per row drops: the mergers.
+/// Times (years) at which the median number of dunes per row drops and stays lower for the
+/// next two samples: the mergers (the median and the persistence filter out the small bedforms
+/// that come and go in a few rows).
 fn merger_times(samples: &[Sample]) -> Vec<f64> {
-    samples
-        .windows(2)
-        .filter(|w| w[1].dunes_per_row.round() < w[0].dunes_per_row.round())
-        .map(|w| w[1].t / YEAR)
+    let n: Vec<usize> = samples.iter().map(|s| s.median_dunes_per_row).collect();
+    (1..n.len())
+        .filter(|&k| n[k] < n[k - 1] && n[k..(k + 3).min(n.len())].iter().all(|&m| m < n[k - 1]))
+        .map(|k| samples[k].t / YEAR)
         .collect()
 }
 
@@ -499,18 +527,20 @@ fn write_timeseries(path: &Path, samples: &[Sample]) -> Result<(), Box<dyn StdEr
     let mut f = fs::File::create(path)?;
     writeln!(
         f,
-        "time_yr,lateral_variance_share,crest_scatter_m,crest_coverage,dunes_per_row,mean_profile_dunes,mean_height_m,max_height_m,slip_faces,widest_slip_face_share,full_width_slip_faces,outflux_m3"
+        "time_yr,lateral_variance_share,lateral_variance_share_central_half,crest_scatter_m,crest_coverage,dunes_per_row,median_dunes_per_row,mean_profile_dunes,mean_height_m,max_height_m,slip_faces,widest_slip_face_share,full_width_slip_faces,outflux_m3"
     )?;
-    let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.4}"));
+    let opt = common::opt4;
     for s in samples {
         writeln!(
             f,
-            "{:.6},{:.6e},{},{:.4},{:.4},{},{},{},{},{:.4},{},{:.6e}",
+            "{:.6},{:.6e},{:.6e},{},{:.4},{:.4},{},{},{},{},{},{:.4},{},{:.6e}",
             s.t / YEAR,
             s.lateral_share,
+            s.core_share,
             opt(s.crest_scatter),
             s.coverage,
             s.dunes_per_row,
+            s.median_dunes_per_row,
             s.mean_profile_dunes,
             opt(s.mean_height),
             opt(s.max_height),
@@ -656,13 +686,21 @@ fn plot_invariance(
         .filter(|s| s.lateral_share > 0.0)
         .map(|s| (s.t / YEAR, s.lateral_share))
         .collect();
-    let lo = share.iter().map(|p| p.1).fold(1.0, f64::min).max(1e-8) / 2.0;
+    let lo = share
+        .iter()
+        .map(|p| p.1)
+        .chain(samples.iter().map(|s| s.core_share).filter(|&v| v > 0.0))
+        .fold(1.0, f64::min)
+        .max(1e-8)
+        / 2.0;
     let mut c = ChartBuilder::on(&top)
         .margin(10)
         .x_label_area_size(35)
         .y_label_area_size(70)
         .build_cartesian_2d(0.0..t_max, (lo..1.0).log_scale())?;
     c.configure_mesh()
+        .light_line_style(WHITE)
+        .y_label_formatter(&|v| format!("{v:.0e}"))
         .x_desc("t (years)")
         .y_desc("lateral share of height variance")
         .draw()?;
@@ -675,7 +713,25 @@ fn plot_invariance(
     c.draw_series(LineSeries::new(
         share.iter().copied(),
         ShapeStyle::from(&BLUE).stroke_width(2),
-    ))?;
+    ))?
+    .label("whole field")
+    .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE));
+    if !cfg.y_boundary.is_periodic() {
+        c.draw_series(LineSeries::new(
+            samples
+                .iter()
+                .filter(|s| s.core_share > 0.0)
+                .map(|s| (s.t / YEAR, s.core_share)),
+            ShapeStyle::from(&GREEN).stroke_width(2),
+        ))?
+        .label("central half of the width")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], GREEN));
+    }
+    c.configure_series_labels()
+        .position(SeriesLabelPosition::LowerLeft)
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()?;
     let scatter: Vec<(f64, f64)> = samples
         .iter()
         .filter_map(|s| s.crest_scatter.map(|c| (s.t / YEAR, c)))
@@ -687,6 +743,7 @@ fn plot_invariance(
         .y_label_area_size(70)
         .build_cartesian_2d(0.0..t_max, yr.clone())?;
     c.configure_mesh()
+        .light_line_style(WHITE)
         .x_desc("t (years)")
         .y_desc("crest scatter across rows (m)")
         .draw()?;
@@ -716,13 +773,21 @@ fn plot_counts(
     let root = BitMapBackend::new(path, (1000, 600)).into_drawing_area();
     root.fill(&WHITE)?;
     let t_max = samples.last().map_or(1.0, |s| s.t / YEAR).max(1e-6);
-    let series: [Series; 3] = [
+    let series: [Series; 4] = [
         (
             "dunes per row (mean over rows)",
             BLACK,
             samples
                 .iter()
                 .map(|s| (s.t / YEAR, s.dunes_per_row))
+                .collect(),
+        ),
+        (
+            "dunes per row (median over rows)",
+            GREEN,
+            samples
+                .iter()
+                .map(|s| (s.t / YEAR, s.median_dunes_per_row as f64))
                 .collect(),
         ),
         (
@@ -753,6 +818,7 @@ fn plot_counts(
         .y_label_area_size(50)
         .build_cartesian_2d(0.0..t_max, yr.start..yr.end.max(1.0))?;
     c.configure_mesh()
+        .light_line_style(WHITE)
         .x_desc("t (years)")
         .y_desc("count")
         .draw()?;

@@ -492,7 +492,7 @@ fn write_timeseries(path: &Path, samples: &[Sample]) -> Result<(), Box<dyn StdEr
         f,
         "time_yr,h1_m,h2_m,h3_m,x1_m,count,mean_spacing_m,first_spacing_m,max_height_m"
     )?;
-    let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.4}"));
+    let opt = common::opt4;
     for s in samples {
         let h = |k: usize| opt(s.dunes.get(k).map(|d| d.height));
         writeln!(

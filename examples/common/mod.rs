@@ -1,5 +1,5 @@
 //! Helpers shared by the examples (`mod common;` in each): the progress bar, the step that lands
-//! on the next output time, and a plotting range.
+//! on the next output time, a CSV cell and a plotting range.
 //!
 //! Not every example uses every helper, hence the `dead_code` allowance.
 #![allow(dead_code)]
@@ -31,6 +31,11 @@ pub fn step_towards(remaining: f64, dt: f64) -> f64 {
 /// `true` once the model time `t` has reached `target` (to a relative 1e-9).
 pub fn reached(t: f64, target: f64) -> bool {
     t >= target * (1.0 - 1e-9)
+}
+
+/// A CSV cell: the value to 4 decimals, or empty for `None`.
+pub fn opt4(v: Option<f64>) -> String {
+    v.map_or(String::new(), |v| format!("{v:.4}"))
 }
 
 /// A linear plotting range over the finite values, from `min(lo, 0)` to 5 % above the largest.
