@@ -40,14 +40,11 @@ use dunefield::surface::{BoundaryKind, Grid};
 use dunefield::{HOUR, State, YEAR};
 use plotters::prelude::*;
 
-<<<<<<< HEAD
 #[path = "common/checkpoint.rs"]
 mod checkpoint_args;
 use checkpoint_args::CheckpointArgs;
-=======
 mod common;
 use common::lin_range;
->>>>>>> field3d
 
 /// The paper's snapshot times, years.
 const PAPER_SNAPSHOTS: [f64; 4] = [0.23, 1.14, 4.56, 45.58];
