@@ -1,29 +1,91 @@
-//! Criterion group `step`: one step of the standard chain (integrator with bubble, shear,
-//! saltation and surface update; avalanches) at a fixed step on a developed dune field.
-
-use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+//! Criterion groups `step` and `step-no-avalanche`: one step at a fixed `dt` on the developed
+//! periodic dune field of [`developed_field`] (slip faces and bubbles on every dune), one
+//! thread, at 256×8, 512×64, 1024×128, 4096×1 and 1024×1024 cells.
+//!
+//! * `step`: the standard chain of [`standard_model`] — the SSP-RK3 integrator (bubble → shear
+//!   → saltation on three stage surfaces, the stage surfaces relaxed by avalanches, one
+//!   flux-form surface update) followed by the avalanche relaxation. The state evolves from
+//!   step to step (the avalanches keep it a developed field).
+//! * `step-no-avalanche`: the same integrator without any avalanche relaxation (neither of the
+//!   stage surfaces nor after the step), every step from the same developed field (the copy of
+//!   the state is outside the timed routine): the transport chain and surface update alone, so
+//!   that `step − step-no-avalanche` is the share of the avalanches.
+//!
+//! `dt = min(standard::step_estimate(..).dt, 2 h)`, fixed over the run.
+use criterion::{BatchSize, BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use dunefield::HOUR;
-use dunefield::standard::{StandardParams, standard_model};
+use dunefield::bubble::Separation;
+use dunefield::integrator::Integrator;
+use dunefield::saltation::Steady2D;
+use dunefield::shear::WengFourier;
+use dunefield::standard::{StandardParams, shear_params, standard_model, step_estimate};
+use dunefield::surface::Exner;
 use dunefield::testing::developed_field;
+use dunefield::{Model, State};
+
+/// The grids of the comparison, then the 1-D field and the large 2-D one.
+const SIZES: [(usize, usize); 5] = [(256, 8), (512, 64), (1024, 128), (4096, 1), (1024, 1024)];
+
+/// The developed field at `nx × ny`, the step used and the label.
+fn case(nx: usize, ny: usize) -> (State, f64, String) {
+    let state = developed_field(nx, ny, 1.0).expect("valid grid");
+    let dt = step_estimate(state.grid(), &StandardParams::default())
+        .expect("estimate")
+        .dt
+        .min(2.0 * HOUR);
+    (state, dt, format!("{nx}x{ny}"))
+}
 
 fn step(c: &mut Criterion) {
     let mut group = c.benchmark_group("step");
-    group.sample_size(10);
-    for &(nx, ny) in &[(256usize, 8usize), (4096, 1), (512, 64), (1024, 128)] {
-        let mut state = developed_field(nx, ny, 1.0).expect("valid grid");
+    for (nx, ny) in SIZES {
+        let (mut state, dt, label) = case(nx, ny);
         let grid = *state.grid();
+        group.sample_size(if nx * ny > 200_000 { 10 } else { 20 });
         let mut model = standard_model(&grid, &StandardParams::default()).expect("defaults");
         model.init(&state).expect("valid state");
-        let dt = model.stable_dt(&state).expect("estimate").min(2.0 * HOUR);
         // One step first, so the field has bubbles and fluxes and scratch is warm.
         model.step(&mut state, dt).expect("step");
         group.throughput(Throughput::Elements(grid.cells() as u64));
-        group.bench_function(BenchmarkId::from_parameter(format!("{nx}x{ny}")), |b| {
+        group.bench_function(BenchmarkId::from_parameter(label), |b| {
             b.iter(|| model.step(&mut state, dt).expect("step"))
         });
     }
     group.finish();
 }
 
-criterion_group!(benches, step);
+fn step_no_avalanche(c: &mut Criterion) {
+    let mut group = c.benchmark_group("step-no-avalanche");
+    let params = StandardParams::default();
+    for (nx, ny) in SIZES {
+        let (mut state, dt, label) = case(nx, ny);
+        let grid = *state.grid();
+        group.sample_size(if nx * ny > 200_000 { 10 } else { 20 });
+        // The chain of `standard_model`, without the avalanche relaxations.
+        let chain: Vec<Box<dyn Model>> = vec![
+            Box::new(Separation::new(&grid, params.separation).expect("valid")),
+            Box::new(
+                WengFourier::new(&grid, shear_params(&params).expect("valid")).expect("valid"),
+            ),
+            Box::new(Steady2D::new(&grid, params.saltation).expect("valid")),
+        ];
+        let exner = Exner::new(&grid, params.rho_sand).expect("valid");
+        let mut integrator =
+            Integrator::new(&grid, chain, exner, params.scheme).expect("flux chain");
+        integrator.init(&state).expect("valid state");
+        integrator.advance(&mut state, dt).expect("step");
+        let start = state.clone();
+        group.throughput(Throughput::Elements(grid.cells() as u64));
+        group.bench_function(BenchmarkId::from_parameter(label), |b| {
+            b.iter_batched_ref(
+                || start.clone(),
+                |s| integrator.advance(s, dt).expect("step"),
+                BatchSize::LargeInput,
+            )
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, step, step_no_avalanche);
 criterion_main!(benches);

@@ -365,13 +365,23 @@ impl Integrator {
                 info.iterations += i.iterations;
                 info.residual = info.residual.max(i.residual);
             }
-            self.stage_qx[s].assign(&target.qx);
-            self.stage_qy[s].assign(&target.qy);
+            if s == 0 {
+                self.stage_qx[s].assign(&target.qx);
+                self.stage_qy[s].assign(&target.qy);
+            } else {
+                // On the scratch state, keep the stage fluxes by swapping buffers instead of
+                // copying: its fluxes are overwritten by `combine` before anything reads them.
+                std::mem::swap(&mut self.stage_qx[s], &mut target.qx);
+                std::mem::swap(&mut self.stage_qy[s], &mut target.qy);
+            }
             if s + 1 < stages {
-                // Next stage surface: h − dt div(Σ w q) / ρ, on the scratch state.
+                // Next stage surface: h − dt div(Σ w q) / ρ, on the scratch state (the ground
+                // and inflow are copied once per step unless a stage component writes them).
                 self.stage.h.assign(&state.h);
-                self.stage.ground.assign(&state.ground);
-                self.stage.inflow.assign(&state.inflow);
+                if s == 0 || self.stages_write_inputs() {
+                    self.stage.ground.assign(&state.ground);
+                    self.stage.inflow.assign(&state.inflow);
+                }
                 self.stage.time = state.time;
                 combine(&mut self.stage.qx, &self.stage_qx[..=s], w);
                 combine(&mut self.stage.qy, &self.stage_qy[..=s], w);
@@ -388,6 +398,21 @@ impl Integrator {
             }
         }
         Ok(info)
+    }
+}
+
+impl Integrator {
+    /// Whether a component run on the stage surfaces writes the ground or the inflow.
+    fn stages_write_inputs(&self) -> bool {
+        self.chain
+            .iter()
+            .map(|m| &**m)
+            .chain(self.relaxation.as_deref())
+            .any(|m| {
+                m.writes()
+                    .iter()
+                    .any(|f| matches!(f, Field::Ground | Field::Inflow))
+            })
     }
 }
 

@@ -328,15 +328,26 @@ pub fn developed_field(nx: usize, ny: usize, dx: f64) -> Result<State, crate::Er
 /// static GLOBAL: dunefield::testing::CountingAllocator = dunefield::testing::CountingAllocator;
 /// ```
 ///
-/// Keep one test per such binary, so no other test thread allocates while it counts.
+/// The count is per thread: the test harness's own thread (which records and prints the
+/// running tests concurrently with the test) does not disturb it. Keep one test per such
+/// binary all the same.
 pub struct CountingAllocator;
 
-static ALLOCATIONS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+std::thread_local! {
+    // Const-initialised and without a destructor: reading it never allocates.
+    static ALLOCATIONS: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
+}
+
+fn count_one() {
+    // `try_with`: during thread teardown the slot may be gone; those allocations are not
+    // the test's.
+    let _ = ALLOCATIONS.try_with(|n| n.set(n.get() + 1));
+}
 
 // SAFETY: every call is forwarded unchanged to the system allocator; only a counter is added.
 unsafe impl std::alloc::GlobalAlloc for CountingAllocator {
     unsafe fn alloc(&self, layout: std::alloc::Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+        count_one();
         // SAFETY: the caller's contract for `alloc` is passed on as it is.
         unsafe { std::alloc::System.alloc(layout) }
     }
@@ -345,13 +356,13 @@ unsafe impl std::alloc::GlobalAlloc for CountingAllocator {
         unsafe { std::alloc::System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: std::alloc::Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+        count_one();
         // SAFETY: `ptr` came from `System` through this allocator.
         unsafe { std::alloc::System.realloc(ptr, layout, new_size) }
     }
 }
 
-/// Allocations counted by [`CountingAllocator`] so far in this process.
+/// Allocations counted by [`CountingAllocator`] so far on the calling thread.
 pub fn allocations() -> usize {
-    ALLOCATIONS.load(std::sync::atomic::Ordering::SeqCst)
+    ALLOCATIONS.with(|n| n.get())
 }

@@ -20,8 +20,13 @@ pub(super) struct GrainBalance {
     pub g: f64,
     /// ρair, kg m⁻³.
     pub rho_air: f64,
-    /// Parameters for v_eff.
-    pub params: SaltationParams,
+    /// `v_eff(u*) = veff_scale · sqrt(veff_ratio u*² + veff_floor) + veff_offset`: the
+    /// constants of [`SaltationParams::v_eff`], evaluated once (the same operations, so the
+    /// same bits).
+    veff_scale: f64,
+    veff_ratio: f64,
+    veff_floor: f64,
+    veff_offset: f64,
 }
 
 /// Most Newton iterations; convergence is quadratic and takes 3–6 in practice.
@@ -34,17 +39,30 @@ impl GrainBalance {
             friction: params.friction(),
             g: params.g,
             rho_air: params.rho_air,
-            params: *params,
+            veff_scale: 2.0 / params.kappa,
+            veff_ratio: params.z_1 / params.z_m,
+            veff_floor: (1.0 - params.z_1 / params.z_m) * params.u_star_t * params.u_star_t,
+            veff_offset: (params.u_star_t / params.kappa) * ((params.z_1 / params.z0).ln() - 2.0),
         }
     }
 
-    /// Φ(u) = (A/3)|v − u|³ + s|u| + G·u, whose minimiser is the grain velocity.
-    fn phi(&self, v: [f64; 2], big_g: [f64; 2], u: [f64; 2]) -> f64 {
+    /// [`SaltationParams::v_eff`] (m s⁻¹) for `u* ≥ 0` (m s⁻¹), bit for bit, without its
+    /// logarithm.
+    #[inline]
+    pub fn v_eff(&self, u_star: f64) -> f64 {
+        self.veff_scale * (self.veff_ratio * u_star * u_star + self.veff_floor).sqrt()
+            + self.veff_offset
+    }
+
+    /// Φ(u) = (A/3)|v − u|³ + s|u| + G·u, whose minimiser is the grain velocity, with
+    /// `|v − u|` and `|u|`: `(Φ, |v − u|, |u|)`.
+    #[inline]
+    fn phi(&self, v: [f64; 2], big_g: [f64; 2], u: [f64; 2]) -> (f64, f64, f64) {
         let w = norm(v[0] - u[0], v[1] - u[1]);
-        self.drag / 3.0 * w * w * w
-            + self.friction * norm(u[0], u[1])
-            + big_g[0] * u[0]
-            + big_g[1] * u[1]
+        let un = norm(u[0], u[1]);
+        let f =
+            self.drag / 3.0 * w * w * w + self.friction * un + big_g[0] * u[0] + big_g[1] * u[1];
+        (f, w, un)
     }
 
     /// The grain velocity (m s⁻¹) for shear stress `(tx, ty)` (Pa) and surface slope
@@ -56,7 +74,7 @@ impl GrainBalance {
         } else {
             (1.0, 0.0)
         };
-        let veff = self.params.v_eff((tau / self.rho_air).sqrt());
+        let veff = self.v_eff((tau / self.rho_air).sqrt());
         let v = [veff * ex, veff * ey];
         let big_g = [self.g * sx, self.g * sy];
         let (a, s) = (self.drag, self.friction);
@@ -88,10 +106,10 @@ impl GrainBalance {
             u = [0.5 * veff * e0[0], 0.5 * veff * e0[1]];
         }
         let scale = s + a * veff * veff;
+        // Φ and the two norms at the current iterate, carried over from the line search.
+        let (mut f0, mut wn, mut un) = self.phi(v, big_g, u);
         for _ in 0..NEWTON_ITERATIONS {
-            let un = norm(u[0], u[1]);
             let w = [v[0] - u[0], v[1] - u[1]];
-            let wn = norm(w[0], w[1]);
             let uh = [u[0] / un, u[1] / un];
             let grad = [
                 -a * w[0] * wn + s * uh[0] + big_g[0],
@@ -121,14 +139,15 @@ impl GrainBalance {
                 [-grad[0] / scale, -grad[1] / scale]
             };
             // Backtracking on the convex Φ (a little slack for round-off near the minimum).
-            let f0 = self.phi(v, big_g, u);
             let slope = grad[0] * step[0] + grad[1] * step[1];
             let mut t = 1.0;
             let mut next = u;
             while t > 1e-12 {
                 let cand = [u[0] + t * step[0], u[1] + t * step[1]];
-                if self.phi(v, big_g, cand) <= f0 + 1e-4 * t * slope + 1e-15 * f0.abs() {
+                let (f, w_c, u_c) = self.phi(v, big_g, cand);
+                if f <= f0 + 1e-4 * t * slope + 1e-15 * f0.abs() {
                     next = cand;
+                    (f0, wn, un) = (f, w_c, u_c);
                     break;
                 }
                 t *= 0.5;

@@ -66,17 +66,61 @@ pub struct Steady2D {
     params: SaltationParams,
     balance: GrainBalance,
     tau_t: f64,
+    /// The per-cell fields of the march, column by column.
+    cols: Columns,
+    /// Whether lateral transport couples cells (false on a single periodic row, where a cell
+    /// exchanges sand only with itself).
+    lateral: bool,
+    /// Column scratch (length ny) of the linearised lateral solve.
+    column: Column,
+    /// Row scratch (length nx): the surface slopes ∂h/∂x, ∂h/∂y of one row.
+    slope_x: Vec<f64>,
+    slope_y: Vec<f64>,
+}
+
+/// The fields the downwind march reads and writes, stored **column-major** (`[[i, j]]`, shape
+/// `(nx, ny)`; faces `(nx + 1, ny)` and `(nx, ny + 1)`): the march visits one column at a time
+/// and couples its cells in y, so this keeps its memory access contiguous. Filled by
+/// `prepare` (rates, kinds, grain velocity) and the march; the fluxes and means are copied
+/// into the row-major [`State`] once at the end.
+#[derive(Debug, Clone, Default)]
+struct Columns {
     /// Cell kind: [`BLOCKED`], [`ERODIBLE`] or [`BARE`].
     kind: Array2<u8>,
     /// Linear rate `a = 1/Ts` (s⁻¹; negative below threshold).
     a: Array2<f64>,
     /// Quadratic rate `b = a/ρs` (m² kg⁻¹ s⁻¹).
     b: Array2<f64>,
-    /// Whether lateral transport couples cells (false on a single periodic row, where a cell
-    /// exchanges sand only with itself).
-    lateral: bool,
-    /// Column scratch (length ny) of the linearised lateral solve.
-    column: Column,
+    /// Grain velocity, m s⁻¹ (a copy of `State::ux`, `State::uy`).
+    ux: Array2<f64>,
+    uy: Array2<f64>,
+    /// Face fluxes, kg m⁻¹ s⁻¹, and cell-mean density, kg m⁻².
+    qx: Array2<f64>,
+    qy: Array2<f64>,
+    rho: Array2<f64>,
+}
+
+impl Columns {
+    fn new(grid: &Grid) -> Self {
+        let (ny, nx) = grid.shape();
+        Columns {
+            kind: Array2::from_elem((nx, ny), BLOCKED),
+            a: Array2::zeros((nx, ny)),
+            b: Array2::zeros((nx, ny)),
+            ux: Array2::zeros((nx, ny)),
+            uy: Array2::zeros((nx, ny)),
+            qx: Array2::zeros((nx + 1, ny)),
+            qy: Array2::zeros((nx, ny + 1)),
+            rho: Array2::zeros((nx, ny)),
+        }
+    }
+
+    /// Copies the march's fluxes and means into `state` (row-major).
+    fn write_back(&self, state: &mut State) {
+        state.qx.assign(&self.qx.t());
+        state.qy.assign(&self.qy.t());
+        state.rho.assign(&self.rho.t());
+    }
 }
 
 /// Per-column scratch of the linearised lateral coupling, allocated in [`Steady2D::new`].
@@ -115,6 +159,29 @@ impl Column {
     }
 }
 
+/// [`Error::NonFinite`] for the first non-finite `h`, `ground`, `tau_x` or `tau_y` in memory
+/// order (cell by cell, in that order of the fields within a cell).
+fn check_finite(state: &State) -> Result<(), Error> {
+    let fields = [
+        ("h", &state.h),
+        ("ground", &state.ground),
+        ("tau_x", &state.tau_x),
+        ("tau_y", &state.tau_y),
+    ];
+    if fields.iter().all(|(_, f)| f.iter().all(|v| v.is_finite())) {
+        return Ok(());
+    }
+    for ((j, i), _) in state.h.indexed_iter() {
+        for (field, f) in fields {
+            let value = f[[j, i]];
+            if !value.is_finite() {
+                return Err(Error::NonFinite { field, j, i, value });
+            }
+        }
+    }
+    Ok(())
+}
+
 /// Thomas elimination of `lo[j] x[j−1] + bb[j] x[j] + up[j] x[j+1] = x[j]` (no corner terms,
 /// `lo[0]` and `up[n−1]` ignored), in place in `x`. Stable without pivoting for the diagonally
 /// dominant systems here.
@@ -145,11 +212,11 @@ impl Steady2D {
             params,
             balance: GrainBalance::new(&params),
             tau_t: params.tau_t(),
-            kind: Array2::from_elem(grid.shape(), BLOCKED),
-            a: Array2::zeros(grid.shape()),
-            b: Array2::zeros(grid.shape()),
+            cols: Columns::new(grid),
             lateral: !(grid.ny() == 1 && grid.y_boundary().is_periodic()),
             column: Column::new(grid.ny()),
+            slope_x: vec![0.0; grid.nx()],
+            slope_y: vec![0.0; grid.nx()],
         })
     }
 
@@ -180,10 +247,12 @@ impl Steady2D {
         self.prepare(state)?;
         let (ny, nx) = self.grid.shape();
         let mut info = StepInfo::default();
+        let mut m = std::mem::take(&mut self.cols);
         if !self.grid.x_boundary().is_periodic() {
             for j in 0..ny {
                 let q = state.inflow[j];
                 if !q.is_finite() {
+                    self.cols = m;
                     return Err(Error::NonFinite {
                         field: "inflow",
                         j,
@@ -192,29 +261,28 @@ impl Steady2D {
                     });
                 }
                 if q < 0.0 {
+                    self.cols = m;
                     return Err(Error::param("inflow", q, "finite and >= 0"));
                 }
-                state.qx[[j, 0]] = q;
+                m.qx[[0, j]] = q;
             }
-            self.march(state);
+            self.march(&mut m);
             info.iterations = 1;
         } else {
             // Warm start from the previous inlet flux.
             for j in 0..ny {
                 let q = state.qx[[j, 0]];
-                if !(q.is_finite() && q >= 0.0) {
-                    state.qx[[j, 0]] = 0.0;
-                }
+                m.qx[[0, j]] = if q.is_finite() && q >= 0.0 { q } else { 0.0 };
             }
             let mut residual = f64::INFINITY;
             let mut passes = 0;
             while passes < self.params.max_iterations {
-                let qmax = self.march(state);
+                let qmax = self.march(&mut m);
                 passes += 1;
                 let mut diff: f64 = 0.0;
                 for j in 0..ny {
-                    diff = diff.max((state.qx[[j, nx]] - state.qx[[j, 0]]).abs());
-                    state.qx[[j, 0]] = state.qx[[j, nx]];
+                    diff = diff.max((m.qx[[nx, j]] - m.qx[[0, j]]).abs());
+                    m.qx[[0, j]] = m.qx[[nx, j]];
                 }
                 residual = diff / qmax.max(PERIODIC_FLUX_SCALE);
                 if residual <= self.params.periodic_tolerance {
@@ -224,6 +292,8 @@ impl Steady2D {
             info.iterations = passes;
             info.residual = residual;
             if residual > self.params.periodic_tolerance {
+                m.write_back(state);
+                self.cols = m;
                 return Err(Error::NotConverged {
                     component: "saltation",
                     iterations: passes,
@@ -231,118 +301,117 @@ impl Steady2D {
                 });
             }
         }
+        m.write_back(state);
+        self.cols = m;
         Ok(info)
     }
 
-    /// Grain velocity, rates and cell kinds of every cell; writes `ux`, `uy`.
+    /// Grain velocity, rates and cell kinds of every cell; writes `ux`, `uy`. Row by row in
+    /// memory order, with the slopes of a row computed once into scratch.
     fn prepare(&mut self, state: &mut State) -> Result<(), Error> {
+        check_finite(state)?;
         let g = self.grid;
         let (ny, nx) = g.shape();
         let (px, py) = (g.x_boundary().is_periodic(), g.y_boundary().is_periodic());
         let (dx, dy) = (g.dx(), g.dy());
         let p = &self.params;
-        let h = &state.h;
-        // Central differences; one-sided at an open edge; zero along an axis of one cell.
-        let slope = |j: usize, i: usize| -> (f64, f64) {
-            let sx = if nx == 1 {
-                0.0
-            } else if i == 0 {
-                if px {
-                    (h[[j, 1]] - h[[j, nx - 1]]) / (2.0 * dx)
-                } else {
-                    (h[[j, 1]] - h[[j, 0]]) / dx
-                }
-            } else if i == nx - 1 {
-                if px {
-                    (h[[j, 0]] - h[[j, nx - 2]]) / (2.0 * dx)
-                } else {
-                    (h[[j, nx - 1]] - h[[j, nx - 2]]) / dx
-                }
-            } else {
-                (h[[j, i + 1]] - h[[j, i - 1]]) / (2.0 * dx)
-            };
-            let sy = if ny == 1 {
-                0.0
-            } else if j == 0 {
-                if py {
-                    (h[[1, i]] - h[[ny - 1, i]]) / (2.0 * dy)
-                } else {
-                    (h[[1, i]] - h[[0, i]]) / dy
-                }
-            } else if j == ny - 1 {
-                if py {
-                    (h[[0, i]] - h[[ny - 2, i]]) / (2.0 * dy)
-                } else {
-                    (h[[ny - 1, i]] - h[[ny - 2, i]]) / dy
-                }
-            } else {
-                (h[[j + 1, i]] - h[[j - 1, i]]) / (2.0 * dy)
-            };
-            (sx, sy)
-        };
         let rate = p.g * p.gamma / (2.0 * p.alpha * self.tau_t);
         let friction = p.friction();
+        let slip = p.slip();
+        let (sx, sy) = (&mut self.slope_x, &mut self.slope_y);
         for j in 0..ny {
-            for i in 0..nx {
-                for (field, v) in [
-                    ("h", h[[j, i]]),
-                    ("ground", state.ground[[j, i]]),
-                    ("tau_x", state.tau_x[[j, i]]),
-                    ("tau_y", state.tau_y[[j, i]]),
-                ] {
-                    if !v.is_finite() {
-                        return Err(Error::NonFinite {
-                            field,
-                            j,
-                            i,
-                            value: v,
-                        });
-                    }
+            let h = state.h.row(j);
+            let h = h.as_slice().expect("standard layout");
+            // Central differences; one-sided at an open edge; zero along an axis of one cell.
+            if nx == 1 {
+                sx[0] = 0.0;
+            } else {
+                sx[0] = if px {
+                    (h[1] - h[nx - 1]) / (2.0 * dx)
+                } else {
+                    (h[1] - h[0]) / dx
+                };
+                for i in 1..nx - 1 {
+                    sx[i] = (h[i + 1] - h[i - 1]) / (2.0 * dx);
                 }
-                let (mut tx, mut ty) = (state.tau_x[[j, i]], state.tau_y[[j, i]]);
-                let u = if state.bubble[[j, i]] {
+                sx[nx - 1] = if px {
+                    (h[0] - h[nx - 2]) / (2.0 * dx)
+                } else {
+                    (h[nx - 1] - h[nx - 2]) / dx
+                };
+            }
+            if ny == 1 {
+                sy.fill(0.0);
+            } else {
+                let (lo, hi, d) = if j == 0 {
+                    if py {
+                        (ny - 1, 1, 2.0 * dy)
+                    } else {
+                        (0, 1, dy)
+                    }
+                } else if j == ny - 1 {
+                    if py {
+                        (ny - 2, 0, 2.0 * dy)
+                    } else {
+                        (ny - 2, ny - 1, dy)
+                    }
+                } else {
+                    (j - 1, j + 1, 2.0 * dy)
+                };
+                let (below, above) = (state.h.row(lo), state.h.row(hi));
+                for ((s, &a), &b) in sy.iter_mut().zip(above).zip(below) {
+                    *s = (a - b) / d;
+                }
+            }
+            let ground = state.ground.row(j);
+            let (tau_x, tau_y) = (state.tau_x.row(j), state.tau_y.row(j));
+            let bubble = state.bubble.row(j);
+            let mut ux = state.ux.row_mut(j);
+            let mut uy = state.uy.row_mut(j);
+            let m = &mut self.cols;
+            for i in 0..nx {
+                let (mut tx, mut ty) = (tau_x[i], tau_y[i]);
+                let u = if bubble[i] {
                     [0.0, 0.0]
                 } else {
-                    let (mut sx, mut sy) = slope(j, i);
+                    let (mut sxi, mut syi) = (sx[i], sy[i]);
                     // Sample the cell's coefficients a fraction θ of a cell downwind of its
                     // centre (see `sampling_shift`), towards the next cell unless that one is in
                     // a bubble or beyond an open outlet.
-                    if let Some(n) = g.x_after(i).filter(|&n| !state.bubble[[j, n]]) {
+                    if let Some(n) = g.x_after(i).filter(|&n| !bubble[n]) {
                         let tn = norm(tx, ty);
                         if tn > self.tau_t {
                             // Saturation length of the flat bed at this stress (slope ignored).
-                            let us = (p.v_eff((tn / p.rho_air).sqrt()) - p.slip()).max(1e-3);
+                            let us = (self.balance.v_eff((tn / p.rho_air).sqrt()) - slip).max(1e-3);
                             let ls = us * us / (rate * (tn - self.tau_t));
                             let theta = sampling_shift(dx / ls);
-                            let (sxn, syn) = slope(j, n);
-                            tx += theta * (state.tau_x[[j, n]] - tx);
-                            ty += theta * (state.tau_y[[j, n]] - ty);
-                            sx += theta * (sxn - sx);
-                            sy += theta * (syn - sy);
+                            tx += theta * (tau_x[n] - tx);
+                            ty += theta * (tau_y[n] - ty);
+                            sxi += theta * (sx[n] - sxi);
+                            syi += theta * (sy[n] - syi);
                         }
                     }
-                    self.balance.solve(tx, ty, sx, sy)
+                    self.balance.solve(tx, ty, sxi, syi)
                 };
                 let moving = u[0] > 0.0 && u[0].is_finite() && u[1].is_finite();
-                if moving {
+                let (a, b, kind, u) = if moving {
                     let speed = norm(u[0], u[1]);
                     let common = rate / speed;
-                    self.a[[j, i]] = common * (norm(tx, ty) - self.tau_t);
-                    self.b[[j, i]] = common * friction;
-                    self.kind[[j, i]] = if h[[j, i]] > state.ground[[j, i]] {
-                        ERODIBLE
-                    } else {
-                        BARE
-                    };
-                    state.ux[[j, i]] = u[0];
-                    state.uy[[j, i]] = u[1];
+                    let kind = if h[i] > ground[i] { ERODIBLE } else { BARE };
+                    (
+                        common * (norm(tx, ty) - self.tau_t),
+                        common * friction,
+                        kind,
+                        u,
+                    )
                 } else {
-                    self.kind[[j, i]] = BLOCKED;
-                    self.a[[j, i]] = 0.0;
-                    self.b[[j, i]] = 0.0;
-                    state.ux[[j, i]] = 0.0;
-                    state.uy[[j, i]] = 0.0;
-                }
+                    (0.0, 0.0, BLOCKED, [0.0, 0.0])
+                };
+                m.a[[i, j]] = a;
+                m.b[[i, j]] = b;
+                m.kind[[i, j]] = kind;
+                (ux[i], uy[i]) = (u[0], u[1]);
+                (m.ux[[i, j]], m.uy[[i, j]]) = (u[0], u[1]);
             }
         }
         Ok(())
@@ -350,27 +419,27 @@ impl Steady2D {
 
     /// Exact integration across cell `(j, i)` with lateral gain `c0` (kg m⁻² s⁻¹): returns
     /// the outgoing face flux and the cell-mean density.
-    fn cell(&self, state: &State, j: usize, i: usize, c0: f64) -> (f64, f64) {
-        let [q, mean, _, _] = self.cell_with(state, j, i, c0, false);
+    fn cell(&self, m: &Columns, j: usize, i: usize, c0: f64) -> (f64, f64) {
+        let [q, mean, _, _] = self.cell_with(m, j, i, c0, false);
         (q, mean)
     }
 
     /// As [`Self::cell`], returning `[q, mean, ∂q/∂c0, ∂mean/∂c0]`; the derivatives only if
     /// `derivative` (else zero).
-    fn cell_with(&self, state: &State, j: usize, i: usize, c0: f64, derivative: bool) -> [f64; 4] {
-        let kind = self.kind[[j, i]];
+    fn cell_with(&self, m: &Columns, j: usize, i: usize, c0: f64, derivative: bool) -> [f64; 4] {
+        let kind = m.kind[[i, j]];
         if kind == BLOCKED {
             return [0.0; 4];
         }
-        let ux = state.ux[[j, i]];
+        let ux = m.ux[[i, j]];
         let loss = if self.lateral {
-            state.uy[[j, i]].abs() / self.grid.dy()
+            m.uy[[i, j]].abs() / self.grid.dy()
         } else {
             0.0
         };
         let t = self.grid.dx() / ux;
-        let (a, b) = (self.a[[j, i]], self.b[[j, i]]);
-        let mut rho0 = state.qx[[j, i]] / ux;
+        let (a, b) = (m.a[[i, j]], m.b[[i, j]]);
+        let mut rho0 = m.qx[[i, j]] / ux;
         let bare_branches = kind == BARE && a > 0.0;
         if kind == ERODIBLE && a > 0.0 {
             rho0 = rho0.max(self.params.entrainment_floor * a / b);
@@ -392,39 +461,39 @@ impl Steady2D {
 
     /// Lateral gain of cell `(j, i)` from its y neighbours, kg m⁻² s⁻¹, with the neighbours'
     /// densities `rho(k)` (kg m⁻²) and the lateral grain velocities of column `i`.
-    fn gain(&self, state: &State, j: usize, i: usize, rho: impl Fn(usize) -> f64) -> f64 {
+    fn gain(&self, m: &Columns, j: usize, i: usize, rho: impl Fn(usize) -> f64) -> f64 {
         let (below, above) = (self.grid.y_before(j), self.grid.y_after(j));
         let mut gain = 0.0;
         if let Some(k) = below {
-            gain += rho(k) * state.uy[[k, i]].max(0.0);
+            gain += rho(k) * m.uy[[i, k]].max(0.0);
         }
         if let Some(k) = above {
-            gain -= rho(k) * state.uy[[k, i]].min(0.0);
+            gain -= rho(k) * m.uy[[i, k]].min(0.0);
         }
         gain / self.grid.dy()
     }
 
     /// One downwind pass over all columns from the inlet faces `qx[[·, 0]]`. Returns the
     /// largest outgoing x face flux.
-    fn march(&mut self, state: &mut State) -> f64 {
+    fn march(&mut self, m: &mut Columns) -> f64 {
         let (ny, nx) = self.grid.shape();
         let mut qmax: f64 = 0.0;
         let mut column = std::mem::replace(&mut self.column, Column::new(0));
         for i in 0..nx {
             // On a single periodic row the lateral exchange is with the cell itself: zero net.
-            let lateral = self.lateral && (0..ny).any(|j| state.uy[[j, i]] != 0.0);
+            let lateral = self.lateral && (0..ny).any(|j| m.uy[[i, j]] != 0.0);
             if lateral {
-                self.lateral_column(state, i, &mut column);
+                self.lateral_column(m, i, &mut column);
             } else {
                 for j in 0..ny {
-                    let (q, mean) = self.cell(state, j, i, 0.0);
-                    state.qx[[j, i + 1]] = q;
-                    state.rho[[j, i]] = mean;
+                    let (q, mean) = self.cell(m, j, i, 0.0);
+                    m.qx[[i + 1, j]] = q;
+                    m.rho[[i, j]] = mean;
                 }
             }
-            self.lateral_faces(state, i);
+            self.lateral_faces(m, i);
             for j in 0..ny {
-                qmax = qmax.max(state.qx[[j, i + 1]]);
+                qmax = qmax.max(m.qx[[i + 1, j]]);
             }
         }
         self.column = column;
@@ -437,27 +506,27 @@ impl Steady2D {
     /// with `F` linearised about `c0*` — one (cyclic) tridiagonal solve. Exact where `F` is
     /// affine in the gain; else the difference from the fully implicit solution is
     /// `O((c0 − c0*)²)`, second order in the column-to-column change.
-    fn lateral_column(&self, state: &mut State, i: usize, col: &mut Column) {
+    fn lateral_column(&self, m: &mut Columns, i: usize, col: &mut Column) {
         let ny = self.grid.ny();
         let dy = self.grid.dy();
         let py = self.grid.y_boundary().is_periodic();
         for j in 0..ny {
             let c0 = if i > 0 {
-                self.gain(state, j, i, |k| state.rho[[k, i - 1]])
+                self.gain(m, j, i, |k| m.rho[[i - 1, k]])
             } else {
-                self.gain(state, j, i, |k| {
-                    let ux = state.ux[[k, 0]];
-                    if ux > 0.0 { state.qx[[k, 0]] / ux } else { 0.0 }
+                self.gain(m, j, i, |k| {
+                    let ux = m.ux[[0, k]];
+                    if ux > 0.0 { m.qx[[0, k]] / ux } else { 0.0 }
                 })
             };
-            let [q, mean, dq, dmean] = self.cell_with(state, j, i, c0, true);
+            let [q, mean, dq, dmean] = self.cell_with(m, j, i, c0, true);
             col.gain[j] = c0;
             col.end[j] = q;
             col.d_end[j] = dq;
             // Row j: ρ̄_j − dmean (w⁺_{j−1} ρ̄_{j−1} + w⁻_{j+1} ρ̄_{j+1}) / dy = mean − dmean c0*.
             let (below, above) = (self.grid.y_before(j), self.grid.y_after(j));
-            col.lo[j] = below.map_or(0.0, |k| -dmean * state.uy[[k, i]].max(0.0) / dy);
-            col.up[j] = above.map_or(0.0, |k| dmean * state.uy[[k, i]].min(0.0) / dy);
+            col.lo[j] = below.map_or(0.0, |k| -dmean * m.uy[[i, k]].max(0.0) / dy);
+            col.up[j] = above.map_or(0.0, |k| dmean * m.uy[[i, k]].min(0.0) / dy);
             col.bb[j] = 1.0;
             col.x[j] = mean - dmean * c0;
         }
@@ -488,31 +557,31 @@ impl Steady2D {
             }
         }
         for j in 0..ny {
-            state.rho[[j, i]] = col.x[j].max(0.0);
+            m.rho[[i, j]] = col.x[j].max(0.0);
         }
         for j in 0..ny {
-            let c0 = self.gain(state, j, i, |k| state.rho[[k, i]]);
+            let c0 = self.gain(m, j, i, |k| m.rho[[i, k]]);
             let q = col.end[j] + col.d_end[j] * (c0 - col.gain[j]);
-            state.qx[[j, i + 1]] = q.max(0.0);
+            m.qx[[i + 1, j]] = q.max(0.0);
         }
     }
 
     /// The y face fluxes of column `i` by flux-vector splitting of the cell means.
-    fn lateral_faces(&self, state: &mut State, i: usize) {
+    fn lateral_faces(&self, m: &mut Columns, i: usize) {
         let ny = self.grid.ny();
         let py = self.grid.y_boundary().is_periodic();
-        let up = |s: &State, k: usize| s.rho[[k, i]] * s.uy[[k, i]].max(0.0);
-        let down = |s: &State, k: usize| s.rho[[k, i]] * s.uy[[k, i]].min(0.0);
+        let up = |m: &Columns, k: usize| m.rho[[i, k]] * m.uy[[i, k]].max(0.0);
+        let down = |m: &Columns, k: usize| m.rho[[i, k]] * m.uy[[i, k]].min(0.0);
         for j in 1..ny {
-            state.qy[[j, i]] = up(state, j - 1) + down(state, j);
+            m.qy[[i, j]] = up(m, j - 1) + down(m, j);
         }
         if py {
-            let q = up(state, ny - 1) + down(state, 0);
-            state.qy[[0, i]] = q;
-            state.qy[[ny, i]] = q;
+            let q = up(m, ny - 1) + down(m, 0);
+            m.qy[[i, 0]] = q;
+            m.qy[[i, ny]] = q;
         } else {
-            state.qy[[0, i]] = down(state, 0);
-            state.qy[[ny, i]] = up(state, ny - 1);
+            m.qy[[i, 0]] = down(m, 0);
+            m.qy[[i, ny]] = up(m, ny - 1);
         }
     }
 }
