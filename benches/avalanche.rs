@@ -1,60 +1,100 @@
-//! Criterion group `avalanche`: one relaxation call on a developed dune field (a few slip faces
-//! at the angle of repose receiving the sand of one step over their brinks) at 4096×1 and
-//! 512×128 — `dune-field` (0.1 m dumped on each brink cell) and `dune-field-step` (the
-//! per-step situation: a thin 1.5 cm layer on the brink and the three cells below it, making
-//! the top of every slip face slightly over-steep) — and the worst case, a freshly dumped pile.
-//! Setup (copying the surface back) is outside the timed routine via `iter_batched`.
+//! Criterion group `avalanche`: one relaxation call on a developed dune field
+//! ([`dunefield::testing::developed_field`]: a dune every 128 cells, 34° slip faces, crests
+//! swaying 3 m in 2-D so the faces are oblique), relaxed once, then
+//!
+//! * `dune-field`: 0.1 m dumped on the brink cell of every row of every dune (4096×1, 512×128);
+//! * `dune-field-step`: a thin 1.5 cm layer on the brink and the three cells below it, making
+//!   the top of every slip face slightly over-steep (4096×1, 512×64, 512×128, 1024×128);
+//! * `standard-step`: the surface the standard model's final avalanche relaxation receives
+//!   (the integrator's step of `standard::standard_model`'s chain at dt = min(stable, 2 h),
+//!   after one warm-up step) at 512×64 and 1024×128;
+//!
+//! and the worst case, a freshly dumped pile (`dumped-pile`). Setup (copying the surface back)
+//! is outside the timed routine via `iter_batched_ref`.
 
 use criterion::{BatchSize, BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use dunefield::avalanche::{AvalancheParams, Bouchaud};
-use dunefield::surface::{BoundaryKind, Grid};
+use dunefield::bubble::Separation;
+use dunefield::integrator::Integrator;
+use dunefield::saltation::Steady2D;
+use dunefield::shear::WengFourier;
+use dunefield::standard::{StandardParams, shear_params, standard_model, step_estimate};
+use dunefield::surface::{BoundaryKind, Exner, Grid};
+use dunefield::testing::developed_field;
+use dunefield::{HOUR, Model};
 use ndarray::Array2;
 
-/// Transverse dunes every `spacing` m along x: a 10° stoss slope and a slip face at the angle,
-/// relaxed once; then `layer` m of sand is added on each of the `cells` cells from the brink
-/// down the slip face (the deposit of one step).
+/// The developed field on `nx × ny`, relaxed once with `params`; then `layer` m of sand is
+/// added on each of the `cells` cells from the brink (the top cell of each slip face, found
+/// per row as the first cell whose drop to the next is above half the angle) down the face.
 fn dune_field(
     nx: usize,
     ny: usize,
-    spacing: usize,
     params: AvalancheParams,
     layer: f64,
     cells: usize,
-) -> (Grid, Array2<f64>) {
-    let grid = Grid::new(
-        nx,
-        ny,
-        1.0,
-        1.0,
-        BoundaryKind::Periodic,
-        BoundaryKind::Periodic,
-    )
-    .expect("valid grid");
-    let t10 = 10f64.to_radians().tan();
-    let t = 34f64.to_radians().tan();
-    let stoss = (spacing as f64 * 0.7) as usize;
-    let mut h = Array2::from_shape_fn(grid.shape(), |(j, i)| {
-        let x = (i % spacing) as f64;
-        let wobble = 1.0 + 0.1 * (j as f64 * 0.2).sin();
-        let crest = stoss as f64 * t10 * wobble;
-        let z = if x <= stoss as f64 {
-            x * t10 * wobble
-        } else {
-            crest - (x - stoss as f64) * t
-        };
-        1.0 + z.max(0.0)
-    });
-    let ground = Array2::zeros(grid.shape());
+) -> (Grid, Array2<f64>, Array2<f64>) {
+    let state = developed_field(nx, ny, 1.0).expect("valid grid");
+    let grid = *state.grid();
+    let (mut h, ground) = (state.h, state.ground);
     let mut av = Bouchaud::new(&grid, params).expect("valid params");
     av.relax(&mut h, &ground).expect("converges");
-    for j in 0..ny {
-        for d in 0..nx / spacing {
-            for c in 0..cells {
-                h[[j, d * spacing + stoss + c]] += layer;
-            }
+    let half = 0.5 * av.tan_repose();
+    let drop = |h: &Array2<f64>, j: usize, i: usize| h[[j, i]] - h[[j, (i + 1) % nx]];
+    let brinks: Vec<(usize, usize)> = (0..ny)
+        .flat_map(|j| (0..nx).map(move |i| (j, i)))
+        .filter(|&(j, i)| drop(&h, j, i) > half && drop(&h, j, (i + nx - 1) % nx) <= half)
+        .collect();
+    for (j, i) in brinks {
+        for c in 0..cells {
+            h[[j, (i + c) % nx]] += layer;
         }
     }
-    (grid, h)
+    (grid, h, ground)
+}
+
+/// The surface the final avalanche relaxation of the standard model sees on the developed
+/// field: one full step (warm-up), then the integrator's step alone.
+fn standard_step(nx: usize, ny: usize) -> (Grid, Array2<f64>, Array2<f64>) {
+    let mut state = developed_field(nx, ny, 1.0).expect("valid grid");
+    let grid = *state.grid();
+    let params = StandardParams::default();
+    let mut model = standard_model(&grid, &params).expect("defaults");
+    model.init(&state).expect("valid state");
+    let dt = model.stable_dt(&state).expect("estimate").min(2.0 * HOUR);
+    model.step(&mut state, dt).expect("step");
+    let chain: Vec<Box<dyn Model>> = vec![
+        Box::new(Separation::new(&grid, params.separation).expect("defaults")),
+        Box::new(WengFourier::new(&grid, shear_params(&params).expect("defaults")).expect("ok")),
+        Box::new(Steady2D::new(&grid, params.saltation).expect("defaults")),
+    ];
+    let exner = Exner::new(&grid, params.rho_sand).expect("defaults");
+    let mut integrator = Integrator::new(&grid, chain, exner, params.scheme)
+        .expect("valid chain")
+        .with_estimate(step_estimate(&grid, &params).expect("defaults"))
+        .with_stage_relaxation(Box::new(
+            Bouchaud::new(&grid, params.avalanche).expect("defaults"),
+        ));
+    integrator.init(&state).expect("valid state");
+    integrator.step(&mut state, dt).expect("step");
+    (grid, state.h, state.ground)
+}
+
+fn bench_relax(
+    c: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
+    id: BenchmarkId,
+    params: AvalancheParams,
+    (grid, h0, ground): (Grid, Array2<f64>, Array2<f64>),
+) {
+    let mut av = Bouchaud::new(&grid, params).expect("valid params");
+    c.throughput(Throughput::Elements(grid.cells() as u64));
+    c.bench_function(id, |b| {
+        b.iter_batched_ref(
+            || h0.clone(),
+            |h| av.relax(h, &ground).expect("converges"),
+            BatchSize::LargeInput,
+        )
+    });
 }
 
 fn avalanche(c: &mut Criterion) {
@@ -68,21 +108,16 @@ fn avalanche(c: &mut Criterion) {
             ("dune-field", 0.1, 1, 4096usize, 1usize),
             ("dune-field", 0.1, 1, 512, 128),
             ("dune-field-step", 0.015, 4, 4096, 1),
+            ("dune-field-step", 0.015, 4, 512, 64),
             ("dune-field-step", 0.015, 4, 512, 128),
+            ("dune-field-step", 0.015, 4, 1024, 128),
         ] {
-            let (grid, h0) = dune_field(nx, ny, 128, params, layer, cells);
-            let ground = Array2::zeros(grid.shape());
-            let mut av = Bouchaud::new(&grid, params).expect("valid params");
-            group.throughput(Throughput::Elements(grid.cells() as u64));
-            group.bench_function(
-                BenchmarkId::new(format!("{case}{label}"), format!("{nx}x{ny}")),
-                |b| {
-                    b.iter_batched_ref(
-                        || h0.clone(),
-                        |h| av.relax(h, &ground).expect("converges"),
-                        BatchSize::LargeInput,
-                    )
-                },
+            let id = BenchmarkId::new(format!("{case}{label}"), format!("{nx}x{ny}"));
+            bench_relax(
+                &mut group,
+                id,
+                params,
+                dune_field(nx, ny, params, layer, cells),
             );
         }
         // Worst case: a freshly dumped 20 m column (1-D) / 10 m column (2-D) on a bare floor.
@@ -91,20 +126,23 @@ fn avalanche(c: &mut Criterion) {
                 .expect("valid grid");
             let mut h0 = Array2::zeros(grid.shape());
             h0[[ny / 2, nx / 2]] = height;
-            let ground = Array2::zeros(grid.shape());
-            let mut av = Bouchaud::new(&grid, params).expect("valid params");
-            group.throughput(Throughput::Elements(grid.cells() as u64));
-            group.bench_function(
-                BenchmarkId::new(format!("dumped-pile{label}"), format!("{nx}x{ny}")),
-                |b| {
-                    b.iter_batched_ref(
-                        || h0.clone(),
-                        |h| av.relax(h, &ground).expect("converges"),
-                        BatchSize::LargeInput,
-                    )
-                },
+            let id = BenchmarkId::new(format!("dumped-pile{label}"), format!("{nx}x{ny}"));
+            bench_relax(
+                &mut group,
+                id,
+                params,
+                (grid, h0, Array2::zeros(grid.shape())),
             );
         }
+    }
+    for (nx, ny) in [(512usize, 64usize), (1024, 128)] {
+        let id = BenchmarkId::new("standard-step", format!("{nx}x{ny}"));
+        bench_relax(
+            &mut group,
+            id,
+            AvalancheParams::default(),
+            standard_step(nx, ny),
+        );
     }
     group.finish();
 }
