@@ -12,7 +12,9 @@ use crate::avalanche::{AvalancheParams, Bouchaud};
 use crate::boundary::ConstantInflux;
 use crate::bubble::{Separation, SeparationParams};
 use crate::error::{Error, positive};
-use crate::integrator::{Integrator, Scheme, StepEstimate, StepPolicy};
+use crate::integrator::{
+    Integrator, Scheme, SpectralControl, StepControl, StepEstimate, StepPolicy,
+};
 use crate::model::Model;
 use crate::saltation::{SaltationParams, Steady2D};
 use crate::shear::{Filter, ShearParams, WengFourier};
@@ -37,8 +39,14 @@ pub struct StandardParams {
     pub rho_sand: f64,
     /// Time-integration scheme of the transport chain.
     pub scheme: Scheme,
-    /// Step-size policy.
+    /// Step-size policy: the flat-bed estimate (the first step, and the stability ceiling of an
+    /// adaptive step).
     pub policy: StepPolicy,
+    /// Adaptive step ([`SpectralControl`] with these parameters): each step is chosen from the
+    /// modes the present surface holds, below the policy's stability ceiling. Default `None`:
+    /// the fixed, state-independent estimate of `policy` (on the surfaces measured so far the
+    /// adaptive step was no longer, `docs/time_stepping.md` §6).
+    pub control: Option<StepControl>,
     /// Sand influx through an open x inlet, kg m⁻¹ s⁻¹ (ignored on a periodic x).
     pub influx: f64,
     /// Control of the stiff short modes: when `Some(f)`, the shear perturbation is low-passed
@@ -65,6 +73,7 @@ impl Default for StandardParams {
             rho_sand: RHO_SAND,
             scheme: Scheme::SspRk3,
             policy: StepPolicy::default(),
+            control: None,
             influx: 0.0,
             filter_fraction: Some(0.75),
             allow_unstable: false,
@@ -83,6 +92,25 @@ pub fn step_estimate(grid: &Grid, params: &StandardParams) -> Result<StepEstimat
     let filter = shear.filter;
     let (dx, dy) = (grid.dx(), grid.dy());
     StepEstimate::new(&dispersion, grid, params.scheme, &params.policy, |k| {
+        filter.factor(k, 0.0, dx, dy)
+    })
+}
+
+/// The adaptive step control of the standard model's transport chain on `grid`, with the
+/// flat-bed dispersion relation and shear filter of `params`.
+///
+/// # Errors
+/// As [`Dispersion::new`] and [`SpectralControl::new`].
+pub fn spectral_control(
+    grid: &Grid,
+    params: &StandardParams,
+    control: StepControl,
+) -> Result<SpectralControl, Error> {
+    let shear = shear_params(params)?;
+    let dispersion = Dispersion::new(params.u_star, &shear, &params.saltation, params.rho_sand)?;
+    let filter = shear.filter;
+    let (dx, dy) = (grid.dx(), grid.dy());
+    SpectralControl::new(&dispersion, grid, params.scheme, control, |k| {
         filter.factor(k, 0.0, dx, dy)
     })
 }
@@ -118,10 +146,13 @@ pub fn standard_model(grid: &Grid, params: &StandardParams) -> Result<Stepper, E
     ];
     let exner = Exner::new(grid, params.rho_sand)?;
     let estimate = step_estimate(grid, params)?;
-    let integrator = Integrator::new(grid, chain, exner, params.scheme)?
+    let mut integrator = Integrator::new(grid, chain, exner, params.scheme)?
         .with_estimate(estimate)
         .allow_unstable(params.allow_unstable)
         .with_stage_relaxation(Box::new(Bouchaud::new(grid, params.avalanche)?));
+    if let Some(control) = params.control {
+        integrator = integrator.with_control(spectral_control(grid, params, control)?);
+    }
     let mut stepper = Stepper::new()
         .with(integrator)
         .with(Bouchaud::new(grid, params.avalanche)?);

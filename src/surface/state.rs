@@ -56,6 +56,10 @@ pub struct State {
     pub time: f64,
     /// Steps taken since the state was made.
     pub steps: u64,
+    /// The step an adaptive integrator proposes for the next step, s
+    /// ([`crate::integrator::StepControl`]); `None` until it has taken a step. Part of the
+    /// state so that a run resumed from a saved state continues with the same steps.
+    pub dt_next: Option<f64>,
 }
 
 impl State {
@@ -173,6 +177,7 @@ impl State {
             inflow: Array1::zeros(ny),
             time: 0.0,
             steps: 0,
+            dt_next: None,
         }
     }
 
@@ -237,6 +242,9 @@ impl State {
         check_finite("ground", &self.ground)?;
         if !self.time.is_finite() {
             return Err(Error::param("time", self.time, "finite"));
+        }
+        if let Some(dt) = self.dt_next {
+            crate::error::positive("dt_next", dt)?;
         }
         self.check_ground()
     }
