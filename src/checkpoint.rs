@@ -3,7 +3,7 @@
 //! A checkpoint is a directory holding the complete [`State`] — one `.npy` array per field
 //! (`h.npy`, `ground.npy`, `h_sep.npy`, `bubble.npy`, `tau_x.npy`, `tau_y.npy`, `qx.npy`,
 //! `qy.npy`, `rho.npy`, `ux.npy`, `uy.npy`, `inflow.npy`) — and a plain-text parameter file
-//! [`PARAMS_FILE`] with the format version, the [`Grid`], the state's `time` and `steps`, every
+//! [`PARAMS_FILE`] with the format version, the [`Grid`], the state's `time`, `steps` and `dt_next`, every
 //! field of [`StandardParams`] (nested parameter structs and enums included) and a checksum of
 //! each array. Floating-point values are written in Rust's shortest round-trip form, so a value
 //! read back is the value written, bit for bit. The format is described key by key in
@@ -56,7 +56,7 @@ use ndarray_npy::{ReadNpyExt, WriteNpyExt};
 use crate::avalanche::AvalancheParams;
 use crate::bubble::{BrinkFilter, SeparationParams};
 use crate::error::Error;
-use crate::integrator::{Scheme, StepPolicy};
+use crate::integrator::{Scheme, StepControl, StepPolicy};
 use crate::model::StepInfo;
 use crate::saltation::SaltationParams;
 use crate::shear::{Filter, ShearParams};
@@ -185,6 +185,13 @@ pub fn read(dir: impl AsRef<Path>) -> Result<Checkpoint, Error> {
     let grid = read_grid(&mut entries)?;
     let time: f64 = entries.parse("state.time")?;
     let steps: u64 = entries.parse("state.steps")?;
+    let dt_next = match entries.take("state.dt_next")?.as_str() {
+        "none" => None,
+        text => Some(
+            text.parse::<f64>()
+                .map_err(|e| fail(&path, format!("state.dt_next = {text:?}: {e}")))?,
+        ),
+    };
     let mut params = StandardParams::default();
     visit_params(&mut Reader(&mut entries), &mut params)?;
     let mut sums = BTreeMap::new();
@@ -207,6 +214,7 @@ pub fn read(dir: impl AsRef<Path>) -> Result<Checkpoint, Error> {
     state.inflow = read_array(&dir, "inflow", grid.ny(), sums["inflow"])?;
     state.time = time;
     state.steps = steps;
+    state.dt_next = dt_next;
     state.validate().map_err(|e| invalid(&dir, e))?;
     Ok(Checkpoint { state, params })
 }
@@ -495,6 +503,10 @@ fn params_text(state: &State, params: &StandardParams) -> Result<String, Error> 
         ("grid.y_boundary".into(), b(g.y_boundary())),
         ("state.time".into(), format!("{:?}", state.time)),
         ("state.steps".into(), state.steps.to_string()),
+        (
+            "state.dt_next".into(),
+            state.dt_next.map_or("none".into(), |dt| format!("{dt:?}")),
+        ),
     ];
     lines.extend(params_lines(params)?);
     for (name, a) in state.f64_fields() {
@@ -583,6 +595,7 @@ fn visit_params(v: &mut impl Visit, p: &mut StandardParams) -> Result<(), Error>
         influx,
         filter_fraction,
         allow_unstable,
+        control,
     } = p;
     v.f64("u_star", u_star)?;
     visit_separation(v, separation)?;
@@ -604,7 +617,23 @@ fn visit_params(v: &mut impl Visit, p: &mut StandardParams) -> Result<(), Error>
     visit_policy(v, policy)?;
     v.f64("influx", influx)?;
     v.opt_f64("filter_fraction", filter_fraction)?;
-    v.bool("allow_unstable", allow_unstable)
+    v.bool("allow_unstable", allow_unstable)?;
+    let mut tag = if control.is_some() {
+        "spectral"
+    } else {
+        "none"
+    };
+    v.tag("control", &mut tag, &["none", "spectral"])?;
+    if tag == "none" {
+        *control = None;
+        return Ok(());
+    }
+    let StepControl {
+        tolerance,
+        max_growth,
+    } = control.get_or_insert_with(StepControl::default);
+    v.f64("control.tolerance", tolerance)?;
+    v.f64("control.max_growth", max_growth)
 }
 
 fn visit_separation(v: &mut impl Visit, p: &mut SeparationParams) -> Result<(), Error> {

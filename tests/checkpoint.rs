@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use dunefield::avalanche::AvalancheParams;
 use dunefield::bubble::{BrinkFilter, SeparationParams};
 use dunefield::checkpoint::{self, Checkpointer, FORMAT_VERSION, PARAMS_FILE};
-use dunefield::integrator::{Scheme, StepPolicy};
+use dunefield::integrator::{Scheme, StepControl, StepPolicy};
 use dunefield::saltation::SaltationParams;
 use dunefield::shear::{Filter, ShearParams};
 use dunefield::standard::{StandardParams, standard_model};
@@ -202,6 +202,54 @@ fn restart_is_bit_identical_on_an_open_2d_field_with_influx() {
 
 /// The restart comparison can fail: resuming from a checkpoint whose surface differs from the
 /// true one by one unit in the last place in one cell ends in a different state.
+/// With the adaptive step the proposal for the next step (`State::dt_next`) is part of the
+/// checkpoint: a resumed run takes the same steps as the uninterrupted one, bit for bit.
+#[test]
+fn restart_is_bit_identical_with_the_adaptive_step() {
+    let grid = Grid::profile(96, 1.0, BoundaryKind::Periodic).unwrap();
+    let start = dune_state(&grid);
+    let params = StandardParams {
+        control: Some(StepControl::default()),
+        ..StandardParams::default()
+    };
+    let adaptive = |model: &mut dunefield::Stepper, s: &mut State, n: usize| {
+        for _ in 0..n {
+            let dt = model.stable_dt(s).unwrap();
+            model.step(s, dt).unwrap();
+        }
+    };
+    let dir = scratch("adaptive").join("ckpt");
+    let mut whole = start.clone();
+    let mut model = standard_model(&grid, &params).unwrap();
+    model.init(&whole).unwrap();
+    adaptive(&mut model, &mut whole, 20);
+
+    let mut part = start.clone();
+    let mut first = standard_model(&grid, &params).unwrap();
+    first.init(&part).unwrap();
+    adaptive(&mut first, &mut part, 7);
+    assert!(part.dt_next.is_some());
+    checkpoint::write(&dir, &part, &params).unwrap();
+    let back = checkpoint::read(&dir).unwrap();
+    assert_eq!(
+        back.state.dt_next.map(f64::to_bits),
+        part.dt_next.map(f64::to_bits)
+    );
+    let mut second = standard_model(back.grid(), &back.params).unwrap();
+    let mut resumed = back.state;
+    second.init(&resumed).unwrap();
+    adaptive(&mut second, &mut resumed, 13);
+    assert_eq!(whole.time.to_bits(), resumed.time.to_bits());
+    assert_eq!(
+        whole.dt_next.map(f64::to_bits),
+        resumed.dt_next.map(f64::to_bits)
+    );
+    if let Some(d) = first_difference(&whole, &resumed) {
+        panic!("the resumed adaptive run differs at {d}");
+    }
+    fs::remove_dir_all(dir.parent().unwrap()).unwrap();
+}
+
 #[test]
 fn a_one_ulp_change_at_the_restart_is_detected() {
     let grid = Grid::profile(96, 1.0, BoundaryKind::Periodic).unwrap();
@@ -344,6 +392,14 @@ fn any_params() -> impl Strategy<Value = StandardParams> {
             influx: x[33],
             filter_fraction: if flags.1 { Some(x[34]) } else { None },
             allow_unstable: flags.2,
+            control: if x[35] > 0.0 {
+                Some(StepControl {
+                    tolerance: x[36],
+                    max_growth: x[37],
+                })
+            } else {
+                None
+            },
         })
 }
 
