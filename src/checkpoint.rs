@@ -3,9 +3,9 @@
 //! A checkpoint is a directory holding the complete [`State`] — one `.npy` array per field
 //! (`h.npy`, `ground.npy`, `h_sep.npy`, `bubble.npy`, `tau_x.npy`, `tau_y.npy`, `qx.npy`,
 //! `qy.npy`, `rho.npy`, `ux.npy`, `uy.npy`, `inflow.npy`) — and a plain-text parameter file
-//! [`PARAMS_FILE`] with the format version, the [`Grid`], the state's `time`, `steps` and `dt_next`, every
-//! field of [`StandardParams`] (nested parameter structs and enums included) and a checksum of
-//! each array. Floating-point values are written in Rust's shortest round-trip form, so a value
+//! [`PARAMS_FILE`] with the format version, the [`Grid`], the state's `time`, `steps` and
+//! `dt_next`, every field of [`StandardParams`] (nested parameter structs and enums included)
+//! and a checksum of each array. Floating-point values are written in Rust's shortest round-trip form, so a value
 //! read back is the value written, bit for bit. The format is described key by key in
 //! `docs/reliability.md`.
 //!
