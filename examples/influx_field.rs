@@ -44,7 +44,7 @@ use plotters::prelude::*;
 mod checkpoint_args;
 use checkpoint_args::CheckpointArgs;
 mod common;
-use common::lin_range;
+use common::{Fit, lin_range, linear_fit, power_fit};
 
 /// The paper's snapshot times, years.
 const PAPER_SNAPSHOTS: [f64; 4] = [0.23, 1.14, 4.56, 45.58];
@@ -236,8 +236,18 @@ fn main() -> Result<(), Box<dyn StdError>> {
         elapsed / args.years
     );
 
-    write_profiles(&args.out.join("profiles.csv"), &grid, &snapshots)?;
-    plot_profiles(&args.out.join("profiles.png"), &grid, &snapshots, &args)?;
+    let xs: Vec<f64> = (0..grid.nx()).map(|i| grid.x(i)).collect();
+    common::write_profiles(&args.out.join("profiles.csv"), &xs, &snapshots)?;
+    common::plot_profiles(
+        &args.out.join("profiles.png"),
+        &format!(
+            "Open field with constant influx ({}), wind from the left",
+            setup(&args)
+        ),
+        &xs,
+        grid.length_x(),
+        &snapshots,
+    )?;
     write_timeseries(&args.out.join("timeseries.csv"), &samples)?;
     write_dunes(&args.out.join("dunes.csv"), &samples)?;
     write_velocities(&args.out.join("velocity.csv"), &velocities)?;
@@ -440,71 +450,6 @@ fn first_spacing(dunes: &[Dune]) -> Option<f64> {
     (dunes.len() >= 2).then(|| dunes[1].crest_x - dunes[0].crest_x)
 }
 
-/// A least-squares line `y = slope x + intercept` and its coefficient of determination.
-#[derive(Debug, Clone, Copy)]
-struct Fit {
-    slope: f64,
-    intercept: f64,
-    r2: f64,
-}
-
-fn linear_fit(pts: &[(f64, f64)]) -> Option<Fit> {
-    if pts.len() < 3 {
-        return None;
-    }
-    let n = pts.len() as f64;
-    let mx = pts.iter().map(|p| p.0).sum::<f64>() / n;
-    let my = pts.iter().map(|p| p.1).sum::<f64>() / n;
-    let sxx: f64 = pts.iter().map(|p| (p.0 - mx).powi(2)).sum();
-    let sxy: f64 = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
-    let syy: f64 = pts.iter().map(|p| (p.1 - my).powi(2)).sum();
-    if sxx <= 0.0 {
-        return None;
-    }
-    let slope = sxy / sxx;
-    let r2 = if syy > 0.0 {
-        sxy * sxy / (sxx * syy)
-    } else {
-        1.0
-    };
-    Some(Fit {
-        slope,
-        intercept: my - slope * mx,
-        r2,
-    })
-}
-
-/// `y = A x^p` by least squares on `ln y = ln A + p ln x` (slope `p`, intercept `ln A`).
-fn power_fit(pts: &[(f64, f64)]) -> Option<Fit> {
-    let logs: Vec<(f64, f64)> = pts
-        .iter()
-        .filter(|p| p.0 > 0.0 && p.1 > 0.0)
-        .map(|p| (p.0.ln(), p.1.ln()))
-        .collect();
-    linear_fit(&logs)
-}
-
-fn write_profiles(
-    path: &Path,
-    grid: &Grid,
-    snapshots: &[(f64, Vec<f64>)],
-) -> Result<(), Box<dyn StdError>> {
-    let mut f = fs::File::create(path)?;
-    write!(f, "x_m")?;
-    for (t, _) in snapshots {
-        write!(f, ",h_m_at_{:.2}_yr", t / YEAR)?;
-    }
-    writeln!(f)?;
-    for i in 0..grid.nx() {
-        write!(f, "{:.3}", grid.x(i))?;
-        for (_, h) in snapshots {
-            write!(f, ",{:.5}", h[i])?;
-        }
-        writeln!(f)?;
-    }
-    Ok(())
-}
-
 fn write_timeseries(path: &Path, samples: &[Sample]) -> Result<(), Box<dyn StdError>> {
     let mut f = fs::File::create(path)?;
     writeln!(
@@ -576,44 +521,6 @@ fn setup(args: &Args) -> String {
         "u* = {} m/s, q_in = {} kg/m/s, dx = {} m",
         args.u_star, args.influx, args.dx
     )
-}
-
-fn plot_profiles(
-    path: &Path,
-    grid: &Grid,
-    snapshots: &[(f64, Vec<f64>)],
-    args: &Args,
-) -> Result<(), Box<dyn StdError>> {
-    let root = BitMapBackend::new(path, (1400, 260 * snapshots.len().max(1) as u32 + 40))
-        .into_drawing_area();
-    root.fill(&WHITE)?;
-    let root = root.titled(
-        &format!(
-            "Open field with constant influx ({}), wind from the left",
-            setup(args)
-        ),
-        ("sans-serif", 22),
-    )?;
-    let panels = root.split_evenly((snapshots.len().max(1), 1));
-    let xs: Vec<f64> = (0..grid.nx()).map(|i| grid.x(i)).collect();
-    for (panel, (t, h)) in panels.iter().zip(snapshots) {
-        let lo = h.iter().copied().fold(f64::INFINITY, f64::min);
-        let hi = h.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        let pad = 0.05 * (hi - lo).max(0.1);
-        let mut c = ChartBuilder::on(panel)
-            .caption(format!("t = {:.2} years", t / YEAR), ("sans-serif", 18))
-            .margin(8)
-            .x_label_area_size(30)
-            .y_label_area_size(60)
-            .build_cartesian_2d(0.0..grid.length_x(), (lo - pad)..(hi + pad))?;
-        c.configure_mesh().x_desc("x (m)").y_desc("h (m)").draw()?;
-        c.draw_series(LineSeries::new(
-            xs.iter().zip(h).map(|(&x, &y)| (x, y)),
-            ShapeStyle::from(&BLACK).stroke_width(1),
-        ))?;
-    }
-    root.present()?;
-    Ok(())
 }
 
 /// Range of positive values, widened by a factor on each side (for log axes).

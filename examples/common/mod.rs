@@ -51,3 +51,112 @@ pub fn lin_range(v: impl Iterator<Item = f64>) -> std::ops::Range<f64> {
         0.0..1.0
     }
 }
+
+/// A least-squares line `y = slope x + intercept` and its coefficient of determination.
+#[derive(Debug, Clone, Copy)]
+pub struct Fit {
+    /// Slope of the line.
+    pub slope: f64,
+    /// Intercept of the line.
+    pub intercept: f64,
+    /// Coefficient of determination R².
+    pub r2: f64,
+}
+
+/// The least-squares line through `pts` (`None` for fewer than 3 points or no spread in x).
+pub fn linear_fit(pts: &[(f64, f64)]) -> Option<Fit> {
+    if pts.len() < 3 {
+        return None;
+    }
+    let n = pts.len() as f64;
+    let mx = pts.iter().map(|p| p.0).sum::<f64>() / n;
+    let my = pts.iter().map(|p| p.1).sum::<f64>() / n;
+    let sxx: f64 = pts.iter().map(|p| (p.0 - mx).powi(2)).sum();
+    let sxy: f64 = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+    let syy: f64 = pts.iter().map(|p| (p.1 - my).powi(2)).sum();
+    if sxx <= 0.0 {
+        return None;
+    }
+    let slope = sxy / sxx;
+    let r2 = if syy > 0.0 {
+        sxy * sxy / (sxx * syy)
+    } else {
+        1.0
+    };
+    Some(Fit {
+        slope,
+        intercept: my - slope * mx,
+        r2,
+    })
+}
+
+/// `y = A x^p` by least squares on `ln y = ln A + p ln x` (slope `p`, intercept `ln A`).
+pub fn power_fit(pts: &[(f64, f64)]) -> Option<Fit> {
+    let logs: Vec<(f64, f64)> = pts
+        .iter()
+        .filter(|p| p.0 > 0.0 && p.1 > 0.0)
+        .map(|p| (p.0.ln(), p.1.ln()))
+        .collect();
+    linear_fit(&logs)
+}
+
+/// Writes the profiles `h(x)` of a slice at the snapshot times (s) as CSV: a column `x_m` and
+/// one column per snapshot.
+pub fn write_profiles(
+    path: &std::path::Path,
+    xs: &[f64],
+    snapshots: &[(f64, Vec<f64>)],
+) -> std::io::Result<()> {
+    use std::io::Write;
+    let mut f = std::io::BufWriter::new(std::fs::File::create(path)?);
+    write!(f, "x_m")?;
+    for (t, _) in snapshots {
+        write!(f, ",h_m_at_{:.2}_yr", t / dunefield::YEAR)?;
+    }
+    writeln!(f)?;
+    for (i, x) in xs.iter().enumerate() {
+        write!(f, "{x:.3}")?;
+        for (_, h) in snapshots {
+            write!(f, ",{:.5}", h[i])?;
+        }
+        writeln!(f)?;
+    }
+    Ok(())
+}
+
+/// Plots the profiles `h(x)` at the snapshot times (s), one panel each, under `title`.
+pub fn plot_profiles(
+    path: &std::path::Path,
+    title: &str,
+    xs: &[f64],
+    length: f64,
+    snapshots: &[(f64, Vec<f64>)],
+) -> Result<(), Box<dyn std::error::Error>> {
+    use plotters::prelude::*;
+    let root = BitMapBackend::new(path, (1400, 260 * snapshots.len().max(1) as u32 + 40))
+        .into_drawing_area();
+    root.fill(&WHITE)?;
+    let root = root.titled(title, ("sans-serif", 22))?;
+    let panels = root.split_evenly((snapshots.len().max(1), 1));
+    for (panel, (t, h)) in panels.iter().zip(snapshots) {
+        let lo = h.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = h.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let pad = 0.05 * (hi - lo).max(0.1);
+        let mut c = ChartBuilder::on(panel)
+            .caption(
+                format!("t = {:.2} years", t / dunefield::YEAR),
+                ("sans-serif", 18),
+            )
+            .margin(8)
+            .x_label_area_size(30)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0.0..length, (lo - pad)..(hi + pad))?;
+        c.configure_mesh().x_desc("x (m)").y_desc("h (m)").draw()?;
+        c.draw_series(LineSeries::new(
+            xs.iter().zip(h).map(|(&x, &y)| (x, y)),
+            ShapeStyle::from(&BLACK).stroke_width(1),
+        ))?;
+    }
+    root.present()?;
+    Ok(())
+}

@@ -1,0 +1,698 @@
+//! The paper's 2-D periodic dune field (Schwämmle & Herrmann, section "The model of two
+//! dimensional dunes with periodic boundary": profiles of a 2 km field at 31.7, 95.1 and 190.2
+//! years at u* = 0.45 m/s, the number of dunes against time, and the small dune that climbs a
+//! bigger one and hands over its identity, seen at u* = 0.5 m/s).
+//!
+//! A flat sand bed 5 m deep over the non-erodible ground ("completely filled up with sand")
+//! disturbed by small Gaussian hills (`State::with_random_hills`, seeded), on a profile
+//! periodic in x, under the standard model (no influx: what leaves at the outlet enters at the
+//! inlet). The paper gives no numbers for the hills; the defaults are those of the 3-D fields
+//! (`field_3d`: heights uniform in [0, 0.5] m, standard deviation 5 m) at the density a line
+//! through that field crosses (one hill per 40 m: 50 on 2 km).
+//!
+//! ```sh
+//! cargo run --release --example periodic_field             # the paper's set-up (2 km, 190.2 yr)
+//! cargo run --release --example periodic_field -- --quick  # 500 m, 10 yr, under a minute
+//! cargo run --release --example periodic_field -- --u-star 0.5
+//! cargo run --release --example periodic_field -- --dx 2 --checkpoint-every 20000
+//! cargo run --release --example periodic_field -- --resume output/periodic_field/checkpoint
+//! ```
+//!
+//! Writes into the output folder it names on start:
+//! - `profiles.csv`, `profiles.png`: h(x) at the paper's three times (scaled by
+//!   `years / 190.2` on a shorter run);
+//! - `timeseries.csv`: at every sample (a fixed interval, `--samples` over the run) the number
+//!   of dunes (crests of prominence ≥ `--min-height`, `analysis::dunes_in_slice`), their mean
+//!   and largest height and mean spacing; `dune_count.png`;
+//! - `spacetime.csv`, `spacetime.png`: h(x, t) at every sample (x thinned to ≤ 500 columns in
+//!   the CSV), a heat map with time upwards;
+//! - `dunes.csv`: every crest of every sample with its identity, position and height;
+//! - `events.csv`: every dune identity lost between two samples (see below), with what
+//!   followed.
+//!
+//! **Identities and the hand-over.** Crests are followed from sample to sample with
+//! `analysis::track` (a crest moves downwind by less than half the smallest crest spacing,
+//! or back by at most a quarter of it: the top of a flat-topped dune wanders by several
+//! cells); a crest without a match gets a new identity (a *birth*), a crest of the earlier
+//! sample without a match has lost its identity (a *loss*). A loss is a *climb* when the lost
+//! dune had been a dune for at least `--min-age-years` (not a bedform flickering about the
+//! height threshold) and it merged, into one crest, with a neighbour that kept its identity,
+//! the upwind one of the pair being the lower (a small dune ran onto a bigger one downwind of
+//! it; the identity lost may be the small one's or the big one's). A climb is a *hand-over*
+//! when, within `--handover-years` after it, a crest is born downwind of the merged crest and
+//! upwind of the crest beyond it that then lives at least `--min-age-years` (a dune leaves
+//! the merged one downwind, as the paper describes); otherwise it is a *coalescence* (the
+//! number of dunes falls by one).
+//!
+//! The paper gives no height threshold for a dune; 1 m (crest prominence) is used, as in
+//! `influx_field`.
+
+use std::error::Error as StdError;
+use std::fs;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use clap::Parser;
+use dunefield::analysis::{CrestFit, Dune, DuneParams, TrackParams, dunes_in_slice, track};
+use dunefield::standard::{StandardParams, standard_model};
+use dunefield::surface::{BoundaryKind, Grid};
+use dunefield::{HOUR, State, YEAR};
+use plotters::prelude::*;
+
+#[path = "common/checkpoint.rs"]
+mod checkpoint_args;
+use checkpoint_args::CheckpointArgs;
+mod common;
+use common::lin_range;
+
+/// The paper's snapshot times, years.
+const PAPER_SNAPSHOTS: [f64; 3] = [31.7, 95.1, 190.2];
+
+/// Periodic 2-D dune field from a flat bed with small Gaussian hills.
+#[derive(Parser, Debug)]
+#[command(version, about)]
+struct Args {
+    /// Shear velocity, m/s (the paper: 0.45; 0.5 for its space–time figure of the hand-over).
+    #[arg(long, default_value_t = 0.45)]
+    u_star: f64,
+    /// Simulated time, years.
+    #[arg(long, default_value_t = 190.2)]
+    years: f64,
+    /// Profile length, m.
+    #[arg(long, default_value_t = 2000.0)]
+    length: f64,
+    /// Grid spacing, m.
+    #[arg(long, default_value_t = 1.0)]
+    dx: f64,
+    /// Depth of the initial flat sand bed over the non-erodible ground, m.
+    #[arg(long, default_value_t = 5.0)]
+    depth: f64,
+    /// Number of Gaussian hills per km of profile.
+    #[arg(long, default_value_t = 25.0)]
+    hills_per_km: f64,
+    /// Largest hill height, m (heights are uniform in [0, this]).
+    #[arg(long, default_value_t = 0.5)]
+    hill_height: f64,
+    /// Hill width (standard deviation of the Gaussian), m.
+    #[arg(long, default_value_t = 5.0)]
+    hill_width: f64,
+    /// Seed of the hills.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Smallest dune (crest prominence), m. The default, 1 m, leaves out the bedforms of ≈ 5 m
+    /// wavelength and < 1 m relief that ride on the windward sides (`docs/time_stepping.md`).
+    #[arg(long, default_value_t = 1.0)]
+    min_height: f64,
+    /// Number of samples (a fixed interval) of the dune count, the identities and the
+    /// space–time diagram.
+    #[arg(long, default_value_t = 2000)]
+    samples: usize,
+    /// Longest delay, years, from a climb to the birth of a crest downwind of the bigger dune
+    /// for it to count as a hand-over.
+    #[arg(long, default_value_t = 5.0)]
+    handover_years: f64,
+    /// Shortest life, years, of a lost dune for its loss to count as a climb.
+    #[arg(long, default_value_t = 1.0)]
+    min_age_years: f64,
+    /// A short run: 500 m and 10 years, a climb needs a dune of 0.25 yr and a hand-over a birth
+    /// within 1 yr (overrides --length, --years, --min-age-years, --handover-years).
+    #[arg(long)]
+    quick: bool,
+    /// Output folder.
+    #[arg(long, default_value = "output/periodic_field")]
+    out: PathBuf,
+    #[command(flatten)]
+    checkpoint: CheckpointArgs,
+}
+
+/// One sample: time, dunes (in order of x) and the identity of each.
+struct Sample {
+    t: f64,
+    dunes: Vec<Dune>,
+    ids: Vec<usize>,
+}
+
+/// A dune identity lost between two samples, and what followed.
+struct Event {
+    /// Time of the first sample without the lost crest, s.
+    t: f64,
+    /// Height and crest of the lost dune at the last sample it was seen, m.
+    lost_h: f64,
+    lost_x: f64,
+    /// Time since the lost dune's identity was born, s.
+    age: f64,
+    /// The merger, if the lost dune merged with a lower dune upwind or a higher dune downwind
+    /// that kept its identity.
+    climb: Option<Climb>,
+}
+
+/// A small dune that ran onto the bigger dune downwind of it: the pair merged into one crest.
+struct Climb {
+    /// Heights of the small (upwind) and big (downwind) dune at the last sample before, m.
+    small_h: f64,
+    big_h: f64,
+    /// Whether the small dune's identity was lost (the merged crest carries the big one's);
+    /// otherwise the big one's identity was lost.
+    small_lost: bool,
+    /// Identity of the merged crest.
+    survivor: usize,
+    /// Delay, s, to the first birth of a lasting crest downwind of the merged crest (and
+    /// upwind of the crest beyond it), with the born dune's height at birth, m.
+    birth: Option<(f64, f64)>,
+}
+
+impl Event {
+    /// A climb of a dune that was one for at least `min_age` seconds.
+    fn climb(&self, min_age: f64) -> Option<&Climb> {
+        self.climb.as_ref().filter(|_| self.age >= min_age)
+    }
+}
+
+fn main() -> Result<(), Box<dyn StdError>> {
+    let mut args = Args::parse();
+    if args.quick {
+        args.length = 500.0;
+        args.years = 10.0;
+        args.min_age_years = 0.25;
+        args.handover_years = 1.0;
+    }
+    fs::create_dir_all(&args.out)?;
+    println!("writing to {}", args.out.display());
+    let wall = Instant::now();
+
+    let nx = (args.length / args.dx).round() as usize;
+    let grid = Grid::profile(nx, args.dx, BoundaryKind::Periodic)?;
+    let length = grid.length_x();
+    let params = StandardParams {
+        u_star: args.u_star,
+        ..StandardParams::default()
+    };
+    let hills = (args.hills_per_km * length / 1000.0).round() as usize;
+    let mut state = args.checkpoint.start(&grid, &params, || {
+        State::flat(&grid, args.depth)?.with_random_hills(
+            hills,
+            args.hill_height,
+            args.hill_width,
+            args.seed,
+        )
+    })?;
+    let mut checkpoints = args.checkpoint.checkpoints(&args.out, &params)?;
+    let mut model = standard_model(&grid, &params)?;
+    model.init(&state)?;
+    let dt = model.stable_dt(&state).ok_or("no step estimate")?;
+    let t_end = args.years * YEAR;
+    println!(
+        "{nx} cells of {} m (periodic), sand {} m deep, {hills} hills ≤ {} m (σ {} m, seed {}), u* = {} m/s, step {:.3} h, {:.2} years ≈ {:.0} steps",
+        args.dx,
+        args.depth,
+        args.hill_height,
+        args.hill_width,
+        args.seed,
+        args.u_star,
+        dt / HOUR,
+        args.years,
+        t_end / dt
+    );
+
+    let scale = if args.years >= PAPER_SNAPSHOTS[2] {
+        1.0
+    } else {
+        args.years / PAPER_SNAPSHOTS[2]
+    };
+    let snap_times: Vec<f64> = PAPER_SNAPSHOTS.iter().map(|t| t * scale * YEAR).collect();
+    let n = args.samples.max(2);
+    let sample_times: Vec<f64> = (0..=n).map(|k| t_end * k as f64 / n as f64).collect();
+    let dune_params = DuneParams::new(args.min_height, 20.0)?.with_crest_fit(CrestFit::Lines);
+    let bar = common::time_bar(t_end)?;
+
+    let volume0 = state.sand_volume();
+    let past = |times: &[f64]| {
+        times
+            .iter()
+            .filter(|&&x| x < state.time * (1.0 - 1e-9))
+            .count()
+    };
+    let (mut ks, mut kn) = (past(&sample_times), past(&snap_times));
+    let mut samples: Vec<Sample> = Vec::new();
+    let mut spacetime: Vec<(f64, Vec<f64>)> = Vec::new();
+    let mut snapshots: Vec<(f64, Vec<f64>)> = Vec::new();
+    let mut next_id = 0usize;
+    let mut steps = 0usize;
+    let mut stepping = 0.0;
+    loop {
+        let t = state.time;
+        let due = |target: f64| common::reached(t, target);
+        if kn < snap_times.len() && due(snap_times[kn]) {
+            snapshots.push((t, state.h.row(0).to_vec()));
+            kn += 1;
+        }
+        if ks < sample_times.len() && due(sample_times[ks]) {
+            let dunes = dunes_in_slice(state.h.row(0), args.dx, true, &dune_params)?;
+            let ids = identities(samples.last(), &dunes, t, length, args.dx, &mut next_id)?;
+            samples.push(Sample { t, dunes, ids });
+            spacetime.push((t, state.h.row(0).to_vec()));
+            ks += 1;
+        }
+        if t >= t_end * (1.0 - 1e-12) {
+            break;
+        }
+        let next = [snap_times.get(kn), sample_times.get(ks), Some(&t_end)]
+            .into_iter()
+            .flatten()
+            .copied()
+            .fold(f64::INFINITY, f64::min);
+        let step = common::step_towards(next - t, dt);
+        let t0 = Instant::now();
+        model.step(&mut state, step)?;
+        stepping += t0.elapsed().as_secs_f64();
+        checkpoints.after_step(&state)?;
+        steps += 1;
+        if steps % 256 == 0 {
+            bar.set_position(state.time as u64);
+            let count = samples.last().map_or(0, |s| s.dunes.len());
+            bar.set_message(format!("t = {:.2} yr, {count} dunes", state.time / YEAR));
+        }
+    }
+    bar.finish();
+    checkpoints.finish(&state)?;
+    let balance = state.sand_volume() - volume0;
+    println!(
+        "{steps} steps in {:.1} s of wall time ({stepping:.1} s stepping, {:.2} ms per step, {:.2} s per simulated year); sand volume change {balance:.2e} m³/m (periodic: 0)",
+        wall.elapsed().as_secs_f64(),
+        1e3 * stepping / steps.max(1) as f64,
+        stepping / args.years
+    );
+
+    let min_age = args.min_age_years * YEAR;
+    let events = events(&samples, length, args.handover_years * YEAR, min_age);
+    let xs: Vec<f64> = (0..nx).map(|i| grid.x(i)).collect();
+    common::write_profiles(&args.out.join("profiles.csv"), &xs, &snapshots)?;
+    common::plot_profiles(
+        &args.out.join("profiles.png"),
+        &format!("Periodic field ({}), wind from the left", setup(&args)),
+        &xs,
+        length,
+        &snapshots,
+    )?;
+    write_timeseries(&args.out.join("timeseries.csv"), &samples, length)?;
+    plot_count(&args.out.join("dune_count.png"), &samples, &args)?;
+    write_spacetime(&args.out.join("spacetime.csv"), &xs, &spacetime)?;
+    plot_spacetime(&args.out.join("spacetime.png"), &spacetime, length, &args)?;
+    write_events(&args.out.join("events.csv"), &events, min_age)?;
+    write_dunes(&args.out.join("dunes.csv"), &samples)?;
+
+    // Summary.
+    println!("dunes (crests of prominence ≥ {} m):", args.min_height);
+    for &(ts, _) in &snapshots {
+        if let Some(s) = samples
+            .iter()
+            .min_by(|a, b| (a.t - ts).abs().total_cmp(&(b.t - ts).abs()))
+        {
+            let hs: Vec<String> = s.dunes.iter().map(|d| format!("{:.1}", d.height)).collect();
+            println!(
+                "  t = {:.1} yr: {} dunes, heights [{}] m",
+                s.t / YEAR,
+                s.dunes.len(),
+                hs.join(", ")
+            );
+        }
+    }
+    let counts: Vec<(f64, f64)> = samples
+        .iter()
+        .filter(|s| s.t >= 0.1 * t_end && !s.dunes.is_empty())
+        .map(|s| (s.t / YEAR, s.dunes.len() as f64))
+        .collect();
+    if let Some(f) = common::power_fit(&counts) {
+        println!(
+            "  number of dunes ∝ t^{:.3} (R² {:.3}) from {:.1} yr on",
+            f.slope,
+            f.r2,
+            0.1 * args.years
+        );
+    }
+    let peak = samples.iter().map(|s| s.dunes.len()).max().unwrap_or(0);
+    let births = next_id;
+    let climbs: Vec<&Climb> = events.iter().filter_map(|e| e.climb(min_age)).collect();
+    let handovers = climbs.iter().filter(|c| c.birth.is_some()).count();
+    let small_lost = climbs.iter().filter(|c| c.small_lost).count();
+    println!(
+        "identities: {births} in all, {} lost; peak {peak} dunes; {} climbs (a dune of at least {} yr merged with a higher one downwind or a lower one upwind; the small one's identity lost in {small_lost}), of which {handovers} hand-overs (a lasting crest born downwind of the merged crest within {} yr) and {} coalescences",
+        events.len(),
+        climbs.len(),
+        args.min_age_years,
+        args.handover_years,
+        climbs.len() - handovers
+    );
+    for c in climbs.iter().filter(|c| c.birth.is_some()).take(20) {
+        let (delay, h) = c.birth.unwrap_or_default();
+        println!(
+            "  hand-over: {:.2} m onto {:.2} m ({} lost), {:.2} m born {:.2} yr later",
+            c.small_h,
+            c.big_h,
+            if c.small_lost { "small" } else { "big" },
+            h,
+            delay / YEAR
+        );
+    }
+    println!(
+        "wrote profiles.csv/png, timeseries.csv, dune_count.png, spacetime.csv/png, events.csv in {:.1} s of wall time",
+        wall.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
+/// Identities of the crests of `dunes` (at time `t`), carried over from the previous sample by
+/// `analysis::track` (downwind by up to half the smallest spacing of the previous sample,
+/// upwind by up to a quarter of it); unmatched crests get new identities.
+fn identities(
+    prev: Option<&Sample>,
+    dunes: &[Dune],
+    t: f64,
+    length: f64,
+    dx: f64,
+    next_id: &mut usize,
+) -> Result<Vec<usize>, Box<dyn StdError>> {
+    let mut ids = vec![usize::MAX; dunes.len()];
+    if let Some(p) = prev.filter(|p| !p.dunes.is_empty() && t > p.t) {
+        let min_spacing = dunefield::analysis::spacings(&p.dunes, length, true)
+            .into_iter()
+            .fold(length, f64::min);
+        // The top of a flat-topped dune wanders by several cells between samples: accept a
+        // crest up to a quarter of the smallest spacing upwind of where it was.
+        let back = (0.25 * min_spacing).max(0.25 * dx);
+        let shift = (0.5 * min_spacing).min(length - back - dx);
+        if shift > 0.0 {
+            let limits = TrackParams::new(shift, back)?;
+            for m in track(&p.dunes, dunes, t - p.t, length, true, &limits)? {
+                ids[m.after] = p.ids[m.before];
+            }
+        }
+    }
+    for id in ids.iter_mut().filter(|id| **id == usize::MAX) {
+        *id = *next_id;
+        *next_id += 1;
+    }
+    Ok(ids)
+}
+
+/// Distance from `a` downwind to `b` on the ring of length `length`, in [0, length).
+fn downwind(a: f64, b: f64, length: f64) -> f64 {
+    (b - a).rem_euclid(length)
+}
+
+/// Every identity lost between two samples; for a climb, the first birth of a crest that
+/// lives at least `min_age` seconds, downwind of the merged crest, within `window` seconds.
+fn events(samples: &[Sample], length: f64, window: f64, min_age: f64) -> Vec<Event> {
+    use std::collections::HashMap;
+    // First and last sample time of each identity.
+    let mut life: HashMap<usize, (f64, f64)> = HashMap::new();
+    for s in samples {
+        for &id in &s.ids {
+            life.entry(id).or_insert((s.t, s.t)).1 = s.t;
+        }
+    }
+    let mut out = Vec::new();
+    for k in 1..samples.len() {
+        let (before, after) = (&samples[k - 1], &samples[k]);
+        let n = before.dunes.len();
+        for (ib, &id) in before.ids.iter().enumerate() {
+            if after.ids.contains(&id) {
+                continue;
+            }
+            let lost = &before.dunes[ib];
+            let survives = |j: usize| after.ids.contains(&before.ids[j]);
+            let (up, down) = ((ib + n - 1) % n, (ib + 1) % n);
+            // The small dune upwind of the big one: either the lost one ran onto a higher
+            // surviving dune downwind, or a lower surviving dune upwind ran onto the lost one.
+            let pair = if n < 2 {
+                None
+            } else if survives(down) && lost.height < before.dunes[down].height {
+                Some((
+                    lost.height,
+                    before.dunes[down].height,
+                    true,
+                    before.ids[down],
+                ))
+            } else if survives(up) && before.dunes[up].height < lost.height {
+                Some((before.dunes[up].height, lost.height, false, before.ids[up]))
+            } else {
+                None
+            };
+            let climb = pair.map(|(small_h, big_h, small_lost, survivor)| {
+                let birth = first_birth_downwind(&samples[k..], survivor, length, window, |i| {
+                    life.get(&i).is_some_and(|l| l.1 - l.0 >= min_age)
+                });
+                Climb {
+                    small_h,
+                    big_h,
+                    small_lost,
+                    survivor,
+                    birth,
+                }
+            });
+            out.push(Event {
+                t: after.t,
+                lost_h: lost.height,
+                lost_x: lost.crest_x,
+                age: before.t - life.get(&id).map_or(before.t, |l| l.0),
+                climb,
+            });
+        }
+    }
+    out
+}
+
+/// The first birth, in `samples` (from the one after the merger on) within `window` seconds of
+/// the first, of a crest downwind of `survivor`'s crest and upwind of the crest beyond it, whose
+/// identity passes `lasting`: its delay, s, and height, m. Stops when `survivor` is lost.
+fn first_birth_downwind(
+    samples: &[Sample],
+    survivor: usize,
+    length: f64,
+    window: f64,
+    lasting: impl Fn(usize) -> bool,
+) -> Option<(f64, f64)> {
+    let t0 = samples.first()?.t;
+    for w in samples.windows(2) {
+        let (s0, s1) = (&w[0], &w[1]);
+        if s1.t - t0 > window {
+            break;
+        }
+        let jn = s1.ids.iter().position(|&i| i == survivor)?;
+        let xn = s1.dunes[jn].crest_x;
+        let m = s1.dunes.len();
+        let gap = if m > 1 {
+            downwind(xn, s1.dunes[(jn + 1) % m].crest_x, length)
+        } else {
+            length
+        };
+        let born = s1.ids.iter().zip(&s1.dunes).find(|&(&i, d)| {
+            let a = downwind(xn, d.crest_x, length);
+            !s0.ids.contains(&i) && lasting(i) && a > 0.0 && a < gap
+        });
+        if let Some((_, d)) = born {
+            return Some((s1.t - t0, d.height));
+        }
+    }
+    None
+}
+
+fn setup(args: &Args) -> String {
+    format!(
+        "{} km, u* = {} m/s, dx = {} m, seed {}",
+        args.length / 1000.0,
+        args.u_star,
+        args.dx,
+        args.seed
+    )
+}
+
+fn write_timeseries(path: &Path, samples: &[Sample], length: f64) -> Result<(), Box<dyn StdError>> {
+    let mut f = BufWriter::new(fs::File::create(path)?);
+    writeln!(f, "time_yr,count,mean_height_m,max_height_m,mean_spacing_m")?;
+    let opt = common::opt4;
+    for s in samples {
+        let n = s.dunes.len();
+        let mean = (n > 0).then(|| s.dunes.iter().map(|d| d.height).sum::<f64>() / n as f64);
+        let max = s.dunes.iter().map(|d| d.height).reduce(f64::max);
+        writeln!(
+            f,
+            "{:.6},{n},{},{},{}",
+            s.t / YEAR,
+            opt(mean),
+            opt(max),
+            // On the ring, the mean crest spacing is the length over the count.
+            opt((n > 0).then(|| length / n as f64)),
+        )?;
+    }
+    Ok(())
+}
+
+fn write_events(path: &Path, events: &[Event], min_age: f64) -> Result<(), Box<dyn StdError>> {
+    let mut f = BufWriter::new(fs::File::create(path)?);
+    writeln!(
+        f,
+        "time_yr,lost_age_yr,lost_height_m,lost_crest_m,merger,climb,small_height_m,big_height_m,small_lost,survivor_id,birth_delay_yr,born_height_m"
+    )?;
+    let opt = common::opt4;
+    for e in events {
+        let c = e.climb.as_ref();
+        writeln!(
+            f,
+            "{:.6},{:.4},{:.4},{:.3},{},{},{},{},{},{},{},{}",
+            e.t / YEAR,
+            e.age / YEAR,
+            e.lost_h,
+            e.lost_x,
+            c.is_some(),
+            e.climb(min_age).is_some(),
+            opt(c.map(|c| c.small_h)),
+            opt(c.map(|c| c.big_h)),
+            c.map_or(String::new(), |c| c.small_lost.to_string()),
+            c.map_or(String::new(), |c| c.survivor.to_string()),
+            opt(c.and_then(|c| c.birth).map(|b| b.0 / YEAR)),
+            opt(c.and_then(|c| c.birth).map(|b| b.1)),
+        )?;
+    }
+    Ok(())
+}
+
+fn write_dunes(path: &Path, samples: &[Sample]) -> Result<(), Box<dyn StdError>> {
+    let mut f = BufWriter::new(fs::File::create(path)?);
+    writeln!(f, "time_yr,id,crest_x_m,height_m,slip_face")?;
+    for s in samples {
+        for (id, d) in s.ids.iter().zip(&s.dunes) {
+            writeln!(
+                f,
+                "{:.6},{id},{:.3},{:.4},{}",
+                s.t / YEAR,
+                d.crest_x,
+                d.height,
+                d.slip_face.is_some()
+            )?;
+        }
+    }
+    Ok(())
+}
+
+fn write_spacetime(
+    path: &Path,
+    xs: &[f64],
+    rows: &[(f64, Vec<f64>)],
+) -> Result<(), Box<dyn StdError>> {
+    let stride = xs.len().div_ceil(500).max(1);
+    let mut f = BufWriter::new(fs::File::create(path)?);
+    write!(f, "time_yr")?;
+    for x in xs.iter().step_by(stride) {
+        write!(f, ",x_{x:.1}")?;
+    }
+    writeln!(f)?;
+    for (t, h) in rows {
+        write!(f, "{:.6}", t / YEAR)?;
+        for v in h.iter().step_by(stride) {
+            write!(f, ",{v:.3}")?;
+        }
+        writeln!(f)?;
+    }
+    Ok(())
+}
+
+fn plot_count(path: &Path, samples: &[Sample], args: &Args) -> Result<(), Box<dyn StdError>> {
+    let pts: Vec<(f64, f64)> = samples
+        .iter()
+        .map(|s| (s.t / YEAR, s.dunes.len() as f64))
+        .collect();
+    let root = BitMapBackend::new(path, (1000, 600)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let xr = lin_range(pts.iter().map(|p| p.0));
+    let yr = lin_range(pts.iter().map(|p| p.1));
+    let mut c = ChartBuilder::on(&root)
+        .caption(
+            format!(
+                "Number of dunes (prominence ≥ {} m); {}",
+                args.min_height,
+                setup(args)
+            ),
+            ("sans-serif", 20),
+        )
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(50)
+        .build_cartesian_2d(xr, yr)?;
+    c.configure_mesh()
+        .x_desc("t (years)")
+        .y_desc("number of dunes")
+        .draw()?;
+    c.draw_series(LineSeries::new(
+        pts,
+        ShapeStyle::from(&BLACK).stroke_width(1),
+    ))?;
+    root.present()?;
+    Ok(())
+}
+
+/// Heat map of h(x, t): x to the right, time upwards, one rectangle per (thinned) cell.
+fn plot_spacetime(
+    path: &Path,
+    rows: &[(f64, Vec<f64>)],
+    length: f64,
+    args: &Args,
+) -> Result<(), Box<dyn StdError>> {
+    let (Some(first), Some(last)) = (rows.first(), rows.last()) else {
+        return Ok(());
+    };
+    let nx = first.1.len();
+    let xstride = nx.div_ceil(800).max(1);
+    let tstride = rows.len().div_ceil(600).max(1);
+    let lo = rows
+        .iter()
+        .flat_map(|r| r.1.iter())
+        .copied()
+        .fold(f64::INFINITY, f64::min);
+    let hi = rows
+        .iter()
+        .flat_map(|r| r.1.iter())
+        .copied()
+        .fold(f64::NEG_INFINITY, f64::max);
+    let (t0, t1) = (first.0 / YEAR, last.0 / YEAR);
+    let root = BitMapBackend::new(path, (1000, 800)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let mut c = ChartBuilder::on(&root)
+        .caption(
+            format!(
+                "h(x, t), {:.1} m (dark) to {:.1} m (bright); {}",
+                lo,
+                hi,
+                setup(args)
+            ),
+            ("sans-serif", 20),
+        )
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(50)
+        .build_cartesian_2d(0.0..length, t0..t1.max(t0 + 1e-9))?;
+    c.configure_mesh()
+        .disable_mesh()
+        .x_desc("x (m)")
+        .y_desc("t (years)")
+        .draw()?;
+    let dx = length / nx as f64;
+    let thinned: Vec<&(f64, Vec<f64>)> = rows.iter().step_by(tstride).collect();
+    for (k, (t, h)) in thinned.iter().enumerate() {
+        let ta = t / YEAR;
+        let tb = thinned.get(k + 1).map_or(t1, |r| r.0 / YEAR);
+        c.draw_series((0..nx).step_by(xstride).map(|i| {
+            let colour = ViridisRGB.get_color_normalized(h[i], lo, hi.max(lo + 1e-9));
+            Rectangle::new(
+                [
+                    (i as f64 * dx, ta),
+                    (((i + xstride) as f64 * dx).min(length), tb),
+                ],
+                colour.filled(),
+            )
+        }))?;
+    }
+    root.present()?;
+    Ok(())
+}
