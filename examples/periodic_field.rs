@@ -19,8 +19,9 @@
 //! ```
 //!
 //! Writes into the output folder it names on start:
-//! - `profiles.csv`, `profiles.png`: h(x) at the paper's three times (scaled by
-//!   `years / 190.2` on a shorter run);
+//! - `profiles.csv`, `profiles.png`: h(x) at the paper's three times that the run reaches,
+//!   and at its end (on a run shorter than 31.7 years, the paper's times scaled by
+//!   `years / 190.2`);
 //! - `timeseries.csv`: at every sample (a fixed interval, `--samples` over the run) the number
 //!   of dunes (crests of prominence ≥ `--min-height`, `analysis::dunes_in_slice`), their mean
 //!   and largest height and mean spacing; `dune_count.png`;
@@ -28,7 +29,7 @@
 //!   the CSV), a heat map with time upwards;
 //! - `dunes.csv`: every crest of every sample with its identity, position and height;
 //! - `events.csv`: every dune identity lost between two samples (see below), with what
-//!   followed.
+//!   followed; `swaps.csv`: every size hand-over (below).
 //!
 //! **Identities and the hand-over.** Crests are followed from sample to sample with
 //! `analysis::track` (a crest moves downwind by less than half the smallest crest spacing,
@@ -43,6 +44,13 @@
 //! upwind of the crest beyond it that then lives at least `--min-age-years` (a dune leaves
 //! the merged one downwind, as the paper describes); otherwise it is a *coalescence* (the
 //! number of dunes falls by one).
+//!
+//! **Size hand-over.** The second reading of the paper's "hands over the state of being the
+//! smaller dune": of two adjacent dunes that both keep their identities, the upwind one, lower
+//! than 0.8 of the downwind one at some sample, becomes higher than 1.25 of it (the bounds
+//! keep height jitter from counting). `swaps.csv` gives, for each, how long the formerly
+//! bigger dune lives on afterwards: lost within `--handover-years` (absorbed), or longer (it
+//! moves on as the smaller dune, the paper's account).
 //!
 //! The paper gives no height threshold for a dune; 1 m (crest prominence) is used, as in
 //! `influx_field`.
@@ -215,12 +223,22 @@ fn main() -> Result<(), Box<dyn StdError>> {
         t_end / dt
     );
 
-    let scale = if args.years >= PAPER_SNAPSHOTS[2] {
-        1.0
+    // The paper's times that the run reaches, and its end if that is not one of them; on a run
+    // shorter than the first, the paper's times scaled by years / 190.2.
+    let snap_times: Vec<f64> = if args.years >= PAPER_SNAPSHOTS[0] {
+        let mut v: Vec<f64> = PAPER_SNAPSHOTS
+            .iter()
+            .filter(|&&t| t <= args.years * (1.0 + 1e-9))
+            .map(|t| t * YEAR)
+            .collect();
+        if v.last().is_none_or(|&t| t < t_end * (1.0 - 1e-9)) {
+            v.push(t_end);
+        }
+        v
     } else {
-        args.years / PAPER_SNAPSHOTS[2]
+        let scale = args.years / PAPER_SNAPSHOTS[2];
+        PAPER_SNAPSHOTS.iter().map(|t| t * scale * YEAR).collect()
     };
-    let snap_times: Vec<f64> = PAPER_SNAPSHOTS.iter().map(|t| t * scale * YEAR).collect();
     let n = args.samples.max(2);
     let sample_times: Vec<f64> = (0..=n).map(|k| t_end * k as f64 / n as f64).collect();
     let dune_params = DuneParams::new(args.min_height, 20.0)?.with_crest_fit(CrestFit::Lines);
@@ -301,6 +319,8 @@ fn main() -> Result<(), Box<dyn StdError>> {
     plot_spacetime(&args.out.join("spacetime.png"), &spacetime, length, &args)?;
     write_events(&args.out.join("events.csv"), &events, min_age)?;
     write_dunes(&args.out.join("dunes.csv"), &samples)?;
+    let swaps = swaps(&samples);
+    write_swaps(&args.out.join("swaps.csv"), &swaps)?;
 
     // Summary.
     println!("dunes (crests of prominence ≥ {} m):", args.min_height);
@@ -355,8 +375,33 @@ fn main() -> Result<(), Box<dyn StdError>> {
             delay / YEAR
         );
     }
+    let window = args.handover_years * YEAR;
+    let absorbed = swaps
+        .iter()
+        .filter(|w| w.down_lives.is_some_and(|d| d <= window))
+        .count();
     println!(
-        "wrote profiles.csv/png, timeseries.csv, dune_count.png, spacetime.csv/png, events.csv in {:.1} s of wall time",
+        "size hand-overs (upwind dune < 0.8 × its downwind neighbour becomes > 1.25 × it): {}; the formerly bigger dune then lost within {} yr in {absorbed}, alive longer in {}",
+        swaps.len(),
+        args.handover_years,
+        swaps.len() - absorbed
+    );
+    for w in swaps.iter().take(30) {
+        println!(
+            "  {:.2} yr: dune {} ({:.2} m) overtook dune {} ({:.2} m) downwind; that one {}",
+            w.t / YEAR,
+            w.up,
+            w.up_h,
+            w.down,
+            w.down_h,
+            match w.down_lives {
+                Some(d) => format!("lost {:.2} yr later", d / YEAR),
+                None => "alive at the end".to_string(),
+            }
+        );
+    }
+    println!(
+        "wrote profiles.csv/png, timeseries.csv, dune_count.png, spacetime.csv/png, events.csv, dunes.csv, swaps.csv in {:.1} s of wall time",
         wall.elapsed().as_secs_f64()
     );
     Ok(())
@@ -458,6 +503,61 @@ fn events(samples: &[Sample], length: f64, window: f64, min_age: f64) -> Vec<Eve
                 age: before.t - life.get(&id).map_or(before.t, |l| l.0),
                 climb,
             });
+        }
+    }
+    out
+}
+
+/// A size hand-over between neighbours: the upwind dune of an adjacent pair, lower than 0.8
+/// of the downwind one, becomes higher than 1.25 of it, both keeping their identities.
+struct Swap {
+    /// Time of the sample where the upwind dune became the higher, s.
+    t: f64,
+    /// Identities of the upwind and downwind dune.
+    up: usize,
+    down: usize,
+    /// Heights of the upwind and downwind dune at that sample, m.
+    up_h: f64,
+    down_h: f64,
+    /// Time from the swap to the last sample with the downwind dune, s (`None`: to the end).
+    down_lives: Option<f64>,
+}
+
+/// Every size hand-over between adjacent dunes (see [`Swap`]).
+fn swaps(samples: &[Sample]) -> Vec<Swap> {
+    use std::collections::HashMap;
+    let mut last_seen: HashMap<usize, f64> = HashMap::new();
+    for s in samples {
+        for &id in &s.ids {
+            last_seen.insert(id, s.t);
+        }
+    }
+    let t_end = samples.last().map_or(0.0, |s| s.t);
+    // Pairs (upwind, downwind) seen with the upwind dune clearly the lower.
+    let mut lower: std::collections::HashSet<(usize, usize)> = Default::default();
+    let mut out = Vec::new();
+    for s in samples {
+        let n = s.dunes.len();
+        if n < 2 {
+            continue;
+        }
+        for j in 0..n {
+            let k = (j + 1) % n;
+            let key = (s.ids[j], s.ids[k]);
+            let r = s.dunes[j].height / s.dunes[k].height;
+            if r < 0.8 {
+                lower.insert(key);
+            } else if r > 1.25 && lower.remove(&key) {
+                let gone = last_seen[&key.1];
+                out.push(Swap {
+                    t: s.t,
+                    up: key.0,
+                    down: key.1,
+                    up_h: s.dunes[j].height,
+                    down_h: s.dunes[k].height,
+                    down_lives: (gone < t_end).then(|| gone - s.t),
+                });
+            }
         }
     }
     out
@@ -572,6 +672,27 @@ fn write_dunes(path: &Path, samples: &[Sample]) -> Result<(), Box<dyn StdError>>
                 d.slip_face.is_some()
             )?;
         }
+    }
+    Ok(())
+}
+
+fn write_swaps(path: &Path, swaps: &[Swap]) -> Result<(), Box<dyn StdError>> {
+    let mut f = BufWriter::new(fs::File::create(path)?);
+    writeln!(
+        f,
+        "time_yr,up_id,down_id,up_height_m,down_height_m,down_lives_yr"
+    )?;
+    for w in swaps {
+        writeln!(
+            f,
+            "{:.6},{},{},{:.4},{:.4},{}",
+            w.t / YEAR,
+            w.up,
+            w.down,
+            w.up_h,
+            w.down_h,
+            common::opt4(w.down_lives.map(|d| d / YEAR))
+        )?;
     }
     Ok(())
 }
