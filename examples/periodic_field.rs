@@ -555,7 +555,7 @@ fn swaps(samples: &[Sample]) -> Vec<Swap> {
                     down: key.1,
                     up_h: s.dunes[j].height,
                     down_h: s.dunes[k].height,
-                    down_lives: (gone < t_end).then(|| gone - s.t),
+                    down_lives: (gone < t_end).then_some(gone - s.t),
                 });
             }
         }
@@ -804,7 +804,9 @@ fn plot_spacetime(
         let ta = t / YEAR;
         let tb = thinned.get(k + 1).map_or(t1, |r| r.0 / YEAR);
         c.draw_series((0..nx).step_by(xstride).map(|i| {
-            let colour = ViridisRGB.get_color_normalized(h[i], lo, hi.max(lo + 1e-9));
+            // 48 colour levels: enough to read, and a small PNG.
+            let level = ((h[i] - lo) / (hi - lo).max(1e-9) * 47.0).round() / 47.0;
+            let colour = ViridisRGB.get_color(level);
             Rectangle::new(
                 [
                     (i as f64 * dx, ta),
