@@ -291,11 +291,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
         if common::reached(t, t_end) {
             break;
         }
-        let next = [snap_times.get(kn), sample_times.get(ks), Some(&t_end)]
-            .into_iter()
-            .flatten()
-            .copied()
-            .fold(f64::INFINITY, f64::min);
+        let next = common::earliest([snap_times.get(kn), sample_times.get(ks), Some(&t_end)]);
         let step = common::step_towards(next - t, dt);
         let clock = Instant::now();
         let info = model.step(&mut state, step)?;

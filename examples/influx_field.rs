@@ -205,16 +205,12 @@ fn main() -> Result<(), Box<dyn StdError>> {
         if t >= t_end * (1.0 - 1e-12) {
             break;
         }
-        let next = [
+        let next = common::earliest([
             snap_times.get(kn),
             partner_times.get(kp),
             sample_times.get(ks),
             Some(&t_end),
-        ]
-        .into_iter()
-        .flatten()
-        .copied()
-        .fold(f64::INFINITY, f64::min);
+        ]);
         // Land on the next event; stretch the step by up to 1 % rather than leave a sliver.
         let step = common::step_towards(next - t, dt);
         let info = model.step(&mut state, step)?;

@@ -275,11 +275,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
         if t >= t_end * (1.0 - 1e-12) {
             break;
         }
-        let next = [snap_times.get(kn), sample_times.get(ks), Some(&t_end)]
-            .into_iter()
-            .flatten()
-            .copied()
-            .fold(f64::INFINITY, f64::min);
+        let next = common::earliest([snap_times.get(kn), sample_times.get(ks), Some(&t_end)]);
         let step = common::step_towards(next - t, dt);
         let t0 = Instant::now();
         model.step(&mut state, step)?;

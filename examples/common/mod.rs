@@ -160,3 +160,12 @@ pub fn plot_profiles(
     root.present()?;
     Ok(())
 }
+
+/// The earliest of the pending output times (`None` for a list that is done), s.
+pub fn earliest<'a>(times: impl IntoIterator<Item = Option<&'a f64>>) -> f64 {
+    times
+        .into_iter()
+        .flatten()
+        .copied()
+        .fold(f64::INFINITY, f64::min)
+}
