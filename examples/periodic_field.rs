@@ -50,7 +50,9 @@
 //! than 0.8 of the downwind one at some sample, becomes higher than 1.25 of it (the bounds
 //! keep height jitter from counting). `swaps.csv` gives, for each, how long the formerly
 //! bigger dune lives on afterwards: lost within `--handover-years` (absorbed), or longer (it
-//! moves on as the smaller dune, the paper's account).
+//! moves on as the smaller dune, the paper's account). A *chain* is a size hand-over followed,
+//! within `--handover-years`, by one in which the overtaken dune overtakes its own downwind
+//! neighbour: the state of being the smaller dune passed on downwind.
 //!
 //! The paper gives no height threshold for a dune; 1 m (crest prominence) is used, as in
 //! `influx_field`.
@@ -382,19 +384,30 @@ fn main() -> Result<(), Box<dyn StdError>> {
         args.handover_years,
         swaps.len() - absorbed
     );
-    for w in swaps.iter().take(30) {
-        println!(
-            "  {:.2} yr: dune {} ({:.2} m) overtook dune {} ({:.2} m) downwind; that one {}",
-            w.t / YEAR,
-            w.up,
-            w.up_h,
-            w.down,
-            w.down_h,
-            match w.down_lives {
-                Some(d) => format!("lost {:.2} yr later", d / YEAR),
-                None => "alive at the end".to_string(),
-            }
-        );
+    let mut chains = chains(&swaps, window);
+    chains.sort_by_key(|c| std::cmp::Reverse(c.len()));
+    println!(
+        "chains of size hand-overs (the overtaken dune overtakes its own downwind neighbour within {} yr): {} of two or more, the longest {}",
+        args.handover_years,
+        chains.iter().filter(|c| c.len() >= 2).count(),
+        chains.first().map_or(0, Vec::len)
+    );
+    for c in chains.iter().take(5).filter(|c| c.len() >= 2) {
+        let links: Vec<String> = c
+            .iter()
+            .map(|&k| {
+                let w = &swaps[k];
+                format!(
+                    "{:.1} yr {} ({:.1} m) > {} ({:.1} m)",
+                    w.t / YEAR,
+                    w.up,
+                    w.up_h,
+                    w.down,
+                    w.down_h
+                )
+            })
+            .collect();
+        println!("  {}", links.join(" → "));
     }
     println!(
         "wrote profiles.csv/png, timeseries.csv, dune_count.png, spacetime.csv/png, events.csv, dunes.csv, swaps.csv in {:.1} s of wall time",
@@ -555,6 +568,32 @@ fn swaps(samples: &[Sample]) -> Vec<Swap> {
                 });
             }
         }
+    }
+    out
+}
+
+/// Chains of size hand-overs: a swap followed, within `window` seconds, by one in which its
+/// overtaken dune overtakes its own downwind neighbour (the small state passed on). Greedy in
+/// time order; each swap is in one chain. Returns the chains as indices into `swaps`.
+fn chains(swaps: &[Swap], window: f64) -> Vec<Vec<usize>> {
+    let mut used = vec![false; swaps.len()];
+    let mut out = Vec::new();
+    for i in 0..swaps.len() {
+        if used[i] {
+            continue;
+        }
+        used[i] = true;
+        let mut chain = vec![i];
+        let mut cur = i;
+        while let Some(j) = (0..swaps.len()).find(|&j| {
+            let dt = swaps[j].t - swaps[cur].t;
+            !used[j] && swaps[j].up == swaps[cur].down && dt > 0.0 && dt <= window
+        }) {
+            used[j] = true;
+            chain.push(j);
+            cur = j;
+        }
+        out.push(chain);
     }
     out
 }
