@@ -182,7 +182,7 @@ impl StepEstimate {
                 .iter()
                 .any(|&(_, s)| s.re <= 0.0 && scheme.amplification(s * dt).norm() > 1.0 + 1e-12)
         };
-        let stable_dt = largest_passing(|dt| !unstable_at(dt));
+        let stable_dt = largest_passing(1.0, 1e9, 1.001, |dt| !unstable_at(dt));
 
         // Accuracy: growth rate and celerity from ln R(σ dt) / dt: the celerity over the band,
         // the growth rate from the neutral wavelength to the band's long end. Growth errors are
@@ -215,7 +215,7 @@ impl StepEstimate {
                 growth_ok && celerity_ok
             })
         };
-        let accurate_dt = largest_passing(accurate);
+        let accurate_dt = largest_passing(1.0, 1e9, 1.001, accurate);
         let ceiling_dt = policy.max_dt.min(policy.safety * stable_dt);
         let dt = ceiling_dt.min(accurate_dt);
         Ok(StepEstimate {
@@ -413,38 +413,24 @@ impl SpectralControl {
     pub fn propose(&mut self, h: &Array2<f64>, previous: f64, ceiling: f64) -> f64 {
         self.measure(h);
         let hi = ceiling.min(self.control.max_growth * previous);
+        let lo = (previous / self.control.max_growth).min(hi);
         let tol = self.control.tolerance;
-        if self.ratio(hi) <= tol {
-            return hi;
-        }
-        let mut lo = (previous / self.control.max_growth).min(hi);
-        if self.ratio(lo) > tol {
-            return lo;
-        }
-        let mut hi = hi;
-        while hi / lo > 1.01 {
-            let mid = (lo * hi).sqrt();
-            if self.ratio(mid) <= tol {
-                lo = mid;
-            } else {
-                hi = mid;
-            }
-        }
-        lo
+        largest_passing(lo, hi, 1.01, |dt| self.ratio(dt) <= tol)
     }
 }
 
-/// Largest `dt` in [1 s, 10⁹ s] for which `pass(dt)` holds, assuming `pass` holds below some
-/// threshold and fails above it (bisection in log space to 0.1 %).
-fn largest_passing(pass: impl Fn(f64) -> bool) -> f64 {
-    let (mut lo, mut hi) = (1.0f64, 1e9f64);
+/// Largest `dt` in `[lo, hi]` for which `pass(dt)` holds, assuming `pass` holds below some
+/// threshold and fails above it: `hi` if it passes, `lo` if even `lo` fails, else a bisection in
+/// log space until the bracket is narrower than the factor `resolution` (> 1).
+fn largest_passing(lo: f64, hi: f64, resolution: f64, pass: impl Fn(f64) -> bool) -> f64 {
+    let (mut lo, mut hi) = (lo, hi);
     if !pass(lo) {
         return lo;
     }
     if pass(hi) {
         return hi;
     }
-    while hi / lo > 1.001 {
+    while hi / lo > resolution {
         let mid = (lo * hi).sqrt();
         if pass(mid) {
             lo = mid;

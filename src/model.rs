@@ -180,24 +180,17 @@ pub trait Model {
 /// # Errors
 /// [`Error::NonFiniteInStep`] naming `model`, the field and the first offending index.
 pub(crate) fn check_written(model: &dyn Model, state: &State) -> Result<(), Error> {
-    let found = |field: &'static str, a: &ndarray::Array2<f64>| -> Result<(), Error> {
-        let all_finite = match a.as_slice_memory_order() {
-            Some(s) => s.iter().all(|v| v.is_finite()),
-            None => a.iter().all(|v| v.is_finite()),
-        };
-        if all_finite {
-            return Ok(());
-        }
-        match a.indexed_iter().find(|(_, v)| !v.is_finite()) {
-            None => Ok(()),
-            Some(((j, i), &value)) => Err(Error::NonFiniteInStep {
+    let found = |field: &'static str, a: &ndarray::ArrayRef2<f64>| {
+        crate::surface::check_finite(field, a).map_err(|e| match e {
+            Error::NonFinite { field, j, i, value } => Error::NonFiniteInStep {
                 component: model.name(),
                 field,
                 j,
                 i,
                 value,
-            }),
-        }
+            },
+            other => other,
+        })
     };
     for &field in model.writes() {
         match field {
@@ -219,18 +212,8 @@ pub(crate) fn check_written(model: &dyn Model, state: &State) -> Result<(), Erro
                     found(name, a)?;
                 }
             }
-            Field::Inflow => {
-                if let Some((j, &value)) = state.inflow.indexed_iter().find(|(_, v)| !v.is_finite())
-                {
-                    return Err(Error::NonFiniteInStep {
-                        component: model.name(),
-                        field: "inflow",
-                        j,
-                        i: 0,
-                        value,
-                    });
-                }
-            }
+            // The inlet flux as a column: row j, column 0, as it is reported.
+            Field::Inflow => found("inflow", &state.inflow.view().insert_axis(ndarray::Axis(1)))?,
         }
     }
     Ok(())

@@ -87,12 +87,8 @@ impl Default for StandardParams {
 /// # Errors
 /// As [`Dispersion::new`] and [`StepEstimate::new`].
 pub fn step_estimate(grid: &Grid, params: &StandardParams) -> Result<StepEstimate, Error> {
-    let shear = shear_params(params)?;
-    let dispersion = Dispersion::new(params.u_star, &shear, &params.saltation, params.rho_sand)?;
-    let filter = shear.filter;
-    let (dx, dy) = (grid.dx(), grid.dy());
-    StepEstimate::new(&dispersion, grid, params.scheme, &params.policy, |k| {
-        filter.factor(k, 0.0, dx, dy)
+    on_flat_bed(grid, params, |dispersion, gain| {
+        StepEstimate::new(dispersion, grid, params.scheme, &params.policy, gain)
     })
 }
 
@@ -106,13 +102,23 @@ pub fn spectral_control(
     params: &StandardParams,
     control: StepControl,
 ) -> Result<SpectralControl, Error> {
+    on_flat_bed(grid, params, |dispersion, gain| {
+        SpectralControl::new(dispersion, grid, params.scheme, control, gain)
+    })
+}
+
+/// Calls `build` with the flat bed's dispersion relation at `params` and the gain `k ↦ factor`
+/// of the standard model's shear filter on `grid`: what [`step_estimate`] and
+/// [`spectral_control`] are built from.
+fn on_flat_bed<T>(
+    grid: &Grid,
+    params: &StandardParams,
+    build: impl FnOnce(&Dispersion, &dyn Fn(f64) -> f64) -> Result<T, Error>,
+) -> Result<T, Error> {
     let shear = shear_params(params)?;
     let dispersion = Dispersion::new(params.u_star, &shear, &params.saltation, params.rho_sand)?;
-    let filter = shear.filter;
-    let (dx, dy) = (grid.dx(), grid.dy());
-    SpectralControl::new(&dispersion, grid, params.scheme, control, |k| {
-        filter.factor(k, 0.0, dx, dy)
-    })
+    let (filter, dx, dy) = (shear.filter, grid.dx(), grid.dy());
+    build(&dispersion, &|k| filter.factor(k, 0.0, dx, dy))
 }
 
 /// The standard chain on `grid`: an [`Integrator`] (bubble → shear → saltation, then the

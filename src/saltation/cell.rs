@@ -51,11 +51,7 @@ pub(super) fn riccati(c0: f64, c1: f64, c2: f64, rho0: f64, t: f64) -> (f64, f64
     }
     // Roots of c2 ρ² − c1 ρ − c0: ρ+ ≥ 0 (stable) and ρ− ≤ 0; λ = c2 (ρ+ − ρ−).
     let lambda = (c1 * c1 + 4.0 * c0 * c2).sqrt();
-    let plus = if c1 >= 0.0 {
-        (c1 + lambda) / (2.0 * c2)
-    } else {
-        2.0 * c0 / (lambda - c1)
-    };
+    let plus = stable_root(c0, c1, c2, lambda);
     // y = ρ − ρ+ obeys y' = −c2 y (y + ρ+ − ρ−): y(ξ) = y0 e^{−λξ} / (1 + c2 y0 H(ξ)),
     // H = (1 − e^{−λξ})/λ, and ∫ y = ln(1 + c2 y0 H)/c2.
     let y0 = rho0 - plus;
@@ -64,6 +60,16 @@ pub(super) fn riccati(c0: f64, c1: f64, c2: f64, rho0: f64, t: f64) -> (f64, f64
     let end = plus + y0 * (-lambda * t).exp() / denom;
     let integral = plus * t + (c2 * y0 * h).ln_1p() / c2;
     (end.max(0.0), integral.max(0.0))
+}
+
+/// The root `ρ+ ≥ 0` of `c2 ρ² − c1 ρ − c0`, given `λ = sqrt(c1² + 4 c0 c2)`, in the form
+/// without cancellation for either sign of `c1`.
+fn stable_root(c0: f64, c1: f64, c2: f64, lambda: f64) -> f64 {
+    if c1 >= 0.0 {
+        (c1 + lambda) / (2.0 * c2)
+    } else {
+        2.0 * c0 / (lambda - c1)
+    }
 }
 
 /// `d/dλ (1 − e^{−λ t})/λ`, given `e = e^{−λ t}` and `h = (1 − e)/λ`; stable as `λ → 0`.
@@ -94,11 +100,7 @@ pub(super) fn riccati_d(c0: f64, c1: f64, c2: f64, rho0: f64, t: f64) -> [f64; 4
             rho0 / t + c1.abs() * rho0,
         );
     }
-    let plus = if c1 >= 0.0 {
-        (c1 + lambda) / (2.0 * c2)
-    } else {
-        2.0 * c0 / (lambda - c1)
-    };
+    let plus = stable_root(c0, c1, c2, lambda);
     let y0 = rho0 - plus;
     let h = one_minus_exp_over(lambda, t);
     let e = (-lambda * t).exp();

@@ -350,6 +350,14 @@ pub(crate) fn check_shape(
 
 /// Returns the first non-finite value of `a` as an error.
 pub(crate) fn check_finite(field: &'static str, a: &ArrayRef2<f64>) -> Result<(), Error> {
+    // One contiguous pass in the usual case; the index is looked for only when it fails.
+    let all_finite = match a.as_slice_memory_order() {
+        Some(s) => s.iter().all(|v| v.is_finite()),
+        None => a.iter().all(|v| v.is_finite()),
+    };
+    if all_finite {
+        return Ok(());
+    }
     match a.indexed_iter().find(|(_, v)| !v.is_finite()) {
         None => Ok(()),
         Some(((j, i), &value)) => Err(Error::NonFinite { field, j, i, value }),
