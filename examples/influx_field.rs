@@ -575,21 +575,8 @@ fn plot_height_vs_time(
         .label(["first dune", "second dune", "third dune"][k])
         .legend(move |(x, y)| Circle::new((x + 10, y), 3, colour.filled()));
     }
-    if let Some(f) = fit {
-        let t0 = samples.last().map_or(1.0, |s| s.t / YEAR) / 100.0;
-        let t1 = xr.end;
-        c.draw_series(LineSeries::new(
-            [t0, t1].map(|t| (t, f.intercept.exp() * t.powf(f.slope))),
-            ShapeStyle::from(&RED).stroke_width(2),
-        ))?
-        .label(format!("fit {:.2} m · t^{:.3}", f.intercept.exp(), f.slope))
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
-    }
-    c.configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .draw()?;
+    let t0 = samples.last().map_or(1.0, |s| s.t / YEAR) / 100.0;
+    draw_power_fit(&mut c, fit, t0, xr.end)?;
     root.present()?;
     Ok(())
 }
@@ -645,10 +632,23 @@ fn plot_spacing_vs_time(
     )?
     .label("first to second crest")
     .legend(|(x, y)| Circle::new((x + 10, y), 3, BLUE.filled()));
+    let t0 = samples.last().map_or(1.0, |s| s.t / YEAR) / 100.0;
+    draw_power_fit(&mut c, fit, t0, xr.end)?;
+    root.present()?;
+    Ok(())
+}
+
+/// Draws the power law `exp(intercept) · t^slope` of `fit` on a log–log chart from `t0` to
+/// `t1`, and the legend box.
+fn draw_power_fit<'a>(
+    c: &mut ChartContext<'a, BitMapBackend<'a>, Cartesian2d<LogCoord<f64>, LogCoord<f64>>>,
+    fit: Option<Fit>,
+    t0: f64,
+    t1: f64,
+) -> Result<(), Box<dyn StdError>> {
     if let Some(f) = fit {
-        let t0 = samples.last().map_or(1.0, |s| s.t / YEAR) / 100.0;
         c.draw_series(LineSeries::new(
-            [t0, xr.end].map(|t| (t, f.intercept.exp() * t.powf(f.slope))),
+            [t0, t1].map(|t| (t, f.intercept.exp() * t.powf(f.slope))),
             ShapeStyle::from(&RED).stroke_width(2),
         ))?
         .label(format!("fit {:.2} m · t^{:.3}", f.intercept.exp(), f.slope))
@@ -659,7 +659,6 @@ fn plot_spacing_vs_time(
         .background_style(WHITE.mix(0.8))
         .border_style(BLACK)
         .draw()?;
-    root.present()?;
     Ok(())
 }
 
