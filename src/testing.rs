@@ -20,9 +20,10 @@ use proptest::test_runner::TestCaseError;
 
 use crate::model::{Model, StepInfo};
 use crate::stepper::Stepper;
-use crate::surface::{BoundaryKind, Grid, State};
+use crate::surface::{BoundaryKind, Grid, RHO_SAND, State};
 
-/// Relative tolerance of the ledger assertions: `|ΔV − (V_in − V_out)| ≤ 1e-12 · V_total`.
+/// Relative tolerance of the ledger assertions: `|ΔV − (V_in − V_out)| ≤ 1e-12 · V`, with `V`
+/// the volume scale of [`ledger_error`].
 pub const LEDGER_TOLERANCE: f64 = 1e-12;
 
 /// Either boundary kind.
@@ -96,25 +97,45 @@ pub fn surface_with_fluxes(grid: Grid) -> impl Strategy<Value = State> {
     })
 }
 
-/// `|ΔV − (V_in − V_out)|` relative to the larger of the volumes before and after (and of the
-/// volumes moved), for a step that took the sand volume from `before` to `after`.
-pub fn ledger_error(before: f64, after: f64, info: &StepInfo) -> f64 {
+/// Volume (m³, at bulk density [`RHO_SAND`]) that the face fluxes now in `state` carry through
+/// all faces, interior ones included, in `dt`: the scale of the round-off that a flux-form
+/// update makes, even where no sand crosses an open edge and the sand volume is zero.
+pub fn volume_through_faces(state: &State, dt: f64) -> f64 {
+    let g = state.grid();
+    let mass = g.dy() * state.qx.iter().map(|q| q.abs()).sum::<f64>()
+        + g.dx() * state.qy.iter().map(|q| q.abs()).sum::<f64>();
+    mass * dt / RHO_SAND
+}
+
+/// `|ΔV − (V_in − V_out)|` relative to the largest of the volumes before and after, the volume
+/// through the open edges and the volume through all faces ([`volume_through_faces`] of the
+/// state after the step, i.e. of the fluxes last applied), for a step of `dt` that took the
+/// sand volume from `before` to `state.sand_volume()`.
+pub fn ledger_error(before: f64, state: &State, dt: f64, info: &StepInfo) -> f64 {
+    let after = state.sand_volume();
     let scale = before
         .abs()
         .max(after.abs())
         .max(info.ledger.volume_in + info.ledger.volume_out)
+        .max(volume_through_faces(state, dt))
         .max(f64::MIN_POSITIVE);
     ((after - before) - info.ledger.net()).abs() / scale
 }
 
-fn check(before: f64, after: f64, info: &StepInfo, what: &str) -> Result<(), TestCaseError> {
-    let err = ledger_error(before, after, info);
+fn check(
+    before: f64,
+    state: &State,
+    dt: f64,
+    info: &StepInfo,
+    what: &str,
+) -> Result<(), TestCaseError> {
+    let err = ledger_error(before, state, dt, info);
     if err <= LEDGER_TOLERANCE {
         Ok(())
     } else {
         Err(TestCaseError::fail(format!(
             "{what}: sand volume changed by {} m³ but the ledger says {} m³ (relative error {err:e})",
-            after - before,
+            state.sand_volume() - before,
             info.ledger.net()
         )))
     }
@@ -134,7 +155,7 @@ pub fn assert_ledger_exact(
     let info = model
         .step(state, dt)
         .map_err(|e| TestCaseError::fail(format!("{}: {e}", model.name())))?;
-    check(before, state.sand_volume(), &info, model.name())?;
+    check(before, state, dt, &info, model.name())?;
     state
         .validate()
         .map_err(|e| TestCaseError::fail(format!("{}: {e}", model.name())))?;
@@ -155,7 +176,7 @@ pub fn assert_stepper_ledger_exact(
     let info = stepper
         .step(state, dt)
         .map_err(|e| TestCaseError::fail(e.to_string()))?;
-    check(before, state.sand_volume(), &info, "stepper")?;
+    check(before, state, dt, &info, "stepper")?;
     state
         .validate()
         .map_err(|e| TestCaseError::fail(e.to_string()))?;

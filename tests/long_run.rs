@@ -54,7 +54,7 @@ fn a_hundred_thousand_steps_stay_finite_exact_and_below_the_angle_of_repose() {
     for n in 0..STEPS {
         let info = model.step(&mut state, dt).unwrap();
         let after = state.sand_volume();
-        let err = ledger_error(volume, after, &info);
+        let err = ledger_error(volume, &state, dt, &info);
         assert!(
             err <= LEDGER_TOLERANCE,
             "step {n}: ledger error {err:e} (ΔV = {}, net {})",

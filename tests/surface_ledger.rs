@@ -71,3 +71,32 @@ proptest! {
         prop_assert_eq!(info.ledger.volume_out, 0.0);
     }
 }
+
+/// The case proptest found in CI: no sand at all, a circulating flux in a periodic column.
+/// The limiter scales the faces to (almost) nothing, the clamp at the ground removes a
+/// round-off undershoot, and the volume changes by ≈ 6e-21 m³ — round-off of the ≈ 3e-5 m³
+/// carried through the faces, which is the scale the ledger is measured against, not the
+/// zero sand volume.
+#[test]
+fn empty_periodic_column_with_circulating_flux() {
+    let grid = Grid::new(
+        1,
+        2,
+        2.858432218978533,
+        0.6582455837169972,
+        BoundaryKind::Periodic,
+        BoundaryKind::Periodic,
+    )
+    .unwrap();
+    let mut state = dunefield::State::flat(&grid, 0.0).unwrap();
+    state.qy = ndarray::arr2(&[
+        [0.032409803867623106],
+        [0.030123494140756286],
+        [0.032409803867623106],
+    ]);
+    let mut exner = Exner::new(&grid, RHO_SAND).unwrap();
+    let info = assert_ledger_exact(&mut exner, &mut state, 1.0).unwrap();
+    assert_eq!(info.ledger.net(), 0.0);
+    assert!(state.h.iter().all(|&h| h >= 0.0));
+    assert!(state.sand_volume().abs() < 1e-18);
+}
