@@ -263,7 +263,14 @@ fn main() -> Result<(), Box<dyn StdError>> {
         .iter()
         .filter_map(|s| first_spacing(&s.dunes).map(|d| (s.t / YEAR, d)))
         .collect();
+    // The highest dune: free of the choice of "first" dune (the first crest downwind of the
+    // inlet is the hump at the end of the scour, see docs/reproduction.md).
+    let max_h: Vec<(f64, f64)> = late
+        .iter()
+        .filter_map(|s| highest(&s.dunes).map(|d| (s.t / YEAR, d.height)))
+        .collect();
     let h_fit = power_fit(&first_h);
+    let hmax_fit = power_fit(&max_h);
     let s_fit = power_fit(&spacing);
     let s1_fit = power_fit(&first_spacing);
     // Spacing rate b of d = sqrt(b t): least squares of d² = b t through the origin, m²/s.
@@ -296,7 +303,12 @@ fn main() -> Result<(), Box<dyn StdError>> {
     let bagnold = linear_fit(&inv)
         .and_then(|f| (f.slope > 0.0).then(|| (1.0 / f.slope, f.intercept / f.slope, f.r2)));
 
-    plot_height_vs_time(&args.out.join("height_vs_time.png"), &samples, h_fit, &args)?;
+    plot_height_vs_time(
+        &args.out.join("height_vs_time.png"),
+        &samples,
+        [h_fit, hmax_fit],
+        &args,
+    )?;
     plot_spacing_vs_time(
         &args.out.join("spacing_vs_time.png"),
         &samples,
@@ -314,15 +326,19 @@ fn main() -> Result<(), Box<dyn StdError>> {
     )?;
 
     println!("fits (from t = {:.3} yr on):", fit_from / YEAR);
-    match h_fit {
-        Some(f) => println!(
-            "  first dune height h = {:.3} m · (t/yr)^{:.3}  (R² {:.3}, {} samples; paper: exponent 0.5)",
-            f.intercept.exp(),
-            f.slope,
-            f.r2,
-            first_h.len()
-        ),
-        None => println!("  first dune height: too few samples"),
+    for (name, fit, n) in [
+        ("first dune", h_fit, first_h.len()),
+        ("highest dune", hmax_fit, max_h.len()),
+    ] {
+        match fit {
+            Some(f) => println!(
+                "  {name} height h = {:.3} m · (t/yr)^{:.3}  (R² {:.3}, {n} samples; paper: exponent 0.5)",
+                f.intercept.exp(),
+                f.slope,
+                f.r2,
+            ),
+            None => println!("  {name} height: too few samples"),
+        }
     }
     for (name, fit, b, n) in [
         ("mean spacing", s_fit, b_mean, spacing.len()),
@@ -362,7 +378,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
         None => println!("  Bagnold: too few velocities"),
     }
     if let Some(s) = samples.last() {
-        if let Some(d) = s.dunes.iter().max_by(|a, b| a.height.total_cmp(&b.height)) {
+        if let Some(d) = highest(&s.dunes) {
             println!(
                 "  at {:.2} yr: {} dunes, highest {:.2} m at x = {:.0} m, first {:.2} m at x = {:.0} m",
                 s.t / YEAR,
@@ -435,6 +451,10 @@ fn binned_medians(v: &[Velocity], bins: usize) -> Vec<(f64, f64)> {
             )
         })
         .collect()
+}
+
+fn highest(dunes: &[Dune]) -> Option<&Dune> {
+    dunes.iter().max_by(|a, b| a.height.total_cmp(&b.height))
 }
 
 fn mean_spacing(dunes: &[Dune]) -> Option<f64> {
@@ -534,10 +554,10 @@ fn log_range(v: impl Iterator<Item = f64>) -> std::ops::Range<f64> {
 fn plot_height_vs_time(
     path: &Path,
     samples: &[Sample],
-    fit: Option<Fit>,
+    [fit, max_fit]: [Option<Fit>; 2],
     args: &Args,
 ) -> Result<(), Box<dyn StdError>> {
-    let series: Vec<Vec<(f64, f64)>> = (0..3)
+    let mut series: Vec<Vec<(f64, f64)>> = (0..3)
         .map(|k| {
             samples
                 .iter()
@@ -545,16 +565,21 @@ fn plot_height_vs_time(
                 .collect()
         })
         .collect();
+    series.push(
+        samples
+            .iter()
+            .filter_map(|s| highest(&s.dunes).map(|d| (s.t / YEAR, d.height)))
+            .collect(),
+    );
     let root = BitMapBackend::new(path, (1000, 700)).into_drawing_area();
     root.fill(&WHITE)?;
-    let title = match fit {
-        Some(f) => format!(
-            "Height of the first dunes: fit h ∝ t^{:.3} (paper: t^0.5); {}",
-            f.slope,
-            setup(args)
-        ),
-        None => format!("Height of the first dunes; {}", setup(args)),
-    };
+    let exponent = |f: Option<Fit>| f.map_or("–".to_string(), |f| format!("{:.3}", f.slope));
+    let title = format!(
+        "Dune heights: first h ∝ t^{}, highest h ∝ t^{} (paper: t^0.5); {}",
+        exponent(fit),
+        exponent(max_fit),
+        setup(args)
+    );
     let xr = log_range(series.iter().flatten().map(|p| p.0));
     let yr = log_range(series.iter().flatten().map(|p| p.1));
     let mut c = ChartBuilder::on(&root)
@@ -567,16 +592,16 @@ fn plot_height_vs_time(
         .x_desc("t (years)")
         .y_desc("height (m)")
         .draw()?;
-    for (k, (pts, colour)) in series.iter().zip([BLACK, BLUE, GREEN]).enumerate() {
+    for (k, (pts, colour)) in series.iter().zip([BLACK, BLUE, GREEN, HIGHEST]).enumerate() {
         c.draw_series(
             pts.iter()
                 .map(|&p| Circle::new(p, 3, ShapeStyle::from(&colour).filled())),
         )?
-        .label(["first dune", "second dune", "third dune"][k])
+        .label(["first dune", "second dune", "third dune", "highest dune"][k])
         .legend(move |(x, y)| Circle::new((x + 10, y), 3, colour.filled()));
     }
     let t0 = samples.last().map_or(1.0, |s| s.t / YEAR) / 100.0;
-    draw_power_fit(&mut c, fit, t0, xr.end)?;
+    draw_power_fits(&mut c, &[(fit, RED), (max_fit, HIGHEST)], t0, xr.end)?;
     root.present()?;
     Ok(())
 }
@@ -633,26 +658,32 @@ fn plot_spacing_vs_time(
     .label("first to second crest")
     .legend(|(x, y)| Circle::new((x + 10, y), 3, BLUE.filled()));
     let t0 = samples.last().map_or(1.0, |s| s.t / YEAR) / 100.0;
-    draw_power_fit(&mut c, fit, t0, xr.end)?;
+    draw_power_fits(&mut c, &[(fit, RED)], t0, xr.end)?;
     root.present()?;
     Ok(())
 }
 
 /// Draws the power law `exp(intercept) · t^slope` of `fit` on a log–log chart from `t0` to
 /// `t1`, and the legend box.
-fn draw_power_fit<'a>(
+/// Colour of the highest dune and its fit in the height plot.
+const HIGHEST: RGBColor = RGBColor(230, 130, 0);
+
+/// Draws each fit `h = e^intercept · t^slope` from `t0` to `t1` in its colour, then the legend.
+fn draw_power_fits<'a>(
     c: &mut ChartContext<'a, BitMapBackend<'a>, Cartesian2d<LogCoord<f64>, LogCoord<f64>>>,
-    fit: Option<Fit>,
+    fits: &[(Option<Fit>, RGBColor)],
     t0: f64,
     t1: f64,
 ) -> Result<(), Box<dyn StdError>> {
-    if let Some(f) = fit {
-        c.draw_series(LineSeries::new(
-            [t0, t1].map(|t| (t, f.intercept.exp() * t.powf(f.slope))),
-            ShapeStyle::from(&RED).stroke_width(2),
-        ))?
-        .label(format!("fit {:.2} m · t^{:.3}", f.intercept.exp(), f.slope))
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
+    for &(fit, colour) in fits {
+        if let Some(f) = fit {
+            c.draw_series(LineSeries::new(
+                [t0, t1].map(|t| (t, f.intercept.exp() * t.powf(f.slope))),
+                ShapeStyle::from(&colour).stroke_width(2),
+            ))?
+            .label(format!("fit {:.2} m · t^{:.3}", f.intercept.exp(), f.slope))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour));
+        }
     }
     c.configure_series_labels()
         .position(SeriesLabelPosition::UpperLeft)
