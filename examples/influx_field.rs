@@ -33,7 +33,9 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use clap::Parser;
-use dunefield::analysis::{CrestFit, Dune, DuneParams, TrackParams, dunes_in_slice, track};
+use dunefield::analysis::{
+    CrestFit, Dune, DuneParams, TrackParams, bagnold_fit, dunes_in_slice, track,
+};
 use dunefield::saltation::saturated;
 use dunefield::standard::{StandardParams, standard_model};
 use dunefield::surface::{BoundaryKind, Grid};
@@ -294,14 +296,11 @@ fn main() -> Result<(), Box<dyn StdError>> {
         .collect();
     let sh_fit = linear_fit(&sh);
 
-    // Bagnold: 1/v = (h + C)/Φ, linear in h (v in m/yr, so Φ in m²/yr).
-    // The fit is of the medians of height bins (equal counts), not of the raw points: a crest
-    // that barely moved between the snapshots (a jitter of the sub-cell fit) has a huge 1/v and
-    // would dominate a raw least-squares fit.
+    // Bagnold: v = Φ/(h + C) (v in m/yr, so Φ in m²/yr), least squares in v
+    // (`analysis::bagnold_fit`) of the medians of height bins (equal counts), not of the raw
+    // points, so the jitter of single crests between the snapshots averages out.
     let medians = binned_medians(&velocities, 20);
-    let inv: Vec<(f64, f64)> = medians.iter().map(|&(h, v)| (h, 1.0 / v)).collect();
-    let bagnold = linear_fit(&inv)
-        .and_then(|f| (f.slope > 0.0).then(|| (1.0 / f.slope, f.intercept / f.slope, f.r2)));
+    let bagnold = bagnold_fit(&medians).map(|f| (f.phi, f.c, f.r2));
 
     plot_height_vs_time(
         &args.out.join("height_vs_time.png"),
@@ -367,7 +366,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
     }
     match bagnold {
         Some((phi, c, r2)) => println!(
-            "  Bagnold v = Φ/(h + C): Φ = {:.1} m²/yr ({:.3e} m²/s), C = {:.2} m (R² of 1/v {:.3}, {} bins of {} velocities; paper: Φ = 454.5, C = 0.45 at u* = 0.4; Φ = 833.3, C = 1.08 at 0.5)",
+            "  Bagnold v = Φ/(h + C): Φ = {:.1} m²/yr ({:.3e} m²/s), C = {:.2} m (R² {:.3}, {} bins of {} velocities; paper: Φ = 454.5, C = 0.45 at u* = 0.4; Φ = 833.3, C = 1.08 at 0.5)",
             phi,
             phi / YEAR,
             c,
@@ -397,7 +396,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
 /// Velocities of the crests tracked from `before` to `after` (taken at time `t`): a crest moves
 /// downwind by less than half the smallest spacing of `before` (or back by at most a quarter
 /// cell); a match whose height changed by more than 20 % is dropped, as is a non-positive
-/// velocity (1/v is fitted).
+/// velocity.
 fn tracked_velocities(
     before: &Sample,
     after: &[Dune],

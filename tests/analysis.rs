@@ -685,3 +685,77 @@ proptest! {
         prop_assert!(dunes.windows(2).all(|w| w[0].crest_x <= w[1].crest_x));
     }
 }
+
+mod bagnold {
+    use dunefield::analysis::bagnold_fit;
+
+    fn law(phi: f64, c: f64) -> Vec<(f64, f64)> {
+        (0..30)
+            .map(|k| {
+                let h = 0.6 + 0.9 * k as f64;
+                (h, phi / (h + c))
+            })
+            .collect()
+    }
+
+    /// Points exactly on the law give back its Φ and C, for C of either sign.
+    #[test]
+    fn recovers_the_law_it_was_given() {
+        for (phi, c) in [(454.5, 0.45), (833.3, 1.08), (200.0, -0.4), (1000.0, 12.0)] {
+            let fit = bagnold_fit(&law(phi, c)).unwrap();
+            assert!(
+                (fit.phi - phi).abs() <= 1e-6 * phi,
+                "Φ {} for {phi}",
+                fit.phi
+            );
+            assert!(
+                (fit.c - c).abs() <= 1e-6 * (1.0 + c.abs()),
+                "C {} for {c}",
+                fit.c
+            );
+            assert!(fit.r2 > 1.0 - 1e-12);
+        }
+    }
+
+    /// On scattered points the fit's residual in v is no larger than that of any (Φ, C) of a
+    /// dense grid around it (a direct check that it is the least-squares minimum).
+    #[test]
+    fn is_the_least_squares_minimum() {
+        let pts: Vec<(f64, f64)> = law(454.5, 0.45)
+            .iter()
+            .enumerate()
+            .map(|(k, &(h, v))| (h, v * (1.0 + 0.2 * ((k * 7919 % 13) as f64 / 13.0 - 0.5))))
+            .collect();
+        let s = |phi: f64, c: f64| -> f64 {
+            pts.iter().map(|&(h, v)| (v - phi / (h + c)).powi(2)).sum()
+        };
+        let fit = bagnold_fit(&pts).unwrap();
+        let best = s(fit.phi, fit.c);
+        for i in -50..=50 {
+            for j in -50..=50 {
+                let phi = fit.phi * (1.0 + 0.004 * i as f64);
+                let c = fit.c + 0.01 * j as f64;
+                if pts.iter().all(|p| p.0 + c > 0.0) {
+                    assert!(s(phi, c) >= best * (1.0 - 1e-9), "({phi}, {c}) fits better");
+                }
+            }
+        }
+    }
+
+    /// A crest that barely moved (v ≈ 0) does not wreck the fit, as it does a linear fit of 1/v.
+    #[test]
+    fn a_stalled_crest_does_not_dominate() {
+        let mut pts = law(454.5, 0.45);
+        pts.push((23.0, 1e-6));
+        let fit = bagnold_fit(&pts).unwrap();
+        assert!((fit.phi - 454.5).abs() < 0.05 * 454.5, "Φ {}", fit.phi);
+    }
+
+    #[test]
+    fn too_few_or_degenerate_points_give_no_fit() {
+        assert!(bagnold_fit(&[]).is_none());
+        assert!(bagnold_fit(&[(1.0, 2.0), (2.0, 1.0)]).is_none());
+        assert!(bagnold_fit(&[(2.0, 1.0), (2.0, 1.5), (2.0, 0.5)]).is_none());
+        assert!(bagnold_fit(&[(1.0, f64::NAN), (2.0, -1.0), (-1.0, 3.0), (4.0, 1.0)]).is_none());
+    }
+}
