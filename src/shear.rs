@@ -48,11 +48,16 @@
 //!    of an inlet-to-outlet ramp that varies across the wind, which is of order of the ramp's
 //!    slope `Δh / (nx dx)`.
 //! 3. Each end of the remaining profile `r` is continued with its value and its one-sided slope,
-//!    tapered to zero: `r_end + s·t` times `W(t / T)`, where `t` is the distance past the end,
-//!    `W(u) = 1 − 10u³ + 15u⁴ − 6u⁵` (`W(0) = 1`, `W' = W'' = 0` at both ends, 0 for `u ≥ 1`)
-//!    and the taper length `T` is one eighth of the domain length. The continuation is C¹ at
-//!    the joints (C² where the surface has no curvature there) and is zero over the middle of
-//!    the pad (`2T` ≤ a quarter of the pad). The continued surface does not depend on the
+//!    each tapered to zero: `r_end W(t / T) + s·t W(t / T_s)`, where `t` is the distance past
+//!    the end, `W(u) = 1 − 10u³ + 15u⁴ − 6u⁵` (`W(0) = 1`, `W' = W'' = 0` at both ends, 0 for
+//!    `u ≥ 1`), the value's taper length `T` is one eighth of the domain length and the slope's
+//!    `T_s` is [`SLOPE_TAPER_LENGTH`] (10 m; at least two cells, at most `T`). So beyond the
+//!    edge lies flat land at the edge's level, joined C¹ (C² where the surface has no curvature
+//!    there), and the continuation is zero over the middle of the pad (`2T` ≤ a quarter of the
+//!    pad). The slope is not continued over `T`: a 34° slip face at an influx inlet would then
+//!    stand at the foot of a phantom hill `0.27 tan 34° T` high (≈ 90 m on a 4 km profile),
+//!    which shelters the inlet and lets it pile up (`tests/shear_open.rs` compares the stress
+//!    with that of the profile preceded, or followed, by a real plateau). The continued surface does not depend on the
 //!    padding length, so neither does the stress, beyond the images of the domain one period
 //!    away: measured on a 400 m profile with a 4 m hill straddling the outlet, changing the
 //!    padding from 2× to 3×, 4× or 8× changes τ by ≈ 1e-4 τ0 (1e-5 τ0 on a 4 km profile). A
@@ -157,8 +162,8 @@ pub struct WengFourier {
     row: Vec<f64>,
     row_c: Vec<Complex64>,
     scratch: Vec<Complex64>,
-    /// Open x: per pad cell `p`, (distance past the outlet, its taper weight, distance before
-    /// the inlet, its taper weight), distances in cells.
+    /// Open x: per pad cell `p`, the weights of the outlet value, the outlet slope, the inlet
+    /// value and the inlet slope (slopes per cell) in the continued surface.
     x_taper: Vec<[f64; 4]>,
     /// Open y: per pad row `p`, the weights of rows `ny − 1`, `ny − 2`, `0`, `1` and of the
     /// lateral mean row.
@@ -179,6 +184,16 @@ impl fmt::Debug for WengFourier {
 
 /// Taper length of the continuation into the pad, as a fraction of the domain length.
 const TAPER_FRACTION: f64 = 0.125;
+
+/// Taper length (m) of the *slope* part of the continuation along an open x axis: the edge
+/// slope is continued only this far (at least two cells, at most the value's taper), so a
+/// steep edge is joined C¹ without a hill or hollow in the pad (module docs, step 3).
+pub const SLOPE_TAPER_LENGTH: f64 = 10.0;
+
+/// [`SLOPE_TAPER_LENGTH`] in cells of `dx`, between two cells and `value_taper` cells.
+fn slope_taper_cells(dx: f64, value_taper: f64) -> f64 {
+    (SLOPE_TAPER_LENGTH / dx).max(2.0).min(value_taper)
+}
 
 /// Forward and inverse complex plans along y.
 type YPlans = (Arc<dyn Fft<f64>>, Arc<dyn Fft<f64>>);
@@ -304,12 +319,18 @@ impl WengFourier {
         // Continuation weights of the open axes (taper length: an eighth of the domain, in cells).
         let x_taper = if open_x {
             let t = nx as f64 * TAPER_FRACTION;
+            let ts = slope_taper_cells(grid.dx(), t);
             let pad = nxp - nx;
             (0..pad)
                 .map(|p| {
                     let q_out = (p + 1) as f64;
                     let q_in = (pad - p) as f64;
-                    [q_out, taper(q_out / t), q_in, taper(q_in / t)]
+                    [
+                        taper(q_out / t),
+                        q_out * taper(q_out / ts),
+                        taper(q_in / t),
+                        -q_in * taper(q_in / ts),
+                    ]
                 })
                 .collect()
         } else {
@@ -472,7 +493,7 @@ impl WengFourier {
                     (self.row[0], 0.0, self.row[0], 0.0)
                 };
                 for (r, w) in self.row[nx..].iter_mut().zip(&self.x_taper) {
-                    *r = (r_out + s_out * w[0]) * w[1] + (r_in - s_in * w[2]) * w[3];
+                    *r = r_out * w[0] + s_out * w[1] + r_in * w[2] + s_in * w[3];
                 }
             }
             self.r2c

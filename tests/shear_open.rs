@@ -116,3 +116,54 @@ fn transform_lengths_are_padded_fast_lengths_only_on_open_axes() {
     let s = WengFourier::new(&Grid::new(7, 1, 1.0, 1.0, Open, Open).unwrap(), p).unwrap();
     assert_eq!(s.transform_shape(), (1, 16)); // a profile is never padded laterally
 }
+
+/// What lies beyond an open edge is flat land at the edge's level, not a continuation of the
+/// edge's slope. At the inlet: a profile that starts on the 34° lee of a 10 m dune whose crest is
+/// just upwind of the domain (an influx inlet that has built a pile) must see, downwind of the
+/// slip face, the stress of the same profile preceded by a plateau at the crest's height on a
+/// longer domain. At the outlet: a profile that ends on the 10° windward side of a dune leaving
+/// the domain, against the same profile followed by a plateau. Continuing the edge slope over
+/// the long taper (an eighth of the domain) built a phantom hill, ≈ 0.27 · tan 34° · 500 m ≈ 90 m
+/// high on this 4 km profile: the stress was off by 0.52 τ0 (inlet) and 0.29 τ0 (outlet); with
+/// the slope continued over `SLOPE_TAPER_LENGTH` only, by 0.0012 τ0 and 0.0073 τ0.
+#[test]
+fn a_slope_at_an_edge_does_not_build_a_hill_beyond_it() {
+    let (n, plateau) = (4000usize, 1000usize);
+    let p = ShearParams::default();
+    let grid = Grid::new(n, 1, 1.0, 1.0, Open, Open).unwrap();
+    let long = Grid::new(n + plateau, 1, 1.0, 1.0, Open, Open).unwrap();
+    let lee = 34f64.to_radians().tan();
+    let stoss = 10f64.to_radians().tan();
+    let inlet = |i: usize| (10.0 - lee * (i as f64 + 0.5)).max(0.0);
+    let outlet = |i: usize| (10.0 - stoss * ((n - i) as f64 - 0.5)).max(0.0);
+    // Inlet: compare 50–400 m (downwind of the slip face's foot at 15 m).
+    let (a, _) = tau(&grid, p, &Array2::from_shape_fn((1, n), |(_, i)| inlet(i)));
+    let hl = Array2::from_shape_fn((1, n + plateau), |(_, i)| {
+        if i < plateau {
+            10.0
+        } else {
+            inlet(i - plateau)
+        }
+    });
+    let (b, _) = tau(&long, p, &hl);
+    let worst_in = (50..400)
+        .map(|i| (a[[0, i]] - b[[0, i + plateau]]).abs())
+        .fold(0.0, f64::max);
+    // Outlet: compare from 400 m to 20 m before it (the last cells see the kink of the
+    // reference, where its slope meets the plateau).
+    let (a, _) = tau(&grid, p, &Array2::from_shape_fn((1, n), |(_, i)| outlet(i)));
+    let hl = Array2::from_shape_fn(
+        (1, n + plateau),
+        |(_, i)| {
+            if i < n { outlet(i) } else { 10.0 }
+        },
+    );
+    let (b, _) = tau(&long, p, &hl);
+    let worst_out = (n - 400..n - 20)
+        .map(|i| (a[[0, i]] - b[[0, i]]).abs())
+        .fold(0.0, f64::max);
+    assert!(
+        worst_in < 0.01 && worst_out < 0.02,
+        "stress off by {worst_in:.4} τ0 (inlet), {worst_out:.4} τ0 (outlet)"
+    );
+}
