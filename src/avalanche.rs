@@ -12,7 +12,7 @@
 //! (R the height of the rolling layer) and relaxes it to its steady state at every step: the
 //! steady state has `R = 0` and `|∇h| ≤ tan θ` wherever sand lies, with the sand that was
 //! above the angle moved downhill. [`Bouchaud::relax`] computes that state directly, by local
-//! toppling (below), instead of integrating the transient.
+//! toppling in synchronous rounds (below), instead of integrating the transient.
 //!
 //! # The slope measure
 //!
@@ -49,37 +49,63 @@
 //! what lands on it: the rest rolls on down the face (the rolling layer `R` of the model, which
 //! deposits only where the surface is below the angle). So the toppling cell relaxes against
 //! such a receiver raised by at most its room, not by all that lands; the receiver then
-//! topples the surplus further down. Excess at the top of a slip face already at the angle is
-//! thereby carried down the face instead of coming back as a halving topple at every step of
-//! its way. Where the rolling sand comes to rest (a receiver draining onto cells below the
-//! angle) the plain rule applies, which keeps the flanks of a pile exactly at the angle.
+//! topples the surplus further down in the next round. Excess at the top of a slip face already
+//! at the angle is thereby carried down the face, one cell per round, instead of coming back as
+//! a halving topple at every step of its way. Where the rolling sand comes to rest (a receiver
+//! draining onto cells below the angle) the plain rule applies, which keeps the flanks of a
+//! pile exactly at the angle.
 //!
 //! *Split.* The x/y shares of a topple are those of the drops the move *leaves* (found by a
-//! few fixed-point rounds from the present drops): a side drop that the move itself removes —
-//! typically a neighbour of the same row pair that has just toppled — sends nothing sideways.
+//! few fixed-point rounds from the present drops): a side drop that the move itself removes
+//! sends nothing sideways.
 //!
-//! A topple can steepen only the cell's four neighbours, so only those are re-examined: the
-//! work follows the avalanche. One sweep over the grid finds the unstable cells; the work after
-//! that is proportional to the topples; one more sweep checks the result (only if anything
-//! moved). An *iteration* is one pass: a descent through the heights over the cells queued
-//! for it, highest first, so a cell is toppled after the cells above it have passed it their
-//! sand, and sand toppled onto lower cells is carried on within the same pass (a cell
-//! steepened above the current height waits for the next pass). The queue is a binary heap
-//! with its capacity made in [`Bouchaud::new`].
+//! # Rounds: independent of the order of the cells
 //!
-//! *Cost.* On a slip face already at the angle, excess sand at the brink rolls down to the
-//! foot, where it comes to rest (and, within a few cells of the foot, diffuses by the plain
-//! rule). On a profile that is a handful of passes; on an oblique 2-D face the sand still
-//! arrives at most cells in many small parcels over many passes (the per-step case of the
-//! `avalanche` bench at 512×128 takes ≈ 480 000 topples in ≈ 90 passes), see `RelaxInfo`.
+//! An *iteration* is one synchronous (Jacobi) round over the cells listed as over-steep:
+//!
+//! 1. *Plan.* Every listed cell computes its move, as above, from the same surface `h` (nothing
+//!    is written while planning).
+//! 2. *Limit.* A receiver fed by several givers in the round would rise by the sum of their
+//!    moves, each of which was planned as if alone. If that sum would lift it above the lowest
+//!    of its givers' planned heights `hg − (all g gives)`, every move into it is scaled by
+//!    `(min_g (hg − gives_g) − h_r) / inflow`, so it ends no higher than any of them (a single
+//!    giver already keeps it below itself). A giver whose moves are scaled ends higher than it
+//!    planned and tries again in the next round.
+//! 3. *Apply.* Each changed cell takes its new height from its own (scaled) outflows and its
+//!    neighbours' (scaled) inflows: `h' = (h − ((o_W + o_E) + (o_S + o_N))) + ((i_W + i_E) +
+//!    (i_S + i_N))`, the same number leaving the giver and reaching the receiver.
+//!
+//! The result of a round is a function of `h` alone, not of the order in which the cells are
+//! listed or visited; and since the sums pair W with E and S with N, a surface mirrored in x or
+//! y gives the mirrored result bit for bit, and a surface of identical rows keeps identical rows
+//! (the same arithmetic in every row). An index-ordered relaxation does not have this: of a
+//! straight slip face the first row topples first and the others then see a lateral drop into
+//! it and send sand sideways.
+//!
+//! A move changes only the giver and its receivers, whose four neighbours' slopes are the only
+//! ones it can change; so after a round only those cells are examined for the next one (a
+//! worklist with a flag per cell, made in [`Bouchaud::new`]): the work follows the avalanche.
+//! One sweep over the grid finds the unstable cells; one more sweep checks the result and
+//! gives the exact largest slope (only if anything moved).
+//!
+//! *End state.* It is that of any topple-to-the-angle scheme: every cell holding sand has
+//! `|∇h| ≤ tan θ + tolerance`, and a drop between two cells is only decreased by a topple of
+//! its upper cell that leaves it at `tan θr` (up to the Newton stop, `tan θr · tolerance / 4`),
+//! or by its lower cell receiving. On a pile whose flank cells each have one uphill giver (a
+//! profile) the drops on the flanks therefore end in `[tan θr · dx − tol, (tan θ + tol) · dx]`,
+//! and the peak lies between the peaks of the steepest piles of the same volume with those
+//! drops (`tests/avalanche.rs`, which derives the bounds).
+//!
+//! *Cost.* A parcel rolling down a face at the angle moves one cell per round; the number of
+//! rounds follows the length of the longest face, not a diffusion time. A parcel landing on a
+//! cell that passes its own parcel on in the same round finds a hole there and fills it by the
+//! plain rule, so on a profile a thin layer at the brink costs up to two topples per cell a
+//! parcel crosses (`tests/avalanche_cost.rs`). See `RelaxInfo` and `docs/performance.md`.
 //!
 //! # Source
 //! J.-P. Bouchaud, M. E. Cates, J. Ravi Prakash, S. F. Edwards, "A model for the dynamics of
 //! sandpile surfaces", J. Phys. I France 4 (1994) 1383; as used by V. Schwämmle &
 //! H. J. Herrmann, "Modelling transverse dunes", Earth Surf. Process. Landforms (2004).
-
-use std::cmp::Ordering;
-use std::collections::BinaryHeap;
 
 use ndarray::ArrayRef2;
 
@@ -107,7 +133,8 @@ pub struct AvalancheParams {
     /// `|∇h|` exceeds `tan θ + tolerance`, so after [`Bouchaud::relax`] every cell holding sand
     /// has `|∇h| ≤ tan θ + tolerance`. Default `1e-4` (0.003° at 34°).
     pub tolerance: f64,
-    /// Most iterations (passes over the unstable cells) per call, ≥ 1. Default 100 000.
+    /// Most iterations (synchronous rounds over the unstable cells) per call, ≥ 1. Default
+    /// 100 000.
     pub max_iterations: usize,
 }
 
@@ -157,7 +184,7 @@ impl AvalancheParams {
 /// What one call of [`Bouchaud::relax`] did.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct RelaxInfo {
-    /// Passes over the list of unstable cells (0 if the surface was already stable).
+    /// Synchronous rounds over the list of unstable cells (0 if the surface was already stable).
     pub iterations: usize,
     /// Topples done (each moves sand from one cell to its downhill neighbours): the work.
     pub topples: usize,
@@ -177,9 +204,12 @@ pub struct RelaxInfo {
 /// * **Units**: heights in m; slopes dimensionless; angles in degrees.
 /// * **Boundaries**: periodic axes wrap; an open edge is a zero-gradient ghost, so no sand
 ///   crosses it (DESIGN §2.6) and the ledger of a step is always zero.
-/// * **Limits**: converges (every topple lowers the potential energy `Σ h²`); returns
-///   [`Error::NotConverged`] after [`AvalancheParams::max_iterations`] passes, with `h`
-///   restored. Allocation-free after [`Bouchaud::new`].
+/// * **Limits**: every move takes sand from a cell to a lower neighbour without raising it
+///   above the giver (with the scaling of several givers into one receiver); returns
+///   [`Error::NotConverged`] after
+///   [`AvalancheParams::max_iterations`] rounds, with `h` restored. The result does not depend
+///   on the order in which cells are visited (mirror images relax to mirror images, identical
+///   rows stay identical). Allocation-free after [`Bouchaud::new`].
 /// * **Source**: Bouchaud, Cates, Ravi Prakash & Edwards (1994); Schwämmle & Herrmann (2004).
 ///
 /// ```
@@ -206,15 +236,23 @@ pub struct Bouchaud {
     tan_repose: f64,
     /// `tan θr`, the slope a toppling cell relaxes to.
     tan_relaxed: f64,
-    /// Cells to examine in this pass, highest first.
-    current: BinaryHeap<Queued>,
-    /// Height of the cell being toppled (−∞ outside a pass): a cell queued below it joins
-    /// this pass, one at or above it the next.
-    level: f64,
-    /// Cells to examine in the next pass.
+    /// Cells to plan in this round (over-steep and holding sand).
+    active: Vec<usize>,
+    /// Cells to plan in the next round.
     next: Vec<usize>,
     /// `true` while a cell is in `next`.
-    queued: Vec<bool>,
+    listed: Vec<bool>,
+    /// Planned outflow of each cell of this round to its neighbour slots `[W, E, S, N]` (m),
+    /// before the scaling of its receivers.
+    out: Vec<[f64; 4]>,
+    /// A giver's planned height after its move (all its outflows, none of its inflows).
+    lowered: Vec<f64>,
+    /// The factor on every inflow of a receiver in this round (1 unless several givers would
+    /// raise it above one of them).
+    scale: Vec<f64>,
+    /// Cells whose height this round changes (givers and receivers), and their flags.
+    touched: Vec<usize>,
+    is_touched: Vec<bool>,
     /// Cells changed in this call, and their heights before it (to restore on failure).
     changed: Vec<usize>,
     saved: Vec<f64>,
@@ -222,27 +260,6 @@ pub struct Bouchaud {
     /// Contiguous copies for inputs that are not in standard layout.
     h_buf: Vec<f64>,
     ground_buf: Vec<f64>,
-}
-
-/// A queued cell: its height when queued (m) and flat index; ordered by height, then index.
-#[derive(Debug, Clone, Copy)]
-struct Queued(f64, usize);
-
-impl PartialEq for Queued {
-    fn eq(&self, other: &Self) -> bool {
-        self.cmp(other) == Ordering::Equal
-    }
-}
-impl Eq for Queued {}
-impl PartialOrd for Queued {
-    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
-        Some(self.cmp(other))
-    }
-}
-impl Ord for Queued {
-    fn cmp(&self, other: &Self) -> Ordering {
-        self.0.total_cmp(&other.0).then(other.1.cmp(&self.1))
-    }
 }
 
 /// A neighbour slot: `None` is the cell itself (an open edge's ghost, or a periodic axis of one
@@ -262,10 +279,14 @@ impl Bouchaud {
             params,
             tan_repose: params.repose_angle_deg.to_radians().tan(),
             tan_relaxed: params.relaxed_angle_deg.to_radians().tan(),
-            current: BinaryHeap::with_capacity(n),
-            level: f64::NEG_INFINITY,
+            active: Vec::with_capacity(n),
             next: Vec::with_capacity(n),
-            queued: vec![false; n],
+            listed: vec![false; n],
+            out: vec![[0.0; 4]; n],
+            lowered: vec![0.0; n],
+            scale: vec![1.0; n],
+            touched: Vec::with_capacity(n),
+            is_touched: vec![false; n],
             changed: Vec::with_capacity(n),
             saved: vec![0.0; n],
             is_changed: vec![false; n],
@@ -315,7 +336,7 @@ impl Bouchaud {
     /// # Errors
     /// [`Error::ShapeMismatch`] if a shape is not `(ny, nx)`; [`Error::NonFinite`] for a NaN or
     /// infinite height; [`Error::SandBelowGround`] where `h < ground`;
-    /// [`Error::NotConverged`] after `max_iterations` passes. On any error `h` is unchanged.
+    /// [`Error::NotConverged`] after `max_iterations` rounds. On any error `h` is unchanged.
     pub fn relax(
         &mut self,
         h: &mut ArrayRef2<f64>,
@@ -406,16 +427,21 @@ impl Bouchaud {
         (ax * ax + ay * ay).sqrt()
     }
 
-    /// Marks `k` for the next pass.
+    /// Lists `k` for the next round if it holds sand and is steeper than `threshold`.
     #[inline]
-    fn enqueue(&mut self, h: &[f64], k: usize) {
-        if !self.queued[k] {
-            self.queued[k] = true;
-            if h[k] < self.level {
-                self.current.push(Queued(h[k], k));
-            } else {
-                self.next.push(k);
-            }
+    fn list(&mut self, h: &[f64], g: &[f64], k: usize, threshold: f64) {
+        if !self.listed[k] && h[k] > g[k] && self.slope(h, k) > threshold {
+            self.listed[k] = true;
+            self.next.push(k);
+        }
+    }
+
+    /// Marks `k` as changing in this round.
+    #[inline]
+    fn touch(&mut self, k: usize) {
+        if !self.is_touched[k] {
+            self.is_touched[k] = true;
+            self.touched.push(k);
         }
     }
 
@@ -427,6 +453,47 @@ impl Bouchaud {
             self.saved[k] = h[k];
             self.changed.push(k);
         }
+    }
+
+    /// The planned inflow of `k` from its neighbours' moves (before scaling) and the lowest
+    /// planned height of the givers among them (∞ if none). The sum pairs W with E and S with
+    /// N, so it does not depend on the orientation of the axes.
+    #[inline]
+    fn inflow(&self, k: usize) -> (f64, f64) {
+        let nb = self.neighbours(k);
+        let mut lowest = f64::INFINITY;
+        // The slot of a neighbour that points back to k: W ↔ E, S ↔ N.
+        let mut received = |s: usize| match nb[s] {
+            Some(m) if self.out[m][s ^ 1] > 0.0 => {
+                lowest = lowest.min(self.lowered[m]);
+                self.out[m][s ^ 1]
+            }
+            _ => 0.0,
+        };
+        let (w, e, so, n) = (received(0), received(1), received(2), received(3));
+        ((w + e) + (so + n), lowest)
+    }
+
+    /// The height of `k` after this round's moves: its own planned outflows and the inflows
+    /// from its neighbours, every move into a receiver `r` multiplied by `scale[r]`. Each move
+    /// is the same number on the giver's side and the receiver's, so volume is conserved to
+    /// round-off; the sums pair W with E and S with N, so mirror images give mirror images.
+    #[inline]
+    fn settled(&self, h: &[f64], g: &[f64], k: usize) -> f64 {
+        let nb = self.neighbours(k);
+        let own = &self.out[k];
+        let given = |s: usize| match nb[s] {
+            Some(r) if own[s] > 0.0 => own[s] * self.scale[r],
+            _ => 0.0,
+        };
+        let received = |s: usize| match nb[s] {
+            Some(m) if self.out[m][s ^ 1] > 0.0 => self.out[m][s ^ 1] * self.scale[k],
+            _ => 0.0,
+        };
+        let out = (given(0) + given(1)) + (given(2) + given(3));
+        let gained = (received(0) + received(1)) + (received(2) + received(3));
+        // An emptied giver may land an ulp below the ground: the ground bounds it.
+        ((h[k] - out) + gained).max(g[k])
     }
 
     fn relax_slices(&mut self, h: &mut [f64], g: &[f64]) -> Result<RelaxInfo, Error> {
@@ -463,8 +530,9 @@ impl Bouchaud {
             if hk > gk {
                 let s = self.slope(h, k);
                 max_slope = max_slope.max(s);
-                if s > threshold {
-                    self.enqueue(h, k);
+                if s > threshold && !self.listed[k] {
+                    self.listed[k] = true;
+                    self.next.push(k);
                 }
             }
         }
@@ -487,23 +555,63 @@ impl Bouchaud {
                     });
                 }
                 info.iterations += 1;
-                // One pass: a descent through the heights, highest cell first, so a cell is
-                // toppled after the cells above it have passed their sand to it, and sand
-                // rolls on down a face within the pass. Cells steepened above the current
-                // height wait for the next pass.
-                for idx in 0..self.next.len() {
-                    let k = self.next[idx];
-                    self.current.push(Queued(h[k], k));
+                // One round. Plan: every over-steep cell's move from the same iterate.
+                std::mem::swap(&mut self.active, &mut self.next);
+                for idx in 0..self.active.len() {
+                    let k = self.active[idx];
+                    self.listed[k] = false;
                 }
-                self.next.clear();
-                while let Some(Queued(_, k)) = self.current.pop() {
-                    self.queued[k] = false;
-                    self.level = h[k];
-                    if self.topple(h, g, k, threshold) {
+                for idx in 0..self.active.len() {
+                    let k = self.active[idx];
+                    if let Some(flows) = self.plan(h, g, k, threshold) {
                         info.topples += 1;
+                        self.out[k] = flows;
+                        self.lowered[k] = h[k] - ((flows[0] + flows[1]) + (flows[2] + flows[3]));
+                        self.touch(k);
+                        let nb = self.neighbours(k);
+                        for s in 0..4 {
+                            if flows[s] > 0.0
+                                && let Some(r) = nb[s]
+                            {
+                                self.touch(r);
+                            }
+                        }
                     }
                 }
-                self.level = f64::NEG_INFINITY;
+                self.active.clear();
+                // Several givers into one receiver: scale its inflows so that it does not
+                // rise above the lowest of them (each plan alone keeps it below its giver).
+                for idx in 0..self.touched.len() {
+                    let k = self.touched[idx];
+                    let (inflow, lowest) = self.inflow(k);
+                    self.scale[k] = if inflow <= 0.0 || h[k] + inflow <= lowest {
+                        1.0
+                    } else {
+                        ((lowest - h[k]) / inflow).clamp(0.0, 1.0)
+                    };
+                }
+                // Apply all moves together (each cell's new height depends only on the plans).
+                for idx in 0..self.touched.len() {
+                    let k = self.touched[idx];
+                    let new = self.settled(h, g, k);
+                    self.remember(h, k);
+                    h[k] = new;
+                }
+                for idx in 0..self.touched.len() {
+                    let k = self.touched[idx];
+                    self.is_touched[k] = false;
+                    self.out[k] = [0.0; 4];
+                    self.scale[k] = 1.0;
+                }
+                // Only the changed cells and their neighbours can have become steeper.
+                for idx in 0..self.touched.len() {
+                    let k = self.touched[idx];
+                    self.list(h, g, k, threshold);
+                    for m in self.neighbours(k).into_iter().flatten() {
+                        self.list(h, g, m, threshold);
+                    }
+                }
+                self.touched.clear();
             }
             if self.changed.is_empty() {
                 break;
@@ -514,8 +622,9 @@ impl Bouchaud {
                 if h[k] > g[k] {
                     let s = self.slope(h, k);
                     info.max_slope = info.max_slope.max(s);
-                    if s > threshold {
-                        self.enqueue(h, k);
+                    if s > threshold && !self.listed[k] {
+                        self.listed[k] = true;
+                        self.next.push(k);
                     }
                 }
             }
@@ -540,14 +649,9 @@ impl Bouchaud {
         }
         self.changed.clear();
         for &k in &self.next {
-            self.queued[k] = false;
-        }
-        for &Queued(_, k) in self.current.iter() {
-            self.queued[k] = false;
+            self.listed[k] = false;
         }
         self.next.clear();
-        self.current.clear();
-        self.level = f64::NEG_INFINITY;
     }
 
     /// The room of receiver `m` for the lookahead of [`Self::topple`]: the rise that brings
@@ -631,12 +735,15 @@ impl Bouchaud {
         ((-qb + disc.sqrt()) / (2.0 * qa)).max(0.0)
     }
 
-    /// Topples cell `k` if it holds sand and is steeper than `threshold`; returns whether it did.
-    fn topple(&mut self, h: &mut [f64], g: &[f64], k: usize, threshold: f64) -> bool {
+    /// The move of cell `k` if it holds sand and is steeper than `threshold`: the volume (m of
+    /// height) it gives to each neighbour slot `[W, E, S, N]`, computed from `h` alone. Each
+    /// receiver appears in one slot only (a periodic axis of two cells has the same neighbour
+    /// on both sides: its first slot).
+    fn plan(&self, h: &[f64], g: &[f64], k: usize, threshold: f64) -> Option<[f64; 4]> {
         let c = h[k];
         let sand = c - g[k];
         if sand <= 0.0 {
-            return false;
+            return None;
         }
         let nb = self.neighbours(k);
         let height = |m: Nbr| m.map_or(c, |m| h[m]);
@@ -662,7 +769,7 @@ impl Bouchaud {
         let (sx, sy) = (drop_x / dx, drop_y / dy);
         let slope = (sx * sx + sy * sy).sqrt();
         if slope <= threshold {
-            return false;
+            return None;
         }
         // Share of each neighbour slot within its axis (ties halve), and the room of each
         // receiver that is at the angle (and drains onto cells at the angle): sand landing on
@@ -778,40 +885,31 @@ impl Bouchaud {
         }
         let fy = 1.0 - fx;
         if delta <= 0.0 {
-            return false;
+            return None;
         }
-        // Apply: lower c (to the ground exactly if all its sand goes), then hand the actual
-        // lowering to the receivers so that the volume is conserved to round-off.
-        self.remember(h, k);
-        let new_c = if delta >= sand { g[k] } else { c - delta };
-        h[k] = new_c;
-        let moved = c - new_c;
+        // All the sand if the move takes it all (the giver then settles on the ground).
+        let moved = delta.min(sand);
         let to_x = if fy == 0.0 { moved } else { fx * moved };
         let to_y = moved - to_x;
-        for (r1, r2, amount) in [(x1, x2, to_x), (y1, y2, to_y)] {
+        let mut flows = [0.0; 4];
+        for (s0, r1, r2, amount) in [(0, x1, x2, to_x), (2, y1, y2, to_y)] {
+            if amount <= 0.0 {
+                continue;
+            }
+            // The slot of a receiver: s0 if it is the first neighbour of the axis, else s0 + 1.
+            let slot = |r: usize| if nb[s0] == Some(r) { s0 } else { s0 + 1 };
             if let Some(r1) = r1 {
-                self.remember(h, r1);
                 match r2 {
                     Some(r2) => {
-                        self.remember(h, r2);
                         let half = 0.5 * amount;
-                        h[r1] += half;
-                        h[r2] += amount - half;
+                        flows[slot(r1)] = half;
+                        flows[slot(r2)] = amount - half;
                     }
-                    None => h[r1] += amount,
+                    None => flows[slot(r1)] = amount,
                 }
             }
         }
-        // Only the neighbours (and c itself, if it could not finish) can have become steeper.
-        for m in nb.into_iter().flatten() {
-            self.enqueue(h, m);
-        }
-        if self.slope(h, k) > threshold && h[k] > g[k] && !self.queued[k] {
-            // Not finished (a receiver capped it): again in the next pass.
-            self.queued[k] = true;
-            self.next.push(k);
-        }
-        true
+        Some(flows)
     }
 }
 

@@ -212,8 +212,89 @@ fn a_column_in_2d_collapses_into_a_bounded_pile() {
     let peak = h.iter().cloned().fold(0.0, f64::max);
     let upper = steepest_peak(10.0, tan_deg(34.0) + params.tolerance, &dists);
     assert!(peak <= upper + 1e-9, "peak {peak} > {upper}");
-    // The sand spread in both directions (the pile is not a ridge along x only).
-    assert!(h[[17, 20]] > 0.0 && h[[20, 17]] > 0.0);
+    // The sand spread in both directions (the pile is not a ridge along x only): two cells out
+    // along each axis (a cone of 10 m³ at 34° has radius (3V/(π tan θ))^(1/3) = 2.4 m).
+    assert!(h[[18, 20]] > 0.0 && h[[20, 18]] > 0.0);
+    // And it is exactly mirror-symmetric about both axes through the column (the relaxation
+    // does not depend on the order in which the cells are visited).
+    for j in 0..41 {
+        for i in 0..41 {
+            assert_eq!(h[[j, i]], h[[40 - j, i]], "y mirror at ({j}, {i})");
+            assert_eq!(h[[j, i]], h[[j, 40 - i]], "x mirror at ({j}, {i})");
+        }
+    }
+}
+
+/// A straight slip face at 50°, 3 m high, uniform in y: the relaxed surface is uniform in y
+/// bit for bit, on periodic and open y (the moves of a round are planned from one iterate and
+/// applied together, with the same arithmetic in every row; the earlier index-ordered toppling
+/// left such a face non-uniform by 1.4e-4 m). On a periodic y axis the relaxation also
+/// commutes with a shift by one row of a surface that is not uniform in y.
+#[test]
+fn the_relaxation_does_not_depend_on_the_order_of_the_rows() {
+    let face = |i: usize| 1.0 + (3.0 - (i as f64 - 20.0) * tan_deg(50.0)).clamp(0.0, 3.0);
+    for by in [Periodic, Open] {
+        let grid = Grid::new(48, 9, 1.0, 1.0, Open, by).unwrap();
+        let ground = Array2::zeros(grid.shape());
+        let mut h = Array2::from_shape_fn(grid.shape(), |(_, i)| face(i));
+        let info = Bouchaud::new(&grid, AvalancheParams::default())
+            .unwrap()
+            .relax(&mut h, &ground)
+            .unwrap();
+        assert!(info.topples > 0);
+        assert!(info.max_slope <= tan_deg(34.0) + 1e-4);
+        for j in 1..grid.ny() {
+            assert_eq!(h.row(j), h.row(0), "{by:?}: row {j}");
+        }
+    }
+    // Shift by one row: a face whose foot sways with y, relaxed, then shifted, equals the
+    // shifted face relaxed.
+    let grid = Grid::new(48, 9, 1.0, 1.0, Open, Periodic).unwrap();
+    let ground = Array2::zeros(grid.shape());
+    let sway = |j: usize, i: usize| {
+        let x0 = 20.0 + 2.0 * (2.0 * std::f64::consts::PI * j as f64 / 9.0).sin();
+        1.0 + (3.0 - (i as f64 - x0) * tan_deg(50.0)).clamp(0.0, 3.0)
+    };
+    let mut av = Bouchaud::new(&grid, AvalancheParams::default()).unwrap();
+    let mut a = Array2::from_shape_fn(grid.shape(), |(j, i)| sway(j, i));
+    let mut b = Array2::from_shape_fn(grid.shape(), |(j, i)| sway((j + 1) % 9, i));
+    let info = av.relax(&mut a, &ground).unwrap();
+    av.relax(&mut b, &ground).unwrap();
+    assert!(info.topples > 0);
+    for j in 0..9 {
+        assert_eq!(b.row(j), a.row((j + 1) % 9), "row {j}");
+    }
+}
+
+/// A surface symmetric about the centre line (rows `j` and `ny − 1 − j` equal), with tall
+/// columns at mirror positions, relaxes to a surface symmetric bit for bit, on periodic and
+/// open y: the sums of a cell's moves pair its S with its N neighbour, so mirror images give
+/// mirror images.
+#[test]
+fn a_mirror_symmetric_surface_relaxes_to_a_mirror_symmetric_one() {
+    for by in [Periodic, Open] {
+        let grid = Grid::new(30, 10, 1.0, 0.8, Open, by).unwrap();
+        let (ny, nx) = grid.shape();
+        let ground = Array2::from_shape_fn((ny, nx), |(_, i)| 0.05 * i as f64);
+        let bump = |j: usize, i: usize| {
+            let y = j.min(ny - 1 - j) as f64;
+            0.3 + 0.2 * (0.7 * i as f64 + 1.3 * y).sin().abs() + 0.05 * i as f64
+        };
+        let mut h = Array2::from_shape_fn((ny, nx), |(j, i)| bump(j, i));
+        for (j, i, add) in [(1, 7, 6.0), (3, 15, 4.0), (4, 22, 2.5)] {
+            h[[j, i]] += add;
+            h[[ny - 1 - j, i]] += add;
+        }
+        let info = Bouchaud::new(&grid, AvalancheParams::default())
+            .unwrap()
+            .relax(&mut h, &ground)
+            .unwrap();
+        assert!(info.topples > 0);
+        assert!(max_sand_slope(&grid, &h, &ground) <= tan_deg(34.0) + 1e-4);
+        for j in 0..ny {
+            assert_eq!(h.row(j), h.row(ny - 1 - j), "{by:?}: row {j}");
+        }
+    }
 }
 
 /// A profile: a 10° stoss slope up to a crest at x = 60 m, then a slip face at `face_deg`

@@ -44,7 +44,11 @@ fn relax(grid: &Grid, h: &mut Array2<f64>) -> RelaxInfo {
 /// Cost bound: the layer makes only the lowest layer cell over-steep; once it has passed its
 /// excess down, the next one up is, and so on: four parcels, each rolling over at most the
 /// face (crest height / tan 34° ≈ 15.7 cells) plus the four layer cells before coming to rest.
-/// A diffusing relaxation needs hundreds of topples here (each halves the excess it passes).
+/// In the synchronous rounds of the relaxation a parcel that lands on a cell which passes its
+/// own parcel on in the same round finds a hole there and fills it by the plain rule (half
+/// the excess), so a parcel may take up to two topples per cell: at most 2 · 4 · (face + 4).
+/// Without rolling on (every receiver keeping what lands, the plain diffusing rule) the same
+/// relaxation takes 904 topples in 134 rounds (measured); with it 97 in 23.
 #[test]
 fn a_thin_layer_on_a_slip_face_costs_one_cascade_per_parcel() {
     let grid = Grid::profile(120, 1.0, Open).unwrap();
@@ -54,9 +58,17 @@ fn a_thin_layer_on_a_slip_face_costs_one_cascade_per_parcel() {
     let face = (60.0 * tan_deg(10.0) / tan_deg(34.0)).ceil() as usize;
     assert!(info.topples > 0);
     assert!(
-        info.topples <= 4 * (face + 4),
+        info.topples <= 2 * 4 * (face + 4),
         "{} topples for a face of {face} cells",
         info.topples
+    );
+    // A parcel moves one cell per round; with the same allowance of two per cell, the rounds
+    // follow the cells the last parcel (released from the fourth layer cell) crosses, not a
+    // diffusion time (the plain rule: 134 rounds).
+    assert!(
+        info.iterations <= 2 * (4 + face + 4),
+        "{} rounds for a face of {face} cells",
+        info.iterations
     );
     assert!(info.max_slope <= tan_deg(34.0) + 1e-4);
     assert!((h.sum() - volume).abs() <= 1e-12 * volume);
@@ -68,7 +80,9 @@ fn a_thin_layer_on_a_slip_face_costs_one_cascade_per_parcel() {
 /// Newton solves (stopped at 1/4 of the slope tolerance), far below the 4 × 1.5 cm of sand
 /// that moves and the tolerance band of 1e-4 m per cell. Before the x/y split was taken from
 /// the drops a topple leaves, the order of the visits sent sand sideways here (a 2-D field of
-/// identical rows took ≈ 17× the topples of its rows as profiles).
+/// identical rows took ≈ 17× the topples of its rows as profiles). Since every move of a round
+/// is planned from the same iterate and applied together, the rows are also bit-identical to
+/// one another.
 #[test]
 fn identical_rows_relax_like_the_profile() {
     let nx = 120;
@@ -80,6 +94,10 @@ fn identical_rows_relax_like_the_profile() {
         let row = dune_with_layer(nx, 0.015);
         let mut h = Array2::from_shape_fn((ny, nx), |(_, i)| row[[0, i]]);
         let info = relax(&grid, &mut h);
+        // Every row is planned and updated with the same arithmetic: bit-identical rows.
+        for j in 1..ny {
+            assert_eq!(h.row(j), h.row(0), "ny {ny}: row {j}");
+        }
         for j in 0..ny {
             let row_volume: f64 = h.row(j).sum();
             assert!(

@@ -95,28 +95,20 @@ fn max_diff(a: &ArrayRef2<f64>, b: impl Fn(usize, usize) -> f64) -> f64 {
 /// reason to move sand sideways.
 ///
 /// In floating point the y transforms of identical columns leave round-off (~1e-16 relative) at
-/// ky ≠ 0. **Transport** (bubble, shear, saltation, surface update in SSP-RK3, no avalanches):
-/// rows agree to 1e-12 m in h after 5 steps (about 2000 ulps of a 3.5 m surface; measured
-/// 0 with periodic y, 3.1e-14 m with open y), 1e-12 τ0 in τ, 1e-12 kg m⁻¹ s⁻¹ in q, and the bubble masks are identical —
-/// a threshold of the bubble decided differently in one row would show as millimetres.
-///
-/// **Full step**: the 2-D avalanche relaxation (`avalanche::Bouchaud`) is not exactly
-/// translation-invariant: it topples unstable cells in index order, so of a straight slip face
-/// row 0 topples first and the rows after it see a lateral drop into it and send sand
-/// sideways. Alone, it leaves a straight 50° slip face 3 m high non-uniform by 1.4e-4 m, and the
-/// effect does not shrink with its slope tolerance (measured 2.2e-6 m after one full step at
-/// tolerance 1e-13, 4.3e-6 m at the default 1e-4). Measured over 5 full steps: 2.7e-5 m in h,
-/// 1.2e-6 τ0 in τ, on both y axes. Tolerance: 2e-4 m in h, 1e-5 τ0 in τ (a mm-scale symmetry
-/// breaking, of the kind that would grow into lateral structure, would still fail). Tighten it
-/// to the transport's 1e-12 once the relaxation is order-independent.
+/// ky ≠ 0. Rows agree to 1e-12 m in h after 5 steps (about 2000 ulps of a 3.5 m surface),
+/// 1e-12 τ0 in τ, 1e-12 kg m⁻¹ s⁻¹ in q, and the bubble masks are identical — a threshold of the
+/// bubble decided differently in one row would show as millimetres. Measured: **transport**
+/// (bubble, shear, saltation, surface update in SSP-RK3, no avalanches) 0 with periodic y,
+/// 3.1e-14 m with open y; the **full step** (with the 2-D avalanche relaxation of the stages
+/// and of the result) 0 with periodic y, 1.9e-14 m with open y (3.0e-15 Pa in τx). The
+/// relaxation plans every move of a round from the same iterate and applies them together,
+/// with the same arithmetic in every row, so identical rows stay identical; the earlier
+/// index-ordered toppling made rows differ by 2.7e-5 m here.
 #[test]
 fn a_field_uniform_in_y_stays_uniform_in_y() {
     let tau0 = 1.225 * 0.45 * 0.45;
     for chain in [Chain::Transport, Chain::Full] {
-        let (tol_h, tol_tau, tol_q) = match chain {
-            Chain::Transport => (1e-12, 1e-12 * tau0, 1e-12),
-            Chain::Full => (2e-4, 1e-5 * tau0, 1e-5),
-        };
+        let (tol_h, tol_tau, tol_q) = (1e-12, 1e-12 * tau0, 1e-12);
         for y in [BoundaryKind::Periodic, BoundaryKind::Open] {
             let grid = grid(y);
             let mut state = dune_field(&grid, 1.0, &dunes(0.0)).unwrap();
@@ -151,10 +143,12 @@ fn a_field_uniform_in_y_stays_uniform_in_y() {
             assert!(ty <= tol_tau, "{chain:?}, {y:?}: |τy| = {ty} Pa");
             assert!(dqx <= tol_q, "{chain:?}, {y:?}: rows of qx differ by {dqx}");
             assert!(qy <= tol_q, "{chain:?}, {y:?}: |qy| = {qy} kg/m/s");
-            if chain == Chain::Transport {
-                for j in 1..grid.ny() {
-                    assert_eq!(state.bubble.row(j), state.bubble.row(0), "{y:?}: row {j}");
-                }
+            for j in 1..grid.ny() {
+                assert_eq!(
+                    state.bubble.row(j),
+                    state.bubble.row(0),
+                    "{chain:?}, {y:?}: row {j}"
+                );
             }
         }
     }
@@ -279,21 +273,17 @@ fn symmetric_field(grid: &Grid) -> State {
 /// arithmetic a symmetric surface stays symmetric.
 ///
 /// The scheme is not exactly mirror-symmetric in floating point: the y transforms of the shear
-/// sum `j` and `ny − 1 − j` in different orders (~1e-16 relative), the lateral saltation column
-/// solve runs in increasing `j`, and the avalanche relaxation topples unstable cells in index
-/// order, so the two halves are relaxed in different orders (see the uniform-field test: that
-/// order dependence is not a round-off effect). Measured over 5 steps: transport alone (no
-/// avalanches) 1.7e-14 m (periodic y) and 2.0e-14 m (open y) in h; the full step 7.7e-8 m
-/// (periodic y) and 1.3e-14 m (open y). Tolerances: 1e-10 m
-/// and 1e-10 τ0 for transport, 2e-4 m and 1e-5 τ0 for the full step (as for the uniform field).
+/// sum `j` and `ny − 1 − j` in different orders (~1e-16 relative) and the lateral saltation
+/// column solve runs in increasing `j`. (The avalanche relaxation is mirror-symmetric by
+/// construction: it pairs S with N in every sum.) Measured over 5 steps: transport alone (no
+/// avalanches) 1.7e-14 m (periodic y) and 2.0e-14 m (open y) in h; the full step 2.2e-14 m
+/// (periodic y) and 1.3e-14 m (open y) — before the relaxation was order-independent, 7.7e-8 m
+/// with periodic y. Tolerances, both chains: 1e-10 m and 1e-10 τ0.
 #[test]
 fn a_mirror_symmetric_field_stays_symmetric() {
     let tau0 = 1.225 * 0.45 * 0.45;
     for chain in [Chain::Transport, Chain::Full] {
-        let (tol_h, tol_tau, tol_q) = match chain {
-            Chain::Transport => (1e-10, 1e-10 * tau0, 1e-10),
-            Chain::Full => (2e-4, 1e-5 * tau0, 1e-5),
-        };
+        let (tol_h, tol_tau, tol_q) = (1e-10, 1e-10 * tau0, 1e-10);
         for y in [BoundaryKind::Periodic, BoundaryKind::Open] {
             let grid = grid(y);
             let ny = grid.ny();
