@@ -242,6 +242,10 @@ pub struct Bouchaud {
     next: Vec<usize>,
     /// `true` while a cell is in `next`.
     listed: Vec<bool>,
+    /// The listing epoch in which each cell's slope was last examined, and the current epoch
+    /// (one per round): a cell next to several changed cells is examined once.
+    checked: Vec<u64>,
+    epoch: u64,
     /// Planned outflow of each cell of this round to its neighbour slots `[W, E, S, N]` (m),
     /// before the scaling of its receivers.
     out: Vec<[f64; 4]>,
@@ -282,6 +286,8 @@ impl Bouchaud {
             active: Vec::with_capacity(n),
             next: Vec::with_capacity(n),
             listed: vec![false; n],
+            checked: vec![0; n],
+            epoch: 0,
             out: vec![[0.0; 4]; n],
             lowered: vec![0.0; n],
             scale: vec![1.0; n],
@@ -430,6 +436,10 @@ impl Bouchaud {
     /// Lists `k` for the next round if it holds sand and is steeper than `threshold`.
     #[inline]
     fn list(&mut self, h: &[f64], g: &[f64], k: usize, threshold: f64) {
+        if self.checked[k] == self.epoch {
+            return;
+        }
+        self.checked[k] = self.epoch;
         if !self.listed[k] && h[k] > g[k] && self.slope(h, k) > threshold {
             self.listed[k] = true;
             self.next.push(k);
@@ -597,15 +607,13 @@ impl Bouchaud {
                     self.remember(h, k);
                     h[k] = new;
                 }
+                // Only the changed cells and their neighbours can have become steeper.
+                self.epoch += 1;
                 for idx in 0..self.touched.len() {
                     let k = self.touched[idx];
                     self.is_touched[k] = false;
                     self.out[k] = [0.0; 4];
                     self.scale[k] = 1.0;
-                }
-                // Only the changed cells and their neighbours can have become steeper.
-                for idx in 0..self.touched.len() {
-                    let k = self.touched[idx];
                     self.list(h, g, k, threshold);
                     for m in self.neighbours(k).into_iter().flatten() {
                         self.list(h, g, m, threshold);

@@ -226,6 +226,9 @@ fn steady_dune_migrates_with_the_flux_over_its_brink() {
 
 /// The entrainment floor (DESIGN §2.3) only restarts transport where no sand arrives; a dune's
 /// migration and height after a few months change by less than 2 % when it changes tenfold.
+/// The height is the mean over the last 30 days of the highest cell after each step: the
+/// highest cell of the flat-topped crest alone jumps by ±2 % (σ ≈ 0.1 m of 4.2 m between
+/// snapshots 5 days apart in the 1-year `transverse_dune` run), more than the effect measured.
 #[test]
 fn entrainment_floor_changes_a_dune_by_less_than_two_percent_per_decade() {
     let run = |floor: f64| {
@@ -238,9 +241,18 @@ fn entrainment_floor_changes_a_dune_by_less_than_two_percent_per_decade() {
         params.saltation.entrainment_floor = floor;
         let mut model = standard_model(&grid, &params).unwrap();
         model.init(&state).unwrap();
-        model.run_until(&mut state, 0.25 * dunefield::YEAR).unwrap();
-        let height = state.h.iter().cloned().fold(0.0, f64::max);
-        (centroid(&state, 100.0) - 100.0, height)
+        let end = 0.25 * dunefield::YEAR;
+        model
+            .run_until(&mut state, end - 30.0 * dunefield::DAY)
+            .unwrap();
+        let (mut sum, mut n) = (0.0, 0usize);
+        while state.time < end {
+            let dt = model.stable_dt(&state).unwrap().min(end - state.time);
+            model.step(&mut state, dt).unwrap();
+            sum += state.h.iter().cloned().fold(0.0, f64::max);
+            n += 1;
+        }
+        (centroid(&state, 100.0) - 100.0, sum / n as f64)
     };
     // Around the default of 1e-4.
     let (d3, h3) = run(1e-4);
