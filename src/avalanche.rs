@@ -88,13 +88,13 @@
 //! One sweep over the grid finds the unstable cells; one more sweep checks the result and
 //! gives the exact largest slope (only if anything moved).
 //!
-//! *End state.* It is that of any topple-to-the-angle scheme: every cell holding sand has
-//! `|∇h| ≤ tan θ + tolerance`, and a drop between two cells is only decreased by a topple of
-//! its upper cell that leaves it at `tan θr` (up to the Newton stop, `tan θr · tolerance / 4`),
-//! or by its lower cell receiving. On a pile whose flank cells each have one uphill giver (a
-//! profile) the drops on the flanks therefore end in `[tan θr · dx − tol, (tan θ + tol) · dx]`,
-//! and the peak lies between the peaks of the steepest piles of the same volume with those
-//! drops (`tests/avalanche.rs`, which derives the bounds).
+//! *End state.* It is that of the earlier height-ordered toppling, which the same tests check:
+//! every cell holding sand has `|∇h| ≤ tan θ + tolerance`, and a drop between two cells is
+//! decreased only by a topple of its upper cell, which leaves that cell at `tan θr` (up to the
+//! Newton stop, `tan θr · tolerance / 4`), or by sand landing on its lower cell. On a profile
+//! the flanks of a collapsed column therefore end at the angle (every drop within `2 ·
+//! tolerance` of `tan θ · dx`, tested) and the peak lies between the peaks of the steepest
+//! piles of the same volume with those drops (`tests/avalanche.rs` derives the two bounds).
 //!
 //! *Cost.* A parcel rolling down a face at the angle moves one cell per round; the number of
 //! rounds follows the length of the longest face, not a diffusion time. A parcel landing on a
