@@ -58,6 +58,7 @@ pub mod checkpoint;
 mod error;
 pub mod integrator;
 mod model;
+mod parallel;
 pub mod saltation;
 pub mod shear;
 pub mod stability;

@@ -87,7 +87,7 @@ mod kernel;
 use std::fmt;
 use std::sync::Arc;
 
-use ndarray::ArrayRef2;
+use ndarray::{ArrayRef2, ArrayViewMut2, Axis};
 use num_complex::Complex64;
 use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
 use rustfft::{Fft, FftPlanner};
@@ -96,6 +96,7 @@ pub use kernel::{EULER_GAMMA, Filter, Kernel, LayerHeights, ShearParams, kernel,
 
 use crate::error::{Error, non_negative};
 use crate::model::{Field, Model, StepInfo};
+use crate::parallel;
 use crate::surface::{Grid, State, check_shape};
 
 /// The Fourier shear-stress model of DESIGN §2.2 on one [`Grid`]: the seed's first-order
@@ -153,10 +154,13 @@ pub struct WengFourier {
     /// Transposed spectrum `[m · nyp + n]` (becomes τ̂x'), and τ̂y'.
     spec: Vec<Complex64>,
     spec_y: Vec<Complex64>,
-    /// One real row of the transform domain and one complex row.
-    row: Vec<f64>,
-    row_c: Vec<Complex64>,
-    scratch: Vec<Complex64>,
+    /// Per leaf (see [`crate::parallel`]) one real row of the transform domain, one complex
+    /// row and the FFT scratch.
+    lanes: Vec<Lane>,
+    /// Domain rows per leaf of the row transforms, spectral columns (length `nyp`) per leaf of
+    /// the column transforms (even: see [`WengFourier::new`]).
+    rows_per_leaf: usize,
+    cols_per_leaf: usize,
     /// Open x: per pad cell `p`, (distance past the outlet, its taper weight, distance before
     /// the inlet, its taper weight), distances in cells.
     x_taper: Vec<[f64; 4]>,
@@ -179,6 +183,14 @@ impl fmt::Debug for WengFourier {
 
 /// Taper length of the continuation into the pad, as a fraction of the domain length.
 const TAPER_FRACTION: f64 = 0.125;
+
+/// Scratch of one leaf of the transforms.
+#[derive(Clone)]
+struct Lane {
+    row: Vec<f64>,
+    row_c: Vec<Complex64>,
+    scratch: Vec<Complex64>,
+}
 
 /// Forward and inverse complex plans along y.
 type YPlans = (Arc<dyn Fft<f64>>, Arc<dyn Fft<f64>>);
@@ -338,6 +350,11 @@ impl WengFourier {
             Vec::new()
         };
 
+        // Leaves of the column transforms hold an even number of columns, so that a transform
+        // algorithm that processes two columns at once pairs the same columns as in one call
+        // over the whole spectrum.
+        let rows_per_leaf = parallel::leaf_len(ny, 4);
+        let cols_per_leaf = parallel::leaf_len(nkx, 8).next_multiple_of(2);
         Ok(WengFourier {
             grid: *grid,
             params,
@@ -353,9 +370,17 @@ impl WengFourier {
             ty,
             spec: vec![Complex64::new(0.0, 0.0); cells],
             spec_y: vec![Complex64::new(0.0, 0.0); cells],
-            row: vec![0.0; nxp],
-            row_c: vec![Complex64::new(0.0, 0.0); nkx],
-            scratch: vec![Complex64::new(0.0, 0.0); scratch_len],
+            lanes: vec![
+                Lane {
+                    row: vec![0.0; nxp],
+                    row_c: vec![Complex64::new(0.0, 0.0); nkx],
+                    scratch: vec![Complex64::new(0.0, 0.0); scratch_len],
+                };
+                parallel::leaf_count(ny, rows_per_leaf)
+                    .max(parallel::leaf_count(nkx, cols_per_leaf))
+            ],
+            rows_per_leaf,
+            cols_per_leaf,
             x_taper,
             y_weights,
         })
@@ -443,129 +468,220 @@ impl WengFourier {
 
         let (nxp, nyp, nkx) = (self.nxp, self.nyp, self.nkx);
         let open_x = nxp != nx;
+        let self_rho_air = self.params.rho_air;
+        let Self {
+            r2c,
+            c2r,
+            fft_y,
+            tx,
+            ty,
+            spec,
+            spec_y,
+            lanes,
+            x_taper,
+            y_weights,
+            rows_per_leaf,
+            cols_per_leaf,
+            ..
+        } = self;
+        let (rows_per_leaf, cols_per_leaf) = (*rows_per_leaf, *cols_per_leaf);
+        let (r2c, c2r, fft_y, tx, ty) = (&*r2c, &*c2r, &*fft_y, &*tx, &*ty);
+        let (x_taper, y_weights) = (&x_taper[..], &y_weights[..]);
+        let row_leaves = parallel::leaf_count(ny, rows_per_leaf);
 
-        // Rows: remove the mean (and on an open x the inlet→outlet line), continue into the
-        // pad, transform, store transposed.
-        for j in 0..ny {
-            let src = h_sep.row(j);
-            for (r, &v) in self.row.iter_mut().zip(src.iter()) {
-                *r = v - mean;
-            }
-            if open_x {
-                let first = self.row[0];
-                let ramp = if nx > 1 {
-                    (self.row[nx - 1] - first) / (nx - 1) as f64
-                } else {
-                    0.0
-                };
-                for (i, r) in self.row[..nx].iter_mut().enumerate() {
-                    *r -= first + ramp * i as f64;
-                }
-                let (r_out, s_out, r_in, s_in) = if nx > 1 {
-                    (
-                        self.row[nx - 1],
-                        self.row[nx - 1] - self.row[nx - 2],
-                        self.row[0],
-                        self.row[1] - self.row[0],
-                    )
-                } else {
-                    (self.row[0], 0.0, self.row[0], 0.0)
-                };
-                for (r, w) in self.row[nx..].iter_mut().zip(&self.x_taper) {
-                    *r = (r_out + s_out * w[0]) * w[1] + (r_in - s_in * w[2]) * w[3];
-                }
-            }
-            self.r2c
-                .process_with_scratch(&mut self.row, &mut self.row_c, &mut self.scratch)
-                .map_err(|e| Error::Internal(format!("forward real FFT: {e}")))?;
-            for (m, &c) in self.row_c.iter().enumerate() {
-                self.spec[m * nyp + j] = c;
-            }
-        }
+        parallel::on_pool(|| {
+            // Rows: remove the mean (and on an open x the inlet→outlet line), continue into
+            // the pad, transform, store transposed (`spec` as `(nkx, nyp)`).
+            let spec_t =
+                ArrayViewMut2::from_shape((nkx, nyp), &mut spec[..]).expect("nkx · nyp values");
+            parallel::for_each_leaf(
+                (spec_t, &mut lanes[..]),
+                0..row_leaves,
+                &|(v, l): (ArrayViewMut2<'_, Complex64>, &mut [Lane]), n| {
+                    let at = (n * rows_per_leaf).min(v.ncols());
+                    let (v0, v1) = v.split_at(Axis(1), at);
+                    let (l0, l1) = l.split_at_mut(n);
+                    ((v0, l0), (v1, l1))
+                },
+                &|(mut v, l), k| {
+                    let lane = &mut l[0];
+                    for jj in 0..rows_per_leaf.min(ny - k * rows_per_leaf) {
+                        let j = k * rows_per_leaf + jj;
+                        let row = &mut lane.row;
+                        for (r, &v) in row.iter_mut().zip(h_sep.row(j).iter()) {
+                            *r = v - mean;
+                        }
+                        if open_x {
+                            continue_row(row, nx, x_taper);
+                        }
+                        r2c.process_with_scratch(row, &mut lane.row_c, &mut lane.scratch)
+                            .map_err(|e| Error::Internal(format!("forward real FFT: {e}")))?;
+                        for (d, &c) in v.column_mut(jj).iter_mut().zip(&lane.row_c) {
+                            *d = c;
+                        }
+                    }
+                    Ok(())
+                },
+            )?;
 
-        // Open y: the pad rows are a fixed linear combination of the edge rows' spectra and
-        // of the lateral mean row's.
-        if !self.y_weights.is_empty() {
-            let (a, b, c, d) = (ny - 1, ny - 2, 0, 1);
-            let inv_ny = 1.0 / ny as f64;
-            for col in self.spec.chunks_exact_mut(nyp) {
-                let (ra, rb, rc, rd) = (col[a], col[b], col[c], col[d]);
-                let mean = col[..ny].iter().sum::<Complex64>() * inv_ny;
-                for (dst, w) in col[ny..].iter_mut().zip(&self.y_weights) {
-                    *dst = ra * w[0] + rb * w[1] + rc * w[2] + rd * w[3] + mean * w[4];
-                }
-            }
-        }
+            // Columns: on an open y the pad rows are a fixed linear combination of the edge
+            // rows' spectra and of the lateral mean row's; then the y transform, the transfer
+            // functions and the inverse y transforms.
+            let col_len = cols_per_leaf * nyp;
+            let col_leaves = parallel::leaf_count(nkx, cols_per_leaf);
+            parallel::for_each_leaf(
+                (
+                    &mut spec[..],
+                    &mut spec_y[..],
+                    &tx[..],
+                    &ty[..],
+                    &mut lanes[..],
+                ),
+                0..col_leaves,
+                &|(s, sy, tx, ty, l): ColumnPart<'_>, n| {
+                    let at = (n * col_len).min(s.len());
+                    let (s0, s1) = s.split_at_mut(at);
+                    let (sy0, sy1) = sy.split_at_mut(at);
+                    let (tx0, tx1) = tx.split_at(at);
+                    let (ty0, ty1) = ty.split_at(at);
+                    let (l0, l1) = l.split_at_mut(n);
+                    ((s0, sy0, tx0, ty0, l0), (s1, sy1, tx1, ty1, l1))
+                },
+                &|(s, sy, tx, ty, l), _| {
+                    let scratch = &mut l[0].scratch;
+                    if !y_weights.is_empty() {
+                        let (a, b, c, d) = (ny - 1, ny - 2, 0, 1);
+                        let inv_ny = 1.0 / ny as f64;
+                        for col in s.chunks_exact_mut(nyp) {
+                            let (ra, rb, rc, rd) = (col[a], col[b], col[c], col[d]);
+                            let mean = col[..ny].iter().sum::<Complex64>() * inv_ny;
+                            for (dst, w) in col[ny..].iter_mut().zip(y_weights.iter()) {
+                                *dst = ra * w[0] + rb * w[1] + rc * w[2] + rd * w[3] + mean * w[4];
+                            }
+                        }
+                    }
+                    if let Some((forward, _)) = fft_y {
+                        forward.process_with_scratch(s, scratch);
+                    }
+                    for ((s, sy), (tx, ty)) in
+                        s.iter_mut().zip(sy.iter_mut()).zip(tx.iter().zip(ty))
+                    {
+                        *sy = *s * ty;
+                        *s *= tx;
+                    }
+                    if let Some((_, inverse)) = fft_y {
+                        inverse.process_with_scratch(s, scratch);
+                        inverse.process_with_scratch(sy, scratch);
+                    }
+                    Ok::<(), Error>(())
+                },
+            )?;
 
-        if let Some((forward, _)) = &self.fft_y {
-            forward.process_with_scratch(&mut self.spec, &mut self.scratch);
-        }
-        for ((s, sy), (tx, ty)) in self
-            .spec
-            .iter_mut()
-            .zip(self.spec_y.iter_mut())
-            .zip(self.tx.iter().zip(&self.ty))
-        {
-            *sy = *s * ty;
-            *s *= tx;
-        }
-        if let Some((_, inverse)) = &self.fft_y {
-            inverse.process_with_scratch(&mut self.spec, &mut self.scratch);
-            inverse.process_with_scratch(&mut self.spec_y, &mut self.scratch);
-        }
-
-        // τx' of each domain row into tau_x (temporarily), then τy' and the final stresses.
-        let tau0 = self.params.rho_air * u_star * u_star;
-        let nyquist = nxp % 2 == 0;
-        for j in 0..ny {
-            self.inverse_row(false, j, nyp, nkx, nyquist)?;
-            for (t, &r) in tau_x.row_mut(j).iter_mut().zip(&self.row) {
-                *t = r;
-            }
-            self.inverse_row(true, j, nyp, nkx, nyquist)?;
-            for (((tx, ty), &b), &py) in tau_x
-                .row_mut(j)
-                .iter_mut()
-                .zip(tau_y.row_mut(j).iter_mut())
-                .zip(bubble.row(j).iter())
-                .zip(&self.row)
-            {
-                let px = *tx;
-                if b || 1.0 + px < 0.0 {
-                    *tx = 0.0;
-                    *ty = 0.0;
-                } else {
-                    *tx = tau0 * (1.0 + px);
-                    *ty = tau0 * py;
-                }
-            }
-        }
-        Ok(())
+            // τx' of each domain row into tau_x (temporarily), then τy' and the final stresses.
+            let tau0 = self_rho_air * u_star * u_star;
+            let nyquist = nxp % 2 == 0;
+            let (spec, spec_y) = (&spec[..], &spec_y[..]);
+            parallel::for_each_leaf(
+                (tau_x.view_mut(), tau_y.view_mut(), &mut lanes[..]),
+                0..row_leaves,
+                &|(a, b, l): (ArrayViewMut2<'_, f64>, ArrayViewMut2<'_, f64>, &mut [Lane]), n| {
+                    let rows = (n * rows_per_leaf).min(a.nrows());
+                    let (a0, a1) = a.split_at(Axis(0), rows);
+                    let (b0, b1) = b.split_at(Axis(0), rows);
+                    let (l0, l1) = l.split_at_mut(n);
+                    ((a0, b0, l0), (a1, b1, l1))
+                },
+                &|(mut tau_x, mut tau_y, l), k| {
+                    let lane = &mut l[0];
+                    for jj in 0..tau_x.nrows() {
+                        let j = k * rows_per_leaf + jj;
+                        inverse_row(c2r.as_ref(), lane, spec, j, nyp, nyquist)?;
+                        for (t, &r) in tau_x.row_mut(jj).iter_mut().zip(&lane.row) {
+                            *t = r;
+                        }
+                        inverse_row(c2r.as_ref(), lane, spec_y, j, nyp, nyquist)?;
+                        for (((tx, ty), &b), &py) in tau_x
+                            .row_mut(jj)
+                            .iter_mut()
+                            .zip(tau_y.row_mut(jj).iter_mut())
+                            .zip(bubble.row(j).iter())
+                            .zip(&lane.row)
+                        {
+                            let px = *tx;
+                            if b || 1.0 + px < 0.0 {
+                                *tx = 0.0;
+                                *ty = 0.0;
+                            } else {
+                                *tx = tau0 * (1.0 + px);
+                                *ty = tau0 * py;
+                            }
+                        }
+                    }
+                    Ok(())
+                },
+            )
+        })
     }
+}
 
-    /// Inverse real FFT along x of row `j` of the τx' (`y = false`) or τy' (`y = true`)
-    /// spectrum into `self.row`; the imaginary parts at DC and Nyquist are zeroed first, as the
-    /// c2r transform requires.
-    fn inverse_row(
-        &mut self,
-        y: bool,
-        j: usize,
-        nyp: usize,
-        nkx: usize,
-        nyquist: bool,
-    ) -> Result<(), Error> {
-        let spec = if y { &self.spec_y } else { &self.spec };
-        for (m, c) in self.row_c.iter_mut().enumerate() {
-            *c = spec[m * nyp + j];
-        }
-        self.row_c[0].im = 0.0;
-        if nyquist {
-            self.row_c[nkx - 1].im = 0.0;
-        }
-        self.c2r
-            .process_with_scratch(&mut self.row_c, &mut self.row, &mut self.scratch)
-            .map_err(|e| Error::Internal(format!("inverse real FFT: {e}")))
+/// What one leaf of the column transforms works on: the τx' and τy' spectra of its columns,
+/// their transfer functions, and the leaf's scratch.
+type ColumnPart<'a> = (
+    &'a mut [Complex64],
+    &'a mut [Complex64],
+    &'a [Complex64],
+    &'a [Complex64],
+    &'a mut [Lane],
+);
+
+/// Open x: removes from `row[..nx]` the straight line through its first and last cell and
+/// continues it into the pad `row[nx..]` with the taper weights `x_taper` (module docs).
+fn continue_row(row: &mut [f64], nx: usize, x_taper: &[[f64; 4]]) {
+    let first = row[0];
+    let ramp = if nx > 1 {
+        (row[nx - 1] - first) / (nx - 1) as f64
+    } else {
+        0.0
+    };
+    for (i, r) in row[..nx].iter_mut().enumerate() {
+        *r -= first + ramp * i as f64;
     }
+    let (r_out, s_out, r_in, s_in) = if nx > 1 {
+        (
+            row[nx - 1],
+            row[nx - 1] - row[nx - 2],
+            row[0],
+            row[1] - row[0],
+        )
+    } else {
+        (row[0], 0.0, row[0], 0.0)
+    };
+    for (r, w) in row[nx..].iter_mut().zip(x_taper) {
+        *r = (r_out + s_out * w[0]) * w[1] + (r_in - s_in * w[2]) * w[3];
+    }
+}
+
+/// Inverse real FFT along x of row `j` of a transposed spectrum `spec` (`[m · nyp + j]`) into
+/// `lane.row`; the imaginary parts at DC and (if `nyquist`) Nyquist are zeroed first, as the
+/// c2r transform requires.
+fn inverse_row(
+    c2r: &dyn ComplexToReal<f64>,
+    lane: &mut Lane,
+    spec: &[Complex64],
+    j: usize,
+    nyp: usize,
+    nyquist: bool,
+) -> Result<(), Error> {
+    for (m, c) in lane.row_c.iter_mut().enumerate() {
+        *c = spec[m * nyp + j];
+    }
+    lane.row_c[0].im = 0.0;
+    if nyquist {
+        let last = lane.row_c.len() - 1;
+        lane.row_c[last].im = 0.0;
+    }
+    c2r.process_with_scratch(&mut lane.row_c, &mut lane.row, &mut lane.scratch)
+        .map_err(|e| Error::Internal(format!("inverse real FFT: {e}")))
 }
 
 impl Model for WengFourier {

@@ -387,3 +387,96 @@ unsafe impl std::alloc::GlobalAlloc for CountingAllocator {
 pub fn allocations() -> usize {
     ALLOCATIONS.with(|n| n.get())
 }
+
+/// The threads on which an allocation test runs the code it counts with [`CountingAllocator`]
+/// (whose count is per thread), so that the count covers every thread that runs the code.
+///
+/// Without the `rayon` feature the code runs on the calling thread and the count is the
+/// calling thread's ([`allocations`]). With it, the code runs inside a rayon thread pool of
+/// `threads` threads of its own ([`rayon::ThreadPool::install`]) and the count is the sum over
+/// the pool's threads: one thread runs dunefield's serial code, more run its parallel loops
+/// (see `docs/performance.md`). The thread that calls [`CountedThreads::run`] only hands the
+/// work over (which may allocate inside rayon) and is not counted.
+///
+/// ```
+/// use dunefield::testing::CountedThreads;
+/// let threads = CountedThreads::new(2);
+/// // (In a test binary with `CountingAllocator` installed as the global allocator.)
+/// let before = threads.allocations();
+/// let sum = threads.run(|| (0..10).sum::<i32>());
+/// assert_eq!(sum, 45);
+/// assert_eq!(threads.allocations(), before);
+/// ```
+pub struct CountedThreads {
+    #[cfg(feature = "rayon")]
+    pool: rayon::ThreadPool,
+}
+
+impl std::fmt::Debug for CountedThreads {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("CountedThreads")
+            .field("threads", &self.threads())
+            .finish()
+    }
+}
+
+impl CountedThreads {
+    /// `threads` threads (with the `rayon` feature; without it, the calling thread whatever
+    /// `threads`).
+    ///
+    /// # Panics
+    /// With the `rayon` feature, if the pool cannot be built (`threads` = 0 means rayon's
+    /// default number).
+    pub fn new(threads: usize) -> Self {
+        #[cfg(feature = "rayon")]
+        {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .expect("a rayon thread pool for the allocation test");
+            CountedThreads { pool }
+        }
+        #[cfg(not(feature = "rayon"))]
+        {
+            let _ = threads;
+            CountedThreads {}
+        }
+    }
+
+    /// Number of threads that run the code.
+    pub fn threads(&self) -> usize {
+        #[cfg(feature = "rayon")]
+        {
+            self.pool.current_num_threads()
+        }
+        #[cfg(not(feature = "rayon"))]
+        {
+            1
+        }
+    }
+
+    /// Runs `f` on these threads (inside the pool with the `rayon` feature).
+    pub fn run<R: Send>(&self, f: impl FnOnce() -> R + Send) -> R {
+        #[cfg(feature = "rayon")]
+        {
+            self.pool.install(f)
+        }
+        #[cfg(not(feature = "rayon"))]
+        {
+            f()
+        }
+    }
+
+    /// Allocations counted by [`CountingAllocator`] so far on these threads (summed over the
+    /// pool's threads with the `rayon` feature).
+    pub fn allocations(&self) -> usize {
+        #[cfg(feature = "rayon")]
+        {
+            self.pool.broadcast(|_| allocations()).iter().sum()
+        }
+        #[cfg(not(feature = "rayon"))]
+        {
+            allocations()
+        }
+    }
+}

@@ -1,53 +1,70 @@
 //! `WengFourier::shear_into` allocates nothing after construction (DESIGN §3): counted with a
 //! global allocator wrapper. This file holds a single test so no other thread allocates while
-//! it counts.
+//! it counts. With the `rayon` feature the calls run in a pool of one thread (the serial code)
+//! and of two (the parallel loops), counted on every thread of the pool ([`CountedThreads`]).
 
 use dunefield::State;
 use dunefield::shear::{Filter, ShearParams, WengFourier};
 use dunefield::surface::{BoundaryKind::Open, BoundaryKind::Periodic, Grid};
-use dunefield::testing::{CountingAllocator, allocations};
+use dunefield::testing::{CountedThreads, CountingAllocator};
 
 #[global_allocator]
 static GLOBAL: CountingAllocator = CountingAllocator;
 
 #[test]
 fn shear_into_allocates_nothing() {
-    for (nx, ny, bx, by) in [
-        (100, 1, Open, Periodic),
-        (97, 1, Periodic, Periodic),
-        (48, 30, Open, Open),
-        (45, 14, Periodic, Periodic),
-        (40, 9, Periodic, Open),
-    ] {
-        let grid = Grid::new(nx, ny, 1.0, 1.0, bx, by).unwrap();
-        let mut state = State::flat(&grid, 1.0)
-            .unwrap()
-            .with_hill(20.0, 5.0, 2.0, 5.0)
-            .unwrap();
-        let params = ShearParams {
-            filter: Filter::Exponential {
-                order: 8.0,
-                strength: 36.0,
-            },
-            ..ShearParams::default()
-        };
-        let counted = allocations();
-        let mut shear = WengFourier::new(&grid, params).unwrap();
-        // The counter is live: construction does allocate (plans, buffers).
-        assert!(allocations() > counted);
-        let before = allocations();
-        for u in [0.3, 0.4, 0.5] {
-            shear
-                .shear_into(
-                    &state.h_sep,
-                    &state.bubble,
-                    u,
-                    &mut state.tau_x,
-                    &mut state.tau_y,
-                )
+    let thread_counts: &[usize] = if cfg!(feature = "rayon") {
+        &[1, 2]
+    } else {
+        &[1]
+    };
+    for &threads in thread_counts {
+        let threads = CountedThreads::new(threads);
+        for (nx, ny, bx, by) in [
+            (100, 1, Open, Periodic),
+            (97, 1, Periodic, Periodic),
+            (48, 30, Open, Open),
+            (45, 14, Periodic, Periodic),
+            (40, 9, Periodic, Open),
+            (64, 80, Periodic, Periodic),
+        ] {
+            let grid = Grid::new(nx, ny, 1.0, 1.0, bx, by).unwrap();
+            let mut state = State::flat(&grid, 1.0)
+                .unwrap()
+                .with_hill(20.0, 5.0, 2.0, 5.0)
                 .unwrap();
+            let params = ShearParams {
+                filter: Filter::Exponential {
+                    order: 8.0,
+                    strength: 36.0,
+                },
+                ..ShearParams::default()
+            };
+            let counted = threads.allocations();
+            let mut shear = threads.run(|| WengFourier::new(&grid, params).unwrap());
+            // The counter is live: construction does allocate (plans, buffers).
+            assert!(threads.allocations() > counted);
+            let before = threads.allocations();
+            threads.run(|| {
+                for u in [0.3, 0.4, 0.5] {
+                    shear
+                        .shear_into(
+                            &state.h_sep,
+                            &state.bubble,
+                            u,
+                            &mut state.tau_x,
+                            &mut state.tau_y,
+                        )
+                        .unwrap();
+                }
+            });
+            let after = threads.allocations();
+            assert_eq!(
+                after - before,
+                0,
+                "{nx}x{ny} {bx:?}/{by:?}, {} thread(s)",
+                threads.threads()
+            );
         }
-        let after = allocations();
-        assert_eq!(after - before, 0, "{nx}x{ny} {bx:?}/{by:?}");
     }
 }

@@ -1,14 +1,24 @@
 //! A step of the standard model allocates nothing after the first (DESIGN §3): counted with a
 //! global allocator wrapper, for periodic and open (with influx) grids, 1-D and 2-D. This file
-//! holds a single test so no other thread allocates while it counts.
+//! holds a single test so no other thread allocates while it counts. With the `rayon` feature
+//! the steps run in a pool of one thread (the serial code) and of two (the parallel loops),
+//! counted on every thread of the pool ([`CountedThreads`]).
 
 use dunefield::standard::{StandardParams, standard_model};
 use dunefield::surface::{BoundaryKind, Grid};
-use dunefield::testing::{CountingAllocator, allocations};
+use dunefield::testing::{CountedThreads, CountingAllocator, allocations};
 use dunefield::testing::{Dune, dune_field};
 
 #[global_allocator]
 static GLOBAL: CountingAllocator = CountingAllocator;
+
+/// Moves the standard model into the pool and back: a `Stepper` holds `Box<dyn Model>`, which
+/// is not `Send` in general.
+struct Moved<T>(T);
+// SAFETY: the wrapped `Stepper` of `standard_model` holds only the crate's own components and
+// the constant-influx boundary, all plain owned data (vectors, arrays, `Arc`s of FFT plans that
+// are `Send + Sync`); it is used by one thread at a time (`install` blocks the caller).
+unsafe impl<T> Send for Moved<T> {}
 
 #[test]
 fn standard_step_allocates_nothing_after_the_first() {
@@ -17,38 +27,56 @@ fn standard_step_allocates_nothing_after_the_first() {
     let v = std::hint::black_box(vec![0u8; 64]);
     assert!(allocations() > before);
     drop(v);
-    for (nx, ny, bx, by) in [
-        (256, 1, BoundaryKind::Periodic, BoundaryKind::Periodic),
-        (256, 1, BoundaryKind::Open, BoundaryKind::Periodic),
-        (128, 6, BoundaryKind::Periodic, BoundaryKind::Open),
-        (128, 6, BoundaryKind::Open, BoundaryKind::Periodic),
-    ] {
-        let grid = Grid::new(nx, ny, 1.0, 1.0, bx, by).unwrap();
-        let dunes = [Dune {
-            crest_x: 90.0,
-            height: 4.0,
-            windward_slope: 0.1,
-            crest_slope_fraction: 0.3,
-            lee_angle_deg: 34.0,
-            sway: if ny > 1 { 2.0 } else { 0.0 },
-        }];
-        let mut state = dune_field(&grid, 1.0, &dunes).unwrap();
-        let params = StandardParams {
-            influx: 0.01,
-            ..StandardParams::default()
-        };
-        let mut model = standard_model(&grid, &params).unwrap();
-        model.init(&state).unwrap();
-        let dt = model.stable_dt(&state).unwrap();
-        model.step(&mut state, dt).unwrap();
-        let before = allocations();
-        for _ in 0..5 {
-            model.step(&mut state, dt).unwrap();
+    let thread_counts: &[usize] = if cfg!(feature = "rayon") {
+        &[1, 2]
+    } else {
+        &[1]
+    };
+    for &threads in thread_counts {
+        let threads = CountedThreads::new(threads);
+        for (nx, ny, bx, by) in [
+            (256, 1, BoundaryKind::Periodic, BoundaryKind::Periodic),
+            (256, 1, BoundaryKind::Open, BoundaryKind::Periodic),
+            (128, 6, BoundaryKind::Periodic, BoundaryKind::Open),
+            (128, 6, BoundaryKind::Open, BoundaryKind::Periodic),
+            (160, 40, BoundaryKind::Periodic, BoundaryKind::Periodic),
+        ] {
+            let grid = Grid::new(nx, ny, 1.0, 1.0, bx, by).unwrap();
+            let dunes = [Dune {
+                crest_x: 90.0,
+                height: 4.0,
+                windward_slope: 0.1,
+                crest_slope_fraction: 0.3,
+                lee_angle_deg: 34.0,
+                sway: if ny > 1 { 2.0 } else { 0.0 },
+            }];
+            let params = StandardParams {
+                influx: 0.01,
+                ..StandardParams::default()
+            };
+            let mut state = dune_field(&grid, 1.0, &dunes).unwrap();
+            let mut model = Moved(standard_model(&grid, &params).unwrap());
+            let dt = threads.run(|| {
+                let model = &mut model;
+                model.0.init(&state).unwrap();
+                let dt = model.0.stable_dt(&state).unwrap();
+                model.0.step(&mut state, dt).unwrap();
+                dt
+            });
+            let before = threads.allocations();
+            threads.run(|| {
+                let model = &mut model;
+                for _ in 0..5 {
+                    model.0.step(&mut state, dt).unwrap();
+                }
+            });
+            let allocated = threads.allocations() - before;
+            assert_eq!(
+                allocated,
+                0,
+                "{nx}x{ny} {bx:?}/{by:?}, {} thread(s): {allocated} allocations in 5 steps",
+                threads.threads()
+            );
         }
-        let allocated = allocations() - before;
-        assert_eq!(
-            allocated, 0,
-            "{nx}x{ny} {bx:?}/{by:?}: {allocated} allocations in 5 steps"
-        );
     }
 }

@@ -1,18 +1,23 @@
 //! The component: steady saltation on the grid, marched downwind in x.
 
-use ndarray::Array2;
+use ndarray::{Array2, ArrayViewMut2, Axis};
 
 use super::SaltationParams;
 use super::cell::{bare, bare_d, riccati, riccati_d};
 use super::grain::{GrainBalance, norm};
 use crate::error::Error;
 use crate::model::{Field, Model, StepInfo};
+use crate::parallel;
 use crate::surface::{Grid, State};
 
 /// Flux scale (kg m⁻¹ s⁻¹) below which the periodic-x residual is measured absolutely: the
 /// residual is `max_j |q_out − q_in| / max(q_max, PERIODIC_FLUX_SCALE)`, so a field whose flux
 /// dies out (below threshold) converges instead of chasing relative changes of vanishing fluxes.
 pub const PERIODIC_FLUX_SCALE: f64 = 1e-3;
+
+/// Smallest number of cells of a column that one leaf of the march integrates (a column of
+/// fewer cells is one leaf: forking costs more than it saves).
+const CELLS_PER_LEAF: usize = 16;
 
 /// Cell kinds of the march.
 const BLOCKED: u8 = 0;
@@ -73,9 +78,12 @@ pub struct Steady2D {
     lateral: bool,
     /// Column scratch (length ny) of the linearised lateral solve.
     column: Column,
-    /// Row scratch (length nx): the surface slopes ∂h/∂x, ∂h/∂y of one row.
-    slope_x: Vec<f64>,
-    slope_y: Vec<f64>,
+    /// Rows per leaf of the setup (see [`crate::parallel`]), and per leaf the slopes
+    /// ∂h/∂x, ∂h/∂y of one row (length `2 nx`).
+    rows_per_leaf: usize,
+    slopes: Vec<Vec<f64>>,
+    /// Cells per leaf of a column of the march.
+    cells_per_leaf: usize,
 }
 
 /// The fields the downwind march reads and writes, stored **column-major** (`[[i, j]]`, shape
@@ -123,9 +131,79 @@ impl Columns {
     }
 }
 
+/// The fields the setup reads (row-major, the whole grid).
+struct SetupInput<'a> {
+    h: &'a Array2<f64>,
+    ground: &'a Array2<f64>,
+    tau_x: &'a Array2<f64>,
+    tau_y: &'a Array2<f64>,
+    bubble: &'a Array2<bool>,
+}
+
+/// What the setup of a block of rows writes: the column-major fields of [`Columns`] (shape
+/// `(nx, rows)`), the grain velocity of the state (shape `(rows, nx)`), and the slope scratch
+/// of the block's leaves.
+struct SetupPart<'a> {
+    kind: ArrayViewMut2<'a, u8>,
+    a: ArrayViewMut2<'a, f64>,
+    b: ArrayViewMut2<'a, f64>,
+    col_ux: ArrayViewMut2<'a, f64>,
+    col_uy: ArrayViewMut2<'a, f64>,
+    ux: ArrayViewMut2<'a, f64>,
+    uy: ArrayViewMut2<'a, f64>,
+    slopes: &'a mut [Vec<f64>],
+}
+
+impl SetupPart<'_> {
+    /// The first `leaves` leaves (the first `rows` rows, at most all) and the rest.
+    fn split(self, leaves: usize, rows: usize) -> (Self, Self) {
+        let rows = rows.min(self.ux.nrows());
+        let leaves = leaves.min(self.slopes.len());
+        fn col(
+            v: ArrayViewMut2<'_, f64>,
+            rows: usize,
+        ) -> (ArrayViewMut2<'_, f64>, ArrayViewMut2<'_, f64>) {
+            v.split_at(Axis(1), rows)
+        }
+        let (kind0, kind1) = self.kind.split_at(Axis(1), rows);
+        let (a0, a1) = col(self.a, rows);
+        let (b0, b1) = col(self.b, rows);
+        let (cux0, cux1) = col(self.col_ux, rows);
+        let (cuy0, cuy1) = col(self.col_uy, rows);
+        let (ux0, ux1) = self.ux.split_at(Axis(0), rows);
+        let (uy0, uy1) = self.uy.split_at(Axis(0), rows);
+        let (s0, s1) = self.slopes.split_at_mut(leaves);
+        (
+            SetupPart {
+                kind: kind0,
+                a: a0,
+                b: b0,
+                col_ux: cux0,
+                col_uy: cuy0,
+                ux: ux0,
+                uy: uy0,
+                slopes: s0,
+            },
+            SetupPart {
+                kind: kind1,
+                a: a1,
+                b: b1,
+                col_ux: cux1,
+                col_uy: cuy1,
+                ux: ux1,
+                uy: uy1,
+                slopes: s1,
+            },
+        )
+    }
+}
+
 /// Per-column scratch of the linearised lateral coupling, allocated in [`Steady2D::new`].
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 struct Column {
+    /// Per cell of the column, the integration with the upwind gain:
+    /// `[gain, end, d_end, lo, up, rhs]` (lateral) or `[q, mean, …]` (no lateral exchange).
+    cells: Vec<[f64; 6]>,
     /// Linearisation gain `c0*` of each cell, kg m⁻² s⁻¹.
     gain: Vec<f64>,
     /// Outgoing face flux at `c0*` and its derivative in `c0` (kg m⁻¹ s⁻¹, m).
@@ -146,6 +224,7 @@ impl Column {
     fn new(ny: usize) -> Self {
         let v = || vec![0.0; ny];
         Column {
+            cells: vec![[0.0; 6]; ny],
             gain: v(),
             end: v(),
             d_end: v(),
@@ -207,6 +286,8 @@ impl Steady2D {
     /// [`Error::BadParameter`] if a parameter is invalid ([`SaltationParams::validate`]).
     pub fn new(grid: &Grid, params: SaltationParams) -> Result<Self, Error> {
         params.validate()?;
+        // Leaves of whole cache lines of the column-major fields (8 f64).
+        let rows_per_leaf = parallel::leaf_len(grid.ny(), 8);
         Ok(Steady2D {
             grid: *grid,
             params,
@@ -215,8 +296,9 @@ impl Steady2D {
             cols: Columns::new(grid),
             lateral: !(grid.ny() == 1 && grid.y_boundary().is_periodic()),
             column: Column::new(grid.ny()),
-            slope_x: vec![0.0; grid.nx()],
-            slope_y: vec![0.0; grid.nx()],
+            rows_per_leaf,
+            slopes: vec![vec![0.0; 2 * grid.nx()]; parallel::leaf_count(grid.ny(), rows_per_leaf)],
+            cells_per_leaf: parallel::leaf_len(grid.ny(), CELLS_PER_LEAF),
         })
     }
 
@@ -244,15 +326,33 @@ impl Steady2D {
     pub fn flux_into(&mut self, state: &mut State) -> Result<StepInfo, Error> {
         self.grid.ensure_same(state.grid())?;
         state.check_shapes()?;
-        self.prepare(state)?;
+        check_finite(state)?;
+        let mut m = std::mem::take(&mut self.cols);
+        let mut slopes = std::mem::take(&mut self.slopes);
+        let mut column = std::mem::take(&mut self.column);
+        let this = &*self;
+        let result = parallel::on_pool(|| this.solve(state, &mut m, &mut slopes, &mut column));
+        self.cols = m;
+        self.slopes = slopes;
+        self.column = column;
+        result
+    }
+
+    /// [`Self::flux_into`] after the checks, with the scratch taken out of `self`.
+    fn solve(
+        &self,
+        state: &mut State,
+        m: &mut Columns,
+        slopes: &mut [Vec<f64>],
+        column: &mut Column,
+    ) -> Result<StepInfo, Error> {
+        self.prepare(state, m, slopes);
         let (ny, nx) = self.grid.shape();
         let mut info = StepInfo::default();
-        let mut m = std::mem::take(&mut self.cols);
         if !self.grid.x_boundary().is_periodic() {
             for j in 0..ny {
                 let q = state.inflow[j];
                 if !q.is_finite() {
-                    self.cols = m;
                     return Err(Error::NonFinite {
                         field: "inflow",
                         j,
@@ -261,12 +361,11 @@ impl Steady2D {
                     });
                 }
                 if q < 0.0 {
-                    self.cols = m;
                     return Err(Error::param("inflow", q, "finite and >= 0"));
                 }
                 m.qx[[0, j]] = q;
             }
-            self.march(&mut m);
+            self.march(m, column);
             info.iterations = 1;
         } else {
             // Warm start from the previous inlet flux.
@@ -277,7 +376,7 @@ impl Steady2D {
             let mut residual = f64::INFINITY;
             let mut passes = 0;
             while passes < self.params.max_iterations {
-                let qmax = self.march(&mut m);
+                let qmax = self.march(m, column);
                 passes += 1;
                 let mut diff: f64 = 0.0;
                 for j in 0..ny {
@@ -293,7 +392,6 @@ impl Steady2D {
             info.residual = residual;
             if residual > self.params.periodic_tolerance {
                 m.write_back(state);
-                self.cols = m;
                 return Err(Error::NotConverged {
                     component: "saltation",
                     iterations: passes,
@@ -302,14 +400,46 @@ impl Steady2D {
             }
         }
         m.write_back(state);
-        self.cols = m;
         Ok(info)
     }
 
     /// Grain velocity, rates and cell kinds of every cell; writes `ux`, `uy`. Row by row in
-    /// memory order, with the slopes of a row computed once into scratch.
-    fn prepare(&mut self, state: &mut State) -> Result<(), Error> {
-        check_finite(state)?;
+    /// memory order, with the slopes of a row computed once into the leaf's scratch; the leaves
+    /// (blocks of rows) are independent ([`crate::parallel`]).
+    fn prepare(&self, state: &mut State, m: &mut Columns, slopes: &mut [Vec<f64>]) {
+        let len = self.rows_per_leaf;
+        let part = SetupPart {
+            kind: m.kind.view_mut(),
+            a: m.a.view_mut(),
+            b: m.b.view_mut(),
+            col_ux: m.ux.view_mut(),
+            col_uy: m.uy.view_mut(),
+            ux: state.ux.view_mut(),
+            uy: state.uy.view_mut(),
+            slopes,
+        };
+        let input = SetupInput {
+            h: &state.h,
+            ground: &state.ground,
+            tau_x: &state.tau_x,
+            tau_y: &state.tau_y,
+            bubble: &state.bubble,
+        };
+        let leaves = parallel::leaf_count(self.grid.ny(), len);
+        let done: Result<(), std::convert::Infallible> = parallel::for_each_leaf(
+            part,
+            0..leaves,
+            &|part: SetupPart<'_>, n| part.split(n, n * len),
+            &|part, k| {
+                self.prepare_rows(&input, part, k * len);
+                Ok(())
+            },
+        );
+        let Ok(()) = done;
+    }
+
+    /// [`Self::prepare`] on the rows `j0..j0 + part.rows()`.
+    fn prepare_rows(&self, input: &SetupInput<'_>, mut part: SetupPart<'_>, j0: usize) {
         let g = self.grid;
         let (ny, nx) = g.shape();
         let (px, py) = (g.x_boundary().is_periodic(), g.y_boundary().is_periodic());
@@ -318,9 +448,10 @@ impl Steady2D {
         let rate = p.g * p.gamma / (2.0 * p.alpha * self.tau_t);
         let friction = p.friction();
         let slip = p.slip();
-        let (sx, sy) = (&mut self.slope_x, &mut self.slope_y);
-        for j in 0..ny {
-            let h = state.h.row(j);
+        let (sx, sy) = part.slopes[0].split_at_mut(nx);
+        for jj in 0..part.ux.nrows() {
+            let j = j0 + jj;
+            let h = input.h.row(j);
             let h = h.as_slice().expect("standard layout");
             // Central differences; one-sided at an open edge; zero along an axis of one cell.
             if nx == 1 {
@@ -358,17 +489,14 @@ impl Steady2D {
                 } else {
                     (j - 1, j + 1, 2.0 * dy)
                 };
-                let (below, above) = (state.h.row(lo), state.h.row(hi));
+                let (below, above) = (input.h.row(lo), input.h.row(hi));
                 for ((s, &a), &b) in sy.iter_mut().zip(above).zip(below) {
                     *s = (a - b) / d;
                 }
             }
-            let ground = state.ground.row(j);
-            let (tau_x, tau_y) = (state.tau_x.row(j), state.tau_y.row(j));
-            let bubble = state.bubble.row(j);
-            let mut ux = state.ux.row_mut(j);
-            let mut uy = state.uy.row_mut(j);
-            let m = &mut self.cols;
+            let ground = input.ground.row(j);
+            let (tau_x, tau_y) = (input.tau_x.row(j), input.tau_y.row(j));
+            let bubble = input.bubble.row(j);
             for i in 0..nx {
                 let (mut tx, mut ty) = (tau_x[i], tau_y[i]);
                 let u = if bubble[i] {
@@ -407,14 +535,13 @@ impl Steady2D {
                 } else {
                     (0.0, 0.0, BLOCKED, [0.0, 0.0])
                 };
-                m.a[[i, j]] = a;
-                m.b[[i, j]] = b;
-                m.kind[[i, j]] = kind;
-                (ux[i], uy[i]) = (u[0], u[1]);
-                (m.ux[[i, j]], m.uy[[i, j]]) = (u[0], u[1]);
+                part.a[[i, jj]] = a;
+                part.b[[i, jj]] = b;
+                part.kind[[i, jj]] = kind;
+                (part.ux[[jj, i]], part.uy[[jj, i]]) = (u[0], u[1]);
+                (part.col_ux[[i, jj]], part.col_uy[[i, jj]]) = (u[0], u[1]);
             }
         }
-        Ok(())
     }
 
     /// Exact integration across cell `(j, i)` with lateral gain `c0` (kg m⁻² s⁻¹): returns
@@ -475,20 +602,23 @@ impl Steady2D {
 
     /// One downwind pass over all columns from the inlet faces `qx[[·, 0]]`. Returns the
     /// largest outgoing x face flux.
-    fn march(&mut self, m: &mut Columns) -> f64 {
+    fn march(&self, m: &mut Columns, column: &mut Column) -> f64 {
         let (ny, nx) = self.grid.shape();
         let mut qmax: f64 = 0.0;
-        let mut column = std::mem::replace(&mut self.column, Column::new(0));
         for i in 0..nx {
             // On a single periodic row the lateral exchange is with the cell itself: zero net.
             let lateral = self.lateral && (0..ny).any(|j| m.uy[[i, j]] != 0.0);
             if lateral {
-                self.lateral_column(m, i, &mut column);
+                self.lateral_column(m, i, column);
             } else {
-                for j in 0..ny {
-                    let (q, mean) = self.cell(m, j, i, 0.0);
-                    m.qx[[i + 1, j]] = q;
-                    m.rho[[i, j]] = mean;
+                let mm = &*m;
+                self.each_cell(&mut column.cells, |j| {
+                    let (q, mean) = self.cell(mm, j, i, 0.0);
+                    [q, mean, 0.0, 0.0, 0.0, 0.0]
+                });
+                for (j, c) in column.cells.iter().enumerate() {
+                    m.qx[[i + 1, j]] = c[0];
+                    m.rho[[i, j]] = c[1];
                 }
             }
             self.lateral_faces(m, i);
@@ -496,8 +626,26 @@ impl Steady2D {
                 qmax = qmax.max(m.qx[[i + 1, j]]);
             }
         }
-        self.column = column;
         qmax
+    }
+
+    /// `cells[j] = f(j)` for every cell of a column, in leaves of `cells_per_leaf` cells
+    /// ([`crate::parallel`]).
+    fn each_cell(&self, cells: &mut [[f64; 6]], f: impl Fn(usize) -> [f64; 6] + Sync) {
+        let len = self.cells_per_leaf;
+        let leaves = parallel::leaf_count(cells.len(), len);
+        let done: Result<(), std::convert::Infallible> = parallel::for_each_leaf(
+            cells,
+            0..leaves,
+            &|c: &mut [[f64; 6]], n| c.split_at_mut((n * len).min(c.len())),
+            &|c, k| {
+                for (o, j) in c.iter_mut().zip(k * len..) {
+                    *o = f(j);
+                }
+                Ok(())
+            },
+        );
+        let Ok(()) = done;
     }
 
     /// Column `i` with lateral exchange, linearly implicit: every cell is integrated once
@@ -510,25 +658,36 @@ impl Steady2D {
         let ny = self.grid.ny();
         let dy = self.grid.dy();
         let py = self.grid.y_boundary().is_periodic();
-        for j in 0..ny {
+        let mm = &*m;
+        self.each_cell(&mut col.cells, |j| {
             let c0 = if i > 0 {
-                self.gain(m, j, i, |k| m.rho[[i - 1, k]])
+                self.gain(mm, j, i, |k| mm.rho[[i - 1, k]])
             } else {
-                self.gain(m, j, i, |k| {
-                    let ux = m.ux[[0, k]];
-                    if ux > 0.0 { m.qx[[0, k]] / ux } else { 0.0 }
+                self.gain(mm, j, i, |k| {
+                    let ux = mm.ux[[0, k]];
+                    if ux > 0.0 { mm.qx[[0, k]] / ux } else { 0.0 }
                 })
             };
-            let [q, mean, dq, dmean] = self.cell_with(m, j, i, c0, true);
-            col.gain[j] = c0;
-            col.end[j] = q;
-            col.d_end[j] = dq;
+            let [q, mean, dq, dmean] = self.cell_with(mm, j, i, c0, true);
             // Row j: ρ̄_j − dmean (w⁺_{j−1} ρ̄_{j−1} + w⁻_{j+1} ρ̄_{j+1}) / dy = mean − dmean c0*.
             let (below, above) = (self.grid.y_before(j), self.grid.y_after(j));
-            col.lo[j] = below.map_or(0.0, |k| -dmean * m.uy[[i, k]].max(0.0) / dy);
-            col.up[j] = above.map_or(0.0, |k| dmean * m.uy[[i, k]].min(0.0) / dy);
+            [
+                c0,
+                q,
+                dq,
+                below.map_or(0.0, |k| -dmean * mm.uy[[i, k]].max(0.0) / dy),
+                above.map_or(0.0, |k| dmean * mm.uy[[i, k]].min(0.0) / dy),
+                mean - dmean * c0,
+            ]
+        });
+        for (j, c) in col.cells.iter().enumerate() {
+            col.gain[j] = c[0];
+            col.end[j] = c[1];
+            col.d_end[j] = c[2];
+            col.lo[j] = c[3];
+            col.up[j] = c[4];
             col.bb[j] = 1.0;
-            col.x[j] = mean - dmean * c0;
+            col.x[j] = c[5];
         }
         if !py || ny == 1 {
             thomas(&col.lo, &col.bb, &col.up, &mut col.x, &mut col.cp);

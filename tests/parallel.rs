@@ -1,0 +1,95 @@
+//! The `rayon` feature changes no number: several full standard steps on 2-D and 1-D dune
+//! fields give bit-identical fields in a pool of one thread (dunefield's serial code, no rayon
+//! call) and in pools of two and three threads (the parallel loops), on periodic and open grids.
+#![cfg(feature = "rayon")]
+
+use dunefield::State;
+use dunefield::standard::{StandardParams, standard_model};
+use dunefield::surface::{BoundaryKind, Grid};
+use dunefield::testing::{Dune, developed_field, dune_field};
+
+/// The state after `steps` standard steps from `start`, every call inside a pool of `threads`.
+fn run(threads: usize, start: &State, influx: f64, steps: usize) -> State {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    pool.install(|| {
+        assert_eq!(rayon::current_num_threads(), threads);
+        let mut state = start.clone();
+        let params = StandardParams {
+            influx,
+            ..StandardParams::default()
+        };
+        let mut model = standard_model(state.grid(), &params).unwrap();
+        model.init(&state).unwrap();
+        let dt = model.stable_dt(&state).unwrap();
+        for _ in 0..steps {
+            model.step(&mut state, dt).unwrap();
+        }
+        state
+    })
+}
+
+fn bits(a: &ndarray::Array2<f64>) -> Vec<u64> {
+    a.iter().map(|v| v.to_bits()).collect()
+}
+
+/// Asserts every output field of `a` and `b` equal bit for bit.
+fn assert_identical(case: &str, a: &State, b: &State) {
+    let fields = [
+        ("h", &a.h, &b.h),
+        ("h_sep", &a.h_sep, &b.h_sep),
+        ("tau_x", &a.tau_x, &b.tau_x),
+        ("tau_y", &a.tau_y, &b.tau_y),
+        ("qx", &a.qx, &b.qx),
+        ("qy", &a.qy, &b.qy),
+        ("rho", &a.rho, &b.rho),
+        ("ux", &a.ux, &b.ux),
+        ("uy", &a.uy, &b.uy),
+    ];
+    for (name, x, y) in fields {
+        assert!(bits(x) == bits(y), "{case}: {name} differs");
+    }
+    assert_eq!(a.bubble, b.bubble, "{case}: bubble differs");
+}
+
+#[test]
+fn parallel_steps_are_bit_identical_to_serial() {
+    let open = Grid::new(200, 37, 1.0, 1.0, BoundaryKind::Open, BoundaryKind::Open).unwrap();
+    let dunes = [Dune {
+        crest_x: 120.0,
+        height: 4.0,
+        windward_slope: 0.1,
+        crest_slope_fraction: 0.3,
+        lee_angle_deg: 34.0,
+        sway: 3.0,
+    }];
+    let cases = [
+        (
+            "developed 256x64",
+            developed_field(256, 64, 1.0).unwrap(),
+            0.0,
+        ),
+        ("open 200x37", dune_field(&open, 1.0, &dunes).unwrap(), 0.01),
+        (
+            "developed 512x1",
+            developed_field(512, 1, 1.0).unwrap(),
+            0.0,
+        ),
+    ];
+    for (case, start, influx) in &cases {
+        let serial = run(1, start, *influx, 4);
+        // The steps did move sand, laterally too in 2-D (the comparison is not of zeros).
+        assert!(serial.qx.iter().any(|&q| q > 1e-3), "{case}");
+        assert!(serial.h != start.h, "{case}");
+        if start.grid().ny() > 1 {
+            assert!(serial.qy.iter().any(|&q| q.abs() > 1e-6), "{case}");
+            assert!(serial.tau_y.iter().any(|&t| t.abs() > 1e-4), "{case}");
+        }
+        for threads in [2, 3] {
+            let parallel = run(threads, start, *influx, 4);
+            assert_identical(&format!("{case}, {threads} threads"), &serial, &parallel);
+        }
+    }
+}
