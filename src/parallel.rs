@@ -1,11 +1,11 @@
 //! Loops over independent pieces (rows, columns, cells of a column), run in parallel on the
 //! current rayon thread pool with the `rayon` feature and one after another without it.
 //!
-//! A loop is cut into a fixed number of *leaves* (contiguous blocks of rows, columns or cells,
-//! at most [`LEAVES`]), and each leaf is processed by the same serial code whatever the number
-//! of threads. Every number a leaf writes depends on its inputs alone (no reduction crosses a
-//! leaf, and the few reductions of the components stay serial), so the results are bit-identical
-//! to the serial build for any number of threads.
+//! A loop is cut into *leaves* (contiguous blocks of rows, columns or cells, at most [`LEAVES`]
+//! where a leaf needs scratch of its own), and each leaf is processed by the same serial code.
+//! Every number a leaf writes depends on its inputs alone, never on where the leaves begin and
+//! end (no reduction crosses a leaf, and the few reductions of the components stay serial), so
+//! the results are bit-identical to the serial build for any number of threads and any cut.
 //!
 //! With the feature on, the leaves run in parallel when the current pool (the global one, sized
 //! by `RAYON_NUM_THREADS`, or the pool whose [`install`](https://docs.rs/rayon) the call runs
@@ -32,13 +32,18 @@ pub(crate) fn leaf_count(n: usize, len: usize) -> usize {
 /// Whether loops run in parallel: the `rayon` feature is on and the current pool has more than
 /// one thread.
 pub(crate) fn enabled() -> bool {
+    threads() > 1
+}
+
+/// Number of threads loops may use: the current pool's with the `rayon` feature, else 1.
+pub(crate) fn threads() -> usize {
     #[cfg(feature = "rayon")]
     {
-        rayon::current_num_threads() > 1
+        rayon::current_num_threads()
     }
     #[cfg(not(feature = "rayon"))]
     {
-        false
+        1
     }
 }
 

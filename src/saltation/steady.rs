@@ -82,8 +82,6 @@ pub struct Steady2D {
     /// ∂h/∂x, ∂h/∂y of one row (length `2 nx`).
     rows_per_leaf: usize,
     slopes: Vec<Vec<f64>>,
-    /// Cells per leaf of a column of the march.
-    cells_per_leaf: usize,
 }
 
 /// The fields the downwind march reads and writes, stored **column-major** (`[[i, j]]`, shape
@@ -298,7 +296,6 @@ impl Steady2D {
             column: Column::new(grid.ny()),
             rows_per_leaf,
             slopes: vec![vec![0.0; 2 * grid.nx()]; parallel::leaf_count(grid.ny(), rows_per_leaf)],
-            cells_per_leaf: parallel::leaf_len(grid.ny(), CELLS_PER_LEAF),
         })
     }
 
@@ -605,14 +602,18 @@ impl Steady2D {
     fn march(&self, m: &mut Columns, column: &mut Column) -> f64 {
         let (ny, nx) = self.grid.shape();
         let mut qmax: f64 = 0.0;
+        // One leaf of a column per thread: a column is forked and joined once per thread, the
+        // march's only synchronisation (the cells of a column are independent, so the cut
+        // changes no number).
+        let len = ny.div_ceil(parallel::threads()).max(CELLS_PER_LEAF);
         for i in 0..nx {
             // On a single periodic row the lateral exchange is with the cell itself: zero net.
             let lateral = self.lateral && (0..ny).any(|j| m.uy[[i, j]] != 0.0);
             if lateral {
-                self.lateral_column(m, i, column);
+                self.lateral_column(m, i, column, len);
             } else {
                 let mm = &*m;
-                self.each_cell(&mut column.cells, |j| {
+                self.each_cell(&mut column.cells, len, |j| {
                     let (q, mean) = self.cell(mm, j, i, 0.0);
                     [q, mean, 0.0, 0.0, 0.0, 0.0]
                 });
@@ -629,10 +630,9 @@ impl Steady2D {
         qmax
     }
 
-    /// `cells[j] = f(j)` for every cell of a column, in leaves of `cells_per_leaf` cells
+    /// `cells[j] = f(j)` for every cell of a column, in leaves of `len` cells
     /// ([`crate::parallel`]).
-    fn each_cell(&self, cells: &mut [[f64; 6]], f: impl Fn(usize) -> [f64; 6] + Sync) {
-        let len = self.cells_per_leaf;
+    fn each_cell(&self, cells: &mut [[f64; 6]], len: usize, f: impl Fn(usize) -> [f64; 6] + Sync) {
         let leaves = parallel::leaf_count(cells.len(), len);
         let done: Result<(), std::convert::Infallible> = parallel::for_each_leaf(
             cells,
@@ -654,12 +654,12 @@ impl Steady2D {
     /// with `F` linearised about `c0*` — one (cyclic) tridiagonal solve. Exact where `F` is
     /// affine in the gain; else the difference from the fully implicit solution is
     /// `O((c0 − c0*)²)`, second order in the column-to-column change.
-    fn lateral_column(&self, m: &mut Columns, i: usize, col: &mut Column) {
+    fn lateral_column(&self, m: &mut Columns, i: usize, col: &mut Column, len: usize) {
         let ny = self.grid.ny();
         let dy = self.grid.dy();
         let py = self.grid.y_boundary().is_periodic();
         let mm = &*m;
-        self.each_cell(&mut col.cells, |j| {
+        self.each_cell(&mut col.cells, len, |j| {
             let c0 = if i > 0 {
                 self.gain(mm, j, i, |k| mm.rho[[i - 1, k]])
             } else {
