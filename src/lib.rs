@@ -47,6 +47,15 @@
 //! ```
 //!
 //! The model, its parameters and the map from equations to files are in `docs/model.md`.
+//!
+//! # Threads
+//! With the `rayon` feature, the shear's transforms and the saltation run their independent
+//! loops (rows, blocks of rows, the cells of a column) on rayon's current thread pool: the
+//! global pool (its size set by `RAYON_NUM_THREADS`), or a pool of your own when the calls run
+//! inside its `ThreadPool::install` (build the model inside the closure: a `Stepper` is not
+//! `Send`). The results are bit-identical to the serial build for any number of threads, and a
+//! pool of one thread runs the serial code. The other components are serial
+//! (`docs/performance.md`).
 #![warn(missing_docs)]
 
 pub mod analysis;
