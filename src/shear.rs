@@ -81,6 +81,9 @@
 //! normalisation folded in), continuation weights and every buffer are made in
 //! [`WengFourier::new`]; [`WengFourier::shear_into`] allocates nothing. The pad rows of an open
 //! y axis are formed directly in spectral space, as the continuation is linear in the edge rows.
+//! With the `rayon` feature the row transforms and the column transforms run on rayon's
+//! current pool, in blocks with scratch of their own (made in `new`); the results are
+//! bit-identical for any number of threads (crate docs, *Threads*).
 
 mod kernel;
 

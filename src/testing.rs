@@ -443,6 +443,17 @@ impl CountedThreads {
         }
     }
 
+    /// The thread counts an allocation test should cover: one thread (the serial code), and
+    /// with the `rayon` feature also two (the parallel loops).
+    pub fn each() -> Vec<CountedThreads> {
+        let counts: &[usize] = if cfg!(feature = "rayon") {
+            &[1, 2]
+        } else {
+            &[1]
+        };
+        counts.iter().map(|&n| CountedThreads::new(n)).collect()
+    }
+
     /// Number of threads that run the code.
     pub fn threads(&self) -> usize {
         #[cfg(feature = "rayon")]

@@ -15,13 +15,7 @@ static GLOBAL: CountingAllocator = CountingAllocator;
 fn flux_into_allocates_nothing() {
     // Every lateral path: none (one periodic row), open y, cyclic y (ny = 2 and ny > 2), with
     // open and periodic x, a hill (2-D grain balance) and an oblique shear.
-    let thread_counts: &[usize] = if cfg!(feature = "rayon") {
-        &[1, 2]
-    } else {
-        &[1]
-    };
-    for &threads in thread_counts {
-        let threads = CountedThreads::new(threads);
+    for threads in CountedThreads::each() {
         for (nx, ny, bx, by) in [
             (100, 1, Open, Periodic),
             (97, 1, Periodic, Periodic),

@@ -13,13 +13,7 @@ static GLOBAL: CountingAllocator = CountingAllocator;
 
 #[test]
 fn shear_into_allocates_nothing() {
-    let thread_counts: &[usize] = if cfg!(feature = "rayon") {
-        &[1, 2]
-    } else {
-        &[1]
-    };
-    for &threads in thread_counts {
-        let threads = CountedThreads::new(threads);
+    for threads in CountedThreads::each() {
         for (nx, ny, bx, by) in [
             (100, 1, Open, Periodic),
             (97, 1, Periodic, Periodic),

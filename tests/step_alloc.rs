@@ -27,13 +27,7 @@ fn standard_step_allocates_nothing_after_the_first() {
     let v = std::hint::black_box(vec![0u8; 64]);
     assert!(allocations() > before);
     drop(v);
-    let thread_counts: &[usize] = if cfg!(feature = "rayon") {
-        &[1, 2]
-    } else {
-        &[1]
-    };
-    for &threads in thread_counts {
-        let threads = CountedThreads::new(threads);
+    for threads in CountedThreads::each() {
         for (nx, ny, bx, by) in [
             (256, 1, BoundaryKind::Periodic, BoundaryKind::Periodic),
             (256, 1, BoundaryKind::Open, BoundaryKind::Periodic),

@@ -42,6 +42,10 @@ const BARE: u8 = 2;
 ///   reproduces the logistic relaxation at any `dx / l_s`.
 /// * **Cost**: allocation-free after [`Steady2D::new`]; one pass on an open x axis, a few on a
 ///   periodic one (reported in [`StepInfo::iterations`], with the residual).
+/// * **Threads** (feature `rayon`): the setup (grain velocity, rates) by blocks of rows and the
+///   cells of each column run on rayon's current pool; the columns follow one another and each
+///   column's lateral solve is serial. Results are bit-identical for any number of threads
+///   (crate docs, *Threads*).
 ///
 /// ```
 /// use dunefield::saltation::{SaltationParams, Steady2D, saturated};
