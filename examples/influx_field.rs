@@ -80,6 +80,9 @@ struct Args {
     /// Number of log-spaced samples of the time series.
     #[arg(long, default_value_t = 200)]
     samples: usize,
+    /// Step as a fraction of the estimated stable and accurate step (≤ 1).
+    #[arg(long, default_value_t = 1.0)]
+    step_fraction: f64,
     /// A short run: 1 km and 1 year (overrides --length and --years).
     #[arg(long)]
     quick: bool,
@@ -127,7 +130,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
     let q_s = saturated(args.u_star, &params.saltation)?.q_s;
     let mut model = standard_model(&grid, &params)?;
     model.init(&state)?;
-    let dt = model.stable_dt(&state).ok_or("no step estimate")?;
+    let dt = args.step_fraction * model.stable_dt(&state).ok_or("no step estimate")?;
     println!(
         "{} cells of {} m (open), sand {} m deep, u* = {} m/s, influx {} kg/m/s (saturated flux {:.4} kg/m/s), step {:.2} h, {:.2} years",
         nx,
