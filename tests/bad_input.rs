@@ -489,7 +489,7 @@ fn dune(grid: &Grid) -> State {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(64))]
+    #![proptest_config(ProptestConfig::with_cases(CASES))]
 
     /// A NaN written into the flux (after saltation) or into the shear stress (between shear
     /// and saltation) at any stage of an RK3 step is reported as `NonFiniteInStep` naming the
