@@ -12,6 +12,10 @@
 //!   that `step − step-no-avalanche` is the share of the avalanches.
 //!
 //! `dt = min(standard::step_estimate(..).dt, 2 h)`, fixed over the run.
+//!
+//! * `step-field-3d`: the `step` chain on the grid of issue 10's periodic 3-D field (200 × 200
+//!   cells, dx = 2 m, u* = 0.4 m/s) at the step that run takes (the standard estimate, 7.41 h),
+//!   on the developed field of [`developed_field`] at that spacing; the state evolves.
 use criterion::{BatchSize, BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use dunefield::HOUR;
 use dunefield::bubble::Separation;
@@ -87,5 +91,25 @@ fn step_no_avalanche(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, step, step_no_avalanche);
+fn step_field_3d(c: &mut Criterion) {
+    let mut group = c.benchmark_group("step-field-3d");
+    let params = StandardParams {
+        u_star: 0.4,
+        ..StandardParams::default()
+    };
+    let mut state = developed_field(200, 200, 2.0).expect("valid grid");
+    let grid = *state.grid();
+    let dt = step_estimate(&grid, &params).expect("estimate").dt;
+    group.sample_size(20);
+    let mut model = standard_model(&grid, &params).expect("valid");
+    model.init(&state).expect("valid state");
+    model.step(&mut state, dt).expect("step");
+    group.throughput(Throughput::Elements(grid.cells() as u64));
+    group.bench_function(BenchmarkId::from_parameter("200x200"), |b| {
+        b.iter(|| model.step(&mut state, dt).expect("step"))
+    });
+    group.finish();
+}
+
+criterion_group!(benches, step, step_no_avalanche, step_field_3d);
 criterion_main!(benches);
