@@ -1,11 +1,17 @@
 //! Criterion group `saltation`: `Steady2D::flux_into` over a field of smooth hills with a
 //! lateral shear component and a few bubbles, periodic in x (the converged-inlet iteration
-//! included) and in y.
+//! included) and in y; and over the developed dune field of `testing::developed_field` at the
+//! 200×200 cells (dx = 2 m, u* = 0.4 m/s) of issue 10, with its bubbles and shear stress from
+//! one pass of the standard chain's `Separation` and `WengFourier`.
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
-use dunefield::State;
+use dunefield::bubble::Separation;
 use dunefield::saltation::{SaltationParams, Steady2D};
+use dunefield::shear::WengFourier;
+use dunefield::standard::{StandardParams, shear_params};
 use dunefield::surface::{BoundaryKind, Grid};
+use dunefield::testing::developed_field;
+use dunefield::{Model, State};
 
 fn saltation(c: &mut Criterion) {
     let mut group = c.benchmark_group("saltation");
@@ -41,6 +47,24 @@ fn saltation(c: &mut Criterion) {
             b.iter(|| salt.flux_into(&mut state).expect("converges"))
         });
     }
+    // The developed field of issue 10: 400 m × 400 m at dx = 2 m, u* = 0.4 m/s.
+    let params = StandardParams {
+        u_star: 0.4,
+        ..StandardParams::default()
+    };
+    let mut state = developed_field(200, 200, 2.0).expect("valid grid");
+    let grid = *state.grid();
+    let mut bubble = Separation::new(&grid, params.separation).expect("valid params");
+    let mut shear =
+        WengFourier::new(&grid, shear_params(&params).expect("valid")).expect("valid params");
+    bubble.step(&mut state, 0.0).expect("bubble");
+    shear.step(&mut state, 0.0).expect("shear");
+    let mut salt = Steady2D::new(&grid, params.saltation).expect("valid params");
+    salt.flux_into(&mut state).expect("converges");
+    group.throughput(Throughput::Elements(grid.cells() as u64));
+    group.bench_function(BenchmarkId::from_parameter("developed-200x200"), |b| {
+        b.iter(|| salt.flux_into(&mut state).expect("converges"))
+    });
     group.finish();
 }
 
