@@ -220,6 +220,10 @@ struct Column {
     cp: Vec<f64>,
     bb: Vec<f64>,
     z: Vec<f64>,
+    /// The column's outgoing x fluxes and means of the previous pass, kg m⁻¹ s⁻¹ and kg m⁻²
+    /// (the repeated march's early end).
+    prev_q: Vec<f64>,
+    prev_rho: Vec<f64>,
 }
 
 impl Column {
@@ -236,6 +240,8 @@ impl Column {
             cp: v(),
             bb: v(),
             z: v(),
+            prev_q: v(),
+            prev_rho: v(),
         }
     }
 }
@@ -366,7 +372,7 @@ impl Steady2D {
                 }
                 m.qx[[0, j]] = q;
             }
-            self.march(m, column);
+            self.march(m, column, false);
             info.iterations = 1;
         } else {
             // Warm start from the previous inlet flux.
@@ -377,7 +383,9 @@ impl Steady2D {
             let mut residual = f64::INFINITY;
             let mut passes = 0;
             while passes < self.params.max_iterations {
-                let qmax = self.march(m, column);
+                // From the second pass on, a column whose outputs repeat the previous pass's
+                // bit for bit ends the pass (see `march`).
+                let qmax = self.march(m, column, passes > 0);
                 passes += 1;
                 let mut diff: f64 = 0.0;
                 for j in 0..ny {
@@ -603,7 +611,13 @@ impl Steady2D {
 
     /// One downwind pass over all columns from the inlet faces `qx[[·, 0]]`. Returns the
     /// largest outgoing x face flux.
-    fn march(&self, m: &mut Columns, column: &mut Column) -> f64 {
+    ///
+    /// With `repeat` (a pass after another over the same setup, in the periodic-x iteration),
+    /// the pass ends at the first column whose outgoing fluxes and means equal those of the
+    /// previous pass bit for bit: column `i + 1` reads only column `i`'s outputs and the setup,
+    /// so every later column would repeat the previous pass exactly, and its values are still
+    /// in `m` — the result is the full pass's, bit for bit.
+    fn march(&self, m: &mut Columns, column: &mut Column, repeat: bool) -> f64 {
         let (ny, nx) = self.grid.shape();
         let mut qmax: f64 = 0.0;
         // One leaf of a column per thread: a column is forked and joined once per thread, the
@@ -611,6 +625,12 @@ impl Steady2D {
         // changes no number).
         let len = ny.div_ceil(parallel::threads()).max(CELLS_PER_LEAF);
         for i in 0..nx {
+            if repeat {
+                for j in 0..ny {
+                    column.prev_q[j] = m.qx[[i + 1, j]];
+                    column.prev_rho[j] = m.rho[[i, j]];
+                }
+            }
             // On a single periodic row the lateral exchange is with the cell itself: zero net.
             let lateral = self.lateral && (0..ny).any(|j| m.uy[[i, j]] != 0.0);
             if lateral {
@@ -629,6 +649,18 @@ impl Steady2D {
             self.lateral_faces(m, i);
             for j in 0..ny {
                 qmax = qmax.max(m.qx[[i + 1, j]]);
+            }
+            if repeat
+                && (0..ny).all(|j| {
+                    m.qx[[i + 1, j]].to_bits() == column.prev_q[j].to_bits()
+                        && m.rho[[i, j]].to_bits() == column.prev_rho[j].to_bits()
+                })
+            {
+                // The rest of the pass is the previous one's.
+                for q in m.qx.slice(ndarray::s![i + 2.., ..]) {
+                    qmax = qmax.max(*q);
+                }
+                break;
             }
         }
         qmax
