@@ -68,6 +68,12 @@ impl GrainBalance {
     /// The grain velocity (m s⁻¹) for shear stress `(tx, ty)` (Pa) and surface slope
     /// `(sx, sy)` (–). See [`grain_velocity`].
     pub fn solve(&self, tx: f64, ty: f64, sx: f64, sy: f64) -> [f64; 2] {
+        self.solve_with_norms(tx, ty, sx, sy).0
+    }
+
+    /// [`Self::solve`] with the two norms it has on the way: `(u, |τ|, |u|)`, bit for bit
+    /// `norm(tx, ty)` and `norm(u[0], u[1])` (Pa, m s⁻¹).
+    pub fn solve_with_norms(&self, tx: f64, ty: f64, sx: f64, sy: f64) -> ([f64; 2], f64, f64) {
         let tau = norm(tx, ty);
         let (ex, ey) = if tau > 0.0 {
             (tx / tau, ty / tau)
@@ -82,7 +88,7 @@ impl GrainBalance {
         let p = [a * veff * v[0] - big_g[0], a * veff * v[1] - big_g[1]];
         let pn = norm(p[0], p[1]);
         if pn <= s || !pn.is_finite() {
-            return [0.0, 0.0];
+            return ([0.0, 0.0], tau, 0.0);
         }
         let e0 = [p[0] / pn, p[1] / pn];
         // Exact solution when u is known to be along e0: A w|w| = s e0 + G.
@@ -98,7 +104,8 @@ impl GrainBalance {
         };
         if ey == 0.0 && sy == 0.0 {
             // One-dimensional: everything is along x and the balance is explicit.
-            return along(e0);
+            let u = along(e0);
+            return (u, tau, norm(u[0], u[1]));
         }
         let mut u = along(e0);
         let along_e0 = u[0] * e0[0] + u[1] * e0[1];
@@ -157,7 +164,8 @@ impl GrainBalance {
             }
             u = next;
         }
-        u
+        // `un` is the norm of the accepted iterate (from Φ of the line search or the start).
+        (u, tau, un)
     }
 }
 

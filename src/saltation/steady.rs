@@ -219,6 +219,7 @@ struct Column {
     /// Elimination scratch.
     cp: Vec<f64>,
     bb: Vec<f64>,
+    den: Vec<f64>,
     z: Vec<f64>,
     /// The column's outgoing x fluxes and means of the previous pass, kg m⁻¹ s⁻¹ and kg m⁻²
     /// (the repeated march's early end).
@@ -239,6 +240,7 @@ impl Column {
             x: v(),
             cp: v(),
             bb: v(),
+            den: v(),
             z: v(),
             prev_q: v(),
             prev_rho: v(),
@@ -272,15 +274,29 @@ fn check_finite(state: &State) -> Result<(), Error> {
 /// Thomas elimination of `lo[j] x[j−1] + bb[j] x[j] + up[j] x[j+1] = x[j]` (no corner terms,
 /// `lo[0]` and `up[n−1]` ignored), in place in `x`. Stable without pivoting for the diagonally
 /// dominant systems here.
-fn thomas(lo: &[f64], bb: &[f64], up: &[f64], x: &mut [f64], cp: &mut [f64]) {
+/// The elimination's pivots are kept in `den`, for [`thomas_again`].
+fn thomas(lo: &[f64], bb: &[f64], up: &[f64], x: &mut [f64], cp: &mut [f64], den: &mut [f64]) {
     let n = x.len();
-    let mut den = bb[0];
-    cp[0] = up[0] / den;
-    x[0] /= den;
+    den[0] = bb[0];
+    cp[0] = up[0] / den[0];
+    x[0] /= den[0];
     for j in 1..n {
-        den = bb[j] - lo[j] * cp[j - 1];
-        cp[j] = up[j] / den;
-        x[j] = (x[j] - lo[j] * x[j - 1]) / den;
+        den[j] = bb[j] - lo[j] * cp[j - 1];
+        cp[j] = up[j] / den[j];
+        x[j] = (x[j] - lo[j] * x[j - 1]) / den[j];
+    }
+    for j in (0..n - 1).rev() {
+        x[j] -= cp[j] * x[j + 1];
+    }
+}
+
+/// [`thomas`] for another right-hand side `x` of the same matrix, from the `cp` and `den` of
+/// its elimination (the same operations on `x`, so the same bits as a fresh elimination).
+fn thomas_again(lo: &[f64], x: &mut [f64], cp: &[f64], den: &[f64]) {
+    let n = x.len();
+    x[0] /= den[0];
+    for j in 1..n {
+        x[j] = (x[j] - lo[j] * x[j - 1]) / den[j];
     }
     for j in (0..n - 1).rev() {
         x[j] -= cp[j] * x[j + 1];
@@ -508,8 +524,9 @@ impl Steady2D {
             let bubble = input.bubble.row(j);
             for i in 0..nx {
                 let (mut tx, mut ty) = (tau_x[i], tau_y[i]);
-                let u = if bubble[i] {
-                    [0.0, 0.0]
+                // The grain velocity with |τ| (of the sampled stress) and |u|.
+                let (u, tau, speed) = if bubble[i] {
+                    ([0.0, 0.0], 0.0, 0.0)
                 } else {
                     let (mut sxi, mut syi) = (sx[i], sy[i]);
                     // Sample the cell's coefficients a fraction θ of a cell downwind of its
@@ -528,19 +545,13 @@ impl Steady2D {
                             syi += theta * (sy[n] - syi);
                         }
                     }
-                    self.balance.solve(tx, ty, sxi, syi)
+                    self.balance.solve_with_norms(tx, ty, sxi, syi)
                 };
                 let moving = u[0] > 0.0 && u[0].is_finite() && u[1].is_finite();
                 let (a, b, kind, u) = if moving {
-                    let speed = norm(u[0], u[1]);
                     let common = rate / speed;
                     let kind = if h[i] > ground[i] { ERODIBLE } else { BARE };
-                    (
-                        common * (norm(tx, ty) - self.tau_t),
-                        common * friction,
-                        kind,
-                        u,
-                    )
+                    (common * (tau - self.tau_t), common * friction, kind, u)
                 } else {
                     (0.0, 0.0, BLOCKED, [0.0, 0.0])
                 };
@@ -726,7 +737,14 @@ impl Steady2D {
             col.x[j] = c[5];
         }
         if !py || ny == 1 {
-            thomas(&col.lo, &col.bb, &col.up, &mut col.x, &mut col.cp);
+            thomas(
+                &col.lo,
+                &col.bb,
+                &col.up,
+                &mut col.x,
+                &mut col.cp,
+                &mut col.den,
+            );
         } else if ny == 2 {
             // Both neighbours of a cell are the other cell.
             let (e0, e1) = (col.lo[0] + col.up[0], col.lo[1] + col.up[1]);
@@ -740,11 +758,19 @@ impl Steady2D {
             let gamma = -col.bb[0];
             col.bb[0] -= gamma;
             col.bb[ny - 1] -= alpha * beta / gamma;
-            thomas(&col.lo, &col.bb, &col.up, &mut col.x, &mut col.cp);
+            thomas(
+                &col.lo,
+                &col.bb,
+                &col.up,
+                &mut col.x,
+                &mut col.cp,
+                &mut col.den,
+            );
             col.z.fill(0.0);
             col.z[0] = gamma;
             col.z[ny - 1] = alpha;
-            thomas(&col.lo, &col.bb, &col.up, &mut col.z, &mut col.cp);
+            // The same matrix: its elimination is reused.
+            thomas_again(&col.lo, &mut col.z, &col.cp, &col.den);
             let fact = (col.x[0] + beta * col.x[ny - 1] / gamma)
                 / (1.0 + col.z[0] + beta * col.z[ny - 1] / gamma);
             for j in 0..ny {
