@@ -25,13 +25,37 @@ fn phi2(c: f64, t: f64) -> f64 {
     }
 }
 
-/// `(1 − e^{−λ t})/λ` for `λ ≥ 0`, stable as `λ → 0`.
-fn one_minus_exp_over(lambda: f64, t: f64) -> f64 {
+/// Above this `λ t`, `1 − e^{−λ t}` is taken from `e^{−λ t}` itself (within 1.5 ulp there,
+/// where `1 − e^{−λt} ≥ 0.39`): one `exp` serves both, and the library's `exp` is several
+/// times cheaper than its `expm1`.
+const EXP_DIRECT: f64 = 0.5;
+
+/// `(e^{−λ t}, (1 − e^{−λ t})/λ)` for `λ ≥ 0`, the second stable as `λ → 0`.
+#[inline]
+fn exp_and_one_minus_exp_over(lambda: f64, t: f64) -> (f64, f64) {
     let z = lambda * t;
-    if z < 1e-8 {
+    let e = (-z).exp();
+    let h = if z > EXP_DIRECT {
+        (1.0 - e) / lambda
+    } else if z < 1e-8 {
         t * (1.0 - z / 2.0)
     } else {
         -(-z).exp_m1() / lambda
+    };
+    (e, h)
+}
+
+/// `ln(1 + x)` for `x > −1` from one `ln` (cheaper than the library's `ln_1p`): with
+/// `u = 1 + x` rounded, `ln(u) · x/(u − 1)` corrects the rounding of `u` to first order
+/// (Goldberg 1991, *What every computer scientist should know about floating-point
+/// arithmetic*, Theorem 4), within a few ulp.
+#[inline]
+fn ln_1p(x: f64) -> f64 {
+    let u = 1.0 + x;
+    if u == 1.0 {
+        x
+    } else {
+        u.ln() * (x / (u - 1.0))
     }
 }
 
@@ -55,10 +79,10 @@ pub(super) fn riccati(c0: f64, c1: f64, c2: f64, rho0: f64, t: f64) -> (f64, f64
     // y = ρ − ρ+ obeys y' = −c2 y (y + ρ+ − ρ−): y(ξ) = y0 e^{−λξ} / (1 + c2 y0 H(ξ)),
     // H = (1 − e^{−λξ})/λ, and ∫ y = ln(1 + c2 y0 H)/c2.
     let y0 = rho0 - plus;
-    let h = one_minus_exp_over(lambda, t);
+    let (e, h) = exp_and_one_minus_exp_over(lambda, t);
     let denom = 1.0 + c2 * y0 * h;
-    let end = plus + y0 * (-lambda * t).exp() / denom;
-    let integral = plus * t + (c2 * y0 * h).ln_1p() / c2;
+    let end = plus + y0 * e / denom;
+    let integral = plus * t + ln_1p(c2 * y0 * h) / c2;
     (end.max(0.0), integral.max(0.0))
 }
 
@@ -102,11 +126,10 @@ pub(super) fn riccati_d(c0: f64, c1: f64, c2: f64, rho0: f64, t: f64) -> [f64; 4
     }
     let plus = stable_root(c0, c1, c2, lambda);
     let y0 = rho0 - plus;
-    let h = one_minus_exp_over(lambda, t);
-    let e = (-lambda * t).exp();
+    let (e, h) = exp_and_one_minus_exp_over(lambda, t);
     let denom = 1.0 + c2 * y0 * h;
     let end = plus + y0 * e / denom;
-    let integral = plus * t + (c2 * y0 * h).ln_1p() / c2;
+    let integral = plus * t + ln_1p(c2 * y0 * h) / c2;
     // ρ+ is a root of c2 ρ² − c1 ρ − c0, so ∂ρ+/∂c0 = 1/(2 c2 ρ+ − c1) = 1/λ; ∂λ/∂c0 = 2c2/λ.
     let d_lambda = 2.0 * c2 / lambda;
     let d_plus = 1.0 / lambda;
@@ -212,6 +235,33 @@ mod tests {
             r += h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
         }
         (r, integral)
+    }
+
+    #[test]
+    fn one_exp_and_one_log_agree_with_the_library_expm1_and_ln_1p_within_a_few_ulp() {
+        // (1 − e^{−z})/z from e^{−z} where z > EXP_DIRECT, against the library's expm1; and
+        // Goldberg's ln(1 + x) against the library's ln_1p, over many decades of both signs.
+        for k in 0..=2200 {
+            let z = 10f64.powf(-10.0 + 12.0 * f64::from(k) / 2200.0);
+            let (e, h) = exp_and_one_minus_exp_over(z, 1.0);
+            assert_eq!(e.to_bits(), (-z).exp().to_bits());
+            let want = -(-z).exp_m1() / z;
+            assert!(
+                (h - want).abs() <= 4.0 * f64::EPSILON * want,
+                "z {z}: {h} vs {want}"
+            );
+        }
+        for k in 0..=2400 {
+            let m = 10f64.powf(-20.0 + 24.0 * f64::from(k) / 2400.0);
+            for x in [m, -m.min(0.999_999)] {
+                let want = x.ln_1p();
+                let got = ln_1p(x);
+                assert!(
+                    (got - want).abs() <= 6.0 * f64::EPSILON * want.abs(),
+                    "x {x}: {got} vs {want}"
+                );
+            }
+        }
     }
 
     #[test]

@@ -854,7 +854,13 @@ pub(crate) fn sampling_shift(r: f64) -> f64 {
         // Series: 1/(1 − e^{−r}) = 1/r + 1/2 + r/12 − r³/720 + …
         return r / 12.0 - r * r * r / 720.0;
     }
-    1.0 / (-(-r).exp_m1()) - 1.0 / r - 0.5
+    // 1 − e^{−r} from `exp` where it is ≥ 0.39 (within 1.5 ulp; `exp` is cheaper than `expm1`).
+    let one_minus = if r > 0.5 {
+        1.0 - (-r).exp()
+    } else {
+        -(-r).exp_m1()
+    };
+    1.0 / one_minus - 1.0 / r - 0.5
 }
 
 #[cfg(test)]
