@@ -79,7 +79,9 @@
 //! * Periodic x: the inlet flux is the outlet flux; the march is repeated from the previous
 //!   step's inlet flux until `max_j |q_out − q_in| / max(q_max, Q_REF) ≤ periodic_tolerance`
 //!   with `Q_REF` = [`PERIODIC_FLUX_SCALE`]; the passes and the final residual are in
-//!   [`crate::StepInfo`].
+//!   [`crate::StepInfo`]. A repeated pass ends at the first column whose outgoing fluxes and
+//!   means equal the previous pass's bit for bit (everything downwind would repeat too), so
+//!   the confirming pass usually costs a few tens of columns.
 //! * Open y: nothing enters through an open y edge (DESIGN §2.6); sand moving out leaves.
 //!   Periodic y: the first and last y face are one face.
 //!
