@@ -7,7 +7,8 @@
 //!   the top of every slip face slightly over-steep (4096×1, 512×64, 512×128, 1024×128);
 //! * `standard-step`: the surface the standard model's final avalanche relaxation receives
 //!   (the integrator's step of `standard::standard_model`'s chain at dt = min(stable, 2 h),
-//!   after one warm-up step) at 512×64 and 1024×128;
+//!   after one warm-up step) at 512×64 and 1024×128, and at 200×200 with dx = 2 m (the
+//!   400 m × 400 m field of issue 10);
 //!
 //! and the worst case, a freshly dumped pile (`dumped-pile`). Setup (copying the surface back)
 //! is outside the timed routine via `iter_batched_ref`.
@@ -55,8 +56,8 @@ fn dune_field(
 
 /// The surface the final avalanche relaxation of the standard model sees on the developed
 /// field: one full step (warm-up), then the integrator's step alone.
-fn standard_step(nx: usize, ny: usize) -> (Grid, Array2<f64>, Array2<f64>) {
-    let mut state = developed_field(nx, ny, 1.0).expect("valid grid");
+fn standard_step(nx: usize, ny: usize, dx: f64) -> (Grid, Array2<f64>, Array2<f64>) {
+    let mut state = developed_field(nx, ny, dx).expect("valid grid");
     let grid = *state.grid();
     let params = StandardParams::default();
     let mut model = standard_model(&grid, &params).expect("defaults");
@@ -135,13 +136,14 @@ fn avalanche(c: &mut Criterion) {
             );
         }
     }
-    for (nx, ny) in [(512usize, 64usize), (1024, 128)] {
+    // 200×200 at dx = 2 m: the 400 m × 400 m field of issue 10.
+    for (nx, ny, dx) in [(512usize, 64usize, 1.0), (1024, 128, 1.0), (200, 200, 2.0)] {
         let id = BenchmarkId::new("standard-step", format!("{nx}x{ny}"));
         bench_relax(
             &mut group,
             id,
             AvalancheParams::default(),
-            standard_step(nx, ny),
+            standard_step(nx, ny, dx),
         );
     }
     group.finish();

@@ -85,8 +85,12 @@
 //! A move changes only the giver and its receivers, whose four neighbours' slopes are the only
 //! ones it can change; so after a round only those cells are examined for the next one (a
 //! worklist with a flag per cell, made in [`Bouchaud::new`]): the work follows the avalanche.
-//! One sweep over the grid finds the unstable cells; one more sweep checks the result and
-//! gives the exact largest slope (only if anything moved).
+//! One sweep over the grid (row by row) finds the unstable cells and records the largest slope
+//! of each block of 16 cells. No second sweep is needed to check the result: a cell whose slope
+//! a round changed was examined after that round, so when the worklist is empty every sand cell
+//! is stable, and the exact largest slope is found from the blocks around the changed cells and
+//! the record of the others (the whole grid is swept again only if a listed cell planned no
+//! move, which lists it again).
 //!
 //! *End state.* It is that of the earlier height-ordered toppling, which the same tests check:
 //! every cell holding sand has `|∇h| ≤ tan θ + tolerance`, and a drop between two cells is
@@ -264,7 +268,18 @@ pub struct Bouchaud {
     /// Contiguous copies for inputs that are not in standard layout.
     h_buf: Vec<f64>,
     ground_buf: Vec<f64>,
+    /// The largest `|∇h|` over the sand cells of each block of [`BLOCK`] flat indices, as found
+    /// by the detection sweep, and a flag per block: the final largest slope re-examines only
+    /// the blocks holding a changed cell or a neighbour of one (the others keep their slopes).
+    block_max: Vec<f64>,
+    dirty: Vec<bool>,
+    dirty_blocks: Vec<usize>,
+    /// The slopes of one row, for the sweeps.
+    row_slope: Vec<f64>,
 }
+
+/// Flat indices per block of [`Bouchaud`]'s record of the largest slope.
+const BLOCK: usize = 16;
 
 /// A neighbour slot: `None` is the cell itself (an open edge's ghost, or a periodic axis of one
 /// cell), whose drop is always zero.
@@ -298,6 +313,10 @@ impl Bouchaud {
             is_changed: vec![false; n],
             h_buf: Vec::with_capacity(n),
             ground_buf: Vec::with_capacity(n),
+            block_max: vec![0.0; n.div_ceil(BLOCK)],
+            dirty: vec![false; n.div_ceil(BLOCK)],
+            dirty_blocks: Vec::with_capacity(n.div_ceil(BLOCK)),
+            row_slope: vec![0.0; grid.nx()],
         })
     }
 
@@ -383,8 +402,14 @@ impl Bouchaud {
     /// The four neighbours `[W, E, S, N]` of flat index `k`.
     #[inline]
     fn neighbours(&self, k: usize) -> [Nbr; 4] {
+        let nx = self.grid.nx();
+        self.neighbours_at(k, k / nx, k % nx)
+    }
+
+    /// The four neighbours `[W, E, S, N]` of flat index `k = j · nx + i`.
+    #[inline]
+    fn neighbours_at(&self, k: usize, j: usize, i: usize) -> [Nbr; 4] {
         let (nx, ny) = (self.grid.nx(), self.grid.ny());
-        let (j, i) = (k / nx, k % nx);
         let px = self.grid.x_boundary().is_periodic();
         let py = self.grid.y_boundary().is_periodic();
         let w = if i > 0 {
@@ -421,7 +446,12 @@ impl Bouchaud {
     /// `|∇h|` at flat index `k`.
     #[inline]
     fn slope(&self, h: &[f64], k: usize) -> f64 {
-        let n = self.neighbours(k);
+        self.slope_nb(h, k, self.neighbours(k))
+    }
+
+    /// `|∇h|` at flat index `k` with neighbours `n`.
+    #[inline]
+    fn slope_nb(&self, h: &[f64], k: usize, n: [Nbr; 4]) -> f64 {
         let c = h[k];
         let low = |a: Nbr, b: Nbr| {
             let ha = a.map_or(c, |m| h[m]);
@@ -506,46 +536,154 @@ impl Bouchaud {
         ((h[k] - out) + gained).max(g[k])
     }
 
-    fn relax_slices(&mut self, h: &mut [f64], g: &[f64]) -> Result<RelaxInfo, Error> {
+    /// The first cell, in index order, with a non-finite height or ground or with sand below
+    /// the ground, as the error [`Bouchaud::relax`] returns for it.
+    fn first_bad(&self, h: &[f64], g: &[f64]) -> Option<Error> {
         let nx = self.grid.nx();
-        let threshold = self.tan_repose + self.params.tolerance;
-        // Detection sweep: validate, find the unstable cells, and the largest slope.
-        let mut max_slope = 0.0f64;
         for k in 0..h.len() {
             let (hk, gk) = (h[k], g[k]);
+            let (j, i) = (k / nx, k % nx);
             if !hk.is_finite() {
-                return Err(Error::NonFinite {
+                return Some(Error::NonFinite {
                     field: "h",
-                    j: k / nx,
-                    i: k % nx,
+                    j,
+                    i,
                     value: hk,
                 });
             }
             if !gk.is_finite() {
-                return Err(Error::NonFinite {
+                return Some(Error::NonFinite {
                     field: "ground",
-                    j: k / nx,
-                    i: k % nx,
+                    j,
+                    i,
                     value: gk,
                 });
             }
             if hk < gk {
-                return Err(Error::SandBelowGround {
-                    j: k / nx,
-                    i: k % nx,
+                return Some(Error::SandBelowGround {
+                    j,
+                    i,
                     h: hk,
                     ground: gk,
                 });
             }
-            if hk > gk {
-                let s = self.slope(h, k);
-                max_slope = max_slope.max(s);
-                if s > threshold && !self.listed[k] {
-                    self.listed[k] = true;
-                    self.next.push(k);
+        }
+        None
+    }
+
+    /// Lists `k` (a sand cell of slope `s`) for the next round if `s` is above `threshold`.
+    #[inline]
+    fn list_steep(&mut self, k: usize, s: f64, threshold: f64) {
+        if s > threshold && !self.listed[k] {
+            self.listed[k] = true;
+            self.next.push(k);
+        }
+    }
+
+    /// The largest `|∇h|` over the sand cells of the whole grid, listing every over-steep one.
+    /// With `record`, also the largest slope of each block, into `block_max`. Row by row: the
+    /// slopes of a row's inner cells from the row and its two neighbour rows (the same
+    /// arithmetic as [`Self::slope`]; an open edge's ghost row is the row itself), then the
+    /// sand cells among them.
+    fn sweep(&mut self, h: &[f64], g: &[f64], threshold: f64, record: bool) -> f64 {
+        let (nx, ny) = (self.grid.nx(), self.grid.ny());
+        let (dx, dy) = (self.grid.dx(), self.grid.dy());
+        if record {
+            self.block_max.fill(0.0);
+        }
+        let mut row_slope = std::mem::take(&mut self.row_slope);
+        let mut max_slope = 0.0f64;
+        for j in 0..ny {
+            let base = j * nx;
+            // The S and N neighbours of the row's first cell start their rows (or are ghosts).
+            let nb = self.neighbours_at(base, j, 0);
+            let (s_base, n_base) = (nb[2].unwrap_or(base), nb[3].unwrap_or(base));
+            let row = &h[base..base + nx];
+            let south = &h[s_base..s_base + nx];
+            let north = &h[n_base..n_base + nx];
+            if nx >= 3 {
+                for i in 1..nx - 1 {
+                    let c = row[i];
+                    let ax = (c - row[i - 1].min(row[i + 1])).max(0.0) / dx;
+                    let ay = (c - south[i].min(north[i])).max(0.0) / dy;
+                    row_slope[i] = (ax * ax + ay * ay).sqrt();
+                }
+                row_slope[0] = self.slope(h, base);
+                row_slope[nx - 1] = self.slope(h, base + nx - 1);
+            } else {
+                for (i, s) in row_slope.iter_mut().enumerate() {
+                    *s = self.slope(h, base + i);
+                }
+            }
+            for (i, &s) in row_slope.iter().enumerate() {
+                let k = base + i;
+                if h[k] > g[k] {
+                    max_slope = max_slope.max(s);
+                    if record {
+                        let b = &mut self.block_max[k / BLOCK];
+                        *b = b.max(s);
+                    }
+                    self.list_steep(k, s, threshold);
                 }
             }
         }
+        self.row_slope = row_slope;
+        max_slope
+    }
+
+    /// The largest `|∇h|` over the sand cells after the rounds, listing every over-steep one,
+    /// from the blocks that hold a cell changed in this call or a neighbour of one (the only
+    /// cells whose slope can differ from that of the detection sweep) and the detection
+    /// sweep's record of the other blocks: the same number as a sweep over the whole grid.
+    fn final_max_slope(&mut self, h: &[f64], g: &[f64], threshold: f64) -> f64 {
+        for idx in 0..self.changed.len() {
+            let k = self.changed[idx];
+            let nb = self.neighbours(k);
+            for m in [Some(k), nb[0], nb[1], nb[2], nb[3]].into_iter().flatten() {
+                let b = m / BLOCK;
+                if !self.dirty[b] {
+                    self.dirty[b] = true;
+                    self.dirty_blocks.push(b);
+                }
+            }
+        }
+        let mut max_slope = 0.0f64;
+        for (b, &m) in self.block_max.iter().enumerate() {
+            if !self.dirty[b] {
+                max_slope = max_slope.max(m);
+            }
+        }
+        for idx in 0..self.dirty_blocks.len() {
+            let b = self.dirty_blocks[idx];
+            self.dirty[b] = false;
+            for k in b * BLOCK..((b + 1) * BLOCK).min(h.len()) {
+                if h[k] > g[k] {
+                    let s = self.slope(h, k);
+                    max_slope = max_slope.max(s);
+                    self.list_steep(k, s, threshold);
+                }
+            }
+        }
+        self.dirty_blocks.clear();
+        max_slope
+    }
+
+    fn relax_slices(&mut self, h: &mut [f64], g: &[f64]) -> Result<RelaxInfo, Error> {
+        let threshold = self.tan_repose + self.params.tolerance;
+        // Validation: one pass over the contiguous arrays; the first bad cell is reported.
+        if !h
+            .iter()
+            .zip(g)
+            .all(|(&a, &b)| a.is_finite() && b.is_finite() && a >= b)
+            && let Some(err) = self.first_bad(h, g)
+        {
+            return Err(err);
+        }
+        // Detection sweep: the unstable cells, the largest slope, and its record per block.
+        let max_slope = self.sweep(h, g, threshold, true);
+        // A listed cell that plans no move (none found so far): the final check then sweeps
+        // the whole grid, which lists it again, as before the blocks.
+        let mut stuck = false;
         let mut info = RelaxInfo {
             max_slope,
             ..RelaxInfo::default()
@@ -573,18 +711,20 @@ impl Bouchaud {
                 }
                 for idx in 0..self.active.len() {
                     let k = self.active[idx];
-                    if let Some(flows) = self.plan(h, g, k, threshold) {
-                        info.topples += 1;
-                        self.out[k] = flows;
-                        self.lowered[k] = h[k] - ((flows[0] + flows[1]) + (flows[2] + flows[3]));
-                        self.touch(k);
-                        let nb = self.neighbours(k);
-                        for s in 0..4 {
-                            if flows[s] > 0.0
-                                && let Some(r) = nb[s]
-                            {
-                                self.touch(r);
-                            }
+                    let Some(flows) = self.plan(h, g, k, threshold) else {
+                        stuck = true;
+                        continue;
+                    };
+                    info.topples += 1;
+                    self.out[k] = flows;
+                    self.lowered[k] = h[k] - ((flows[0] + flows[1]) + (flows[2] + flows[3]));
+                    self.touch(k);
+                    let nb = self.neighbours(k);
+                    for s in 0..4 {
+                        if flows[s] > 0.0
+                            && let Some(r) = nb[s]
+                        {
+                            self.touch(r);
                         }
                     }
                 }
@@ -624,18 +764,15 @@ impl Bouchaud {
             if self.changed.is_empty() {
                 break;
             }
-            // Verification sweep: the exact largest slope, and a guard that nothing was missed.
-            info.max_slope = 0.0;
-            for k in 0..h.len() {
-                if h[k] > g[k] {
-                    let s = self.slope(h, k);
-                    info.max_slope = info.max_slope.max(s);
-                    if s > threshold && !self.listed[k] {
-                        self.listed[k] = true;
-                        self.next.push(k);
-                    }
-                }
-            }
+            // Final check: the exact largest slope, and a guard that nothing was missed. Every
+            // cell whose slope a round changed was examined after it (the worklist), so only a
+            // listed cell that planned no move can still be over-steep: then the whole grid is
+            // swept, else only the blocks around the changed cells.
+            info.max_slope = if stuck {
+                self.sweep(h, g, threshold, false)
+            } else {
+                self.final_max_slope(h, g, threshold)
+            };
             if self.next.is_empty() {
                 break;
             }
@@ -977,6 +1114,54 @@ mod tests {
         let g = Grid::profile(1, 1.0, Periodic).unwrap();
         let b = Bouchaud::new(&g, AvalancheParams::default()).unwrap();
         assert_eq!(b.neighbours(0), [None; 4]);
+    }
+
+    /// The final largest slope, taken from the blocks around the changed cells and the
+    /// detection sweep's record of the others, is the number a sweep over the whole grid gives:
+    /// bit-equal to the largest `slope` over the sand cells, on oblique slip faces (periodic and
+    /// open axes, blocks across row ends: nx = 37) given a thin layer at their brinks, and on a
+    /// surface already stable (nothing moves, the detection sweep's number).
+    #[test]
+    fn the_final_largest_slope_is_that_of_a_full_sweep() {
+        let t = AvalancheParams::default()
+            .repose_angle_deg
+            .to_radians()
+            .tan();
+        for (bx, by) in [(Periodic, Periodic), (Open, Open), (Open, Periodic)] {
+            let grid = Grid::new(37, 9, 1.0, 1.5, bx, by).unwrap();
+            let (nx, ny) = (grid.nx(), grid.ny());
+            let mut b = Bouchaud::new(&grid, AvalancheParams::default()).unwrap();
+            let g = vec![0.0; nx * ny];
+            // A stoss slope up to a brink that sways with y, a 34° face below it, a layer on top.
+            let mut h: Vec<f64> = (0..nx * ny)
+                .map(|k| {
+                    let (j, i) = ((k / nx) as f64, (k % nx) as f64);
+                    let brink = 20.0 + 3.0 * (0.7 * j).sin();
+                    let z = if i <= brink {
+                        0.15 * i
+                    } else {
+                        0.15 * brink - t * (i - brink)
+                    };
+                    let layer = if i <= brink && i > brink - 3.0 {
+                        0.05
+                    } else {
+                        0.0
+                    };
+                    0.5 + z.max(0.0) + layer
+                })
+                .collect();
+            let full = |b: &Bouchaud, h: &[f64]| {
+                (0..h.len())
+                    .filter(|&k| h[k] > g[k])
+                    .fold(0.0f64, |m, k| m.max(b.slope(h, k)))
+            };
+            let info = b.relax_slices(&mut h, &g).unwrap();
+            assert!(info.topples > 0, "{bx:?} {by:?}");
+            assert_eq!(info.max_slope.to_bits(), full(&b, &h).to_bits());
+            let again = b.relax_slices(&mut h, &g).unwrap();
+            assert_eq!(again.topples, 0);
+            assert_eq!(again.max_slope.to_bits(), full(&b, &h).to_bits());
+        }
     }
 
     /// `room` is the rise that brings a cell at the angle exactly to `tan θr`: checked against
