@@ -281,6 +281,9 @@ pub struct Bouchaud {
 /// Flat indices per block of [`Bouchaud`]'s record of the largest slope.
 const BLOCK: usize = 16;
 
+/// Cells per chunk of a row in the sweeps.
+const CHUNK: usize = 64;
+
 /// A neighbour slot: `None` is the cell itself (an open edge's ghost, or a periodic axis of one
 /// cell), whose drop is always zero.
 type Nbr = Option<usize>;
@@ -464,7 +467,7 @@ impl Bouchaud {
     }
 
     /// Lists `k` for the next round if it holds sand and is steeper than `threshold`.
-    #[inline]
+    #[inline(always)]
     fn list(&mut self, h: &[f64], g: &[f64], k: usize, threshold: f64) {
         if self.checked[k] == self.epoch {
             return;
@@ -584,7 +587,7 @@ impl Bouchaud {
     /// With `record`, also the largest slope of each block, into `block_max`. Row by row: the
     /// slopes of a row's inner cells from the row and its two neighbour rows (the same
     /// arithmetic as [`Self::slope`]; an open edge's ghost row is the row itself), then the
-    /// sand cells among them.
+    /// sand cells among them, by chunks of [`CHUNK`] cells: a chunk without sand is skipped.
     fn sweep(&mut self, h: &[f64], g: &[f64], threshold: f64, record: bool) -> f64 {
         let (nx, ny) = (self.grid.nx(), self.grid.ny());
         let (dx, dy) = (self.grid.dx(), self.grid.dy());
@@ -598,32 +601,44 @@ impl Bouchaud {
             // The S and N neighbours of the row's first cell start their rows (or are ghosts).
             let nb = self.neighbours_at(base, j, 0);
             let (s_base, n_base) = (nb[2].unwrap_or(base), nb[3].unwrap_or(base));
-            let row = &h[base..base + nx];
+            let (row, grow) = (&h[base..base + nx], &g[base..base + nx]);
             let south = &h[s_base..s_base + nx];
             let north = &h[n_base..n_base + nx];
-            if nx >= 3 {
-                for i in 1..nx - 1 {
-                    let c = row[i];
-                    let ax = (c - row[i - 1].min(row[i + 1])).max(0.0) / dx;
-                    let ay = (c - south[i].min(north[i])).max(0.0) / dy;
-                    row_slope[i] = (ax * ax + ay * ay).sqrt();
+            // By chunks of a row; a chunk without sand has nothing to examine (a bare floor).
+            for c0 in (0..nx).step_by(CHUNK) {
+                let c1 = (c0 + CHUNK).min(nx);
+                if !row[c0..c1].iter().zip(&grow[c0..c1]).any(|(a, b)| a > b) {
+                    continue;
                 }
-                row_slope[0] = self.slope(h, base);
-                row_slope[nx - 1] = self.slope(h, base + nx - 1);
-            } else {
-                for (i, s) in row_slope.iter_mut().enumerate() {
-                    *s = self.slope(h, base + i);
-                }
-            }
-            for (i, &s) in row_slope.iter().enumerate() {
-                let k = base + i;
-                if h[k] > g[k] {
-                    max_slope = max_slope.max(s);
-                    if record {
-                        let b = &mut self.block_max[k / BLOCK];
-                        *b = b.max(s);
+                if nx >= 3 {
+                    for i in c0.max(1)..c1.min(nx - 1) {
+                        let c = row[i];
+                        let ax = (c - row[i - 1].min(row[i + 1])).max(0.0) / dx;
+                        let ay = (c - south[i].min(north[i])).max(0.0) / dy;
+                        row_slope[i] = (ax * ax + ay * ay).sqrt();
                     }
-                    self.list_steep(k, s, threshold);
+                    if c0 == 0 {
+                        row_slope[0] = self.slope(h, base);
+                    }
+                    if c1 == nx {
+                        row_slope[nx - 1] = self.slope(h, base + nx - 1);
+                    }
+                } else {
+                    for (i, s) in row_slope[c0..c1].iter_mut().enumerate() {
+                        *s = self.slope(h, base + c0 + i);
+                    }
+                }
+                for i in c0..c1 {
+                    let k = base + i;
+                    if row[i] > grow[i] {
+                        let s = row_slope[i];
+                        max_slope = max_slope.max(s);
+                        if record {
+                            let b = &mut self.block_max[k / BLOCK];
+                            *b = b.max(s);
+                        }
+                        self.list_steep(k, s, threshold);
+                    }
                 }
             }
         }
