@@ -736,16 +736,7 @@ impl Steady2D {
             col.bb[j] = 1.0;
             col.x[j] = c[5];
         }
-        if !py || ny == 1 {
-            thomas(
-                &col.lo,
-                &col.bb,
-                &col.up,
-                &mut col.x,
-                &mut col.cp,
-                &mut col.den,
-            );
-        } else if ny == 2 {
+        if py && ny == 2 {
             // Both neighbours of a cell are the other cell.
             let (e0, e1) = (col.lo[0] + col.up[0], col.lo[1] + col.up[1]);
             let det = 1.0 - e0 * e1;
@@ -753,11 +744,13 @@ impl Steady2D {
             col.x[0] = (r0 - e0 * r1) / det;
             col.x[1] = (r1 - e1 * r0) / det;
         } else {
-            // Cyclic: Sherman–Morrison on the corners A[0][n−1] = lo[0], A[n−1][0] = up[n−1].
-            let (beta, alpha) = (col.lo[0], col.up[ny - 1]);
-            let gamma = -col.bb[0];
-            col.bb[0] -= gamma;
-            col.bb[ny - 1] -= alpha * beta / gamma;
+            // Tridiagonal (open y, or ny = 1), or cyclic (periodic y, ny > 2): Sherman–Morrison
+            // on the corners A[0][n−1] = lo[0], A[n−1][0] = up[n−1].
+            let corners = (py && ny > 2).then(|| (col.lo[0], col.up[ny - 1], -col.bb[0]));
+            if let Some((beta, alpha, gamma)) = corners {
+                col.bb[0] -= gamma;
+                col.bb[ny - 1] -= alpha * beta / gamma;
+            }
             thomas(
                 &col.lo,
                 &col.bb,
@@ -766,15 +759,17 @@ impl Steady2D {
                 &mut col.cp,
                 &mut col.den,
             );
-            col.z.fill(0.0);
-            col.z[0] = gamma;
-            col.z[ny - 1] = alpha;
-            // The same matrix: its elimination is reused.
-            thomas_again(&col.lo, &mut col.z, &col.cp, &col.den);
-            let fact = (col.x[0] + beta * col.x[ny - 1] / gamma)
-                / (1.0 + col.z[0] + beta * col.z[ny - 1] / gamma);
-            for j in 0..ny {
-                col.x[j] -= fact * col.z[j];
+            if let Some((beta, alpha, gamma)) = corners {
+                col.z.fill(0.0);
+                col.z[0] = gamma;
+                col.z[ny - 1] = alpha;
+                // The same matrix: its elimination is reused.
+                thomas_again(&col.lo, &mut col.z, &col.cp, &col.den);
+                let fact = (col.x[0] + beta * col.x[ny - 1] / gamma)
+                    / (1.0 + col.z[0] + beta * col.z[ny - 1] / gamma);
+                for j in 0..ny {
+                    col.x[j] -= fact * col.z[j];
+                }
             }
         }
         for j in 0..ny {
