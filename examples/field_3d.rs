@@ -9,6 +9,8 @@
 //! cargo run --release --example field_3d                      # 400 m × 200 m, periodic x, open y, u* = 0.45, 1.5 yr
 //! cargo run --release --example field_3d -- --setup periodic  # 400 m × 400 m, periodic x and y, u* = 0.4, 9.5 yr
 //! cargo run --release --example field_3d -- --quick          # a small field, under a minute
+//! cargo run --release --example field_3d -- --setup periodic --checkpoint-every 2000
+//! cargo run --release --example field_3d -- --setup periodic --resume output/field_3d_periodic/checkpoint
 //! cargo run --release --example field_3d -- --help           # options
 //! ```
 //!
@@ -54,7 +56,10 @@ use ndarray::{Array1, Array2};
 use ndarray_npy::write_npy;
 use plotters::prelude::*;
 
+#[path = "common/checkpoint.rs"]
+mod checkpoint_args;
 mod common;
+use checkpoint_args::CheckpointArgs;
 
 /// The two set-ups of the paper.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -120,6 +125,8 @@ struct Args {
     /// Output folder (default: output/field_3d_open or output/field_3d_periodic).
     #[arg(long)]
     out: Option<PathBuf>,
+    #[command(flatten)]
+    checkpoint: CheckpointArgs,
 }
 
 /// The set-up resolved from the options.
@@ -220,16 +227,19 @@ fn main() -> Result<(), Box<dyn StdError>> {
     )?;
     let area = grid.length_x() * grid.length_y();
     let hills = (args.hill_density * area / 1e4).round() as usize;
-    let mut state = State::flat(&grid, args.depth)?.with_random_hills(
-        hills,
-        args.hill_height,
-        args.hill_width,
-        args.seed,
-    )?;
     let params = StandardParams {
         u_star: cfg.u_star,
         ..StandardParams::default()
     };
+    let mut state = args.checkpoint.start(&grid, &params, || {
+        State::flat(&grid, args.depth)?.with_random_hills(
+            hills,
+            args.hill_height,
+            args.hill_width,
+            args.seed,
+        )
+    })?;
+    let mut checkpoints = args.checkpoint.checkpoints(&cfg.out, &params)?;
     let mut model = standard_model(&grid, &params)?;
     model.init(&state)?;
     let dt = args.step_fraction * model.stable_dt(&state).ok_or("no step estimate")?;
@@ -265,7 +275,14 @@ fn main() -> Result<(), Box<dyn StdError>> {
     let (mut entered, mut left) = (0.0, 0.0);
     let mut samples: Vec<Sample> = Vec::new();
     let mut snapshots: Vec<(usize, f64)> = Vec::new();
-    let (mut kn, mut ks) = (0usize, 0usize);
+    // On a resumed run the samples and snapshots before its start are past.
+    let past = |times: &[f64]| {
+        times
+            .iter()
+            .filter(|&&x| x < state.time * (1.0 - 1e-9))
+            .count()
+    };
+    let (mut kn, mut ks) = (past(&snap_times), past(&sample_times));
     let mut steps = 0usize;
     let mut step_wall = 0.0;
     loop {
@@ -296,6 +313,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
         let clock = Instant::now();
         let info = model.step(&mut state, step)?;
         step_wall += clock.elapsed().as_secs_f64();
+        checkpoints.after_step(&state)?;
         entered += info.ledger.volume_in;
         left += info.ledger.volume_out;
         steps += 1;
@@ -305,6 +323,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
         }
     }
     bar.finish();
+    checkpoints.finish(&state)?;
     let balance = state.sand_volume() - volume0 - (entered - left);
     println!(
         "{steps} steps, {step_wall:.1} s stepping ({:.1} ms per step); sand {volume0:.1} m³, out through the open edges {left:.2} m³, ledger error {balance:.2e} m³ ({:.1e} of the volume)",
