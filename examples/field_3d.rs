@@ -276,12 +276,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
     let mut samples: Vec<Sample> = Vec::new();
     let mut snapshots: Vec<(usize, f64)> = Vec::new();
     // On a resumed run the samples and snapshots before its start are past.
-    let past = |times: &[f64]| {
-        times
-            .iter()
-            .filter(|&&x| x < state.time * (1.0 - 1e-9))
-            .count()
-    };
+    let past = |times: &[f64]| common::behind(times, state.time);
     let (mut kn, mut ks) = (past(&snap_times), past(&sample_times));
     let mut steps = 0usize;
     let mut step_wall = 0.0;

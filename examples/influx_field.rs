@@ -171,12 +171,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
     let mut velocities: Vec<Velocity> = Vec::new();
     let mut snapshots: Vec<(f64, Vec<f64>)> = Vec::new();
     // On a resumed run, the events before the checkpoint are past.
-    let past = |times: &[f64]| {
-        times
-            .iter()
-            .filter(|&&x| x < state.time * (1.0 - 1e-9))
-            .count()
-    };
+    let past = |times: &[f64]| common::behind(times, state.time);
     let (mut ks, mut kp, mut kn) = (past(&sample_times), past(&partner_times), past(&snap_times));
     let mut pending: Option<Sample> = None;
     let mut steps = 0usize;

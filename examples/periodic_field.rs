@@ -247,12 +247,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
     let bar = common::time_bar(t_end)?;
 
     let volume0 = state.sand_volume();
-    let past = |times: &[f64]| {
-        times
-            .iter()
-            .filter(|&&x| x < state.time * (1.0 - 1e-9))
-            .count()
-    };
+    let past = |times: &[f64]| common::behind(times, state.time);
     let (mut ks, mut kn) = (past(&sample_times), past(&snap_times));
     let mut samples: Vec<Sample> = Vec::new();
     let mut spacetime: Vec<(f64, Vec<f64>)> = Vec::new();

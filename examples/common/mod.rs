@@ -33,6 +33,13 @@ pub fn reached(t: f64, target: f64) -> bool {
     t >= target * (1.0 - 1e-9)
 }
 
+/// How many of `times` lie before the model time `t`, i.e. have not been reached by a run that
+/// starts at `t` (a run resumed from a checkpoint skips them; a time `t` has just reached is
+/// not skipped).
+pub fn behind(times: &[f64], t: f64) -> usize {
+    times.iter().filter(|&&x| !reached(x, t)).count()
+}
+
 /// A CSV cell: the value to 4 decimals, or empty for `None`.
 pub fn opt4(v: Option<f64>) -> String {
     v.map_or(String::new(), |v| format!("{v:.4}"))
