@@ -40,20 +40,31 @@ fn case(nx: usize, ny: usize) -> (State, f64, String) {
     (state, dt, format!("{nx}x{ny}"))
 }
 
+/// Times one standard step at `dt` from `state` (after one untimed step, so the field has
+/// bubbles and fluxes and scratch is warm); the state evolves from step to step.
+fn bench_step<M: criterion::measurement::Measurement>(
+    group: &mut criterion::BenchmarkGroup<'_, M>,
+    mut state: State,
+    params: &StandardParams,
+    dt: f64,
+    label: &str,
+) {
+    let grid = *state.grid();
+    let mut model = standard_model(&grid, params).expect("valid parameters");
+    model.init(&state).expect("valid state");
+    model.step(&mut state, dt).expect("step");
+    group.throughput(Throughput::Elements(grid.cells() as u64));
+    group.bench_function(BenchmarkId::from_parameter(label), |b| {
+        b.iter(|| model.step(&mut state, dt).expect("step"))
+    });
+}
+
 fn step(c: &mut Criterion) {
     let mut group = c.benchmark_group("step");
     for (nx, ny) in SIZES {
-        let (mut state, dt, label) = case(nx, ny);
-        let grid = *state.grid();
+        let (state, dt, label) = case(nx, ny);
         group.sample_size(if nx * ny > 200_000 { 10 } else { 20 });
-        let mut model = standard_model(&grid, &StandardParams::default()).expect("defaults");
-        model.init(&state).expect("valid state");
-        // One step first, so the field has bubbles and fluxes and scratch is warm.
-        model.step(&mut state, dt).expect("step");
-        group.throughput(Throughput::Elements(grid.cells() as u64));
-        group.bench_function(BenchmarkId::from_parameter(label), |b| {
-            b.iter(|| model.step(&mut state, dt).expect("step"))
-        });
+        bench_step(&mut group, state, &StandardParams::default(), dt, &label);
     }
     group.finish();
 }
@@ -97,17 +108,10 @@ fn step_field_3d(c: &mut Criterion) {
         u_star: 0.4,
         ..StandardParams::default()
     };
-    let mut state = developed_field(200, 200, 2.0).expect("valid grid");
-    let grid = *state.grid();
-    let dt = step_estimate(&grid, &params).expect("estimate").dt;
+    let state = developed_field(200, 200, 2.0).expect("valid grid");
+    let dt = step_estimate(state.grid(), &params).expect("estimate").dt;
     group.sample_size(20);
-    let mut model = standard_model(&grid, &params).expect("valid");
-    model.init(&state).expect("valid state");
-    model.step(&mut state, dt).expect("step");
-    group.throughput(Throughput::Elements(grid.cells() as u64));
-    group.bench_function(BenchmarkId::from_parameter("200x200"), |b| {
-        b.iter(|| model.step(&mut state, dt).expect("step"))
-    });
+    bench_step(&mut group, state, &params, dt, "200x200");
     group.finish();
 }
 

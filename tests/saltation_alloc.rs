@@ -3,33 +3,21 @@
 //! it counts. With the `rayon` feature the calls run in a pool of one thread (the serial code)
 //! and of two (the parallel loops), counted on every thread of the pool ([`CountedThreads`]).
 
-use dunefield::State;
 use dunefield::saltation::{SaltationParams, Steady2D};
-use dunefield::surface::{BoundaryKind::Open, BoundaryKind::Periodic, Grid};
 use dunefield::testing::{CountedThreads, CountingAllocator};
+
+mod common;
 
 #[global_allocator]
 static GLOBAL: CountingAllocator = CountingAllocator;
 
 #[test]
 fn flux_into_allocates_nothing() {
-    // Every lateral path: none (one periodic row), open y, cyclic y (ny = 2 and ny > 2), with
-    // open and periodic x, a hill (2-D grain balance) and an oblique shear.
+    // Every lateral path (`common::GRIDS`), a hill (2-D grain balance) and an oblique shear.
     for threads in CountedThreads::each() {
-        for (nx, ny, bx, by) in [
-            (100, 1, Open, Periodic),
-            (97, 1, Periodic, Periodic),
-            (48, 30, Open, Open),
-            (45, 14, Periodic, Periodic),
-            (40, 2, Periodic, Periodic),
-            (40, 9, Periodic, Open),
-            (60, 70, Periodic, Periodic),
-        ] {
-            let grid = Grid::new(nx, ny, 1.0, 1.0, bx, by).unwrap();
-            let mut state = State::flat(&grid, 1.0)
-                .unwrap()
-                .with_hill(20.0, 5.0, 2.0, 5.0)
-                .unwrap();
+        for case in common::GRIDS {
+            let (nx, ny, bx, by) = case;
+            let (grid, mut state) = common::hill(case);
             let tau = 1.225 * 0.45 * 0.45;
             state.tau_x.fill(tau);
             state.tau_y.fill(if ny > 1 { 0.15 * tau } else { 0.0 });

@@ -3,10 +3,10 @@
 //! it counts. With the `rayon` feature the calls run in a pool of one thread (the serial code)
 //! and of two (the parallel loops), counted on every thread of the pool ([`CountedThreads`]).
 
-use dunefield::State;
 use dunefield::shear::{Filter, ShearParams, WengFourier};
-use dunefield::surface::{BoundaryKind::Open, BoundaryKind::Periodic, Grid};
 use dunefield::testing::{CountedThreads, CountingAllocator};
+
+mod common;
 
 #[global_allocator]
 static GLOBAL: CountingAllocator = CountingAllocator;
@@ -14,19 +14,9 @@ static GLOBAL: CountingAllocator = CountingAllocator;
 #[test]
 fn shear_into_allocates_nothing() {
     for threads in CountedThreads::each() {
-        for (nx, ny, bx, by) in [
-            (100, 1, Open, Periodic),
-            (97, 1, Periodic, Periodic),
-            (48, 30, Open, Open),
-            (45, 14, Periodic, Periodic),
-            (40, 9, Periodic, Open),
-            (64, 80, Periodic, Periodic),
-        ] {
-            let grid = Grid::new(nx, ny, 1.0, 1.0, bx, by).unwrap();
-            let mut state = State::flat(&grid, 1.0)
-                .unwrap()
-                .with_hill(20.0, 5.0, 2.0, 5.0)
-                .unwrap();
+        for case in common::GRIDS {
+            let (nx, ny, bx, by) = case;
+            let (grid, mut state) = common::hill(case);
             let params = ShearParams {
                 filter: Filter::Exponential {
                     order: 8.0,
