@@ -276,22 +276,17 @@ fn check_finite(state: &State) -> Result<(), Error> {
 /// dominant systems here.
 /// The elimination's pivots are kept in `den`, for [`thomas_again`].
 fn thomas(lo: &[f64], bb: &[f64], up: &[f64], x: &mut [f64], cp: &mut [f64], den: &mut [f64]) {
-    let n = x.len();
     den[0] = bb[0];
     cp[0] = up[0] / den[0];
-    x[0] /= den[0];
-    for j in 1..n {
+    for j in 1..x.len() {
         den[j] = bb[j] - lo[j] * cp[j - 1];
         cp[j] = up[j] / den[j];
-        x[j] = (x[j] - lo[j] * x[j - 1]) / den[j];
     }
-    for j in (0..n - 1).rev() {
-        x[j] -= cp[j] * x[j + 1];
-    }
+    thomas_again(lo, x, cp, den);
 }
 
-/// [`thomas`] for another right-hand side `x` of the same matrix, from the `cp` and `den` of
-/// its elimination (the same operations on `x`, so the same bits as a fresh elimination).
+/// The right-hand-side part of [`thomas`]: solves for `x` from the `cp` and `den` of the
+/// matrix's elimination (so a second right-hand side of the same matrix costs only this).
 fn thomas_again(lo: &[f64], x: &mut [f64], cp: &[f64], den: &[f64]) {
     let n = x.len();
     x[0] /= den[0];
