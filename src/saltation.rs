@@ -33,8 +33,16 @@
 //!   condition of the strictly convex function `Φ(u) = (A/3)|v_eff − u|³ + (g/2α)|u| + g∇h·u`
 //!   (`A = (3/4) Cd ρair/(ρquartz d)`), so it has exactly one solution. Where the minimum is at
 //!   `u = 0` — `|A v_eff|v_eff| − g∇h| ≤ g/(2α)`, a slope too steep uphill or a wind too weak —
-//!   the grains stop. Otherwise damped Newton on Φ from the one-dimensional solution converges
-//!   in a few iterations.
+//!   the grains stop. Along x only the balance is explicit. Otherwise the solution is found as
+//!   the root of a condition on its *direction* alone: for a unit direction `e` the balance
+//!   gives `u(e) = v_eff − R/S` with `R = (g/2α) e + g∇h`, `S = sqrt(A |R|)`, and `e` is the
+//!   direction of the solution where `f(e) = S (e × v_eff) − e × g∇h = 0` with `e·u(e) > 0`.
+//!   Newton on the angle of `e` settles in 2–3 corrections; [`Steady2D`] solves a row of cells
+//!   four at a time in lockstep (three corrections each, no branches: SSE2 vector
+//!   instructions on x86-64, each lane computing the bits of the one-cell code), and a cell
+//!   whose last correction exceeds 1e-7 rad continues alone. Damped Newton on Φ remains as
+//!   the fallback where the direction iteration does not settle. The solutions agree with
+//!   the descent on Φ to 7e-15 v_eff (unit tests in `saltation/grain.rs`).
 //! * **Density march**: in each cell the coefficients are taken uniform and the mass equation
 //!   is integrated *exactly* across the cell along x. With the lateral exchange of §2-D below,
 //!   `ux dρ/dx = c0 + c1 ρ − c2 ρ²` is a Riccati equation with constant coefficients, solved in
@@ -93,6 +101,7 @@
 
 mod cell;
 mod grain;
+mod lane;
 mod steady;
 
 pub use grain::grain_velocity;

@@ -1,11 +1,12 @@
 //! The algebraic grain-velocity balance of one cell.
 
 use super::SaltationParams;
+use super::lane::{F4, Lane};
 
 /// `|(x, y)|` without the overflow guard of `hypot` (several times faster; the arguments here
 /// are velocities, slopes and stresses of order one, far from overflow).
-#[inline]
-pub(super) fn norm(x: f64, y: f64) -> f64 {
+#[inline(always)]
+pub(super) fn norm<L: Lane>(x: L, y: L) -> L {
     (x * x + y * y).sqrt()
 }
 
@@ -32,6 +33,80 @@ pub(super) struct GrainBalance {
 /// Most Newton iterations; convergence is quadratic and takes 3–6 in practice.
 const NEWTON_ITERATIONS: usize = 60;
 
+/// Most Newton steps on the direction of the grain velocity before the descent on Φ takes
+/// over.
+const ROTATION_ITERATIONS: usize = 12;
+
+/// Newton corrections of the direction every cell of a row gets in lockstep
+/// ([`GrainBalance::solve_row`]).
+const ROW_CORRECTIONS: usize = 3;
+
+/// Cells per lockstep group of [`GrainBalance::solve_row`].
+const LANES: usize = 4;
+
+/// A direction whose last Newton correction was at most this (rad) has settled.
+const SETTLED: f64 = 1e-7;
+
+/// The quantities of a cell's balance before any iteration ([`GrainBalance::start`]).
+#[derive(Debug, Clone, Copy)]
+struct Start<L> {
+    /// |τ|, Pa.
+    tau: L,
+    /// v_eff, m s⁻¹.
+    veff: L,
+    /// v_eff along τ, m s⁻¹.
+    v: [L; 2],
+    /// G = g ∇h, m s⁻².
+    big_g: [L; 2],
+    /// |A v_eff v − G|: at most the friction, the grains stop.
+    pn: L,
+    /// Direction of `A v_eff v − G`.
+    e0: [L; 2],
+    /// The exact solution if u were along `e0`.
+    along: [L; 2],
+}
+
+impl Start<f64> {
+    /// The subgradient of Φ at u = 0 contains 0 (or the input is not finite).
+    #[inline(always)]
+    fn stopped(&self, friction: f64) -> bool {
+        self.pn <= friction || !self.pn.is_finite()
+    }
+}
+
+/// Row scratch of [`GrainBalance::solve_row`]: inputs and outputs.
+pub(super) struct Row<'a> {
+    pub tx: &'a mut [f64],
+    pub ty: &'a mut [f64],
+    pub sx: &'a mut [f64],
+    pub sy: &'a mut [f64],
+    pub ux: &'a mut [f64],
+    pub uy: &'a mut [f64],
+    pub tau: &'a mut [f64],
+    pub speed: &'a mut [f64],
+}
+
+impl<'a> Row<'a> {
+    /// Slices of a row of `n` cells from `buffer` (at least [`Row::LEN`]` · n` long).
+    pub fn new(buffer: &'a mut [f64], n: usize) -> Self {
+        let mut chunks = buffer.chunks_mut(n.max(1));
+        let mut next = || chunks.next().expect("a buffer of Row::LEN rows");
+        Row {
+            tx: next(),
+            ty: next(),
+            sx: next(),
+            sy: next(),
+            ux: next(),
+            uy: next(),
+            tau: next(),
+            speed: next(),
+        }
+    }
+
+    /// Slices per cell in the buffer of [`Row::new`].
+    pub const LEN: usize = 8;
+}
+
 impl GrainBalance {
     pub fn new(params: &SaltationParams) -> Self {
         GrainBalance {
@@ -48,10 +123,11 @@ impl GrainBalance {
 
     /// [`SaltationParams::v_eff`] (m s⁻¹) for `u* ≥ 0` (m s⁻¹), bit for bit, without its
     /// logarithm.
-    #[inline]
-    pub fn v_eff(&self, u_star: f64) -> f64 {
-        self.veff_scale * (self.veff_ratio * u_star * u_star + self.veff_floor).sqrt()
-            + self.veff_offset
+    #[inline(always)]
+    pub fn v_eff<L: Lane>(&self, u_star: L) -> L {
+        L::splat(self.veff_scale)
+            * (L::splat(self.veff_ratio) * u_star * u_star + L::splat(self.veff_floor)).sqrt()
+            + L::splat(self.veff_offset)
     }
 
     /// Φ(u) = (A/3)|v − u|³ + s|u| + G·u, whose minimiser is the grain velocity, with
@@ -71,43 +147,234 @@ impl GrainBalance {
         self.solve_with_norms(tx, ty, sx, sy).0
     }
 
+    /// What the balance of a cell needs before any iteration, from the stress `(tx, ty)`
+    /// and the slope `(sx, sy)`: no branch, so that it serves [`F4`] lanes too.
+    #[inline(always)]
+    fn start<L: Lane>(&self, tx: L, ty: L, sx: L, sy: L) -> Start<L> {
+        let (zero, one) = (L::splat(0.0), L::splat(1.0));
+        let tau = norm(tx, ty);
+        let ex = tau.if_gt(zero, tx / tau, one);
+        let ey = tau.if_gt(zero, ty / tau, zero);
+        let veff = self.v_eff((tau / L::splat(self.rho_air)).sqrt());
+        let v = [veff * ex, veff * ey];
+        let big_g = [L::splat(self.g) * sx, L::splat(self.g) * sy];
+        let (a, s) = (L::splat(self.drag), L::splat(self.friction));
+        let p = [a * veff * v[0] - big_g[0], a * veff * v[1] - big_g[1]];
+        let pn = norm(p[0], p[1]);
+        let e0 = [p[0] / pn, p[1] / pn];
+        // Exact solution when u is known to be along e0: A w|w| = s e0 + G.
+        let r = [(s * e0[0] + big_g[0]) / a, (s * e0[1] + big_g[1]) / a];
+        let rn = norm(r[0], r[1]);
+        let k = one / rn.sqrt();
+        let along = [
+            rn.if_gt(zero, v[0] - r[0] * k, v[0]),
+            rn.if_gt(zero, v[1] - r[1] * k, v[1]),
+        ];
+        Start {
+            tau,
+            veff,
+            v,
+            big_g,
+            pn,
+            e0,
+            along,
+        }
+    }
+
     /// [`Self::solve`] with the two norms it has on the way: `(u, |τ|, |u|)`, bit for bit
     /// `norm(tx, ty)` and `norm(u[0], u[1])` (Pa, m s⁻¹).
     pub fn solve_with_norms(&self, tx: f64, ty: f64, sx: f64, sy: f64) -> ([f64; 2], f64, f64) {
-        let tau = norm(tx, ty);
-        let (ex, ey) = if tau > 0.0 {
-            (tx / tau, ty / tau)
-        } else {
-            (1.0, 0.0)
-        };
-        let veff = self.v_eff((tau / self.rho_air).sqrt());
-        let v = [veff * ex, veff * ey];
-        let big_g = [self.g * sx, self.g * sy];
-        let (a, s) = (self.drag, self.friction);
+        let st = self.start(tx, ty, sx, sy);
+        let tau = st.tau;
         // Subgradient of Φ at u = 0 contains 0: the grains stop.
-        let p = [a * veff * v[0] - big_g[0], a * veff * v[1] - big_g[1]];
-        let pn = norm(p[0], p[1]);
-        if pn <= s || !pn.is_finite() {
+        if st.stopped(self.friction) {
             return ([0.0, 0.0], tau, 0.0);
         }
-        let e0 = [p[0] / pn, p[1] / pn];
-        // Exact solution when u is known to be along e0: A w|w| = s e0 + G.
-        let along = |e: [f64; 2]| {
-            let r = [(s * e[0] + big_g[0]) / a, (s * e[1] + big_g[1]) / a];
-            let rn = norm(r[0], r[1]);
-            if rn > 0.0 {
-                let k = 1.0 / rn.sqrt();
-                [v[0] - r[0] * k, v[1] - r[1] * k]
-            } else {
-                v
-            }
-        };
-        if ey == 0.0 && sy == 0.0 {
+        if ty == 0.0 && sy == 0.0 {
             // One-dimensional: everything is along x and the balance is explicit.
-            let u = along(e0);
+            let u = st.along;
             return (u, tau, norm(u[0], u[1]));
         }
-        let mut u = along(e0);
+        let u = self.settle(&st, st.along);
+        (u, tau, norm(u[0], u[1]))
+    }
+
+    /// The solution of a moving, two-dimensional cell from the guess `guess`: Newton on its
+    /// direction ([`Self::rotate_to_balance`]), else the descent on Φ from the start.
+    fn settle(&self, st: &Start<f64>, guess: [f64; 2]) -> [f64; 2] {
+        match self.rotate_to_balance(st.v, st.big_g, guess) {
+            Some(u) => u,
+            None => self.descend(st.v, st.big_g, st.e0, st.along, st.veff),
+        }
+    }
+
+    /// Grain velocities of a row of cells, the balance of each solved as by
+    /// [`Self::solve_with_norms`] but [`LANES`] cells in lockstep: [`ROW_CORRECTIONS`] Newton
+    /// corrections of the direction for every cell, with no branch, so that the work
+    /// vectorises and the cells' dependency chains (square roots, divisions) overlap. A cell
+    /// that has not settled by then (its last correction above [`SETTLED`]) continues alone.
+    /// On entry `row.{tx, ty, sx, sy}` hold each cell's stress (Pa) and slope; on return
+    /// `row.{ux, uy, tau, speed}` hold `u`, `|τ|` and `|u|`. Cells where `skip` is set get
+    /// zeros.
+    pub(super) fn solve_row(&self, row: &mut Row<'_>, skip: &[bool]) {
+        let n = row.tx.len();
+        let mut i0 = 0;
+        while i0 < n {
+            let m = LANES.min(n - i0);
+            // The lanes past the end repeat the first cell of the chunk.
+            let at = |l: usize| i0 + if l < m { l } else { 0 };
+            if (0..m).all(|l| row.ty[i0 + l] == 0.0 && row.sy[i0 + l] == 0.0) {
+                // Along x only (a profile, or a uniform-in-y stretch): the explicit solution.
+                for i in i0..i0 + m {
+                    let (u, tau, _) =
+                        self.solve_with_norms(row.tx[i], row.ty[i], row.sx[i], row.sy[i]);
+                    (row.ux[i], row.uy[i], row.tau[i]) = (u[0], u[1], tau);
+                }
+                i0 += LANES;
+                continue;
+            }
+            let lanes = self.solve_lanes(
+                F4::new(std::array::from_fn(|l| row.tx[at(l)])),
+                F4::new(std::array::from_fn(|l| row.ty[at(l)])),
+                F4::new(std::array::from_fn(|l| row.sx[at(l)])),
+                F4::new(std::array::from_fn(|l| row.sy[at(l)])),
+            );
+            row.ux[i0..i0 + m].copy_from_slice(&lanes[0][..m]);
+            row.uy[i0..i0 + m].copy_from_slice(&lanes[1][..m]);
+            row.tau[i0..i0 + m].copy_from_slice(&lanes[2][..m]);
+            i0 += LANES;
+        }
+        for (i, &skipped) in skip.iter().enumerate().take(n) {
+            if skipped {
+                (row.ux[i], row.uy[i], row.tau[i], row.speed[i]) = (0.0, 0.0, 0.0, 0.0);
+                continue;
+            }
+            if row.ux[i].is_nan() {
+                // Not settled in lockstep (or not finite): alone, from the start.
+                let (u, _, _) = self.solve_with_norms(row.tx[i], row.ty[i], row.sx[i], row.sy[i]);
+                [row.ux[i], row.uy[i]] = u;
+            }
+            row.speed[i] = norm(row.ux[i], row.uy[i]);
+        }
+    }
+
+    /// [`LANES`] cells' balances in lockstep: `[ux, uy, |τ|]`, with `ux = NaN` where the cell
+    /// has not settled after [`ROW_CORRECTIONS`] corrections.
+    #[inline(always)]
+    fn solve_lanes(&self, tx: F4, ty: F4, sx: F4, sy: F4) -> [[f64; LANES]; 3] {
+        let st = self.start(tx, ty, sx, sy);
+        let en = norm(st.along[0], st.along[1]);
+        let mut e = [st.along[0] / en, st.along[1] / en];
+        let mut delta = F4::splat(0.0);
+        for _ in 0..ROW_CORRECTIONS {
+            (e, delta) = self.turn(e, st.v, st.big_g);
+        }
+        let (u, along) = self.at_direction(e, st.v, st.big_g);
+        let (delta, along, pn) = (delta.lanes(), along.lanes(), st.pn.lanes());
+        let (ux, uy, tau) = (u[0].lanes(), u[1].lanes(), st.tau.lanes());
+        let (ax, ay) = (st.along[0].lanes(), st.along[1].lanes());
+        let (ty, sy) = (ty.lanes(), sy.lanes());
+        let mut out = [[0.0; LANES]; 3];
+        for l in 0..LANES {
+            let ok = delta[l].abs() <= SETTLED && along[l] > 0.0 && along[l].is_finite();
+            let u = if pn[l] <= self.friction || !pn[l].is_finite() {
+                [0.0, 0.0]
+            } else if ty[l] == 0.0 && sy[l] == 0.0 {
+                [ax[l], ay[l]]
+            } else if ok {
+                [ux[l], uy[l]]
+            } else {
+                [f64::NAN, f64::NAN]
+            };
+            (out[0][l], out[1][l], out[2][l]) = (u[0], u[1], tau[l]);
+        }
+        out
+    }
+
+    /// `R = s e + G`, `|R|²` and `S = sqrt(A |R|)` at the unit direction `e`.
+    #[inline(always)]
+    fn reaction<L: Lane>(&self, e: [L; 2], big_g: [L; 2]) -> ([L; 2], L, L) {
+        let s = L::splat(self.friction);
+        let r = [s * e[0] + big_g[0], s * e[1] + big_g[1]];
+        let r2 = r[0] * r[0] + r[1] * r[1];
+        (r, r2, (L::splat(self.drag) * r2.sqrt()).sqrt())
+    }
+
+    /// `u(e) = v − R/S` and its component along `e`.
+    #[inline(always)]
+    fn at_direction<L: Lane>(&self, e: [L; 2], v: [L; 2], big_g: [L; 2]) -> ([L; 2], L) {
+        let (r, _, big_s) = self.reaction(e, big_g);
+        let u = [v[0] - r[0] / big_s, v[1] - r[1] / big_s];
+        (u, u[0] * e[0] + u[1] * e[1])
+    }
+
+    /// One Newton correction of the direction `e` on `f(e) = S (e × v) − e × G`: the turned
+    /// direction and the correction δ (rad, to first order; `e` turns by `atan δ`).
+    #[inline(always)]
+    fn turn<L: Lane>(&self, e: [L; 2], v: [L; 2], big_g: [L; 2]) -> ([L; 2], L) {
+        let (_, r2, big_s) = self.reaction(e, big_g);
+        let (ev, eg) = (e[0] * v[1] - e[1] * v[0], e[0] * big_g[1] - e[1] * big_g[0]);
+        let (dv, dg) = (e[0] * v[0] + e[1] * v[1], e[0] * big_g[0] + e[1] * big_g[1]);
+        let f = big_s * ev - eg;
+        // d/dφ of (e × v, e × G, S) is (−e·v, −e·G, s (e × G) S / (2|R|²)).
+        let df = big_s * (L::splat(self.friction) * eg * ev / (L::splat(2.0) * r2) - dv) + dg;
+        let delta = -(f / df);
+        // Turn e by atan(δ): e + δ e⊥, normalised.
+        let t = [e[0] - delta * e[1], e[1] + delta * e[0]];
+        let k = L::splat(1.0) / norm(t[0], t[1]);
+        ([t[0] * k, t[1] * k], delta)
+    }
+
+    /// The grain velocity as the root of the one-dimensional condition on its direction `e`
+    /// (see the module docs of [`super`] § Numerics): for a unit `e` the balance gives
+    /// `u(e) = v − R/S` with `R = s e + G`, `S = sqrt(A |R|)`, and `e` is the direction of the
+    /// solution where `f(e) = S (e × v) − e × G` vanishes with `e · u(e) > 0`. Newton on the
+    /// angle of `e`, from the direction of `guess`. `None` where it does not settle within
+    /// [`ROTATION_ITERATIONS`] or ends on the wrong root: the caller then descends on Φ.
+    #[inline]
+    fn rotate_to_balance(&self, v: [f64; 2], big_g: [f64; 2], guess: [f64; 2]) -> Option<[f64; 2]> {
+        self.rotate_counted(v, big_g, guess).0
+    }
+
+    /// [`Self::rotate_to_balance`] with the number of Newton corrections it made.
+    #[inline]
+    fn rotate_counted(
+        &self,
+        v: [f64; 2],
+        big_g: [f64; 2],
+        guess: [f64; 2],
+    ) -> (Option<[f64; 2]>, usize) {
+        let gn = norm(guess[0], guess[1]);
+        if !(gn > 0.0 && gn.is_finite()) {
+            return (None, 0);
+        }
+        let mut e = [guess[0] / gn, guess[1] / gn];
+        for n in 0..ROTATION_ITERATIONS {
+            let (next, delta) = self.turn(e, v, big_g);
+            if !delta.is_finite() {
+                return (None, n);
+            }
+            e = next;
+            if delta.abs() <= SETTLED {
+                // Newton's next error is of the order of δ² (on a wide sample of stresses and
+                // slopes the result agrees with the descent on Φ to 7e-15 v_eff: unit test).
+                let (u, along) = self.at_direction(e, v, big_g);
+                return ((along > 0.0 && along.is_finite()).then_some(u), n + 1);
+            }
+        }
+        (None, ROTATION_ITERATIONS)
+    }
+
+    /// Damped Newton on the convex Φ from `u` (the fallback of [`Self::rotate_to_balance`]).
+    fn descend(
+        &self,
+        v: [f64; 2],
+        big_g: [f64; 2],
+        e0: [f64; 2],
+        mut u: [f64; 2],
+        veff: f64,
+    ) -> [f64; 2] {
+        let (a, s) = (self.drag, self.friction);
         let along_e0 = u[0] * e0[0] + u[1] * e0[1];
         if along_e0.is_nan() || along_e0 <= 0.0 {
             u = [0.5 * veff * e0[0], 0.5 * veff * e0[1]];
@@ -164,8 +431,7 @@ impl GrainBalance {
             }
             u = next;
         }
-        // `un` is the norm of the accepted iterate (from Φ of the line search or the start).
-        (u, tau, un)
+        u
     }
 }
 
@@ -202,4 +468,215 @@ pub fn grain_velocity(
     params: &SaltationParams,
 ) -> [f64; 2] {
     GrainBalance::new(params).solve(tau_x, tau_y, dhdx, dhdy)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A deterministic sample of shear stresses (up to 2 Pa, u* ≈ 1.3 m/s, at up to ±1.2 rad
+    /// from x) and slopes (up to ±0.9 along each axis: beyond the angle of repose).
+    fn sample(n: usize) -> Vec<[f64; 4]> {
+        let mut x: u64 = 0x2545_f491_4f6c_dd1d;
+        let mut next = move || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64
+        };
+        (0..n)
+            .map(|_| {
+                let (t, ang) = (2.0 * next(), 2.4 * (next() - 0.5));
+                [
+                    t * ang.cos(),
+                    t * ang.sin(),
+                    1.8 * (next() - 0.5),
+                    1.8 * (next() - 0.5),
+                ]
+            })
+            .collect()
+    }
+
+    /// The balance residual `|A|w|w − s û − G|` relative to `s + A v_eff²`.
+    fn residual(b: &GrainBalance, [tx, ty, sx, sy]: [f64; 4], u: [f64; 2]) -> f64 {
+        let tau = norm(tx, ty);
+        let veff = b.v_eff((tau / b.rho_air).sqrt());
+        // v_eff along τ, along +x where τ = 0.
+        let (vx, vy) = if tau > 0.0 {
+            (veff * tx / tau, veff * ty / tau)
+        } else {
+            (veff, 0.0)
+        };
+        let (wx, wy) = (vx - u[0], vy - u[1]);
+        let (wn, un) = (norm(wx, wy), norm(u[0], u[1]));
+        let fx = b.drag * wx * wn - b.friction * u[0] / un - b.g * sx;
+        let fy = b.drag * wy * wn - b.friction * u[1] / un - b.g * sy;
+        norm(fx, fy) / (b.friction + b.drag * veff * veff)
+    }
+
+    #[test]
+    fn the_direction_newton_agrees_with_the_descent_on_phi_and_rarely_falls_back() {
+        let b = GrainBalance::new(&SaltationParams::default());
+        let (mut moving, mut fallback, mut corrections, mut most) = (0usize, 0usize, 0usize, 0);
+        let mut worst: f64 = 0.0;
+        for c in sample(200_000) {
+            let [tx, ty, sx, sy] = c;
+            let (u, _, un) = b.solve_with_norms(tx, ty, sx, sy);
+            if un == 0.0 {
+                continue;
+            }
+            moving += 1;
+            // The descent on Φ from the same start, as the solver had it before.
+            let tau = norm(tx, ty);
+            let veff = b.v_eff((tau / b.rho_air).sqrt());
+            let v = [veff * tx / tau, veff * ty / tau];
+            let big_g = [b.g * sx, b.g * sy];
+            let p = [
+                b.drag * veff * v[0] - big_g[0],
+                b.drag * veff * v[1] - big_g[1],
+            ];
+            let pn = norm(p[0], p[1]);
+            let e0 = [p[0] / pn, p[1] / pn];
+            let r = [
+                (b.friction * e0[0] + big_g[0]) / b.drag,
+                (b.friction * e0[1] + big_g[1]) / b.drag,
+            ];
+            let k = 1.0 / norm(r[0], r[1]).sqrt();
+            let start = [v[0] - r[0] * k, v[1] - r[1] * k];
+            let reference = b.descend(v, big_g, e0, start, veff);
+            let (rotated, n) = b.rotate_counted(v, big_g, start);
+            match rotated {
+                Some(_) => {
+                    corrections += n;
+                    most = most.max(n);
+                }
+                None => fallback += 1,
+            }
+            let d = norm(u[0] - reference[0], u[1] - reference[1]) / veff;
+            worst = worst.max(d);
+            assert!(d <= 1e-12, "{c:?}: {u:?} vs descent {reference:?}");
+            let res = residual(&b, c, u);
+            assert!(res <= 1e-13, "{c:?}: residual {res:e}");
+            assert_eq!(un, norm(u[0], u[1]));
+        }
+        println!(
+            "{moving} moving, {fallback} fallbacks, {:.2} corrections on average, at most {most}, \
+             largest difference {worst:e} v_eff",
+            corrections as f64 / (moving - fallback) as f64
+        );
+        assert!(moving > 100_000, "{moving}");
+        assert!(
+            fallback * 1000 <= moving,
+            "{fallback} of {moving} fell back"
+        );
+    }
+
+    /// Each lane of the four-lane arithmetic computes the bits of the one-cell code.
+    #[test]
+    fn four_lanes_compute_the_bits_of_one_cell() {
+        let b = GrainBalance::new(&SaltationParams::default());
+        let cells = sample(4000);
+        for c in cells.chunks_exact(4) {
+            let lane = |k: usize| F4::new(std::array::from_fn(|l| c[l][k]));
+            let st = b.start(lane(0), lane(1), lane(2), lane(3));
+            let e = [lane(0), lane(1)];
+            let (turned, delta) = b.turn(e, st.v, st.big_g);
+            let (u, along) = b.at_direction(e, st.v, st.big_g);
+            for (l, cell) in c.iter().enumerate() {
+                let one = b.start(cell[0], cell[1], cell[2], cell[3]);
+                let e1 = [cell[0], cell[1]];
+                let (t1, d1) = b.turn(e1, one.v, one.big_g);
+                let (u1, a1) = b.at_direction(e1, one.v, one.big_g);
+                let four = [
+                    st.tau,
+                    st.veff,
+                    st.v[0],
+                    st.v[1],
+                    st.pn,
+                    st.e0[0],
+                    st.along[1],
+                    turned[0],
+                    turned[1],
+                    delta,
+                    u[0],
+                    u[1],
+                    along,
+                ]
+                .map(|x| x.lanes()[l].to_bits());
+                let single = [
+                    one.tau,
+                    one.veff,
+                    one.v[0],
+                    one.v[1],
+                    one.pn,
+                    one.e0[0],
+                    one.along[1],
+                    t1[0],
+                    t1[1],
+                    d1,
+                    u1[0],
+                    u1[1],
+                    a1,
+                ]
+                .map(f64::to_bits);
+                assert_eq!(four, single, "{cell:?}");
+            }
+        }
+    }
+
+    /// The lockstep row solve against the one-cell solve: the same solution to round-off,
+    /// the explicit one-dimensional solution bit for bit, zeros where skipped or stopped, and
+    /// rows of any length (chunks of four with a remainder).
+    #[test]
+    fn the_row_solve_is_the_one_cell_solve() {
+        let b = GrainBalance::new(&SaltationParams::default());
+        let mut cells = sample(4003);
+        // Profiles (along x only), stopped grains, non-finite input, zero stress.
+        for (k, c) in cells.iter_mut().enumerate().filter(|(k, _)| k % 7 == 0) {
+            match k % 5 {
+                0 => (c[1], c[3]) = (0.0, 0.0),
+                1 => c[0] = 0.01,
+                2 => c[2] = f64::NAN,
+                3 => (c[0], c[1]) = (0.0, 0.0),
+                _ => c[2] = 0.95,
+            }
+        }
+        let n = cells.len();
+        let skip: Vec<bool> = (0..n).map(|i| i % 11 == 3).collect();
+        let mut buffer = vec![0.0; Row::LEN * n];
+        let mut row = Row::new(&mut buffer, n);
+        for (i, c) in cells.iter().enumerate() {
+            (row.tx[i], row.ty[i], row.sx[i], row.sy[i]) = (c[0], c[1], c[2], c[3]);
+        }
+        b.solve_row(&mut row, &skip);
+        let (mut explicit, mut stopped) = (0, 0);
+        for (i, c) in cells.iter().enumerate() {
+            let got = ([row.ux[i], row.uy[i]], row.tau[i], row.speed[i]);
+            if skip[i] {
+                assert_eq!(got, ([0.0, 0.0], 0.0, 0.0));
+                continue;
+            }
+            let (u, tau, speed) = b.solve_with_norms(c[0], c[1], c[2], c[3]);
+            assert_eq!(got.1.to_bits(), tau.to_bits(), "{c:?}");
+            if c[1] == 0.0 && c[3] == 0.0 || speed == 0.0 {
+                assert_eq!(got.0.map(f64::to_bits), u.map(f64::to_bits), "{c:?}");
+                assert_eq!(got.2.to_bits(), speed.to_bits(), "{c:?}");
+                if speed == 0.0 {
+                    stopped += 1;
+                } else {
+                    explicit += 1;
+                }
+                continue;
+            }
+            let veff = b.v_eff((tau / b.rho_air).sqrt());
+            let d = norm(got.0[0] - u[0], got.0[1] - u[1]) / veff;
+            assert!(d <= 1e-14, "{c:?}: {:?} vs {u:?} ({d:e})", got.0);
+            assert_eq!(got.2, norm(got.0[0], got.0[1]));
+            assert!(residual(&b, *c, got.0) <= 1e-13, "{c:?}");
+        }
+        assert!(
+            explicit > 50 && stopped > 50,
+            "{explicit} explicit, {stopped} stopped"
+        );
+    }
 }

@@ -4,7 +4,7 @@ use ndarray::{Array2, ArrayViewMut2, Axis};
 
 use super::SaltationParams;
 use super::cell::{bare, bare_d, riccati, riccati_d};
-use super::grain::{GrainBalance, norm};
+use super::grain::{GrainBalance, Row, norm};
 use crate::error::Error;
 use crate::model::{Field, Model, StepInfo};
 use crate::parallel;
@@ -83,7 +83,8 @@ pub struct Steady2D {
     /// Column scratch (length ny) of the linearised lateral solve.
     column: Column,
     /// Rows per leaf of the setup (see [`crate::parallel`]), and per leaf the slopes
-    /// ∂h/∂x, ∂h/∂y of one row (length `2 nx`).
+    /// ∂h/∂x, ∂h/∂y of one row and the row scratch of the grain balance ([`Row`]; length
+    /// `(2 + Row::LEN) nx`).
     rows_per_leaf: usize,
     slopes: Vec<Vec<f64>>,
 }
@@ -316,7 +317,10 @@ impl Steady2D {
             lateral: !(grid.ny() == 1 && grid.y_boundary().is_periodic()),
             column: Column::new(grid.ny()),
             rows_per_leaf,
-            slopes: vec![vec![0.0; 2 * grid.nx()]; parallel::leaf_count(grid.ny(), rows_per_leaf)],
+            slopes: vec![
+                vec![0.0; (2 + Row::LEN) * grid.nx()];
+                parallel::leaf_count(grid.ny(), rows_per_leaf)
+            ],
         })
     }
 
@@ -468,7 +472,9 @@ impl Steady2D {
         let rate = p.g * p.gamma / (2.0 * p.alpha * self.tau_t);
         let friction = p.friction();
         let slip = p.slip();
-        let (sx, sy) = part.slopes[0].split_at_mut(nx);
+        let (raw, rest) = part.slopes[0].split_at_mut(2 * nx);
+        let (sx, sy) = raw.split_at_mut(nx);
+        let mut row = Row::new(rest, nx);
         for jj in 0..part.ux.nrows() {
             let j = j0 + jj;
             let h = input.h.row(j);
@@ -517,31 +523,33 @@ impl Steady2D {
             let ground = input.ground.row(j);
             let (tau_x, tau_y) = (input.tau_x.row(j), input.tau_y.row(j));
             let bubble = input.bubble.row(j);
+            let bubble = bubble.as_slice().expect("standard layout");
             for i in 0..nx {
                 let (mut tx, mut ty) = (tau_x[i], tau_y[i]);
-                // The grain velocity with |τ| (of the sampled stress) and |u|.
-                let (u, tau, speed) = if bubble[i] {
-                    ([0.0, 0.0], 0.0, 0.0)
-                } else {
-                    let (mut sxi, mut syi) = (sx[i], sy[i]);
-                    // Sample the cell's coefficients a fraction θ of a cell downwind of its
-                    // centre (see `sampling_shift`), towards the next cell unless that one is in
-                    // a bubble or beyond an open outlet.
-                    if let Some(n) = g.x_after(i).filter(|&n| !bubble[n]) {
-                        let tn = norm(tx, ty);
-                        if tn > self.tau_t {
-                            // Saturation length of the flat bed at this stress (slope ignored).
-                            let us = (self.balance.v_eff((tn / p.rho_air).sqrt()) - slip).max(1e-3);
-                            let ls = us * us / (rate * (tn - self.tau_t));
-                            let theta = sampling_shift(dx / ls);
-                            tx += theta * (tau_x[n] - tx);
-                            ty += theta * (tau_y[n] - ty);
-                            sxi += theta * (sx[n] - sxi);
-                            syi += theta * (sy[n] - syi);
-                        }
+                let (mut sxi, mut syi) = (sx[i], sy[i]);
+                // Sample the cell's coefficients a fraction θ of a cell downwind of its centre
+                // (see `sampling_shift`), towards the next cell unless that one is in a bubble
+                // or beyond an open outlet. (Bubble cells get no grain velocity.)
+                let next = g.x_after(i).filter(|&n| !bubble[i] && !bubble[n]);
+                if let Some(n) = next {
+                    let tn = norm(tx, ty);
+                    if tn > self.tau_t {
+                        // Saturation length of the flat bed at this stress (slope ignored).
+                        let us = (self.balance.v_eff((tn / p.rho_air).sqrt()) - slip).max(1e-3);
+                        let ls = us * us / (rate * (tn - self.tau_t));
+                        let theta = sampling_shift(dx / ls);
+                        tx += theta * (tau_x[n] - tx);
+                        ty += theta * (tau_y[n] - ty);
+                        sxi += theta * (sx[n] - sxi);
+                        syi += theta * (sy[n] - syi);
                     }
-                    self.balance.solve_with_norms(tx, ty, sxi, syi)
-                };
+                }
+                (row.tx[i], row.ty[i], row.sx[i], row.sy[i]) = (tx, ty, sxi, syi);
+            }
+            // The grain velocity with |τ| (of the sampled stress) and |u|, the row in lockstep.
+            self.balance.solve_row(&mut row, bubble);
+            for i in 0..nx {
+                let (u, tau, speed) = ([row.ux[i], row.uy[i]], row.tau[i], row.speed[i]);
                 let moving = u[0] > 0.0 && u[0].is_finite() && u[1].is_finite();
                 let (a, b, kind, u) = if moving {
                     let common = rate / speed;

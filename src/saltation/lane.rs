@@ -1,0 +1,198 @@
+//! The arithmetic of the grain balance over one cell (`f64`) or four cells at once ([`F4`]),
+//! so that one piece of code serves the single-cell solve and the lockstep row solve of
+//! [`super::grain::GrainBalance::solve_row`]. Only IEEE-exact operations (`+ − × ÷ √`,
+//! comparisons): each lane of an [`F4`] computes the same bits as the `f64` code.
+
+use std::ops::{Add, Div, Mul, Neg, Sub};
+
+/// A number type of the grain balance: `f64`, or four `f64` lanes.
+pub(super) trait Lane:
+    Copy
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+    + Neg<Output = Self>
+{
+    /// Every lane `x`.
+    fn splat(x: f64) -> Self;
+    /// Square root, lane by lane.
+    fn sqrt(self) -> Self;
+    /// `if self > other { a } else { b }`, lane by lane.
+    fn if_gt(self, other: Self, a: Self, b: Self) -> Self;
+}
+
+impl Lane for f64 {
+    #[inline(always)]
+    fn splat(x: f64) -> Self {
+        x
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        f64::sqrt(self)
+    }
+    #[inline(always)]
+    fn if_gt(self, other: Self, a: Self, b: Self) -> Self {
+        if self > other { a } else { b }
+    }
+}
+
+/// Four lanes of `f64`. On x86-64 two SSE2 registers (SSE2 is part of the x86-64 baseline,
+/// so no feature detection is needed), elsewhere an array the compiler may vectorise.
+/// Read and written through arrays ([`F4::new`], [`F4::lanes`]).
+#[derive(Debug, Clone, Copy)]
+pub(super) struct F4(imp::V);
+
+impl F4 {
+    /// The lanes `x`.
+    #[inline(always)]
+    pub fn new(x: [f64; 4]) -> Self {
+        F4(imp::load(x))
+    }
+    /// The lanes as an array.
+    #[inline(always)]
+    pub fn lanes(self) -> [f64; 4] {
+        imp::store(self.0)
+    }
+}
+
+macro_rules! lanewise {
+    ($trait:ident, $method:ident, $imp:ident) => {
+        impl $trait for F4 {
+            type Output = F4;
+            #[inline(always)]
+            fn $method(self, o: F4) -> F4 {
+                F4(imp::$imp(self.0, o.0))
+            }
+        }
+    };
+}
+lanewise!(Add, add, add);
+lanewise!(Sub, sub, sub);
+lanewise!(Mul, mul, mul);
+lanewise!(Div, div, div);
+
+impl Neg for F4 {
+    type Output = F4;
+    #[inline(always)]
+    fn neg(self) -> F4 {
+        F4(imp::neg(self.0))
+    }
+}
+
+impl Lane for F4 {
+    #[inline(always)]
+    fn splat(x: f64) -> Self {
+        F4::new([x; 4])
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        F4(imp::sqrt(self.0))
+    }
+    #[inline(always)]
+    fn if_gt(self, other: Self, a: Self, b: Self) -> Self {
+        F4(imp::if_gt(self.0, other.0, a.0, b.0))
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[allow(unused_unsafe)] // the SSE2 intrinsics are `unsafe fn` before Rust 1.87, safe after
+mod imp {
+    use std::arch::x86_64::{
+        __m128d, _mm_add_pd, _mm_and_pd, _mm_andnot_pd, _mm_cmpgt_pd, _mm_div_pd, _mm_loadu_pd,
+        _mm_mul_pd, _mm_or_pd, _mm_set1_pd, _mm_sqrt_pd, _mm_storeu_pd, _mm_sub_pd, _mm_xor_pd,
+    };
+
+    pub type V = [__m128d; 2];
+
+    #[inline(always)]
+    pub fn load(x: [f64; 4]) -> V {
+        // SAFETY: reads two f64 from each half of a local array.
+        unsafe { [_mm_loadu_pd(x.as_ptr()), _mm_loadu_pd(x.as_ptr().add(2))] }
+    }
+    #[inline(always)]
+    pub fn store(v: V) -> [f64; 4] {
+        let mut x = [0.0; 4];
+        // SAFETY: writes two f64 into each half of a local array.
+        unsafe {
+            _mm_storeu_pd(x.as_mut_ptr(), v[0]);
+            _mm_storeu_pd(x.as_mut_ptr().add(2), v[1]);
+        }
+        x
+    }
+    macro_rules! binary {
+        ($name:ident, $intr:ident) => {
+            #[inline(always)]
+            pub fn $name(a: V, b: V) -> V {
+                // SAFETY: SSE2 is enabled on every x86-64 target.
+                unsafe { [$intr(a[0], b[0]), $intr(a[1], b[1])] }
+            }
+        };
+    }
+    binary!(add, _mm_add_pd);
+    binary!(sub, _mm_sub_pd);
+    binary!(mul, _mm_mul_pd);
+    binary!(div, _mm_div_pd);
+    #[inline(always)]
+    pub fn neg(a: V) -> V {
+        // SAFETY: SSE2 is enabled on every x86-64 target.
+        unsafe {
+            let sign = _mm_set1_pd(-0.0);
+            [_mm_xor_pd(a[0], sign), _mm_xor_pd(a[1], sign)]
+        }
+    }
+    #[inline(always)]
+    pub fn sqrt(a: V) -> V {
+        // SAFETY: SSE2 is enabled on every x86-64 target.
+        unsafe { [_mm_sqrt_pd(a[0]), _mm_sqrt_pd(a[1])] }
+    }
+    #[inline(always)]
+    pub fn if_gt(x: V, y: V, a: V, b: V) -> V {
+        // SAFETY: SSE2 is enabled on every x86-64 target.
+        unsafe {
+            let pick = |k: usize| {
+                let m = _mm_cmpgt_pd(x[k], y[k]);
+                _mm_or_pd(_mm_and_pd(m, a[k]), _mm_andnot_pd(m, b[k]))
+            };
+            [pick(0), pick(1)]
+        }
+    }
+}
+
+#[cfg(not(target_arch = "x86_64"))]
+mod imp {
+    pub type V = [f64; 4];
+
+    #[inline(always)]
+    pub fn load(x: [f64; 4]) -> V {
+        x
+    }
+    #[inline(always)]
+    pub fn store(v: V) -> [f64; 4] {
+        v
+    }
+    macro_rules! binary {
+        ($name:ident, $op:tt) => {
+            #[inline(always)]
+            pub fn $name(a: V, b: V) -> V {
+                std::array::from_fn(|l| a[l] $op b[l])
+            }
+        };
+    }
+    binary!(add, +);
+    binary!(sub, -);
+    binary!(mul, *);
+    binary!(div, /);
+    #[inline(always)]
+    pub fn neg(a: V) -> V {
+        a.map(|x| -x)
+    }
+    #[inline(always)]
+    pub fn sqrt(a: V) -> V {
+        a.map(f64::sqrt)
+    }
+    #[inline(always)]
+    pub fn if_gt(x: V, y: V, a: V, b: V) -> V {
+        std::array::from_fn(|l| if x[l] > y[l] { a[l] } else { b[l] })
+    }
+}
