@@ -34,6 +34,19 @@
 //! continues past a next dune's windward slope ("the slope limit wins"), so a bubble may land on
 //! the next dune, or cover a small dune in the wake of a large one.
 //!
+//! **Length.** The search ends at `L ≤ 3 (h0 − min h) / tan θs` ([`MAX_LENGTH_FACTOR`]; `min h`
+//! the lowest point of the slice), three times the length a streamline needs to descend from the
+//! brink to the lowest point at the slope limit (a cubic with level ends needs 1.5 times that;
+//! landing on a windward slope of up to tan θs, about 2 times). DESIGN is silent on a bound, and
+//! without one the two conditions are met far downwind by arches: a cubic whose length is many
+//! times its drop rises above the brink by up to `L m0 / 8` with the windward slope `m0`, clears
+//! every dune and nowhere descends steeply. On a jagged crest (a brink just upwind of a higher
+//! bump, a few cells apart) the first reattachment is such an arch; on a periodic 2 km profile
+//! (`periodic_field` on its defaults, dx = 1 m) one arch of 1991 m, 128 m high, covered the whole
+//! slice after ≈ 60 years, set the shear to zero everywhere and froze the field for the remaining
+//! 130 years (measured 2026-12-17). With the bound such a brink finds no reattachment and gets no
+//! bubble (below); the bump downwind has a brink and a bubble of its own.
+//!
 //! **Output.** `h_sep = max(h, s₁, s₂, …)` over all streamlines of the slice, and the mask of the
 //! cells strictly inside a bubble, `x0 < x < x1`. Outside every bubble `h_sep = h` exactly.
 //!
@@ -52,8 +65,9 @@
 //!   bubble; the envelope is their maximum. The maximum of curves that never descend more
 //!   steeply than the limit does not either, and the ends of the union are ends of single
 //!   streamlines, so the envelope stays C¹ there.
-//! * If no cell satisfies both conditions (the search is bounded by one domain length beyond the
-//!   brink on a periodic axis, two on an open one), the brink gets no bubble and is counted in
+//! * If no cell satisfies both conditions (the search is bounded by the length above, by one
+//!   domain length beyond the brink on a periodic axis, and by two on an open one), the brink
+//!   gets no bubble and is counted in
 //!   [`Separation::unattached`] (or the call fails with [`Error::NoReattachment`] if
 //!   [`SeparationParams::strict`] is set). This needs a windward slope at the brink steeper than
 //!   about `3 tan θs` (37° by default, steeper than the angle of repose), a bump just downwind
@@ -473,8 +487,13 @@ impl Separation {
         };
         let m0 = back.max(-self.tan_limit);
         // Last candidate: one cell before the brink itself (periodic), or one more domain length
-        // of flat continuation beyond the outlet (open).
-        let last = if periodic { i0 + nx - 1 } else { 2 * nx - 1 };
+        // of flat continuation beyond the outlet (open) — and no further than
+        // `MAX_LENGTH_FACTOR` times the length the slope limit needs to descend from the brink
+        // to the lowest point of the slice (module docs, "Length").
+        let lowest = h.iter().copied().fold(f64::INFINITY, f64::min);
+        let reach = MAX_LENGTH_FACTOR * (y0 - lowest).max(0.0) / self.tan_limit;
+        let reach = (reach / dx).ceil().min(2.0 * nx as f64) as usize + 2;
+        let last = if periodic { i0 + nx - 1 } else { 2 * nx - 1 }.min(i0 + reach);
         for i1 in i0 + 2..=last {
             let n = i1 - i0;
             let len = n as f64 * dx;
@@ -515,6 +534,10 @@ impl Separation {
         })
     }
 }
+
+/// A streamline is at most this many times the length the slope limit needs to descend from
+/// its brink to the lowest point of the slice, `(h0 − min h) / tan θs` (module docs, "Length").
+pub const MAX_LENGTH_FACTOR: f64 = 3.0;
 
 /// A cubic Hermite segment of length `len` (m) between heights `y0`, `y1` with slopes `m0`, `m1`.
 struct Hermite {

@@ -227,6 +227,57 @@ fn an_impossible_streamline_is_an_error_naming_the_brink() {
     assert_eq!(state.h_sep, state.h);
 }
 
+/// A jagged crest (the crest cells of `periodic_field`'s 2 km profile at 190 years, dx = 1 m): a
+/// brink at 30.17 m with a higher bump (30.47 m) two cells downwind. Without a bound on the
+/// length, DESIGN's two conditions first hold for that brink 1991 m downwind, for an arch that
+/// rises to 128 m above the ground and covers the whole periodic slice (the shear is then zero
+/// everywhere and the field froze). The bubbles now stay in the lee: none is longer than
+/// `MAX_LENGTH_FACTOR (h0 − min h)/tan θs`, the envelope nowhere rises above the crest by more
+/// than the windward rise of a streamline (here < 1 m), and the bare bed between the lee and the
+/// next windward slope is outside every bubble.
+#[test]
+fn a_jagged_crest_gets_no_arch_over_the_whole_slice() {
+    let crest = [
+        30.002, 30.337, 30.775, 31.075, 31.035, 30.797, 30.797, 30.897, 31.561, 31.616, 31.364,
+        30.689, 30.015, 30.165, 29.856, 30.466, 30.209, 29.969,
+    ];
+    let (nx, start) = (2000, 238);
+    let grid = Grid::profile(nx, 1.0, BoundaryKind::Periodic).unwrap();
+    let lee = tan_deg(34.0);
+    let last = start + crest.len() - 1;
+    let profile = Array2::from_shape_fn(grid.shape(), |(_, i)| {
+        if i < start {
+            crest[0] * i as f64 / start as f64
+        } else if i <= last {
+            crest[i - start]
+        } else {
+            (crest[crest.len() - 1] - (i - last) as f64 * lee).max(0.0)
+        }
+    });
+    let mut state = State::from_arrays(&grid, profile, Array2::zeros(grid.shape())).unwrap();
+    let mut sep = Separation::new(&grid, SeparationParams::default()).unwrap();
+    run(&mut sep, &mut state);
+    let limit = tan_deg(14.0);
+    let h = state.h.row(0).to_vec();
+    assert!(!sep.bubbles().is_empty());
+    for b in sep.bubbles() {
+        let len = (b.reattachment - b.brink) as f64;
+        let bound = dunefield::bubble::MAX_LENGTH_FACTOR * h[b.brink] / limit + 2.0;
+        assert!(len <= bound, "bubble {b:?}: {len} m > {bound} m");
+    }
+    let top = crest.iter().copied().fold(0.0, f64::max);
+    let highest = state.h_sep.iter().copied().fold(0.0, f64::max);
+    assert!(
+        highest <= top + 1.0,
+        "envelope {highest} m over a crest of {top} m"
+    );
+    // The lee ends at 29.969 / tan 34° ≈ 44 m past the crest; the bed from 600 m to the windward
+    // foot is far outside any streamline of a 30 m brink (≤ 3 · 30 / tan 14° ≈ 361 m).
+    let inside = state.bubble.iter().filter(|&&b| b).count();
+    assert!(inside < 400, "{inside} cells in bubbles");
+    assert!(state.bubble.row(0).iter().skip(700).all(|&b| !b));
+}
+
 #[test]
 fn shapes_and_values_are_checked_before_anything_is_written() {
     let grid = Grid::new(20, 3, 1.0, 1.0, BoundaryKind::Periodic, BoundaryKind::Open).unwrap();
