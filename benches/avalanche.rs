@@ -83,13 +83,21 @@ fn standard_step(nx: usize, ny: usize, dx: f64) -> (Grid, Array2<f64>, Array2<f6
 
 fn bench_relax(
     c: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
-    id: BenchmarkId,
+    case: &str,
+    size: &str,
     params: AvalancheParams,
     (grid, h0, ground): (Grid, Array2<f64>, Array2<f64>),
 ) {
     let mut av = Bouchaud::new(&grid, params).expect("valid params");
+    // The work of one call (`RelaxInfo`), printed once per case, also for cases the filter
+    // leaves out (their surfaces are made anyway).
+    let info = av.relax(&mut h0.clone(), &ground).expect("converges");
+    eprintln!(
+        "{case}/{size}: rounds {} topples {} cells changed {} max slope {:.6}",
+        info.iterations, info.topples, info.cells_changed, info.max_slope
+    );
     c.throughput(Throughput::Elements(grid.cells() as u64));
-    c.bench_function(id, |b| {
+    c.bench_function(BenchmarkId::new(case, size), |b| {
         b.iter_batched_ref(
             || h0.clone(),
             |h| av.relax(h, &ground).expect("converges"),
@@ -113,10 +121,10 @@ fn avalanche(c: &mut Criterion) {
             ("dune-field-step", 0.015, 4, 512, 128),
             ("dune-field-step", 0.015, 4, 1024, 128),
         ] {
-            let id = BenchmarkId::new(format!("{case}{label}"), format!("{nx}x{ny}"));
             bench_relax(
                 &mut group,
-                id,
+                &format!("{case}{label}"),
+                &format!("{nx}x{ny}"),
                 params,
                 dune_field(nx, ny, params, layer, cells),
             );
@@ -127,10 +135,10 @@ fn avalanche(c: &mut Criterion) {
                 .expect("valid grid");
             let mut h0 = Array2::zeros(grid.shape());
             h0[[ny / 2, nx / 2]] = height;
-            let id = BenchmarkId::new(format!("dumped-pile{label}"), format!("{nx}x{ny}"));
             bench_relax(
                 &mut group,
-                id,
+                &format!("dumped-pile{label}"),
+                &format!("{nx}x{ny}"),
                 params,
                 (grid, h0, Array2::zeros(grid.shape())),
             );
@@ -138,10 +146,10 @@ fn avalanche(c: &mut Criterion) {
     }
     // 200×200 at dx = 2 m: the 400 m × 400 m field of issue 10.
     for (nx, ny, dx) in [(512usize, 64usize, 1.0), (1024, 128, 1.0), (200, 200, 2.0)] {
-        let id = BenchmarkId::new("standard-step", format!("{nx}x{ny}"));
         bench_relax(
             &mut group,
-            id,
+            "standard-step",
+            &format!("{nx}x{ny}"),
             AvalancheParams::default(),
             standard_step(nx, ny, dx),
         );
