@@ -105,6 +105,12 @@
 //! cell that passes its own parcel on in the same round finds a hole there and fills it by the
 //! plain rule, so on a profile a thin layer at the brink costs up to two topples per cell a
 //! parcel crosses (`tests/avalanche_cost.rs`). See `RelaxInfo` and `docs/performance.md`.
+//! Carrying the sand on down a face at the angle within a round (visiting the cells it reaches
+//! from the highest down on the round's surface, so still independent of the order of the
+//! cells) was tried and not kept: 1.5–5× fewer topples on the bench surfaces and 1.4–2.5×
+//! faster on the standard model's, but only 1.24–1.30× on the per-step dune field at 512×64 and
+//! up to 2.8× slower with hysteresis; in 2-D the topples that remain are the plain-rule ones
+//! around the brink (`docs/performance.md` §14).
 //!
 //! # Source
 //! J.-P. Bouchaud, M. E. Cates, J. Ravi Prakash, S. F. Edwards, "A model for the dynamics of
@@ -251,17 +257,9 @@ pub struct Bouchaud {
     checked: Vec<u64>,
     epoch: u64,
     /// Planned outflow of each cell of this round to its neighbour slots `[W, E, S, N]` (m),
-    /// before the scaling of its receivers: a giver's move, or the sand a cell that does not
-    /// move itself passes on (rolling on).
+    /// before the scaling of its receivers.
     out: Vec<[f64; 4]>,
-    /// The room of each cell on the round's routes ([`Self::pass_through_room`]; ∞ where the
-    /// cell keeps all that lands), and a flag per cell while it is on them.
-    route_room: Vec<f64>,
-    in_route: Vec<bool>,
-    /// `true` while a cell's move of this round is planned (its `out` and `lowered` hold it).
-    planned: Vec<bool>,
-    /// A giver's planned height after its move (all its outflows, none of its inflows; for a
-    /// cell passing sand on, its inflows too).
+    /// A giver's planned height after its move (all its outflows, none of its inflows).
     lowered: Vec<f64>,
     /// The factor on every inflow of a receiver in this round (1 unless several givers would
     /// raise it above one of them).
@@ -315,9 +313,6 @@ impl Bouchaud {
             checked: vec![0; n],
             epoch: 0,
             out: vec![[0.0; 4]; n],
-            route_room: vec![f64::INFINITY; n],
-            in_route: vec![false; n],
-            planned: vec![false; n],
             lowered: vec![0.0; n],
             scale: vec![1.0; n],
             touched: Vec::with_capacity(n),
@@ -550,159 +545,6 @@ impl Bouchaud {
         ((h[k] - out) + gained).max(g[k])
     }
 
-    /// The shares of the neighbour slots `[W, E, S, N]` of sand rolling on from cell `m`: its
-    /// receivers on `h` (the lowest neighbour on each axis, if below `m`; an exact tie shares
-    /// equally) along the steepest descent, x : y = `(Dx/dx)·dy : (Dy/dy)·dx`, the split of a
-    /// topple from the present drops. All zero if `m` has no receiver.
-    fn roll_shares(&self, h: &[f64], m: usize) -> [f64; 4] {
-        let nb = self.neighbours(m);
-        let c = h[m];
-        let height = |q: Nbr| q.map_or(f64::INFINITY, |q| h[q]);
-        let mut shares = [0.0; 4];
-        let mut weight = [0.0; 2];
-        for (axis, s0) in [(0, 0), (1, 2)] {
-            let (ha, hb) = (height(nb[s0]), height(nb[s0 + 1]));
-            let low = ha.min(hb);
-            if low >= c {
-                continue;
-            }
-            let d = if axis == 0 {
-                self.grid.dx()
-            } else {
-                self.grid.dy()
-            };
-            let other = if axis == 0 {
-                self.grid.dy()
-            } else {
-                self.grid.dx()
-            };
-            weight[axis] = (c - low) / d * other;
-            match (ha == low, hb == low) {
-                (true, true) if nb[s0] != nb[s0 + 1] => {
-                    shares[s0] = 0.5;
-                    shares[s0 + 1] = 0.5;
-                }
-                (true, _) => shares[s0] = 1.0,
-                _ => shares[s0 + 1] = 1.0,
-            }
-        }
-        let total = weight[0] + weight[1];
-        if total <= 0.0 {
-            return [0.0; 4];
-        }
-        let fx = weight[0] / total;
-        let fy = 1.0 - fx;
-        [
-            shares[0] * fx,
-            shares[1] * fx,
-            shares[2] * fy,
-            shares[3] * fy,
-        ]
-    }
-
-    /// Examines `k` once per round: if it passes sand on (it does not move itself, it is at
-    /// the angle, and so is every cell it drains onto), records its room and puts it on the
-    /// heap of this round's routes (highest first).
-    fn push_route(&mut self, h: &[f64], k: usize) {
-        if self.in_route[k] {
-            return;
-        }
-        self.in_route[k] = true;
-        if self.planned[k] || !self.at_angle(h, k) {
-            return;
-        }
-        let room = self.pass_through_room(h, k);
-        if room == f64::INFINITY || self.roll_shares(h, k) == [0.0; 4] {
-            return;
-        }
-        // Not scaled: it rises by at most its room.
-        self.route_room[k] = room;
-        let heap = &mut self.active;
-        let mut i = heap.len();
-        heap.push(k);
-        while i > 0 {
-            let parent = (i - 1) / 2;
-            if h[heap[parent]] >= h[heap[i]] {
-                break;
-            }
-            heap.swap(i, parent);
-            i = parent;
-        }
-    }
-
-    /// Takes the highest cell off the heap of this round's routes.
-    fn pop_route(&mut self, h: &[f64]) -> Option<usize> {
-        let heap = &mut self.active;
-        let top = *heap.first()?;
-        let last = heap.pop()?;
-        if !heap.is_empty() {
-            heap[0] = last;
-            let (n, mut i) = (heap.len(), 0);
-            loop {
-                let (a, b) = (2 * i + 1, 2 * i + 2);
-                let mut big = i;
-                if a < n && h[heap[a]] > h[heap[big]] {
-                    big = a;
-                }
-                if b < n && h[heap[b]] > h[heap[big]] {
-                    big = b;
-                }
-                if big == i {
-                    break;
-                }
-                heap.swap(i, big);
-                i = big;
-            }
-        }
-        Some(top)
-    }
-
-    /// Rolling on within the round. The cells the planned moves reach are visited from the
-    /// highest down (a cell's inflow comes from higher cells only, so it is complete when the
-    /// cell is visited). A cell at the angle that does not move itself, whose receivers are
-    /// at the angle too ([`Self::pass_through_room`] finite), keeps its room of what reaches
-    /// it ([`Self::room_impl`] counting only its lower neighbours: the ones it drains onto)
-    /// and passes the rest to its receivers ([`Self::roll_shares`]) (its `out`); they are visited
-    /// in turn. Every number is a function of `h` and the plans alone, so of the surface, not
-    /// of the order of the cells. Every cell sand rolls onto is touched.
-    fn route(&mut self, h: &[f64]) {
-        for idx in 0..self.touched.len() {
-            let k = self.touched[idx];
-            self.push_route(h, k);
-        }
-        while let Some(m) = self.pop_route(h) {
-            let room = self.route_room[m];
-            let (inflow, _) = self.inflow(m);
-            if inflow <= room {
-                continue;
-            }
-            let shares = self.roll_shares(h, m);
-            let surplus = inflow - room;
-            let nb = self.neighbours(m);
-            let (fx, fy) = (shares[0] + shares[1], shares[2] + shares[3]);
-            let to_x = if fy == 0.0 { surplus } else { fx * surplus };
-            let to_y = surplus - to_x;
-            for (s0, amount, f) in [(0, to_x, fx), (2, to_y, fy)] {
-                if amount <= 0.0 {
-                    continue;
-                }
-                for s in [s0, s0 + 1] {
-                    if shares[s] > 0.0
-                        && let Some(r) = nb[s]
-                    {
-                        // A tie halves (the share is half that of the axis).
-                        self.out[m][s] = if shares[s] == f { amount } else { 0.5 * amount };
-                        self.touch(r);
-                        self.push_route(h, r);
-                    }
-                }
-            }
-            let o = &self.out[m];
-            let rolled_on = (o[0] + o[1]) + (o[2] + o[3]);
-            self.lowered[m] = (h[m] - rolled_on) + inflow;
-        }
-    }
-
     /// The first cell, in index order, with a non-finite height or ground or with sand below
     /// the ground, as the error [`Bouchaud::relax`] returns for it.
     fn first_bad(&self, h: &[f64], g: &[f64]) -> Option<Error> {
@@ -897,7 +739,6 @@ impl Bouchaud {
                     info.topples += 1;
                     self.out[k] = flows;
                     self.lowered[k] = h[k] - ((flows[0] + flows[1]) + (flows[2] + flows[3]));
-                    self.planned[k] = true;
                     self.touch(k);
                     let nb = self.neighbours(k);
                     for s in 0..4 {
@@ -909,17 +750,10 @@ impl Bouchaud {
                     }
                 }
                 self.active.clear();
-                // Rolling on: the surplus beyond a receiver's room passes down its receivers
-                // in this round, to where it comes to rest.
-                self.route(h);
                 // Several givers into one receiver: scale its inflows so that it does not
                 // rise above the lowest of them (each plan alone keeps it below its giver).
-                // A cell passing sand on rises by at most its room and is not scaled.
                 for idx in 0..self.touched.len() {
                     let k = self.touched[idx];
-                    if self.route_room[k] < f64::INFINITY {
-                        continue;
-                    }
                     let (inflow, lowest) = self.inflow(k);
                     self.scale[k] = if inflow <= 0.0 || h[k] + inflow <= lowest {
                         1.0
@@ -940,9 +774,6 @@ impl Bouchaud {
                     let k = self.touched[idx];
                     self.is_touched[k] = false;
                     self.out[k] = [0.0; 4];
-                    self.planned[k] = false;
-                    self.in_route[k] = false;
-                    self.route_room[k] = f64::INFINITY;
                     self.scale[k] = 1.0;
                     self.list(h, g, k, threshold);
                     for m in self.neighbours(k).into_iter().flatten() {
@@ -989,13 +820,10 @@ impl Bouchaud {
         self.next.clear();
     }
 
-    /// The room of receiver `m` for the lookahead of [`Self::plan`]: the rise that brings `m`
-    /// to `tan θr` against the neighbours it drains onto ([`Self::room_impl`] with
-    /// `lower_only`: a neighbour level with `m` or above it is not held fixed, as it may rise
-    /// with `m`, so a surface of identical rows has the room of its profile) if each of its
-    /// receivers (its lowest neighbour on each axis, if below it) is *at the angle*
-    /// ([`Self::at_angle`]: what lands there rolls on, so `m` ends raised by its room);
-    /// otherwise infinite (`m` keeps what lands, as in a plain topple).
+    /// The room of receiver `m` for the lookahead of [`Self::topple`]: the rise that brings
+    /// `m` to `tan θr` ([`Self::room_any`]) if each of its receivers (its lowest neighbour on
+    /// each axis, if below it) is *at the angle* ([`Self::room`] finite: what lands there rolls on, so `m` ends exactly
+    /// raised by its room); otherwise infinite (`m` keeps what lands, as in a plain topple).
     /// This second level keeps the end state exact where the rolling sand comes to rest (the
     /// foot of a face, the flanks of a growing pile): there the plain rule applies.
     fn pass_through_room(&self, h: &[f64], m: usize) -> f64 {
@@ -1009,48 +837,30 @@ impl Bouchaud {
                 continue;
             }
             for q in [a, b].into_iter().flatten() {
-                if h[q] == low && !self.at_angle(h, q) {
+                if h[q] == low && self.room(h, q) == f64::INFINITY {
                     return f64::INFINITY;
                 }
             }
         }
-        self.room_impl(h, m, true, true)
-    }
-
-    /// Whether cell `q` is at the angle: `|∇h| ≥ tan θr − tolerance` (and it has a neighbour),
-    /// i.e. whether [`Self::room`] is finite, with the same arithmetic.
-    #[inline]
-    fn at_angle(&self, h: &[f64], q: usize) -> bool {
-        let nb = self.neighbours(q);
-        if nb == [None; 4] {
-            return false;
-        }
-        let c = h[q];
-        let lowest = |a: Nbr, b: Nbr| -> f64 {
-            let ha = a.map_or(f64::INFINITY, |k| h[k]);
-            let hb = b.map_or(f64::INFINITY, |k| h[k]);
-            c - ha.min(hb)
-        };
-        let (ux, uy) = (lowest(nb[0], nb[1]), lowest(nb[2], nb[3]));
-        let (sx, sy) = (ux.max(0.0) / self.grid.dx(), uy.max(0.0) / self.grid.dy());
-        let target = self.tan_relaxed;
-        sx * sx + sy * sy >= target * target
-            || (sx * sx + sy * sy).sqrt() >= target - self.params.tolerance
+        self.room_any(h, m)
     }
 
     /// How far cell `m` can rise (m) before its own `|∇h|` exceeds `tan θr`, its neighbours
     /// held at their heights, if it is at the angle (`|∇h| ≥ tan θr − tolerance`): 0 if it is
     /// already at or above `tan θr`. Infinite if it is below the angle by more than the
     /// tolerance, or has no neighbour that could ever be below it.
-    #[cfg(test)]
     fn room(&self, h: &[f64], m: usize) -> f64 {
-        self.room_impl(h, m, false, false)
+        self.room_impl(h, m, false)
     }
 
-    /// [`Self::room`] (`any = false`), or the room whatever the slope of `m` now (`any`: 0 if
-    /// it is at or above `tan θr`, infinite if no neighbour could ever be below it); with
-    /// `lower_only`, an axis whose neighbours are not below `m` counts as having none.
-    fn room_impl(&self, h: &[f64], m: usize, any: bool, lower_only: bool) -> f64 {
+    /// How far cell `m` can rise before its `|∇h|` exceeds `tan θr`, whatever its slope now:
+    /// 0 if it is at or above `tan θr`, infinite if no neighbour could ever be below it.
+    fn room_any(&self, h: &[f64], m: usize) -> f64 {
+        self.room_impl(h, m, true)
+    }
+
+    /// [`Self::room`] (`any = false`) or [`Self::room_any`] (`any = true`).
+    fn room_impl(&self, h: &[f64], m: usize, any: bool) -> f64 {
         let nb = self.neighbours(m);
         let c = h[m];
         // Drop to the lowest real neighbour on an axis (−∞ if the axis has none: a ghost
@@ -1058,12 +868,7 @@ impl Bouchaud {
         let lowest = |a: Nbr, b: Nbr| -> f64 {
             let ha = a.map_or(f64::INFINITY, |k| h[k]);
             let hb = b.map_or(f64::INFINITY, |k| h[k]);
-            let low = ha.min(hb);
-            if lower_only && low >= c {
-                f64::NEG_INFINITY
-            } else {
-                c - low
-            }
+            c - ha.min(hb)
         };
         let (dx, dy) = (self.grid.dx(), self.grid.dy());
         let (ux, uy) = (lowest(nb[0], nb[1]), lowest(nb[2], nb[3]));
