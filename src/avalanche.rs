@@ -105,6 +105,12 @@
 //! cell that passes its own parcel on in the same round finds a hole there and fills it by the
 //! plain rule, so on a profile a thin layer at the brink costs up to two topples per cell a
 //! parcel crosses (`tests/avalanche_cost.rs`). See `RelaxInfo` and `docs/performance.md`.
+//! Carrying the sand on down a face at the angle within a round (visiting the cells it reaches
+//! from the highest down on the round's surface, so still independent of the order of the
+//! cells) was tried and not kept: 1.5–5× fewer topples on the bench surfaces and 1.4–2.5×
+//! faster on the standard model's, but only 1.24–1.30× on the per-step dune field at 512×64 and
+//! up to 2.8× slower with hysteresis; in 2-D the topples that remain are the plain-rule ones
+//! around the brink (`docs/performance.md` §14).
 //!
 //! # Source
 //! J.-P. Bouchaud, M. E. Cates, J. Ravi Prakash, S. F. Edwards, "A model for the dynamics of
