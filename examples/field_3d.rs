@@ -49,7 +49,7 @@ use std::time::Instant;
 
 use clap::{Parser, ValueEnum};
 use dunefield::analysis::{CrestFit, Dune, DuneParams, analyse, dunes_in_slice};
-use dunefield::standard::{StandardParams, standard_model};
+use dunefield::standard::StandardParams;
 use dunefield::surface::{BoundaryKind, Grid};
 use dunefield::{HOUR, State, YEAR};
 use ndarray::{Array1, Array2};
@@ -231,17 +231,15 @@ fn main() -> Result<(), Box<dyn StdError>> {
         u_star: cfg.u_star,
         ..StandardParams::default()
     };
-    let mut state = args.checkpoint.start(&grid, &params, || {
-        State::flat(&grid, args.depth)?.with_random_hills(
-            hills,
-            args.hill_height,
-            args.hill_width,
-            args.seed,
-        )
-    })?;
-    let mut checkpoints = args.checkpoint.checkpoints(&cfg.out, &params)?;
-    let mut model = standard_model(&grid, &params)?;
-    model.init(&state)?;
+    let (mut state, mut checkpoints, mut model) =
+        args.checkpoint.begin(&grid, &params, &cfg.out, || {
+            State::flat(&grid, args.depth)?.with_random_hills(
+                hills,
+                args.hill_height,
+                args.hill_width,
+                args.seed,
+            )
+        })?;
     let dt = args.step_fraction * model.stable_dt(&state).ok_or("no step estimate")?;
     let t_end = cfg.years * YEAR;
     println!(

@@ -37,7 +37,7 @@ use dunefield::analysis::{
     CrestFit, Dune, DuneParams, TrackParams, bagnold_fit, dunes_in_slice, track,
 };
 use dunefield::saltation::saturated;
-use dunefield::standard::{StandardParams, standard_model};
+use dunefield::standard::StandardParams;
 use dunefield::surface::{BoundaryKind, Grid};
 use dunefield::{HOUR, State, YEAR};
 use plotters::prelude::*;
@@ -123,13 +123,10 @@ fn main() -> Result<(), Box<dyn StdError>> {
         influx: args.influx,
         ..StandardParams::default()
     };
-    let mut state = args
-        .checkpoint
-        .start(&grid, &params, || State::flat(&grid, args.depth))?;
-    let mut checkpoints = args.checkpoint.checkpoints(&args.out, &params)?;
+    let (mut state, mut checkpoints, mut model) =
+        args.checkpoint
+            .begin(&grid, &params, &args.out, || State::flat(&grid, args.depth))?;
     let q_s = saturated(args.u_star, &params.saltation)?.q_s;
-    let mut model = standard_model(&grid, &params)?;
-    model.init(&state)?;
     let dt = args.step_fraction * model.stable_dt(&state).ok_or("no step estimate")?;
     println!(
         "{} cells of {} m (open), sand {} m deep, u* = {} m/s, influx {} kg/m/s (saturated flux {:.4} kg/m/s), step {:.2} h, {:.2} years",

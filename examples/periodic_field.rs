@@ -65,7 +65,7 @@ use std::time::Instant;
 
 use clap::Parser;
 use dunefield::analysis::{CrestFit, Dune, DuneParams, TrackParams, dunes_in_slice, track};
-use dunefield::standard::{StandardParams, standard_model};
+use dunefield::standard::StandardParams;
 use dunefield::surface::{BoundaryKind, Grid};
 use dunefield::{HOUR, State, YEAR};
 use plotters::prelude::*;
@@ -199,17 +199,15 @@ fn main() -> Result<(), Box<dyn StdError>> {
         ..StandardParams::default()
     };
     let hills = (args.hills_per_km * length / 1000.0).round() as usize;
-    let mut state = args.checkpoint.start(&grid, &params, || {
-        State::flat(&grid, args.depth)?.with_random_hills(
-            hills,
-            args.hill_height,
-            args.hill_width,
-            args.seed,
-        )
-    })?;
-    let mut checkpoints = args.checkpoint.checkpoints(&args.out, &params)?;
-    let mut model = standard_model(&grid, &params)?;
-    model.init(&state)?;
+    let (mut state, mut checkpoints, mut model) =
+        args.checkpoint.begin(&grid, &params, &args.out, || {
+            State::flat(&grid, args.depth)?.with_random_hills(
+                hills,
+                args.hill_height,
+                args.hill_width,
+                args.seed,
+            )
+        })?;
     let dt = model.stable_dt(&state).ok_or("no step estimate")?;
     let t_end = args.years * YEAR;
     println!(

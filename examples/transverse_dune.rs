@@ -19,7 +19,7 @@ use std::path::PathBuf;
 
 use clap::Parser;
 use dunefield::analysis::{CrestFit, DuneParams, dunes_in_slice};
-use dunefield::standard::{StandardParams, standard_model};
+use dunefield::standard::StandardParams;
 use dunefield::surface::{BoundaryKind, Grid};
 use dunefield::{DAY, HOUR, State, YEAR};
 use plotters::prelude::*;
@@ -75,12 +75,15 @@ fn main() -> Result<(), Box<dyn StdError>> {
         u_star: args.u_star,
         ..StandardParams::default()
     };
-    let mut state = args.checkpoint.start(&grid, &params, || {
-        State::flat(&grid, args.depth)?.with_hill(args.length / 3.0, 0.0, args.height, args.width)
-    })?;
-    let mut checkpoints = args.checkpoint.checkpoints(&args.out, &params)?;
-    let mut model = standard_model(&grid, &params)?;
-    model.init(&state)?;
+    let (mut state, mut checkpoints, mut model) =
+        args.checkpoint.begin(&grid, &params, &args.out, || {
+            State::flat(&grid, args.depth)?.with_hill(
+                args.length / 3.0,
+                0.0,
+                args.height,
+                args.width,
+            )
+        })?;
     let dt = args.step_fraction * model.stable_dt(&state).ok_or("no step estimate")?;
     println!(
         "{} cells of {} m, u* = {} m/s, step {:.2} h, {:.2} years",

@@ -372,6 +372,8 @@ impl Separation {
         }
         let dx = self.grid.dx();
         let row_start = self.bubbles.len();
+        // The lowest point of the slice, which bounds every streamline's length.
+        let lowest = self.row.iter().copied().fold(f64::INFINITY, f64::min);
         for i0 in 0..nx {
             let f: &[f64] = if self.kernel.is_empty() {
                 &self.row
@@ -395,7 +397,7 @@ impl Separation {
                 if seen(row.last()) || seen(row.first()) {
                     continue;
                 }
-                match self.streamline(j, brink) {
+                match self.streamline(j, brink, lowest) {
                     Ok(i1) => self.bubbles.push(Bubble {
                         row: j,
                         brink,
@@ -471,8 +473,9 @@ impl Separation {
     }
 
     /// Finds the reattachment of the streamline from brink `i0`, writes it into the envelope
-    /// and mask of the slice, and returns its unwrapped column.
-    fn streamline(&mut self, j: usize, i0: usize) -> Result<usize, Error> {
+    /// and mask of the slice, and returns its unwrapped column. `lowest`: the lowest height of
+    /// the slice.
+    fn streamline(&mut self, j: usize, i0: usize, lowest: f64) -> Result<usize, Error> {
         let nx = self.grid.nx();
         let dx = self.grid.dx();
         let periodic = self.grid.x_boundary().is_periodic();
@@ -490,7 +493,6 @@ impl Separation {
         // of flat continuation beyond the outlet (open) — and no further than
         // `MAX_LENGTH_FACTOR` times the length the slope limit needs to descend from the brink
         // to the lowest point of the slice (module docs, "Length").
-        let lowest = h.iter().copied().fold(f64::INFINITY, f64::min);
         let reach = MAX_LENGTH_FACTOR * (y0 - lowest).max(0.0) / self.tan_limit;
         let reach = (reach / dx).ceil().min(2.0 * nx as f64) as usize + 2;
         let last = if periodic { i0 + nx - 1 } else { 2 * nx - 1 }.min(i0 + reach);

@@ -6,15 +6,15 @@
 //! ```
 //!
 //! flatten [`CheckpointArgs`] into the example's `clap` arguments (`#[command(flatten)]`),
-//! start from [`CheckpointArgs::start`] and call [`Checkpoints::after_step`] after every step
+//! start from [`CheckpointArgs::begin`] and call [`Checkpoints::after_step`] after every step
 //! and [`Checkpoints::finish`] at the end.
 
 use std::path::{Path, PathBuf};
 
 use dunefield::checkpoint::{self, Checkpointer};
-use dunefield::standard::StandardParams;
+use dunefield::standard::{StandardParams, standard_model};
 use dunefield::surface::Grid;
-use dunefield::{Error, State};
+use dunefield::{Error, State, Stepper};
 
 /// Checkpoint options shared by the long examples.
 #[derive(clap::Args, Debug, Clone)]
@@ -29,9 +29,25 @@ pub struct CheckpointArgs {
 }
 
 impl CheckpointArgs {
+    /// What a run starts with: the state ([`Self::start`]), its checkpoints into
+    /// `out/checkpoint` ([`Self::checkpoints`]) and the standard model, initialised on the state.
+    pub fn begin(
+        &self,
+        grid: &Grid,
+        params: &StandardParams,
+        out: &Path,
+        fresh: impl FnOnce() -> Result<State, Error>,
+    ) -> Result<(State, Checkpoints, Stepper), Error> {
+        let state = self.start(grid, params, fresh)?;
+        let checkpoints = self.checkpoints(out, params)?;
+        let mut model = standard_model(grid, params)?;
+        model.init(&state)?;
+        Ok((state, checkpoints, model))
+    }
+
     /// The state to start from: the checkpoint of `--resume` (checked against `grid` and
     /// `params`), or `fresh()`.
-    pub fn start(
+    fn start(
         &self,
         grid: &Grid,
         params: &StandardParams,
@@ -54,7 +70,7 @@ impl CheckpointArgs {
 
     /// The checkpoints of this run, written into `out/checkpoint` if `--checkpoint-every` was
     /// given.
-    pub fn checkpoints(&self, out: &Path, params: &StandardParams) -> Result<Checkpoints, Error> {
+    fn checkpoints(&self, out: &Path, params: &StandardParams) -> Result<Checkpoints, Error> {
         let inner = match self.checkpoint_every {
             Some(n) => {
                 let ck = Checkpointer::new(out.join("checkpoint"), n, params)?;

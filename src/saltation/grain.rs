@@ -66,12 +66,18 @@ struct Start<L> {
     along: [L; 2],
 }
 
-impl Start<f64> {
-    /// The subgradient of Φ at u = 0 contains 0 (or the input is not finite).
-    #[inline(always)]
-    fn stopped(&self, friction: f64) -> bool {
-        self.pn <= friction || !self.pn.is_finite()
-    }
+/// The grains stop where `pn = |A v_eff v − G|` is at most the friction `g/(2α)` (the
+/// subgradient of Φ at u = 0 contains 0), or where the input was not finite.
+#[inline(always)]
+fn stops(pn: f64, friction: f64) -> bool {
+    pn <= friction || !pn.is_finite()
+}
+
+/// A direction `e` whose `u(e)` has the component `along` on it solves the balance (rather than
+/// being the spurious root with `u` against `e`).
+#[inline(always)]
+fn admissible(along: f64) -> bool {
+    along > 0.0 && along.is_finite()
 }
 
 /// Row scratch of [`GrainBalance::solve_row`]: inputs and outputs.
@@ -187,7 +193,7 @@ impl GrainBalance {
         let st = self.start(tx, ty, sx, sy);
         let tau = st.tau;
         // Subgradient of Φ at u = 0 contains 0: the grains stop.
-        if st.stopped(self.friction) {
+        if stops(st.pn, self.friction) {
             return ([0.0, 0.0], tau, 0.0);
         }
         if ty == 0.0 && sy == 0.0 {
@@ -195,17 +201,12 @@ impl GrainBalance {
             let u = st.along;
             return (u, tau, norm(u[0], u[1]));
         }
-        let u = self.settle(&st, st.along);
-        (u, tau, norm(u[0], u[1]))
-    }
-
-    /// The solution of a moving, two-dimensional cell from the guess `guess`: Newton on its
-    /// direction ([`Self::rotate_to_balance`]), else the descent on Φ from the start.
-    fn settle(&self, st: &Start<f64>, guess: [f64; 2]) -> [f64; 2] {
-        match self.rotate_to_balance(st.v, st.big_g, guess) {
+        // Newton on the direction from that of the solution along e0, else the descent on Φ.
+        let u = match self.rotate_counted(st.v, st.big_g, st.along).0 {
             Some(u) => u,
             None => self.descend(st.v, st.big_g, st.e0, st.along, st.veff),
-        }
+        };
+        (u, tau, norm(u[0], u[1]))
     }
 
     /// Grain velocities of a row of cells, the balance of each solved as by
@@ -276,8 +277,8 @@ impl GrainBalance {
         let (ty, sy) = (ty.lanes(), sy.lanes());
         let mut out = [[0.0; LANES]; 3];
         for l in 0..LANES {
-            let ok = delta[l].abs() <= SETTLED && along[l] > 0.0 && along[l].is_finite();
-            let u = if pn[l] <= self.friction || !pn[l].is_finite() {
+            let ok = delta[l].abs() <= SETTLED && admissible(along[l]);
+            let u = if stops(pn[l], self.friction) {
                 [0.0, 0.0]
             } else if ty[l] == 0.0 && sy[l] == 0.0 {
                 [ax[l], ay[l]]
@@ -329,14 +330,9 @@ impl GrainBalance {
     /// (see the module docs of [`super`] § Numerics): for a unit `e` the balance gives
     /// `u(e) = v − R/S` with `R = s e + G`, `S = sqrt(A |R|)`, and `e` is the direction of the
     /// solution where `f(e) = S (e × v) − e × G` vanishes with `e · u(e) > 0`. Newton on the
-    /// angle of `e`, from the direction of `guess`. `None` where it does not settle within
-    /// [`ROTATION_ITERATIONS`] or ends on the wrong root: the caller then descends on Φ.
-    #[inline]
-    fn rotate_to_balance(&self, v: [f64; 2], big_g: [f64; 2], guess: [f64; 2]) -> Option<[f64; 2]> {
-        self.rotate_counted(v, big_g, guess).0
-    }
-
-    /// [`Self::rotate_to_balance`] with the number of Newton corrections it made.
+    /// angle of `e`, from the direction of `guess`; with the number of corrections made.
+    /// `None` where it does not settle within [`ROTATION_ITERATIONS`] or ends on the wrong
+    /// root: the caller then descends on Φ.
     #[inline]
     fn rotate_counted(
         &self,
@@ -359,13 +355,13 @@ impl GrainBalance {
                 // Newton's next error is of the order of δ² (on a wide sample of stresses and
                 // slopes the result agrees with the descent on Φ to 7e-15 v_eff: unit test).
                 let (u, along) = self.at_direction(e, v, big_g);
-                return ((along > 0.0 && along.is_finite()).then_some(u), n + 1);
+                return (admissible(along).then_some(u), n + 1);
             }
         }
         (None, ROTATION_ITERATIONS)
     }
 
-    /// Damped Newton on the convex Φ from `u` (the fallback of [`Self::rotate_to_balance`]).
+    /// Damped Newton on the convex Φ from `u` (the fallback of [`Self::rotate_counted`]).
     fn descend(
         &self,
         v: [f64; 2],
