@@ -93,22 +93,11 @@ struct Args {
     /// Simulated time, years (default: 1.5 open, 9.5 periodic).
     #[arg(long)]
     years: Option<f64>,
-    /// Depth of the flat sand bed over the non-erodible ground, m (the paper: a completely
-    /// filled bed).
-    #[arg(long, default_value_t = 5.0)]
-    depth: f64,
     /// Number of Gaussian hills per 10 000 m² of bed.
     #[arg(long, default_value_t = 12.5)]
     hill_density: f64,
-    /// Largest hill height, m (heights are uniform in [0, this]).
-    #[arg(long, default_value_t = 0.5)]
-    hill_height: f64,
-    /// Hill width (standard deviation of the Gaussian), m.
-    #[arg(long, default_value_t = 5.0)]
-    hill_width: f64,
-    /// Seed of the hills.
-    #[arg(long, default_value_t = 1)]
-    seed: u64,
+    #[command(flatten)]
+    bed: common::HillyBed,
     /// Smallest dune (crest prominence), m.
     #[arg(long, default_value_t = 0.5)]
     min_height: f64,
@@ -232,14 +221,8 @@ fn main() -> Result<(), Box<dyn StdError>> {
         ..StandardParams::default()
     };
     let (mut state, mut checkpoints, mut model) =
-        args.checkpoint.begin(&grid, &params, &cfg.out, || {
-            State::flat(&grid, args.depth)?.with_random_hills(
-                hills,
-                args.hill_height,
-                args.hill_width,
-                args.seed,
-            )
-        })?;
+        args.checkpoint
+            .begin(&grid, &params, &cfg.out, || args.bed.state(&grid, hills))?;
     let dt = args.step_fraction * model.stable_dt(&state).ok_or("no step estimate")?;
     let t_end = cfg.years * YEAR;
     println!(
@@ -253,10 +236,10 @@ fn main() -> Result<(), Box<dyn StdError>> {
             "open"
         },
         cfg.u_star,
-        args.hill_height,
-        args.hill_width,
-        args.seed,
-        args.depth,
+        args.bed.hill_height,
+        args.bed.hill_width,
+        args.bed.seed,
+        args.bed.depth,
         dt / HOUR,
         args.step_fraction,
         cfg.years,

@@ -67,7 +67,7 @@ use clap::Parser;
 use dunefield::analysis::{CrestFit, Dune, DuneParams, TrackParams, dunes_in_slice, track};
 use dunefield::standard::StandardParams;
 use dunefield::surface::{BoundaryKind, Grid};
-use dunefield::{HOUR, State, YEAR};
+use dunefield::{HOUR, YEAR};
 use plotters::prelude::*;
 
 #[path = "common/checkpoint.rs"]
@@ -95,21 +95,11 @@ struct Args {
     /// Grid spacing, m.
     #[arg(long, default_value_t = 1.0)]
     dx: f64,
-    /// Depth of the initial flat sand bed over the non-erodible ground, m.
-    #[arg(long, default_value_t = 5.0)]
-    depth: f64,
     /// Number of Gaussian hills per km of profile.
     #[arg(long, default_value_t = 25.0)]
     hills_per_km: f64,
-    /// Largest hill height, m (heights are uniform in [0, this]).
-    #[arg(long, default_value_t = 0.5)]
-    hill_height: f64,
-    /// Hill width (standard deviation of the Gaussian), m.
-    #[arg(long, default_value_t = 5.0)]
-    hill_width: f64,
-    /// Seed of the hills.
-    #[arg(long, default_value_t = 1)]
-    seed: u64,
+    #[command(flatten)]
+    bed: common::HillyBed,
     /// Smallest dune (crest prominence), m. The default, 1 m, leaves out the bedforms of ≈ 5 m
     /// wavelength and < 1 m relief that ride on the windward sides (`docs/time_stepping.md`).
     #[arg(long, default_value_t = 1.0)]
@@ -200,23 +190,17 @@ fn main() -> Result<(), Box<dyn StdError>> {
     };
     let hills = (args.hills_per_km * length / 1000.0).round() as usize;
     let (mut state, mut checkpoints, mut model) =
-        args.checkpoint.begin(&grid, &params, &args.out, || {
-            State::flat(&grid, args.depth)?.with_random_hills(
-                hills,
-                args.hill_height,
-                args.hill_width,
-                args.seed,
-            )
-        })?;
+        args.checkpoint
+            .begin(&grid, &params, &args.out, || args.bed.state(&grid, hills))?;
     let dt = model.stable_dt(&state).ok_or("no step estimate")?;
     let t_end = args.years * YEAR;
     println!(
         "{nx} cells of {} m (periodic), sand {} m deep, {hills} hills ≤ {} m (σ {} m, seed {}), u* = {} m/s, step {:.3} h, {:.2} years ≈ {:.0} steps",
         args.dx,
-        args.depth,
-        args.hill_height,
-        args.hill_width,
-        args.seed,
+        args.bed.depth,
+        args.bed.hill_height,
+        args.bed.hill_width,
+        args.bed.seed,
         args.u_star,
         dt / HOUR,
         args.years,
@@ -632,7 +616,7 @@ fn setup(args: &Args) -> String {
         args.length / 1000.0,
         args.u_star,
         args.dx,
-        args.seed
+        args.bed.seed
     )
 }
 

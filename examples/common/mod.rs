@@ -176,3 +176,39 @@ pub fn earliest<'a>(times: impl IntoIterator<Item = Option<&'a f64>>) -> f64 {
         .copied()
         .fold(f64::INFINITY, f64::min)
 }
+
+/// The initial bed of the hill-field examples (`periodic_field`, `field_3d`): a flat sand bed
+/// over flat non-erodible ground, disturbed by seeded Gaussian hills
+/// ([`dunefield::State::with_random_hills`]). Flattened into the example's arguments.
+#[derive(clap::Args, Debug, Clone)]
+pub struct HillyBed {
+    /// Depth of the flat sand bed over the non-erodible ground, m (the paper: a completely
+    /// filled bed).
+    #[arg(long, default_value_t = 5.0)]
+    pub depth: f64,
+    /// Largest hill height, m (heights are uniform in [0, this]).
+    #[arg(long, default_value_t = 0.5)]
+    pub hill_height: f64,
+    /// Hill width (standard deviation of the Gaussian), m.
+    #[arg(long, default_value_t = 5.0)]
+    pub hill_width: f64,
+    /// Seed of the hills.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+}
+
+impl HillyBed {
+    /// The bed on `grid` with `hills` hills.
+    pub fn state(
+        &self,
+        grid: &dunefield::surface::Grid,
+        hills: usize,
+    ) -> Result<dunefield::State, dunefield::Error> {
+        dunefield::State::flat(grid, self.depth)?.with_random_hills(
+            hills,
+            self.hill_height,
+            self.hill_width,
+            self.seed,
+        )
+    }
+}
