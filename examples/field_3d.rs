@@ -223,10 +223,10 @@ fn main() -> Result<(), Box<dyn StdError>> {
     let (mut state, mut checkpoints, mut model) =
         args.checkpoint
             .begin(&grid, &params, &cfg.out, || args.bed.state(&grid, hills))?;
-    let dt = args.step_fraction * model.stable_dt(&state).ok_or("no step estimate")?;
+    let dt = common::regular_step(&model, &state, args.step_fraction)?;
     let t_end = cfg.years * YEAR;
     println!(
-        "{nx} × {ny} cells of {} m ({} m × {} m, x periodic, y {}), u* = {} m/s, {hills} hills ≤ {} m (σ {} m, seed {}) on a {} m bed; fixed step {:.2} h (the estimate × {}), {:.2} years ≈ {} steps",
+        "{nx} × {ny} cells of {} m ({} m × {} m, x periodic, y {}), u* = {} m/s, {hills} hills ≤ {} m (σ {} m, seed {}) on a {} m bed; first step {:.2} h (the estimate × {}; shortened by the deposit condition where it binds), {:.2} years ≈ {} steps",
         args.dx,
         grid.length_x(),
         grid.length_y(),
@@ -285,6 +285,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
             break;
         }
         let next = common::earliest([snap_times.get(kn), sample_times.get(ks), Some(&t_end)]);
+        let dt = common::regular_step(&model, &state, args.step_fraction)?;
         let step = common::step_towards(next - t, dt);
         let clock = Instant::now();
         let info = model.step(&mut state, step)?;

@@ -127,7 +127,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
         args.checkpoint
             .begin(&grid, &params, &args.out, || State::flat(&grid, args.depth))?;
     let q_s = saturated(args.u_star, &params.saltation)?.q_s;
-    let dt = args.step_fraction * model.stable_dt(&state).ok_or("no step estimate")?;
+    let dt = common::regular_step(&model, &state, args.step_fraction)?;
     println!(
         "{} cells of {} m (open), sand {} m deep, u* = {} m/s, influx {} kg/m/s (saturated flux {:.4} kg/m/s), step {:.2} h, {:.2} years",
         nx,
@@ -209,6 +209,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
             Some(&t_end),
         ]);
         // Land on the next event; stretch the step by up to 1 % rather than leave a sliver.
+        let dt = common::regular_step(&model, &state, args.step_fraction)?;
         let step = common::step_towards(next - t, dt);
         let info = model.step(&mut state, step)?;
         checkpoints.after_step(&state)?;

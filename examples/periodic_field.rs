@@ -192,7 +192,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
     let (mut state, mut checkpoints, mut model) =
         args.checkpoint
             .begin(&grid, &params, &args.out, || args.bed.state(&grid, hills))?;
-    let dt = model.stable_dt(&state).ok_or("no step estimate")?;
+    let dt = common::regular_step(&model, &state, 1.0)?;
     let t_end = args.years * YEAR;
     println!(
         "{nx} cells of {} m (periodic), sand {} m deep, {hills} hills ≤ {} m (σ {} m, seed {}), u* = {} m/s, step {:.3} h, {:.2} years ≈ {:.0} steps",
@@ -255,6 +255,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
             break;
         }
         let next = common::earliest([snap_times.get(kn), sample_times.get(ks), Some(&t_end)]);
+        let dt = common::regular_step(&model, &state, 1.0)?;
         let step = common::step_towards(next - t, dt);
         let t0 = Instant::now();
         model.step(&mut state, step)?;

@@ -84,7 +84,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
                 args.width,
             )
         })?;
-    let dt = args.step_fraction * model.stable_dt(&state).ok_or("no step estimate")?;
+    let dt = common::regular_step(&model, &state, args.step_fraction)?;
     println!(
         "{} cells of {} m, u* = {} m/s, step {:.2} h, {:.2} years",
         nx,
@@ -111,6 +111,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
             record(&mut history, &state, &grid, &dune_params)?;
             next_sample += sample;
         }
+        let dt = common::regular_step(&model, &state, args.step_fraction)?;
         let step = dt.min(t_end - state.time);
         model.step(&mut state, step)?;
         checkpoints.after_step(&state)?;

@@ -765,13 +765,15 @@ fn visit_policy(v: &mut impl Visit, p: &mut StepPolicy) -> Result<(), Error> {
         band,
         safety,
         growth_from,
+        deposit_limit,
     } = p;
     v.f64("policy.max_dt", max_dt)?;
     v.f64("policy.tolerance", tolerance)?;
     v.f64("policy.band.0", &mut band.0)?;
     v.f64("policy.band.1", &mut band.1)?;
     v.f64("policy.safety", safety)?;
-    v.f64("policy.growth_from", growth_from)
+    v.f64("policy.growth_from", growth_from)?;
+    v.opt_f64("policy.deposit_limit", deposit_limit)
 }
 
 /// Records every parameter as text.

@@ -91,6 +91,17 @@ pub struct StepPolicy {
     /// wavelength up to the band (default 1.5), relative to the growth rate at the band's short
     /// end: this keeps the neutral wavelength in place (`docs/time_stepping.md`).
     pub growth_from: f64,
+    /// The deposit condition (`docs/time_stepping.md` §7), `Some(c)`: the sand a step carries
+    /// into one cell across a face, `|q| dt / (ρsand d)` (m, `d` = dx or dy), is at most `c`
+    /// times the drop of one cell of a slip face at the angle of repose, `tan θ · d`:
+    /// `dt ≤ c · tan θ · ρsand · d² / max |q|` on each axis. Where a brink feeds a separation
+    /// bubble all of that sand lands in the first cell of the bubble, and a dune lags behind the
+    /// converged solution by about 1 % of its migration per unit of `q dt / (ρsand tan θ d²)`.
+    /// The condition depends on the fluxes of the present surface, so the integrator applies it
+    /// ([`Integrator::proposed_dt`]), not [`StepEstimate`]; it shortens the step as `d²`, so it
+    /// binds on fine grids (dx ≤ 1 m at u* = 0.4 m/s). Default `Some(1.0)`; `None` switches it
+    /// off.
+    pub deposit_limit: Option<f64>,
 }
 
 impl Default for StepPolicy {
@@ -101,6 +112,7 @@ impl Default for StepPolicy {
             band: (2.0, 10.0),
             safety: 0.8,
             growth_from: 1.2,
+            deposit_limit: Some(1.0),
         }
     }
 }
@@ -125,6 +137,9 @@ impl StepPolicy {
         }
         if !(self.safety > 0.0 && self.safety <= 1.0) {
             return Err(Error::param("safety", self.safety, "in (0, 1]"));
+        }
+        if let Some(c) = self.deposit_limit {
+            positive("deposit_limit", c)?;
         }
         Ok(())
     }
@@ -456,6 +471,8 @@ pub struct Integrator {
     estimate: Option<StepEstimate>,
     control: Option<SpectralControl>,
     allow_unstable: bool,
+    /// `c · tan θ · ρsand` of the deposit condition ([`StepPolicy::deposit_limit`]).
+    deposit: Option<f64>,
     relaxation: Option<Box<dyn Model>>,
     stage: State,
     stage_qx: Vec<Array2<f64>>,
@@ -491,6 +508,7 @@ impl Integrator {
             estimate: None,
             control: None,
             allow_unstable: false,
+            deposit: None,
             relaxation: None,
             stage_qx: vec![Array2::zeros(grid.x_faces_shape()); n],
             stage_qy: vec![Array2::zeros(grid.y_faces_shape()); n],
@@ -519,16 +537,50 @@ impl Integrator {
         self.control.as_ref()
     }
 
+    /// Adds the deposit condition of [`StepPolicy::deposit_limit`] to the proposed step:
+    /// `dt ≤ courant · tan_repose · ρsand · d² / max |q|` on each axis (`d` = dx or dy, ρsand
+    /// that of the surface update, `q` the fluxes the last step applied, `state.qx` and
+    /// `state.qy`).
+    ///
+    /// # Errors
+    /// [`Error::BadParameter`] if `courant` or `tan_repose` is not finite and positive.
+    pub fn with_deposit_limit(mut self, courant: f64, tan_repose: f64) -> Result<Self, Error> {
+        positive("deposit_limit", courant)?;
+        positive("tan_repose", tan_repose)?;
+        self.deposit = Some(courant * tan_repose * self.exner.rho_sand());
+        Ok(self)
+    }
+
+    /// The longest step the deposit condition ([`Integrator::with_deposit_limit`]) allows for
+    /// the fluxes in `state`, s: infinite without the condition, and on an axis without flux
+    /// (e.g. before the first step).
+    pub fn deposit_dt(&self, state: &State) -> f64 {
+        let Some(k) = self.deposit else {
+            return f64::INFINITY;
+        };
+        let along = |d: f64, q: &Array2<f64>| {
+            let q_max = q.iter().fold(0.0f64, |m, &q| m.max(q.abs()));
+            if q_max > 0.0 {
+                k * d * d / q_max
+            } else {
+                f64::INFINITY
+            }
+        };
+        along(self.grid.dx(), &state.qx).min(along(self.grid.dy(), &state.qy))
+    }
+
     /// The step this integrator proposes for `state`: without a control, the estimate's `dt`;
     /// with one, `state.dt_next` (before the first step, the estimate's `dt`) held below the
-    /// estimate's `ceiling_dt`. `None` without an estimate or a proposal.
+    /// estimate's `ceiling_dt`; in both cases at most the deposit condition's
+    /// [`Integrator::deposit_dt`]. `None` without an estimate or a proposal.
     pub fn proposed_dt(&self, state: &State) -> Option<f64> {
-        match (&self.control, self.estimate, state.dt_next) {
+        let dt = match (&self.control, self.estimate, state.dt_next) {
             (Some(_), Some(e), Some(next)) => Some(next.min(e.ceiling_dt)),
             (Some(_), None, next) => next,
             (_, Some(e), _) => Some(e.dt),
             (None, None, _) => None,
-        }
+        };
+        dt.map(|dt| dt.min(self.deposit_dt(state)))
     }
 
     /// Applies an instantaneous relaxation (e.g. [`crate::avalanche::Bouchaud`]) to every

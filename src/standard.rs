@@ -155,16 +155,18 @@ pub fn standard_model(grid: &Grid, params: &StandardParams) -> Result<Stepper, E
     ];
     let exner = Exner::new(grid, params.rho_sand)?;
     let estimate = step_estimate(grid, params)?;
+    let avalanches = Bouchaud::new(grid, params.avalanche)?;
     let mut integrator = Integrator::new(grid, chain, exner, params.scheme)?
         .with_estimate(estimate)
         .allow_unstable(params.allow_unstable)
         .with_stage_relaxation(Box::new(Bouchaud::new(grid, params.avalanche)?));
+    if let Some(courant) = params.policy.deposit_limit {
+        integrator = integrator.with_deposit_limit(courant, avalanches.tan_repose())?;
+    }
     if let Some(control) = params.control {
         integrator = integrator.with_control(spectral_control(grid, params, control)?);
     }
-    let mut stepper = Stepper::new()
-        .with(integrator)
-        .with(Bouchaud::new(grid, params.avalanche)?);
+    let mut stepper = Stepper::new().with(integrator).with(avalanches);
     if !grid.x_boundary().is_periodic() {
         stepper = stepper.with_boundary(ConstantInflux::new(params.influx)?);
     }

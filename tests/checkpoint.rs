@@ -388,6 +388,7 @@ fn any_params() -> impl Strategy<Value = StandardParams> {
                 band: (x[29], x[30]),
                 safety: x[31],
                 growth_from: x[32],
+                deposit_limit: if x[38] > 0.0 { Some(x[39]) } else { None },
             },
             influx: x[33],
             filter_fraction: if flags.1 { Some(x[34]) } else { None },

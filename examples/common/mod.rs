@@ -28,6 +28,23 @@ pub fn step_towards(remaining: f64, dt: f64) -> f64 {
     }
 }
 
+/// The regular step for `state`: `fraction` times the model's proposal, s — the standard
+/// model's flat-bed estimate, shortened where the fluxes of the last step break the deposit
+/// condition (`StepPolicy::deposit_limit`), so it is asked for before every step.
+///
+/// # Errors
+/// If the model proposes no step.
+pub fn regular_step(
+    model: &dunefield::Stepper,
+    state: &dunefield::State,
+    fraction: f64,
+) -> Result<f64, &'static str> {
+    model
+        .stable_dt(state)
+        .map(|dt| fraction * dt)
+        .ok_or("no step estimate")
+}
+
 /// `true` once the model time `t` has reached `target` (to a relative 1e-9).
 pub fn reached(t: f64, target: f64) -> bool {
     t >= target * (1.0 - 1e-9)
