@@ -226,7 +226,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
     let dt = common::regular_step(&model, &state, args.step_fraction)?;
     let t_end = cfg.years * YEAR;
     println!(
-        "{nx} × {ny} cells of {} m ({} m × {} m, x periodic, y {}), u* = {} m/s, {hills} hills ≤ {} m (σ {} m, seed {}) on a {} m bed; first step {:.2} h (the estimate × {}; shortened by the deposit condition where it binds), {:.2} years ≈ {} steps",
+        "{nx} × {ny} cells of {} m ({} m × {} m, x periodic, y {}), u* = {} m/s, {hills} hills ≤ {} m (σ {} m, seed {}) on a {} m bed; first step {:.2} h (the estimate × {}; shortened by the deposit condition where it binds), {:.2} years ≈ {} steps at that step",
         args.dx,
         grid.length_x(),
         grid.length_y(),

@@ -129,7 +129,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
     let q_s = saturated(args.u_star, &params.saltation)?.q_s;
     let dt = common::regular_step(&model, &state, args.step_fraction)?;
     println!(
-        "{} cells of {} m (open), sand {} m deep, u* = {} m/s, influx {} kg/m/s (saturated flux {:.4} kg/m/s), step {:.2} h, {:.2} years",
+        "{} cells of {} m (open), sand {} m deep, u* = {} m/s, influx {} kg/m/s (saturated flux {:.4} kg/m/s), first step {:.2} h, {:.2} years",
         nx,
         args.dx,
         args.depth,

@@ -195,7 +195,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
     let dt = common::regular_step(&model, &state, 1.0)?;
     let t_end = args.years * YEAR;
     println!(
-        "{nx} cells of {} m (periodic), sand {} m deep, {hills} hills ≤ {} m (σ {} m, seed {}), u* = {} m/s, step {:.3} h, {:.2} years ≈ {:.0} steps",
+        "{nx} cells of {} m (periodic), sand {} m deep, {hills} hills ≤ {} m (σ {} m, seed {}), u* = {} m/s, first step {:.3} h, {:.2} years ≈ {:.0} steps at that step",
         args.dx,
         args.bed.depth,
         args.bed.hill_height,

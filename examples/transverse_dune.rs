@@ -86,7 +86,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
         })?;
     let dt = common::regular_step(&model, &state, args.step_fraction)?;
     println!(
-        "{} cells of {} m, u* = {} m/s, step {:.2} h, {:.2} years",
+        "{} cells of {} m, u* = {} m/s, first step {:.2} h, {:.2} years",
         nx,
         args.dx,
         args.u_star,
