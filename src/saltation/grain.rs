@@ -224,21 +224,15 @@ impl GrainBalance {
             let m = LANES.min(n - i0);
             // The lanes past the end repeat the first cell of the chunk.
             let at = |l: usize| i0 + if l < m { l } else { 0 };
-            if (0..m).all(|l| row.ty[i0 + l] == 0.0 && row.sy[i0 + l] == 0.0) {
-                // Along x only (a profile, or a uniform-in-y stretch): the explicit solution.
-                for i in i0..i0 + m {
-                    let (u, tau, _) =
-                        self.solve_with_norms(row.tx[i], row.ty[i], row.sx[i], row.sy[i]);
-                    (row.ux[i], row.uy[i], row.tau[i]) = (u[0], u[1], tau);
-                }
-                i0 += LANES;
-                continue;
-            }
+            // Along x only (a profile, or a uniform-in-y stretch): the explicit solution, with
+            // no corrections.
+            let along_x = (0..m).all(|l| row.ty[i0 + l] == 0.0 && row.sy[i0 + l] == 0.0);
             let lanes = self.solve_lanes(
                 F4::new(std::array::from_fn(|l| row.tx[at(l)])),
                 F4::new(std::array::from_fn(|l| row.ty[at(l)])),
                 F4::new(std::array::from_fn(|l| row.sx[at(l)])),
                 F4::new(std::array::from_fn(|l| row.sy[at(l)])),
+                if along_x { 0 } else { ROW_CORRECTIONS },
             );
             row.ux[i0..i0 + m].copy_from_slice(&lanes[0][..m]);
             row.uy[i0..i0 + m].copy_from_slice(&lanes[1][..m]);
@@ -260,17 +254,22 @@ impl GrainBalance {
     }
 
     /// [`LANES`] cells' balances in lockstep: `[ux, uy, |τ|]`, with `ux = NaN` where the cell
-    /// has not settled after [`ROW_CORRECTIONS`] corrections.
+    /// has not settled after `corrections` Newton corrections of the direction (0 where every
+    /// lane is along x: those take the explicit solution whatever the corrections).
     #[inline(always)]
-    fn solve_lanes(&self, tx: F4, ty: F4, sx: F4, sy: F4) -> [[f64; LANES]; 3] {
+    fn solve_lanes(&self, tx: F4, ty: F4, sx: F4, sy: F4, corrections: usize) -> [[f64; LANES]; 3] {
         let st = self.start(tx, ty, sx, sy);
-        let en = norm(st.along[0], st.along[1]);
-        let mut e = [st.along[0] / en, st.along[1] / en];
         let mut delta = F4::splat(0.0);
-        for _ in 0..ROW_CORRECTIONS {
-            (e, delta) = self.turn(e, st.v, st.big_g);
-        }
-        let (u, along) = self.at_direction(e, st.v, st.big_g);
+        let (u, along) = if corrections == 0 {
+            (st.along, F4::splat(1.0))
+        } else {
+            let en = norm(st.along[0], st.along[1]);
+            let mut e = [st.along[0] / en, st.along[1] / en];
+            for _ in 0..corrections {
+                (e, delta) = self.turn(e, st.v, st.big_g);
+            }
+            self.at_direction(e, st.v, st.big_g)
+        };
         let (delta, along, pn) = (delta.lanes(), along.lanes(), st.pn.lanes());
         let (ux, uy, tau) = (u[0].lanes(), u[1].lanes(), st.tau.lanes());
         let (ax, ay) = (st.along[0].lanes(), st.along[1].lanes());
@@ -674,5 +673,42 @@ mod tests {
             explicit > 50 && stopped > 50,
             "{explicit} explicit, {stopped} stopped"
         );
+    }
+
+    /// A row along x only (a profile) takes the explicit solution in lockstep, without
+    /// corrections: the bits of the one-cell solve, stopped and non-finite cells included.
+    #[test]
+    fn a_row_along_x_is_the_explicit_solution_bit_for_bit() {
+        let b = GrainBalance::new(&SaltationParams::default());
+        let mut cells = sample(1001);
+        for (k, c) in cells.iter_mut().enumerate() {
+            (c[1], c[3]) = (0.0, 0.0);
+            match k % 13 {
+                1 => c[0] = 0.01,
+                2 => c[2] = f64::NAN,
+                3 => c[0] = 0.0,
+                4 => c[2] = 0.95,
+                _ => {}
+            }
+        }
+        let n = cells.len();
+        let mut buffer = vec![0.0; Row::LEN * n];
+        let mut row = Row::new(&mut buffer, n);
+        for (i, c) in cells.iter().enumerate() {
+            (row.tx[i], row.ty[i], row.sx[i], row.sy[i]) = (c[0], c[1], c[2], c[3]);
+        }
+        b.solve_row(&mut row, &vec![false; n]);
+        let mut moving = 0;
+        for (i, c) in cells.iter().enumerate() {
+            let (u, tau, speed) = b.solve_with_norms(c[0], c[1], c[2], c[3]);
+            let got = [row.ux[i], row.uy[i], row.tau[i], row.speed[i]];
+            assert_eq!(
+                got.map(f64::to_bits),
+                [u[0], u[1], tau, speed].map(f64::to_bits),
+                "{c:?}"
+            );
+            moving += usize::from(speed > 0.0);
+        }
+        assert!(moving > n / 2 && moving < n, "{moving} of {n} cells move");
     }
 }
