@@ -9,11 +9,11 @@
 //! change telescopes to the boundary faces: the sand volume changes by exactly what crosses the
 //! open edges, to round-off, with no correction step.
 
-use ndarray::Array2;
+use ndarray::{Array2, Zip, s};
 
 use crate::error::{Error, positive};
 use crate::model::{Field, Ledger, Model, StepInfo};
-use crate::surface::{Grid, State};
+use crate::surface::{Grid, State, check_finite};
 
 /// Bulk density of a sand bed, kg m⁻³ (Sauermann/Kroy's value, packing fraction 0.62).
 pub const RHO_SAND: f64 = 1650.0;
@@ -93,7 +93,7 @@ impl Exner {
             }
         }
         for (name, q) in [("qx", &state.qx), ("qy", &state.qy)] {
-            if let Some(((j, i), &value)) = q.indexed_iter().find(|(_, v)| !v.is_finite()) {
+            if let Err(Error::NonFinite { j, i, value, .. }) = check_finite(name, q) {
                 return Err(Error::NonFiniteInStep {
                     component: "surface",
                     field: name,
@@ -109,17 +109,23 @@ impl Exner {
         let (dx, dy) = (g.dx(), g.dy());
         let (qx, qy) = (&state.qx, &state.qy);
         for j in 0..ny {
-            for i in 0..nx {
-                let div = dy * (qx[[j, i + 1]] - qx[[j, i]]) + dx * (qy[[j + 1, i]] - qy[[j, i]]);
-                let h = &mut state.h[[j, i]];
-                *h -= c * div;
-                // The limiter guarantees h ≥ ground in exact arithmetic; this only removes a
-                // round-off undershoot of a few ulps.
-                let ground = state.ground[[j, i]];
-                if *h < ground {
-                    *h = ground;
-                }
-            }
+            // Row by row, in layout order (any memory layout of the arrays works).
+            let (qx_row, qy_lo, qy_hi) = (qx.row(j), qy.row(j), qy.row(j + 1));
+            Zip::from(state.h.row_mut(j))
+                .and(state.ground.row(j))
+                .and(qx_row.slice(s![1..]))
+                .and(qx_row.slice(s![..nx]))
+                .and(qy_hi)
+                .and(qy_lo)
+                .for_each(|h, &ground, &east, &west, &north, &south| {
+                    let div = dy * (east - west) + dx * (north - south);
+                    *h -= c * div;
+                    // The limiter guarantees h ≥ ground in exact arithmetic; this only removes
+                    // a round-off undershoot of a few ulps.
+                    if *h < ground {
+                        *h = ground;
+                    }
+                });
         }
         Ok(StepInfo {
             ledger,

@@ -351,9 +351,13 @@ pub(crate) fn check_shape(
 /// Returns the first non-finite value of `a` as an error.
 pub(crate) fn check_finite(field: &'static str, a: &ArrayRef2<f64>) -> Result<(), Error> {
     // One contiguous pass in the usual case; the index is looked for only when it fails.
-    let all_finite = match a.as_slice_memory_order() {
-        Some(s) => s.iter().all(|v| v.is_finite()),
-        None => a.iter().all(|v| v.is_finite()),
+    // Without an early exit, so that the pass vectorises: a value is not finite iff its
+    // exponent bits are all set.
+    const EXPONENT: u64 = 0x7ff0_0000_0000_0000;
+    let not_finite = |bad: bool, v: &f64| bad | (v.to_bits() & EXPONENT == EXPONENT);
+    let all_finite = !match a.as_slice_memory_order() {
+        Some(s) => s.iter().fold(false, not_finite),
+        None => a.iter().fold(false, not_finite),
     };
     if all_finite {
         return Ok(());
