@@ -170,14 +170,23 @@ impl Exner {
         let (ny, nx) = g.shape();
         let to_rate = self.rho_sand * g.cell_area() / dt;
         self.candidates.clear();
+        let (dx, dy) = (g.dx(), g.dy());
         for j in 0..ny {
-            for i in 0..nx {
-                let out = Self::out_rate(&g, &state.qx, &state.qy, j, i);
-                let avail = (state.h[[j, i]] - state.ground[[j, i]]) * to_rate;
-                if out > avail {
-                    self.candidates.push(j * nx + i);
-                }
-            }
+            // Row by row in layout order; the same arithmetic as `out_rate`.
+            let (qx_row, candidates) = (state.qx.row(j), &mut self.candidates);
+            Zip::indexed(state.h.row(j))
+                .and(state.ground.row(j))
+                .and(qx_row.windows(2))
+                .and(state.qy.row(j + 1))
+                .and(state.qy.row(j))
+                .for_each(|i, &h, &ground, faces, &north, &south| {
+                    let (west, east) = (faces[0], faces[1]);
+                    let out = dy * (east.max(0.0) + (-west).max(0.0))
+                        + dx * (north.max(0.0) + (-south).max(0.0));
+                    if out > (h - ground) * to_rate {
+                        candidates.push(j * nx + i);
+                    }
+                });
         }
         if self.candidates.is_empty() {
             return 0;
