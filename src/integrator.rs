@@ -99,8 +99,8 @@ pub struct StepPolicy {
     /// converged solution by about 1 % of its migration per unit of `q dt / (ρsand tan θ d²)`.
     /// The condition depends on the fluxes of the present surface, so the integrator applies it
     /// ([`Integrator::proposed_dt`]), not [`StepEstimate`]; it shortens the step as `d²`, so it
-    /// binds on fine grids (dx ≤ 1 m at u* = 0.4 m/s). Default `Some(1.0)`; `None` switches it
-    /// off.
+    /// binds on fine grids (measured: dx ≤ 1 m at u* = 0.4–0.45 m/s, not at dx = 2 m).
+    /// Default `Some(1.0)`; `None` switches it off.
     pub deposit_limit: Option<f64>,
 }
 
