@@ -9,9 +9,18 @@
 //!   (the integrator's step of `standard::standard_model`'s chain at dt = min(stable, 2 h),
 //!   after one warm-up step) at 512×64 and 1024×128, and at 200×200 with dx = 2 m (the
 //!   400 m × 400 m field of issue 10);
+//! * `mature`: the three surfaces the relaxations of one step receive on issue 10's field after
+//!   8 years (`benches/common`: 200×200, dx = 2 m, u* = 0.4 m/s, dt = 7.41 h, after one warm-up
+//!   step): the two stage surfaces of the integrator (`200x200-stage1`, `-stage2`) and the
+//!   one the final relaxation gets (`200x200-final`);
 //!
 //! and the worst case, a freshly dumped pile (`dumped-pile`). Setup (copying the surface back)
 //! is outside the timed routine via `iter_batched_ref`.
+
+mod common;
+
+use std::cell::RefCell;
+use std::rc::Rc;
 
 use criterion::{BatchSize, BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use dunefield::avalanche::{AvalancheParams, Bouchaud};
@@ -22,7 +31,7 @@ use dunefield::shear::WengFourier;
 use dunefield::standard::{StandardParams, shear_params, standard_model, step_estimate};
 use dunefield::surface::{BoundaryKind, Exner, Grid};
 use dunefield::testing::developed_field;
-use dunefield::{HOUR, Model};
+use dunefield::{Error, Field, HOUR, Model, State, StepInfo};
 use ndarray::Array2;
 
 /// The developed field on `nx × ny`, relaxed once with `params`; then `layer` m of sand is
@@ -57,28 +66,69 @@ fn dune_field(
 /// The surface the final avalanche relaxation of the standard model sees on the developed
 /// field: one full step (warm-up), then the integrator's step alone.
 fn standard_step(nx: usize, ny: usize, dx: f64) -> (Grid, Array2<f64>, Array2<f64>) {
-    let mut state = developed_field(nx, ny, dx).expect("valid grid");
+    let state = developed_field(nx, ny, dx).expect("valid grid");
+    let (grid, mut surfaces, ground) = relaxed_surfaces(state, &StandardParams::default(), None);
+    (grid, surfaces.pop().expect("final surface"), ground)
+}
+
+/// The three surfaces the avalanche relaxations of one standard step at `dt` receive (the two
+/// stage surfaces of the integrator, then its result for the final relaxation), after one full
+/// step from `state` (warm-up); `dt` by default `min(stable, 2 h)`.
+fn relaxed_surfaces(
+    mut state: State,
+    params: &StandardParams,
+    dt: Option<f64>,
+) -> (Grid, Vec<Array2<f64>>, Array2<f64>) {
     let grid = *state.grid();
-    let params = StandardParams::default();
-    let mut model = standard_model(&grid, &params).expect("defaults");
+    let mut model = standard_model(&grid, params).expect("valid parameters");
     model.init(&state).expect("valid state");
-    let dt = model.stable_dt(&state).expect("estimate").min(2.0 * HOUR);
+    let dt = dt.unwrap_or_else(|| model.stable_dt(&state).expect("estimate").min(2.0 * HOUR));
     model.step(&mut state, dt).expect("step");
     let chain: Vec<Box<dyn Model>> = vec![
-        Box::new(Separation::new(&grid, params.separation).expect("defaults")),
-        Box::new(WengFourier::new(&grid, shear_params(&params).expect("defaults")).expect("ok")),
-        Box::new(Steady2D::new(&grid, params.saltation).expect("defaults")),
+        Box::new(Separation::new(&grid, params.separation).expect("valid")),
+        Box::new(WengFourier::new(&grid, shear_params(params).expect("valid")).expect("ok")),
+        Box::new(Steady2D::new(&grid, params.saltation).expect("valid")),
     ];
-    let exner = Exner::new(&grid, params.rho_sand).expect("defaults");
+    let exner = Exner::new(&grid, params.rho_sand).expect("valid");
+    let seen = Rc::new(RefCell::new(Vec::new()));
+    let stage_relaxation = Recorded {
+        inner: Bouchaud::new(&grid, params.avalanche).expect("valid"),
+        seen: Rc::clone(&seen),
+    };
     let mut integrator = Integrator::new(&grid, chain, exner, params.scheme)
         .expect("valid chain")
-        .with_estimate(step_estimate(&grid, &params).expect("defaults"))
-        .with_stage_relaxation(Box::new(
-            Bouchaud::new(&grid, params.avalanche).expect("defaults"),
-        ));
+        .with_estimate(step_estimate(&grid, params).expect("valid"))
+        .with_stage_relaxation(Box::new(stage_relaxation));
     integrator.init(&state).expect("valid state");
     integrator.step(&mut state, dt).expect("step");
-    (grid, state.h, state.ground)
+    let mut surfaces = seen.take();
+    surfaces.push(state.h);
+    (grid, surfaces, state.ground)
+}
+
+/// A stage relaxation that keeps a copy of each surface it receives.
+struct Recorded {
+    inner: Bouchaud,
+    seen: Rc<RefCell<Vec<Array2<f64>>>>,
+}
+
+impl Model for Recorded {
+    fn name(&self) -> &'static str {
+        self.inner.name()
+    }
+    fn reads(&self) -> &'static [Field] {
+        self.inner.reads()
+    }
+    fn writes(&self) -> &'static [Field] {
+        self.inner.writes()
+    }
+    fn init(&mut self, state: &State) -> Result<(), Error> {
+        self.inner.init(state)
+    }
+    fn step(&mut self, state: &mut State, dt: f64) -> Result<StepInfo, Error> {
+        self.seen.borrow_mut().push(state.h.clone());
+        self.inner.step(state, dt)
+    }
 }
 
 fn bench_relax(
@@ -89,11 +139,16 @@ fn bench_relax(
     (grid, h0, ground): (Grid, Array2<f64>, Array2<f64>),
 ) {
     let mut av = Bouchaud::new(&grid, params).expect("valid params");
-    // The work of one call (`RelaxInfo`), printed once per case, also for cases the filter
+    // The work of one call (`RelaxInfo`) and a hash of the relaxed surface's bits (FNV-1a, to
+    // show that a change is bit-identical), printed once per case, also for cases the filter
     // leaves out (their surfaces are made anyway).
-    let info = av.relax(&mut h0.clone(), &ground).expect("converges");
+    let mut h = h0.clone();
+    let info = av.relax(&mut h, &ground).expect("converges");
+    let hash = h.iter().fold(0xcbf2_9ce4_8422_2325u64, |a, v| {
+        (a ^ v.to_bits()).wrapping_mul(0x0100_0000_01b3)
+    });
     eprintln!(
-        "{case}/{size}: rounds {} topples {} cells changed {} max slope {:.6}",
+        "{case}/{size}: rounds {} topples {} cells changed {} max slope {:.6} h {hash:016x}",
         info.iterations, info.topples, info.cells_changed, info.max_slope
     );
     c.throughput(Throughput::Elements(grid.cells() as u64));
@@ -152,6 +207,18 @@ fn avalanche(c: &mut Criterion) {
             &format!("{nx}x{ny}"),
             AvalancheParams::default(),
             standard_step(nx, ny, dx),
+        );
+    }
+    // Issue 10's mature field: the surfaces of one standard step (stage 1, stage 2, final).
+    let (state, params, dt) = common::mature_field();
+    let (grid, surfaces, ground) = relaxed_surfaces(state, &params, Some(dt));
+    for (label, h0) in ["stage1", "stage2", "final"].into_iter().zip(surfaces) {
+        bench_relax(
+            &mut group,
+            "mature",
+            &format!("200x200-{label}"),
+            params.avalanche,
+            (grid, h0, ground.clone()),
         );
     }
     group.finish();

@@ -19,6 +19,8 @@
 //!   field of that run itself after 8.0 years (`mature-200x200`: `field_3d --setup periodic
 //!   --years 8`, its `snapshot_4_h.npy`, stored in `benches/data/`; three full-width slip faces
 //!   and small dunes between them, over flat ground at 0); the state evolves.
+mod common;
+
 use criterion::{BatchSize, BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use dunefield::HOUR;
 use dunefield::bubble::Separation;
@@ -29,7 +31,6 @@ use dunefield::standard::{StandardParams, shear_params, standard_model, step_est
 use dunefield::surface::Exner;
 use dunefield::testing::developed_field;
 use dunefield::{Model, State};
-use ndarray::Array2;
 
 /// The grids of the comparison, then the 1-D field and the large 2-D one.
 const SIZES: [(usize, usize); 5] = [(256, 8), (512, 64), (1024, 128), (4096, 1), (1024, 1024)];
@@ -108,46 +109,13 @@ fn step_no_avalanche(c: &mut Criterion) {
 
 fn step_field_3d(c: &mut Criterion) {
     let mut group = c.benchmark_group("step-field-3d");
-    let params = StandardParams {
-        u_star: 0.4,
-        ..StandardParams::default()
-    };
+    let (mature, params, dt) = common::mature_field();
     let state = developed_field(200, 200, 2.0).expect("valid grid");
-    let dt = step_estimate(state.grid(), &params).expect("estimate").dt;
+    assert_eq!(state.grid(), mature.grid(), "the mature field's grid");
     group.sample_size(20);
-    let grid = *state.grid();
     bench_step(&mut group, state, &params, dt, "200x200");
-    let h = read_npy_f64(
-        concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/benches/data/field_3d_periodic_8yr_h.npy"
-        ),
-        grid.shape(),
-    );
-    let mature = State::from_arrays(&grid, h, Array2::zeros(grid.shape())).expect("valid field");
     bench_step(&mut group, mature, &params, dt, "mature-200x200");
     group.finish();
-}
-
-/// A C-ordered little-endian `f64` array of `shape` from a `.npy` file (format 1.0), read
-/// without the `checkpoint` feature.
-fn read_npy_f64(path: &str, shape: (usize, usize)) -> Array2<f64> {
-    let bytes = std::fs::read(path).expect("bench data file");
-    assert_eq!(&bytes[..6], b"\x93NUMPY", "{path}: not a .npy file");
-    let len = u16::from_le_bytes([bytes[8], bytes[9]]) as usize;
-    let header = std::str::from_utf8(&bytes[10..10 + len]).expect("header");
-    let want = format!("'shape': ({}, {})", shape.0, shape.1);
-    assert!(
-        header.contains("'descr': '<f8'")
-            && header.contains("'fortran_order': False")
-            && header.contains(&want),
-        "{path}: header {header}"
-    );
-    let data: Vec<f64> = bytes[10 + len..]
-        .chunks_exact(8)
-        .map(|b| f64::from_le_bytes(b.try_into().expect("8 bytes")))
-        .collect();
-    Array2::from_shape_vec(shape, data).expect("shape")
 }
 
 criterion_group!(benches, step, step_no_avalanche, step_field_3d);
