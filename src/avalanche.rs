@@ -967,10 +967,11 @@ impl Bouchaud {
         }
         let target = self.tan_relaxed;
         let stop = 0.25 * target * self.params.tolerance;
-        // Drop along the axis of slots (s0, s1) after lowering δ with the given gains, and
-        // its derivative in δ: each receiver rises by min(gain·δ, room).
-        let axis_drop = |gains: &[f64; 4], delta: f64, s0: usize, s1: usize| -> (f64, f64) {
-            let mut best = (0.0, 0.0);
+        // Drop along the axis of slots (s0, s1) after lowering δ with the given gains, its
+        // derivative in δ, and the slot it is taken at (4 if none is below): each receiver
+        // rises by min(gain·δ, room).
+        let axis_drop = |gains: &[f64; 4], delta: f64, s0: usize, s1: usize| {
+            let mut best = (0.0, 0.0, 4);
             for s in [s0, s1] {
                 if nb[s].is_some() {
                     let landed = gains[s] * delta;
@@ -981,12 +982,24 @@ impl Bouchaud {
                     };
                     let d = (c - delta) - (heights[s] + rise);
                     if d > best.0 {
-                        best = (d, slope);
+                        best = (d, slope, s);
                     }
                 }
             }
             best
         };
+        // At δ = 0 nothing has landed (gain · 0 = 0 whatever the split), so the drops and the
+        // slots they are taken at are those of every split round; only their derivatives
+        // depend on the gains: −(1 + gain) if the slot has room, else −1 (as in `axis_drop`).
+        let (ax0, _, slot_x0) = axis_drop(&[0.0; 4], 0.0, 0, 1);
+        let (ay0, _, slot_y0) = axis_drop(&[0.0; 4], 0.0, 2, 3);
+        let slope_at_zero = |gains: &[f64; 4], s: usize| match s {
+            4 => 0.0,
+            s if 0.0 < rooms[s] => -(1.0 + gains[s]),
+            _ => -1.0,
+        };
+        let (qx0, qy0) = (ax0 / dx, ay0 / dy);
+        let v0 = qx0.powi(2) + qy0.powi(2) - target * target;
         // Share of the x-receivers: the flux through the x faces, (Dx/dx)·dy : (Dy/dy)·dx,
         // taken from the drops the move leaves (the steepest descent of the relaxed cell; a
         // transient side drop that the move itself removes sends nothing sideways). A few
@@ -1011,17 +1024,28 @@ impl Bouchaud {
             // Newton on φ(δ) = |∇h|²(δ) − tan²θr, convex and decreasing (each receiver rises
             // by min(gain·δ, room), concave in δ): from δ = 0 it approaches the root from
             // below, so the cell does not lower past the relaxed angle against the receivers'
-            // assumed rise.
-            let phi = |delta: f64| -> (f64, f64) {
-                let (ax, dax) = axis_drop(&gains, delta, 0, 1);
-                let (ay, day) = axis_drop(&gains, delta, 2, 3);
-                let v = (ax / dx).powi(2) + (ay / dy).powi(2) - target * target;
-                let dv = 2.0 * ax * dax / (dx * dx) + 2.0 * ay * day / (dy * dy);
-                (v, dv)
-            };
+            // assumed rise. `at` keeps (Dx/dx, Dy/dy) at δ while φ was last evaluated there.
             delta = 0.0;
-            for _ in 0..NEWTON_ITERATIONS {
-                let (v, dv) = phi(delta);
+            let mut at = None;
+            for iteration in 0..NEWTON_ITERATIONS {
+                let (v, dv) = if iteration == 0 {
+                    let (dax, day) = (
+                        slope_at_zero(&gains, slot_x0),
+                        slope_at_zero(&gains, slot_y0),
+                    );
+                    at = Some((qx0, qy0));
+                    (
+                        v0,
+                        2.0 * ax0 * dax / (dx * dx) + 2.0 * ay0 * day / (dy * dy),
+                    )
+                } else {
+                    let (ax, dax, _) = axis_drop(&gains, delta, 0, 1);
+                    let (ay, day, _) = axis_drop(&gains, delta, 2, 3);
+                    let (qx, qy) = (ax / dx, ay / dy);
+                    at = Some((qx, qy));
+                    let v = qx.powi(2) + qy.powi(2) - target * target;
+                    (v, 2.0 * ax * dax / (dx * dx) + 2.0 * ay * day / (dy * dy))
+                };
                 if v <= stop || dv >= 0.0 {
                     break;
                 }
@@ -1030,13 +1054,17 @@ impl Bouchaud {
                     break;
                 }
                 delta = next;
+                at = None;
                 if delta >= delta_max {
                     break;
                 }
             }
-            let (ax, _) = axis_drop(&gains, delta, 0, 1);
-            let (ay, _) = axis_drop(&gains, delta, 2, 3);
-            let (wx, wy) = (ax / dx * dy, ay / dy * dx);
+            let (qx, qy) = at.unwrap_or_else(|| {
+                let (ax, _, _) = axis_drop(&gains, delta, 0, 1);
+                let (ay, _, _) = axis_drop(&gains, delta, 2, 3);
+                (ax / dx, ay / dy)
+            });
+            let (wx, wy) = (qx * dy, qy * dx);
             if wx + wy <= 0.0 {
                 break;
             }
