@@ -282,6 +282,41 @@ pub struct Bouchaud {
     dirty_blocks: Vec<usize>,
     /// The slopes of one row, for the sweeps.
     row_slope: Vec<f64>,
+    /// Division by `dx`, `dy`, `dx²` and `dy²` in the topples, and whether all four are
+    /// powers of two (see [`Divisor`]).
+    per_dx: Divisor,
+    per_dy: Divisor,
+    per_dx2: Divisor,
+    per_dy2: Divisor,
+    exact_reciprocals: bool,
+}
+
+/// A grid spacing (or its square) as a divisor. Where `d` is a power of two its reciprocal is
+/// exact, and `x · (1/d)` is the same correctly rounded number as `x / d`, bit for bit: the
+/// topples then multiply (a fraction of the latency of a division, on the Newton's critical
+/// path), else they divide. The common spacings (1 m, 2 m) are powers of two.
+#[derive(Debug, Clone, Copy)]
+struct Divisor {
+    d: f64,
+    inv: f64,
+}
+
+impl Divisor {
+    fn new(d: f64) -> Self {
+        Divisor { d, inv: 1.0 / d }
+    }
+
+    /// Whether `d` and `1/d` are normal powers of two (so that `x · inv` is `x / d`).
+    fn exact(self) -> bool {
+        let power_of_two = |x: f64| x.is_normal() && x.to_bits() & ((1u64 << 52) - 1) == 0;
+        power_of_two(self.d) && power_of_two(self.inv)
+    }
+
+    /// `x / d`, by the reciprocal if `EXACT` (only where [`Self::exact`]).
+    #[inline(always)]
+    fn of<const EXACT: bool>(self, x: f64) -> f64 {
+        if EXACT { x * self.inv } else { x / self.d }
+    }
 }
 
 /// Flat indices per block of [`Bouchaud`]'s record of the largest slope.
@@ -302,6 +337,8 @@ impl Bouchaud {
     pub fn new(grid: &Grid, params: AvalancheParams) -> Result<Self, Error> {
         params.validate()?;
         let n = grid.cells();
+        let (dx, dy) = (grid.dx(), grid.dy());
+        let per = [dx, dy, dx * dx, dy * dy].map(Divisor::new);
         Ok(Bouchaud {
             grid: *grid,
             params,
@@ -326,6 +363,11 @@ impl Bouchaud {
             dirty: vec![false; n.div_ceil(BLOCK)],
             dirty_blocks: Vec::with_capacity(n.div_ceil(BLOCK)),
             row_slope: vec![0.0; grid.nx()],
+            per_dx: per[0],
+            per_dy: per[1],
+            per_dx2: per[2],
+            per_dy2: per[3],
+            exact_reciprocals: per.iter().all(|p| p.exact()),
         })
     }
 
@@ -732,7 +774,12 @@ impl Bouchaud {
                 }
                 for idx in 0..self.active.len() {
                     let k = self.active[idx];
-                    let Some(flows) = self.plan(h, g, k, threshold) else {
+                    let plan = if self.exact_reciprocals {
+                        self.plan::<true>(h, g, k, threshold)
+                    } else {
+                        self.plan::<false>(h, g, k, threshold)
+                    };
+                    let Some(flows) = plan else {
                         stuck = true;
                         continue;
                     };
@@ -905,7 +952,14 @@ impl Bouchaud {
     /// height) it gives to each neighbour slot `[W, E, S, N]`, computed from `h` alone. Each
     /// receiver appears in one slot only (a periodic axis of two cells has the same neighbour
     /// on both sides: its first slot).
-    fn plan(&self, h: &[f64], g: &[f64], k: usize, threshold: f64) -> Option<[f64; 4]> {
+    /// `EXACT`: divide by the spacings through their reciprocals (only if `exact_reciprocals`).
+    fn plan<const EXACT: bool>(
+        &self,
+        h: &[f64],
+        g: &[f64],
+        k: usize,
+        threshold: f64,
+    ) -> Option<[f64; 4]> {
         let c = h[k];
         let sand = c - g[k];
         if sand <= 0.0 {
@@ -932,7 +986,10 @@ impl Bouchaud {
         };
         let (x1, x2, drop_x) = axis(nb[0], nb[1]);
         let (y1, y2, drop_y) = axis(nb[2], nb[3]);
-        let (sx, sy) = (drop_x / dx, drop_y / dy);
+        let (sx, sy) = (
+            self.per_dx.of::<EXACT>(drop_x),
+            self.per_dy.of::<EXACT>(drop_y),
+        );
         let slope = (sx * sx + sy * sy).sqrt();
         if slope <= threshold {
             return None;
@@ -998,7 +1055,7 @@ impl Bouchaud {
             s if 0.0 < rooms[s] => -(1.0 + gains[s]),
             _ => -1.0,
         };
-        let (qx0, qy0) = (ax0 / dx, ay0 / dy);
+        let (qx0, qy0) = (self.per_dx.of::<EXACT>(ax0), self.per_dy.of::<EXACT>(ay0));
         let v0 = qx0.powi(2) + qy0.powi(2) - target * target;
         // Share of the x-receivers: the flux through the x faces, (Dx/dx)·dy : (Dy/dy)·dx,
         // taken from the drops the move leaves (the steepest descent of the relaxed cell; a
@@ -1036,15 +1093,20 @@ impl Bouchaud {
                     at = Some((qx0, qy0));
                     (
                         v0,
-                        2.0 * ax0 * dax / (dx * dx) + 2.0 * ay0 * day / (dy * dy),
+                        self.per_dx2.of::<EXACT>(2.0 * ax0 * dax)
+                            + self.per_dy2.of::<EXACT>(2.0 * ay0 * day),
                     )
                 } else {
                     let (ax, dax, _) = axis_drop(&gains, delta, 0, 1);
                     let (ay, day, _) = axis_drop(&gains, delta, 2, 3);
-                    let (qx, qy) = (ax / dx, ay / dy);
+                    let (qx, qy) = (self.per_dx.of::<EXACT>(ax), self.per_dy.of::<EXACT>(ay));
                     at = Some((qx, qy));
                     let v = qx.powi(2) + qy.powi(2) - target * target;
-                    (v, 2.0 * ax * dax / (dx * dx) + 2.0 * ay * day / (dy * dy))
+                    (
+                        v,
+                        self.per_dx2.of::<EXACT>(2.0 * ax * dax)
+                            + self.per_dy2.of::<EXACT>(2.0 * ay * day),
+                    )
                 };
                 if v <= stop || dv >= 0.0 {
                     break;
@@ -1062,7 +1124,7 @@ impl Bouchaud {
             let (qx, qy) = at.unwrap_or_else(|| {
                 let (ax, _, _) = axis_drop(&gains, delta, 0, 1);
                 let (ay, _, _) = axis_drop(&gains, delta, 2, 3);
-                (ax / dx, ay / dy)
+                (self.per_dx.of::<EXACT>(ax), self.per_dy.of::<EXACT>(ay))
             });
             let (wx, wy) = (qx * dy, qy * dx);
             if wx + wy <= 0.0 {
