@@ -952,7 +952,9 @@ impl Bouchaud {
     /// height) it gives to each neighbour slot `[W, E, S, N]`, computed from `h` alone. Each
     /// receiver appears in one slot only (a periodic axis of two cells has the same neighbour
     /// on both sides: its first slot).
-    /// `EXACT`: divide by the spacings through their reciprocals (only if `exact_reciprocals`).
+    ///
+    /// `EXACT`: divide by the spacings through their reciprocals ([`Divisor`]; only where
+    /// `exact_reciprocals`).
     fn plan<const EXACT: bool>(
         &self,
         h: &[f64],
@@ -1272,6 +1274,28 @@ mod tests {
             let again = b.relax_slices(&mut h, &g).unwrap();
             assert_eq!(again.topples, 0);
             assert_eq!(again.max_slope.to_bits(), full(&b, &h).to_bits());
+        }
+    }
+
+    /// Dividing by a power of two is multiplying by its reciprocal, bit for bit (both are the
+    /// correctly rounded x·2⁻ᵏ, also where the result is subnormal), and only powers of two
+    /// take that path.
+    #[test]
+    fn exact_reciprocals_give_the_bits_of_the_division() {
+        for d in [1.0, 2.0, 0.5, 4.0, 0.25, 1024.0] {
+            let p = Divisor::new(d);
+            assert!(p.exact(), "{d}");
+            let mut x = 0.123_456_789_f64;
+            for _ in 0..10_000 {
+                // A spread of magnitudes and signs, down to subnormal quotients.
+                x = (x * 1.618_033_988_749_895 + 0.1).fract();
+                for v in [x, -x * 1e300, x * 1e-305, 1.0 / (x + 1e-3), 5e-324] {
+                    assert_eq!(p.of::<true>(v).to_bits(), (v / d).to_bits(), "{v} / {d}");
+                }
+            }
+        }
+        for d in [1.5, 0.1, 3.0, 0.3, f64::MIN_POSITIVE / 4.0, f64::MAX] {
+            assert!(!Divisor::new(d).exact(), "{d}");
         }
     }
 
