@@ -259,7 +259,8 @@ pub struct Bouchaud {
     /// Planned outflow of each cell of this round to its neighbour slots `[W, E, S, N]` (m),
     /// before the scaling of its receivers.
     out: Vec<[f64; 4]>,
-    /// A giver's planned height after its move (all its outflows, none of its inflows).
+    /// A giver's planned height after its move (all its outflows, none of its inflows); after
+    /// the moves of a round are applied, the height of each changed cell before them.
     lowered: Vec<f64>,
     /// The factor on every inflow of a receiver in this round (1 unless several givers would
     /// raise it above one of them).
@@ -813,9 +814,15 @@ impl Bouchaud {
                     let k = self.touched[idx];
                     let new = self.settled(h, g, k);
                     self.remember(h, k);
+                    self.lowered[k] = h[k];
                     h[k] = new;
                 }
-                // Only the changed cells and their neighbours can have become steeper.
+                // Only the changed cells and their neighbours can have become steeper; and a
+                // neighbour only of cells that rose cannot: its slope takes the lowest
+                // neighbour on each axis, which a rise does not lower. So the neighbours of a
+                // cell are examined only if it fell (or if a listed cell planned no move in
+                // this call: it may be over-steep and not listed, and is listed again as
+                // before, when a neighbour changes).
                 self.epoch += 1;
                 for idx in 0..self.touched.len() {
                     let k = self.touched[idx];
@@ -823,8 +830,10 @@ impl Bouchaud {
                     self.out[k] = [0.0; 4];
                     self.scale[k] = 1.0;
                     self.list(h, g, k, threshold);
-                    for m in self.neighbours(k).into_iter().flatten() {
-                        self.list(h, g, m, threshold);
+                    if h[k] < self.lowered[k] || stuck {
+                        for m in self.neighbours(k).into_iter().flatten() {
+                            self.list(h, g, m, threshold);
+                        }
                     }
                 }
                 self.touched.clear();
