@@ -83,8 +83,10 @@
 //! it and send sand sideways.
 //!
 //! A move changes only the giver and its receivers, whose four neighbours' slopes are the only
-//! ones it can change; so after a round only those cells are examined for the next one (a
-//! worklist with a flag per cell, made in [`Bouchaud::new`]): the work follows the avalanche.
+//! ones it can change — and a cell that rose cannot steepen a neighbour (a slope takes the
+//! lowest neighbour on each axis); so after a round only the changed cells and the neighbours
+//! of those that fell are examined for the next one (a worklist with a flag per cell, made in
+//! [`Bouchaud::new`]): the work follows the avalanche.
 //! One sweep over the grid (row by row) finds the unstable cells and records the largest slope
 //! of each block of 16 cells. No second sweep is needed to check the result: a cell whose slope
 //! a round changed was examined after that round, so when the worklist is empty every sand cell
