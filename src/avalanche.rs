@@ -83,8 +83,10 @@
 //! it and send sand sideways.
 //!
 //! A move changes only the giver and its receivers, whose four neighbours' slopes are the only
-//! ones it can change; so after a round only those cells are examined for the next one (a
-//! worklist with a flag per cell, made in [`Bouchaud::new`]): the work follows the avalanche.
+//! ones it can change — and a cell that rose cannot steepen a neighbour (a slope takes the
+//! lowest neighbour on each axis); so after a round only the changed cells and the neighbours
+//! of those that fell are examined for the next one (a worklist with a flag per cell, made in
+//! [`Bouchaud::new`]): the work follows the avalanche.
 //! One sweep over the grid (row by row) finds the unstable cells and records the largest slope
 //! of each block of 16 cells. No second sweep is needed to check the result: a cell whose slope
 //! a round changed was examined after that round, so when the worklist is empty every sand cell
@@ -259,7 +261,8 @@ pub struct Bouchaud {
     /// Planned outflow of each cell of this round to its neighbour slots `[W, E, S, N]` (m),
     /// before the scaling of its receivers.
     out: Vec<[f64; 4]>,
-    /// A giver's planned height after its move (all its outflows, none of its inflows).
+    /// A giver's planned height after its move (all its outflows, none of its inflows); after
+    /// the moves of a round are applied, the height of each changed cell before them.
     lowered: Vec<f64>,
     /// The factor on every inflow of a receiver in this round (1 unless several givers would
     /// raise it above one of them).
@@ -282,6 +285,41 @@ pub struct Bouchaud {
     dirty_blocks: Vec<usize>,
     /// The slopes of one row, for the sweeps.
     row_slope: Vec<f64>,
+    /// Division by `dx`, `dy`, `dx²` and `dy²` in the topples, and whether all four are
+    /// powers of two (see [`Divisor`]).
+    per_dx: Divisor,
+    per_dy: Divisor,
+    per_dx2: Divisor,
+    per_dy2: Divisor,
+    exact_reciprocals: bool,
+}
+
+/// A grid spacing (or its square) as a divisor. Where `d` is a power of two its reciprocal is
+/// exact, and `x · (1/d)` is the same correctly rounded number as `x / d`, bit for bit: the
+/// topples then multiply (a fraction of the latency of a division, on the Newton's critical
+/// path), else they divide. The common spacings (1 m, 2 m) are powers of two.
+#[derive(Debug, Clone, Copy)]
+struct Divisor {
+    d: f64,
+    inv: f64,
+}
+
+impl Divisor {
+    fn new(d: f64) -> Self {
+        Divisor { d, inv: 1.0 / d }
+    }
+
+    /// Whether `d` and `1/d` are normal powers of two (so that `x · inv` is `x / d`).
+    fn exact(self) -> bool {
+        let power_of_two = |x: f64| x.is_normal() && x.to_bits() & ((1u64 << 52) - 1) == 0;
+        power_of_two(self.d) && power_of_two(self.inv)
+    }
+
+    /// `x / d`, by the reciprocal if `EXACT` (only where [`Self::exact`]).
+    #[inline(always)]
+    fn of<const EXACT: bool>(self, x: f64) -> f64 {
+        if EXACT { x * self.inv } else { x / self.d }
+    }
 }
 
 /// Flat indices per block of [`Bouchaud`]'s record of the largest slope.
@@ -302,6 +340,8 @@ impl Bouchaud {
     pub fn new(grid: &Grid, params: AvalancheParams) -> Result<Self, Error> {
         params.validate()?;
         let n = grid.cells();
+        let (dx, dy) = (grid.dx(), grid.dy());
+        let per = [dx, dy, dx * dx, dy * dy].map(Divisor::new);
         Ok(Bouchaud {
             grid: *grid,
             params,
@@ -326,6 +366,11 @@ impl Bouchaud {
             dirty: vec![false; n.div_ceil(BLOCK)],
             dirty_blocks: Vec::with_capacity(n.div_ceil(BLOCK)),
             row_slope: vec![0.0; grid.nx()],
+            per_dx: per[0],
+            per_dy: per[1],
+            per_dx2: per[2],
+            per_dy2: per[3],
+            exact_reciprocals: per.iter().all(|p| p.exact()),
         })
     }
 
@@ -732,7 +777,12 @@ impl Bouchaud {
                 }
                 for idx in 0..self.active.len() {
                     let k = self.active[idx];
-                    let Some(flows) = self.plan(h, g, k, threshold) else {
+                    let plan = if self.exact_reciprocals {
+                        self.plan::<true>(h, g, k, threshold)
+                    } else {
+                        self.plan::<false>(h, g, k, threshold)
+                    };
+                    let Some(flows) = plan else {
                         stuck = true;
                         continue;
                     };
@@ -766,9 +816,15 @@ impl Bouchaud {
                     let k = self.touched[idx];
                     let new = self.settled(h, g, k);
                     self.remember(h, k);
+                    self.lowered[k] = h[k];
                     h[k] = new;
                 }
-                // Only the changed cells and their neighbours can have become steeper.
+                // Only the changed cells and their neighbours can have become steeper; and a
+                // neighbour only of cells that rose cannot: its slope takes the lowest
+                // neighbour on each axis, which a rise does not lower. So the neighbours of a
+                // cell are examined only if it fell (or if a listed cell planned no move in
+                // this call: it may be over-steep and not listed, and is listed again as
+                // before, when a neighbour changes).
                 self.epoch += 1;
                 for idx in 0..self.touched.len() {
                     let k = self.touched[idx];
@@ -776,8 +832,10 @@ impl Bouchaud {
                     self.out[k] = [0.0; 4];
                     self.scale[k] = 1.0;
                     self.list(h, g, k, threshold);
-                    for m in self.neighbours(k).into_iter().flatten() {
-                        self.list(h, g, m, threshold);
+                    if h[k] < self.lowered[k] || stuck {
+                        for m in self.neighbours(k).into_iter().flatten() {
+                            self.list(h, g, m, threshold);
+                        }
                     }
                 }
                 self.touched.clear();
@@ -905,7 +963,16 @@ impl Bouchaud {
     /// height) it gives to each neighbour slot `[W, E, S, N]`, computed from `h` alone. Each
     /// receiver appears in one slot only (a periodic axis of two cells has the same neighbour
     /// on both sides: its first slot).
-    fn plan(&self, h: &[f64], g: &[f64], k: usize, threshold: f64) -> Option<[f64; 4]> {
+    ///
+    /// `EXACT`: divide by the spacings through their reciprocals ([`Divisor`]; only where
+    /// `exact_reciprocals`).
+    fn plan<const EXACT: bool>(
+        &self,
+        h: &[f64],
+        g: &[f64],
+        k: usize,
+        threshold: f64,
+    ) -> Option<[f64; 4]> {
         let c = h[k];
         let sand = c - g[k];
         if sand <= 0.0 {
@@ -932,7 +999,10 @@ impl Bouchaud {
         };
         let (x1, x2, drop_x) = axis(nb[0], nb[1]);
         let (y1, y2, drop_y) = axis(nb[2], nb[3]);
-        let (sx, sy) = (drop_x / dx, drop_y / dy);
+        let (sx, sy) = (
+            self.per_dx.of::<EXACT>(drop_x),
+            self.per_dy.of::<EXACT>(drop_y),
+        );
         let slope = (sx * sx + sy * sy).sqrt();
         if slope <= threshold {
             return None;
@@ -967,10 +1037,11 @@ impl Bouchaud {
         }
         let target = self.tan_relaxed;
         let stop = 0.25 * target * self.params.tolerance;
-        // Drop along the axis of slots (s0, s1) after lowering δ with the given gains, and
-        // its derivative in δ: each receiver rises by min(gain·δ, room).
-        let axis_drop = |gains: &[f64; 4], delta: f64, s0: usize, s1: usize| -> (f64, f64) {
-            let mut best = (0.0, 0.0);
+        // Drop along the axis of slots (s0, s1) after lowering δ with the given gains, its
+        // derivative in δ, and the slot it is taken at (4 if none is below): each receiver
+        // rises by min(gain·δ, room).
+        let axis_drop = |gains: &[f64; 4], delta: f64, s0: usize, s1: usize| {
+            let mut best = (0.0, 0.0, 4);
             for s in [s0, s1] {
                 if nb[s].is_some() {
                     let landed = gains[s] * delta;
@@ -981,12 +1052,24 @@ impl Bouchaud {
                     };
                     let d = (c - delta) - (heights[s] + rise);
                     if d > best.0 {
-                        best = (d, slope);
+                        best = (d, slope, s);
                     }
                 }
             }
             best
         };
+        // At δ = 0 nothing has landed (gain · 0 = 0 whatever the split), so the drops and the
+        // slots they are taken at are those of every split round; only their derivatives
+        // depend on the gains: −(1 + gain) if the slot has room, else −1 (as in `axis_drop`).
+        let (ax0, _, slot_x0) = axis_drop(&[0.0; 4], 0.0, 0, 1);
+        let (ay0, _, slot_y0) = axis_drop(&[0.0; 4], 0.0, 2, 3);
+        let slope_at_zero = |gains: &[f64; 4], s: usize| match s {
+            4 => 0.0,
+            s if 0.0 < rooms[s] => -(1.0 + gains[s]),
+            _ => -1.0,
+        };
+        let (qx0, qy0) = (self.per_dx.of::<EXACT>(ax0), self.per_dy.of::<EXACT>(ay0));
+        let v0 = qx0.powi(2) + qy0.powi(2) - target * target;
         // Share of the x-receivers: the flux through the x faces, (Dx/dx)·dy : (Dy/dy)·dx,
         // taken from the drops the move leaves (the steepest descent of the relaxed cell; a
         // transient side drop that the move itself removes sends nothing sideways). A few
@@ -1011,17 +1094,33 @@ impl Bouchaud {
             // Newton on φ(δ) = |∇h|²(δ) − tan²θr, convex and decreasing (each receiver rises
             // by min(gain·δ, room), concave in δ): from δ = 0 it approaches the root from
             // below, so the cell does not lower past the relaxed angle against the receivers'
-            // assumed rise.
-            let phi = |delta: f64| -> (f64, f64) {
-                let (ax, dax) = axis_drop(&gains, delta, 0, 1);
-                let (ay, day) = axis_drop(&gains, delta, 2, 3);
-                let v = (ax / dx).powi(2) + (ay / dy).powi(2) - target * target;
-                let dv = 2.0 * ax * dax / (dx * dx) + 2.0 * ay * day / (dy * dy);
-                (v, dv)
-            };
+            // assumed rise. `at` keeps (Dx/dx, Dy/dy) at δ while φ was last evaluated there.
             delta = 0.0;
-            for _ in 0..NEWTON_ITERATIONS {
-                let (v, dv) = phi(delta);
+            let mut at = None;
+            for iteration in 0..NEWTON_ITERATIONS {
+                let (v, dv) = if iteration == 0 {
+                    let (dax, day) = (
+                        slope_at_zero(&gains, slot_x0),
+                        slope_at_zero(&gains, slot_y0),
+                    );
+                    at = Some((qx0, qy0));
+                    (
+                        v0,
+                        self.per_dx2.of::<EXACT>(2.0 * ax0 * dax)
+                            + self.per_dy2.of::<EXACT>(2.0 * ay0 * day),
+                    )
+                } else {
+                    let (ax, dax, _) = axis_drop(&gains, delta, 0, 1);
+                    let (ay, day, _) = axis_drop(&gains, delta, 2, 3);
+                    let (qx, qy) = (self.per_dx.of::<EXACT>(ax), self.per_dy.of::<EXACT>(ay));
+                    at = Some((qx, qy));
+                    let v = qx.powi(2) + qy.powi(2) - target * target;
+                    (
+                        v,
+                        self.per_dx2.of::<EXACT>(2.0 * ax * dax)
+                            + self.per_dy2.of::<EXACT>(2.0 * ay * day),
+                    )
+                };
                 if v <= stop || dv >= 0.0 {
                     break;
                 }
@@ -1030,13 +1129,17 @@ impl Bouchaud {
                     break;
                 }
                 delta = next;
+                at = None;
                 if delta >= delta_max {
                     break;
                 }
             }
-            let (ax, _) = axis_drop(&gains, delta, 0, 1);
-            let (ay, _) = axis_drop(&gains, delta, 2, 3);
-            let (wx, wy) = (ax / dx * dy, ay / dy * dx);
+            let (qx, qy) = at.unwrap_or_else(|| {
+                let (ax, _, _) = axis_drop(&gains, delta, 0, 1);
+                let (ay, _, _) = axis_drop(&gains, delta, 2, 3);
+                (self.per_dx.of::<EXACT>(ax), self.per_dy.of::<EXACT>(ay))
+            });
+            let (wx, wy) = (qx * dy, qy * dx);
             if wx + wy <= 0.0 {
                 break;
             }
@@ -1182,6 +1285,28 @@ mod tests {
             let again = b.relax_slices(&mut h, &g).unwrap();
             assert_eq!(again.topples, 0);
             assert_eq!(again.max_slope.to_bits(), full(&b, &h).to_bits());
+        }
+    }
+
+    /// Dividing by a power of two is multiplying by its reciprocal, bit for bit (both are the
+    /// correctly rounded x·2⁻ᵏ, also where the result is subnormal), and only powers of two
+    /// take that path.
+    #[test]
+    fn exact_reciprocals_give_the_bits_of_the_division() {
+        for d in [1.0, 2.0, 0.5, 4.0, 0.25, 1024.0] {
+            let p = Divisor::new(d);
+            assert!(p.exact(), "{d}");
+            let mut x = 0.123_456_789_f64;
+            for _ in 0..10_000 {
+                // A spread of magnitudes and signs, down to subnormal quotients.
+                x = (x * 1.618_033_988_749_895 + 0.1).fract();
+                for v in [x, -x * 1e300, x * 1e-305, 1.0 / (x + 1e-3), 5e-324] {
+                    assert_eq!(p.of::<true>(v).to_bits(), (v / d).to_bits(), "{v} / {d}");
+                }
+            }
+        }
+        for d in [1.5, 0.1, 3.0, 0.3, f64::MIN_POSITIVE / 4.0, f64::MAX] {
+            assert!(!Divisor::new(d).exact(), "{d}");
         }
     }
 
