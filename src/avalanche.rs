@@ -737,13 +737,14 @@ impl Bouchaud {
     fn relax_slices(&mut self, h: &mut [f64], g: &[f64]) -> Result<RelaxInfo, Error> {
         let threshold = self.tan_repose + self.params.tolerance;
         // Validation: one pass over the contiguous arrays; the first bad cell is reported.
-        if !h
+        let valid = h
             .iter()
             .zip(g)
-            .all(|(&a, &b)| a.is_finite() && b.is_finite() && a >= b)
-            && let Some(err) = self.first_bad(h, g)
-        {
-            return Err(err);
+            .all(|(&a, &b)| a.is_finite() && b.is_finite() && a >= b);
+        if !valid {
+            if let Some(err) = self.first_bad(h, g) {
+                return Err(err);
+            }
         }
         // Detection sweep: the unstable cells, the largest slope, and its record per block.
         let max_slope = self.sweep(h, g, threshold, true);
@@ -792,10 +793,10 @@ impl Bouchaud {
                     self.touch(k);
                     let nb = self.neighbours(k);
                     for s in 0..4 {
-                        if flows[s] > 0.0
-                            && let Some(r) = nb[s]
-                        {
-                            self.touch(r);
+                        if flows[s] > 0.0 {
+                            if let Some(r) = nb[s] {
+                                self.touch(r);
+                            }
                         }
                     }
                 }
@@ -1029,10 +1030,10 @@ impl Bouchaud {
         let heights = [height(nb[0]), height(nb[1]), height(nb[2]), height(nb[3])];
         let mut rooms = [f64::INFINITY; 4];
         for s in 0..4 {
-            if shares[s] > 0.0
-                && let Some(m) = nb[s]
-            {
-                rooms[s] = self.pass_through_room(h, m);
+            if shares[s] > 0.0 {
+                if let Some(m) = nb[s] {
+                    rooms[s] = self.pass_through_room(h, m);
+                }
             }
         }
         let target = self.tan_relaxed;
