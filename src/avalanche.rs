@@ -1069,8 +1069,19 @@ impl Bouchaud {
             s if 0.0 < rooms[s] => -(1.0 + gains[s]),
             _ => -1.0,
         };
-        let (qx0, qy0) = (self.per_dx.of::<EXACT>(ax0), self.per_dy.of::<EXACT>(ay0));
-        let v0 = qx0.powi(2) + qy0.powi(2) - target * target;
+        // (Dx/dx, Dy/dy), φ and φ′ from each axis' drop and its derivative in δ.
+        let phi = |(ax, dax): (f64, f64), (ay, day): (f64, f64)| {
+            let (qx, qy) = (self.per_dx.of::<EXACT>(ax), self.per_dy.of::<EXACT>(ay));
+            let v = qx.powi(2) + qy.powi(2) - target * target;
+            let dv =
+                self.per_dx2.of::<EXACT>(2.0 * ax * dax) + self.per_dy2.of::<EXACT>(2.0 * ay * day);
+            ((qx, qy), v, dv)
+        };
+        let drops = |gains: &[f64; 4], delta: f64| {
+            let (ax, dax, _) = axis_drop(gains, delta, 0, 1);
+            let (ay, day, _) = axis_drop(gains, delta, 2, 3);
+            ((ax, dax), (ay, day))
+        };
         // Share of the x-receivers: the flux through the x faces, (Dx/dx)·dy : (Dy/dy)·dx,
         // taken from the drops the move leaves (the steepest descent of the relaxed cell; a
         // transient side drop that the move itself removes sends nothing sideways). A few
@@ -1099,29 +1110,16 @@ impl Bouchaud {
             delta = 0.0;
             let mut at = None;
             for iteration in 0..NEWTON_ITERATIONS {
-                let (v, dv) = if iteration == 0 {
-                    let (dax, day) = (
-                        slope_at_zero(&gains, slot_x0),
-                        slope_at_zero(&gains, slot_y0),
-                    );
-                    at = Some((qx0, qy0));
+                let (x, y) = if iteration == 0 {
                     (
-                        v0,
-                        self.per_dx2.of::<EXACT>(2.0 * ax0 * dax)
-                            + self.per_dy2.of::<EXACT>(2.0 * ay0 * day),
+                        (ax0, slope_at_zero(&gains, slot_x0)),
+                        (ay0, slope_at_zero(&gains, slot_y0)),
                     )
                 } else {
-                    let (ax, dax, _) = axis_drop(&gains, delta, 0, 1);
-                    let (ay, day, _) = axis_drop(&gains, delta, 2, 3);
-                    let (qx, qy) = (self.per_dx.of::<EXACT>(ax), self.per_dy.of::<EXACT>(ay));
-                    at = Some((qx, qy));
-                    let v = qx.powi(2) + qy.powi(2) - target * target;
-                    (
-                        v,
-                        self.per_dx2.of::<EXACT>(2.0 * ax * dax)
-                            + self.per_dy2.of::<EXACT>(2.0 * ay * day),
-                    )
+                    drops(&gains, delta)
                 };
+                let (slopes, v, dv) = phi(x, y);
+                at = Some(slopes);
                 if v <= stop || dv >= 0.0 {
                     break;
                 }
@@ -1136,9 +1134,8 @@ impl Bouchaud {
                 }
             }
             let (qx, qy) = at.unwrap_or_else(|| {
-                let (ax, _, _) = axis_drop(&gains, delta, 0, 1);
-                let (ay, _, _) = axis_drop(&gains, delta, 2, 3);
-                (self.per_dx.of::<EXACT>(ax), self.per_dy.of::<EXACT>(ay))
+                let (x, y) = drops(&gains, delta);
+                phi(x, y).0
             });
             let (wx, wy) = (qx * dy, qy * dx);
             if wx + wy <= 0.0 {

@@ -136,8 +136,13 @@ impl Exner {
 
     /// Outgoing mass rate (kg s⁻¹) of cell `(j, i)` through each of its faces, scaled.
     fn out_rate(g: &Grid, qx: &Array2<f64>, qy: &Array2<f64>, j: usize, i: usize) -> f64 {
-        g.dy() * (qx[[j, i + 1]].max(0.0) + (-qx[[j, i]]).max(0.0))
-            + g.dx() * (qy[[j + 1, i]].max(0.0) + (-qy[[j, i]]).max(0.0))
+        Self::outflow(g, [qx[[j, i]], qx[[j, i + 1]], qy[[j, i]], qy[[j + 1, i]]])
+    }
+
+    /// Outgoing mass rate (kg s⁻¹) of a cell from its face fluxes `[W, E, S, N]`.
+    #[inline(always)]
+    fn outflow(g: &Grid, [west, east, south, north]: [f64; 4]) -> f64 {
+        g.dy() * (east.max(0.0) + (-west).max(0.0)) + g.dx() * (north.max(0.0) + (-south).max(0.0))
     }
 
     /// Incoming mass rate (kg s⁻¹) of cell `(j, i)`, each face scaled by the limiter factor of
@@ -170,9 +175,8 @@ impl Exner {
         let (ny, nx) = g.shape();
         let to_rate = self.rho_sand * g.cell_area() / dt;
         self.candidates.clear();
-        let (dx, dy) = (g.dx(), g.dy());
         for j in 0..ny {
-            // Row by row in layout order; the same arithmetic as `out_rate`.
+            // Row by row in layout order.
             let (qx_row, candidates) = (state.qx.row(j), &mut self.candidates);
             Zip::indexed(state.h.row(j))
                 .and(state.ground.row(j))
@@ -180,9 +184,7 @@ impl Exner {
                 .and(state.qy.row(j + 1))
                 .and(state.qy.row(j))
                 .for_each(|i, &h, &ground, faces, &north, &south| {
-                    let (west, east) = (faces[0], faces[1]);
-                    let out = dy * (east.max(0.0) + (-west).max(0.0))
-                        + dx * (north.max(0.0) + (-south).max(0.0));
+                    let out = Self::outflow(&g, [faces[0], faces[1], south, north]);
                     if out > (h - ground) * to_rate {
                         candidates.push(j * nx + i);
                     }
