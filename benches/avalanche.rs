@@ -12,7 +12,8 @@
 //! * `mature`: the three surfaces the relaxations of one step receive on issue 10's field after
 //!   8 years (`benches/common`: 200×200, dx = 2 m, u* = 0.4 m/s, dt = 7.41 h, after one warm-up
 //!   step): the two stage surfaces of the integrator (`200x200-stage1`, `-stage2`) and the
-//!   one the final relaxation gets (`200x200-final`);
+//!   one the final relaxation gets (`200x200-final`), each relaxed with the parameters of the
+//!   relaxation that receives it (the stage surfaces at `StandardParams::stage_tolerance`);
 //!
 //! and the worst case, a freshly dumped pile (`dumped-pile`). Setup (copying the surface back)
 //! is outside the timed routine via `iter_batched_ref`.
@@ -28,7 +29,9 @@ use dunefield::bubble::Separation;
 use dunefield::integrator::Integrator;
 use dunefield::saltation::Steady2D;
 use dunefield::shear::WengFourier;
-use dunefield::standard::{StandardParams, shear_params, standard_model, step_estimate};
+use dunefield::standard::{
+    StandardParams, shear_params, stage_avalanche, standard_model, step_estimate,
+};
 use dunefield::surface::{BoundaryKind, Exner, Grid};
 use dunefield::testing::developed_field;
 use dunefield::{Error, Field, HOUR, Model, State, StepInfo};
@@ -92,7 +95,7 @@ fn relaxed_surfaces(
     let exner = Exner::new(&grid, params.rho_sand).expect("valid");
     let seen = Rc::new(RefCell::new(Vec::new()));
     let stage_relaxation = Recorded {
-        inner: Bouchaud::new(&grid, params.avalanche).expect("valid"),
+        inner: Bouchaud::new(&grid, stage_avalanche(params)).expect("valid"),
         seen: Rc::clone(&seen),
     };
     let mut integrator = Integrator::new(&grid, chain, exner, params.scheme)
@@ -213,11 +216,17 @@ fn avalanche(c: &mut Criterion) {
     let (state, params, dt) = common::mature_field();
     let (grid, surfaces, ground) = relaxed_surfaces(state, &params, Some(dt));
     for (label, h0) in ["stage1", "stage2", "final"].into_iter().zip(surfaces) {
+        // Each surface with the parameters of the relaxation that receives it.
+        let relaxation = if label == "final" {
+            params.avalanche
+        } else {
+            stage_avalanche(&params)
+        };
         bench_relax(
             &mut group,
             "mature",
             &format!("200x200-{label}"),
-            params.avalanche,
+            relaxation,
             (grid, h0, ground.clone()),
         );
     }

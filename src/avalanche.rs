@@ -143,7 +143,9 @@ pub struct AvalancheParams {
     pub relaxed_angle_deg: f64,
     /// Slope tolerance (dimensionless, on `tan θ`), finite and > 0: a cell topples only if its
     /// `|∇h|` exceeds `tan θ + tolerance`, so after [`Bouchaud::relax`] every cell holding sand
-    /// has `|∇h| ≤ tan θ + tolerance`. Default `1e-4` (0.003° at 34°).
+    /// has `|∇h| ≤ tan θ + tolerance`. Default `1e-3` (0.03° at 34°; `1e-4` before 2026-12-17:
+    /// the end state moves by a few cm in height on a dune field, and a mature field's
+    /// relaxations need ≈ 35 % fewer topples, `docs/performance.md` §19).
     pub tolerance: f64,
     /// Most iterations (synchronous rounds over the unstable cells) per call, ≥ 1. Default
     /// 100 000.
@@ -155,7 +157,7 @@ impl Default for AvalancheParams {
         AvalancheParams {
             repose_angle_deg: 34.0,
             relaxed_angle_deg: 34.0,
-            tolerance: 1e-4,
+            tolerance: 1e-3,
             max_iterations: 100_000,
         }
     }
@@ -236,7 +238,7 @@ pub struct RelaxInfo {
 /// h[[0, 32]] = 5.0;
 /// let mut avalanche = Bouchaud::new(&grid, AvalancheParams::default())?;
 /// let info = avalanche.relax(&mut h, &ground)?;
-/// assert!(info.max_slope <= 34f64.to_radians().tan() + 1e-4);
+/// assert!(info.max_slope <= 34f64.to_radians().tan() + AvalancheParams::default().tolerance);
 /// assert!((h.sum() - 5.0).abs() < 1e-12);
 /// # Ok::<(), dunefield::Error>(())
 /// ```

@@ -589,6 +589,7 @@ fn visit_params(v: &mut impl Visit, p: &mut StandardParams) -> Result<(), Error>
         shear,
         saltation,
         avalanche,
+        stage_tolerance,
         rho_sand,
         scheme,
         policy,
@@ -602,6 +603,7 @@ fn visit_params(v: &mut impl Visit, p: &mut StandardParams) -> Result<(), Error>
     visit_shear(v, shear)?;
     visit_saltation(v, saltation)?;
     visit_avalanche(v, avalanche)?;
+    v.f64("stage_tolerance", stage_tolerance)?;
     v.f64("rho_sand", rho_sand)?;
     let mut tag = match scheme {
         Scheme::ForwardEuler => "forward_euler",

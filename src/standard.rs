@@ -33,8 +33,13 @@ pub struct StandardParams {
     pub shear: ShearParams,
     /// Saltation.
     pub saltation: SaltationParams,
-    /// Avalanches.
+    /// Avalanches: the relaxation after every step.
     pub avalanche: AvalancheParams,
+    /// Slope tolerance of the avalanche relaxation of the integrator's *stage* surfaces
+    /// ([`AvalancheParams::tolerance`] of the stage relaxation; everything else as
+    /// `avalanche`). The stage surfaces only feed the next stage's fluxes, and the surface a
+    /// step ends with is relaxed to `avalanche.tolerance` whatever this is.
+    pub stage_tolerance: f64,
     /// Bulk density of the sand bed, kg m⁻³.
     pub rho_sand: f64,
     /// Time-integration scheme of the transport chain.
@@ -59,6 +64,10 @@ pub struct StandardParams {
     pub allow_unstable: bool,
 }
 
+/// Default slope tolerance of the standard model's stage relaxation
+/// ([`StandardParams::stage_tolerance`]).
+pub const STAGE_TOLERANCE: f64 = 1e-2;
+
 /// Order of the standard model's shear low-pass ([`Filter::Cutoff`]).
 pub const FILTER_ORDER: f64 = 16.0;
 
@@ -70,6 +79,7 @@ impl Default for StandardParams {
             shear: ShearParams::default(),
             saltation: SaltationParams::default(),
             avalanche: AvalancheParams::default(),
+            stage_tolerance: STAGE_TOLERANCE,
             rho_sand: RHO_SAND,
             scheme: Scheme::SspRk3,
             policy: StepPolicy::default(),
@@ -147,6 +157,7 @@ fn on_flat_bed<T>(
 pub fn standard_model(grid: &Grid, params: &StandardParams) -> Result<Stepper, Error> {
     // Checked on every grid, also where it is unused (periodic x): a NaN is a bug upstream.
     non_negative("influx", params.influx)?;
+    positive("stage_tolerance", params.stage_tolerance)?;
     let shear = shear_params(params)?;
     let chain: Vec<Box<dyn Model>> = vec![
         Box::new(Separation::new(grid, params.separation)?),
@@ -159,7 +170,7 @@ pub fn standard_model(grid: &Grid, params: &StandardParams) -> Result<Stepper, E
     let mut integrator = Integrator::new(grid, chain, exner, params.scheme)?
         .with_estimate(estimate)
         .allow_unstable(params.allow_unstable)
-        .with_stage_relaxation(Box::new(Bouchaud::new(grid, params.avalanche)?));
+        .with_stage_relaxation(Box::new(Bouchaud::new(grid, stage_avalanche(params))?));
     if let Some(courant) = params.policy.deposit_limit {
         integrator = integrator.with_deposit_limit(courant, avalanches.tan_repose())?;
     }
@@ -171,6 +182,15 @@ pub fn standard_model(grid: &Grid, params: &StandardParams) -> Result<Stepper, E
         stepper = stepper.with_boundary(ConstantInflux::new(params.influx)?);
     }
     Ok(stepper)
+}
+
+/// The avalanche parameters of the standard model's stage relaxation: `params.avalanche` with
+/// the tolerance `params.stage_tolerance`.
+pub fn stage_avalanche(params: &StandardParams) -> AvalancheParams {
+    AvalancheParams {
+        tolerance: params.stage_tolerance,
+        ..params.avalanche
+    }
 }
 
 /// The shear parameters the standard model uses: `params.shear` with `u_star` set and, for

@@ -16,6 +16,14 @@ use proptest::prelude::*;
 
 use BoundaryKind::{Open, Periodic};
 
+/// The default slope tolerance of the relaxation (pinned by the first test).
+const TOLERANCE: f64 = 1e-3;
+
+#[test]
+fn the_bounds_below_use_the_default_tolerance() {
+    assert_eq!(AvalancheParams::default().tolerance, TOLERANCE);
+}
+
 fn tan_deg(a: f64) -> f64 {
     a.to_radians().tan()
 }
@@ -242,7 +250,7 @@ fn the_relaxation_does_not_depend_on_the_order_of_the_rows() {
             .relax(&mut h, &ground)
             .unwrap();
         assert!(info.topples > 0);
-        assert!(info.max_slope <= tan_deg(34.0) + 1e-4);
+        assert!(info.max_slope <= tan_deg(34.0) + TOLERANCE);
         for j in 1..grid.ny() {
             assert_eq!(h.row(j), h.row(0), "{by:?}: row {j}");
         }
@@ -290,7 +298,7 @@ fn a_mirror_symmetric_surface_relaxes_to_a_mirror_symmetric_one() {
             .relax(&mut h, &ground)
             .unwrap();
         assert!(info.topples > 0);
-        assert!(max_sand_slope(&grid, &h, &ground) <= tan_deg(34.0) + 1e-4);
+        assert!(max_sand_slope(&grid, &h, &ground) <= tan_deg(34.0) + TOLERANCE);
         for j in 0..ny {
             assert_eq!(h.row(j), h.row(ny - 1 - j), "{by:?}: row {j}");
         }
@@ -378,7 +386,7 @@ fn diagonal_planes_are_measured_by_their_true_slope() {
     let volume = h.sum();
     let info = av.relax(&mut h, &ground).unwrap();
     assert!(info.topples > 0);
-    assert!(max_sand_slope(&grid, &h, &ground) <= tan_deg(34.0) + 1e-4);
+    assert!(max_sand_slope(&grid, &h, &ground) <= tan_deg(34.0) + TOLERANCE);
     assert!((h.sum() - volume).abs() <= 1e-12 * volume);
 }
 
@@ -422,7 +430,7 @@ fn the_non_erodible_ground_is_never_cut() {
     assert!((sand(&h, &ground) - before).abs() <= 1e-12 * before);
     // Every cliff cell left steeper than the angle lost all its sand; the pile at the foot
     // (about sqrt(18 m² · tan 34°) = 3.5 m high) buries only the lowest ones.
-    let limit = tan_deg(34.0) + 1e-4;
+    let limit = tan_deg(34.0) + TOLERANCE;
     let mut bare = 0;
     for i in 11..20 {
         if slope(&grid, &h, 0, i) > limit {
@@ -431,8 +439,8 @@ fn the_non_erodible_ground_is_never_cut() {
         }
     }
     assert!(bare >= 5, "only {bare} bare cliff cells");
-    assert!(info.max_slope <= tan_deg(34.0) + 1e-4);
-    assert!(max_sand_slope(&grid, &h, &ground) <= tan_deg(34.0) + 1e-4);
+    assert!(info.max_slope <= tan_deg(34.0) + TOLERANCE);
+    assert!(max_sand_slope(&grid, &h, &ground) <= tan_deg(34.0) + TOLERANCE);
 }
 
 /// An iteration budget that is too small gives `NotConverged` and leaves `h` untouched.
@@ -561,7 +569,7 @@ fn the_model_adapter_reports_the_relaxation() {
     assert!((state.sand_volume() - volume).abs() <= 1e-12 * volume);
     let measured = max_sand_slope(&grid, &state.h, &state.ground);
     assert!((info.max_slope - measured).abs() <= 1e-12);
-    assert!(measured <= tan_deg(34.0) + 1e-4);
+    assert!(measured <= tan_deg(34.0) + TOLERANCE);
     let other = Grid::profile(81, 1.0, Open).unwrap();
     assert!(matches!(
         av.step(&mut State::flat(&other, 0.5).unwrap(), 1.0),

@@ -10,6 +10,9 @@ use ndarray::Array2;
 
 use BoundaryKind::{Open, Periodic};
 
+/// The default slope tolerance of the relaxation.
+const TOLERANCE: f64 = 1e-3;
+
 fn tan_deg(a: f64) -> f64 {
     a.to_radians().tan()
 }
@@ -70,7 +73,7 @@ fn a_thin_layer_on_a_slip_face_costs_one_cascade_per_parcel() {
         "{} rounds for a face of {face} cells",
         info.iterations
     );
-    assert!(info.max_slope <= tan_deg(34.0) + 1e-4);
+    assert!(info.max_slope <= tan_deg(34.0) + TOLERANCE);
     assert!((h.sum() - volume).abs() <= 1e-12 * volume);
 }
 
@@ -78,7 +81,7 @@ fn a_thin_layer_on_a_slip_face_costs_one_cascade_per_parcel() {
 /// be the relaxed profile in every row, with `ny` times its topples: every row keeps its own
 /// volume and its heights match the profile's, both to 1e-6 m — the accuracy of the local
 /// Newton solves (stopped at 1/4 of the slope tolerance), far below the 4 × 1.5 cm of sand
-/// that moves and the tolerance band of 1e-4 m per cell. Before the x/y split was taken from
+/// that moves and the tolerance band of 1e-3 m per cell. Before the x/y split was taken from
 /// the drops a topple leaves, the order of the visits sent sand sideways here (a 2-D field of
 /// identical rows took ≈ 17× the topples of its rows as profiles). Since every move of a round
 /// is planned from the same iterate and applied together, the rows are also bit-identical to

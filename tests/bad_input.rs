@@ -75,6 +75,9 @@ fn table() -> Vec<(&'static str, Owner, Range, bool, Set)> {
         ("u_star", Standard, Positive, true, |p, v| p.u_star = v),
         ("rho_sand", Standard, Positive, true, |p, v| p.rho_sand = v),
         ("influx", Standard, NonNegative, true, |p, v| p.influx = v),
+        ("stage_tolerance", Standard, Positive, true, |p, v| {
+            p.stage_tolerance = v
+        }),
         ("filter_fraction", Standard, Positive, true, |p, v| {
             p.filter_fraction = Some(v)
         }),

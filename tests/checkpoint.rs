@@ -333,7 +333,7 @@ fn any_params() -> impl Strategy<Value = StandardParams> {
         Just(Scheme::SspRk3)
     ];
     (
-        proptest::collection::vec(finite(), 40),
+        proptest::collection::vec(finite(), 41),
         shear_filter,
         brink,
         scheme,
@@ -380,6 +380,7 @@ fn any_params() -> impl Strategy<Value = StandardParams> {
                 tolerance: x[25],
                 max_iterations: iters.1,
             },
+            stage_tolerance: x[40],
             rho_sand: x[26],
             scheme,
             policy: StepPolicy {

@@ -3,6 +3,7 @@
 
 use std::f64::consts::PI;
 
+use dunefield::avalanche::Bouchaud;
 use dunefield::bubble::{Separation, SeparationParams};
 use dunefield::saltation::{SaltationParams, Steady2D, saturated};
 use dunefield::shear::{ShearParams, WengFourier};
@@ -232,27 +233,9 @@ fn steady_dune_migrates_with_the_flux_over_its_brink() {
 #[test]
 fn entrainment_floor_changes_a_dune_by_less_than_two_percent_per_decade() {
     let run = |floor: f64| {
-        let grid = Grid::profile(300, 1.0, BoundaryKind::Periodic).unwrap();
-        let mut state = State::flat(&grid, 0.0)
-            .unwrap()
-            .with_hill(100.0, 0.0, 3.0, 15.0)
-            .unwrap();
         let mut params = StandardParams::default();
         params.saltation.entrainment_floor = floor;
-        let mut model = standard_model(&grid, &params).unwrap();
-        model.init(&state).unwrap();
-        let end = 0.25 * dunefield::YEAR;
-        model
-            .run_until(&mut state, end - 30.0 * dunefield::DAY)
-            .unwrap();
-        let (mut sum, mut n) = (0.0, 0usize);
-        while state.time < end {
-            let dt = model.stable_dt(&state).unwrap().min(end - state.time);
-            model.step(&mut state, dt).unwrap();
-            sum += state.h.iter().cloned().fold(0.0, f64::max);
-            n += 1;
-        }
-        (centroid(&state, 100.0) - 100.0, sum / n as f64)
+        dune_after(&params, 0.25)
     };
     // Around the default of 1e-4.
     let (d3, h3) = run(1e-4);
@@ -262,4 +245,101 @@ fn entrainment_floor_changes_a_dune_by_less_than_two_percent_per_decade() {
         assert!((d / d3 - 1.0).abs() < 0.02, "floor {floor}: {d} vs {d3}");
         assert!((h / h3 - 1.0).abs() < 0.02, "floor {floor}: {h} vs {h3}");
     }
+}
+
+/// A 3 m hill on bare ground (300 m periodic profile, dx = 1 m) after `years` at the standard
+/// step of `params`: how far its centre of mass travelled (m, followed step by step, so across
+/// the periodic edge too) and its height (m), the mean over the last 30 days of the highest
+/// cell after each step.
+fn dune_after(params: &StandardParams, years: f64) -> (f64, f64) {
+    let grid = Grid::profile(300, 1.0, BoundaryKind::Periodic).unwrap();
+    let mut state = State::flat(&grid, 0.0)
+        .unwrap()
+        .with_hill(100.0, 0.0, 3.0, 15.0)
+        .unwrap();
+    let mut model = standard_model(&grid, params).unwrap();
+    model.init(&state).unwrap();
+    let end = years * dunefield::YEAR;
+    let (mut x, mut travelled) = (100.0, 0.0);
+    let (mut sum, mut n) = (0.0, 0usize);
+    while state.time < end {
+        let dt = model.stable_dt(&state).unwrap().min(end - state.time);
+        model.step(&mut state, dt).unwrap();
+        let next = centroid(&state, x);
+        travelled += next - x;
+        x = next;
+        if state.time > end - 30.0 * dunefield::DAY {
+            sum += state.h.iter().cloned().fold(0.0, f64::max);
+            n += 1;
+        }
+    }
+    (travelled, sum / n as f64)
+}
+
+/// The stage surfaces are relaxed to `stage_tolerance` (default 1e-2) instead of the final
+/// relaxation's 1e-4 (`docs/time_stepping.md` §2): a dune's migration after a year stays
+/// within 1 % and its height within 2 % of those with the stage surfaces relaxed as tightly as
+/// the final one (the height of the highest cell alone jumps by ±2 %, see above).
+#[test]
+fn a_loose_stage_tolerance_changes_a_dune_by_less_than_two_percent() {
+    let tight = StandardParams {
+        stage_tolerance: 1e-4,
+        ..StandardParams::default()
+    };
+    let (d_tight, h_tight) = dune_after(&tight, 1.0);
+    let (d, h) = dune_after(&StandardParams::default(), 1.0);
+    eprintln!(
+        "stage tolerance {:e}: moved {d:.3} m, height {h:.3} m; 1e-4: {d_tight:.3} m, {h_tight:.3} m",
+        StandardParams::default().stage_tolerance
+    );
+    assert!((d / d_tight - 1.0).abs() < 0.01, "{d} vs {d_tight}");
+    assert!((h / h_tight - 1.0).abs() < 0.02, "{h} vs {h_tight}");
+}
+
+/// Whatever the stage relaxation leaves, the surface a step ends with is relaxed to the final
+/// relaxation's tolerance: on a 2-D dune field with a very loose stage tolerance every cell
+/// holding sand has `|∇h| ≤ tan θ + avalanche.tolerance` after every step.
+#[test]
+fn the_step_ends_at_the_final_tolerance_whatever_the_stage_tolerance() {
+    let grid = Grid::new(
+        96,
+        16,
+        1.0,
+        1.0,
+        BoundaryKind::Periodic,
+        BoundaryKind::Periodic,
+    )
+    .unwrap();
+    let mut state = State::flat(&grid, 0.5)
+        .unwrap()
+        .with_random_hills(8, 2.5, 6.0, 3)
+        .unwrap();
+    let params = StandardParams {
+        stage_tolerance: 0.2,
+        ..StandardParams::default()
+    };
+    let mut model = standard_model(&grid, &params).unwrap();
+    model.init(&state).unwrap();
+    let slopes = Bouchaud::new(&grid, params.avalanche).unwrap();
+    let limit = slopes.tan_repose() + params.avalanche.tolerance;
+    let mut steepest_seen: f64 = 0.0;
+    for _ in 0..300 {
+        let dt = model.stable_dt(&state).unwrap();
+        model.step(&mut state, dt).unwrap();
+        for j in 0..grid.ny() {
+            for i in 0..grid.nx() {
+                if state.h[[j, i]] > state.ground[[j, i]] {
+                    let s = slopes.slope_at(&state.h, j, i);
+                    assert!(
+                        s <= limit,
+                        "slope {s} at ({j}, {i}) after t = {} s",
+                        state.time
+                    );
+                    steepest_seen = steepest_seen.max(s);
+                }
+            }
+        }
+    }
+    // Slip faces formed, so the bound was tested where it binds.
+    assert!(steepest_seen > limit - 1e-3, "steepest {steepest_seen}");
 }
