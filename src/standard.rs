@@ -38,7 +38,8 @@ pub struct StandardParams {
     /// Slope tolerance of the avalanche relaxation of the integrator's *stage* surfaces
     /// ([`AvalancheParams::tolerance`] of the stage relaxation; everything else as
     /// `avalanche`). The stage surfaces only feed the next stage's fluxes, and the surface a
-    /// step ends with is relaxed to `avalanche.tolerance` whatever this is.
+    /// step ends with is relaxed to `avalanche.tolerance` whatever this is. Default
+    /// [`STAGE_TOLERANCE`] (1e-2; measured against 1e-4 in `docs/time_stepping.md` §2).
     pub stage_tolerance: f64,
     /// Bulk density of the sand bed, kg m⁻³.
     pub rho_sand: f64,
