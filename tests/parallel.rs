@@ -93,3 +93,63 @@ fn parallel_steps_are_bit_identical_to_serial() {
         }
     }
 }
+
+/// The avalanche relaxation alone, whose large rounds plan, limit, apply and list in parallel:
+/// the same surface, bit for bit, and the same `RelaxInfo` in pools of one, two and three
+/// threads, on a developed field made steeper than the angle (its slip faces at ≈ 39°) and on
+/// a checkerboard of 1 m bumps (open in x, periodic in y) whose first round lists more cells
+/// than one batch of the parallel passes.
+#[test]
+fn parallel_avalanche_rounds_are_bit_identical_to_serial() {
+    use dunefield::avalanche::{AvalancheParams, Bouchaud};
+    let steep = {
+        let mut s = developed_field(256, 64, 1.0).unwrap();
+        s.h.mapv_inplace(|v| 1.2 * v);
+        s
+    };
+    let bumps = {
+        let grid = Grid::new(
+            128,
+            72,
+            1.0,
+            1.0,
+            BoundaryKind::Open,
+            BoundaryKind::Periodic,
+        )
+        .unwrap();
+        let h = ndarray::Array2::from_shape_fn(grid.shape(), |(j, i)| {
+            1.0 + ((i + j) % 2) as f64 + 0.01 * ((i * 7 + j * 3) % 5) as f64
+        });
+        State::from_arrays(&grid, h, ndarray::Array2::zeros(grid.shape())).unwrap()
+    };
+    for (case, start) in [
+        ("steepened 256x64", &steep),
+        ("checkerboard 128x72", &bumps),
+    ] {
+        let relax = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| {
+                let mut b = Bouchaud::new(start.grid(), AvalancheParams::default()).unwrap();
+                let mut h = start.h.clone();
+                let info = b.relax(&mut h, &start.ground).unwrap();
+                (h, info)
+            })
+        };
+        let (h1, info1) = relax(1);
+        eprintln!("{case}: {info1:?}");
+        // Rounds of over 300 topples on average, so some round lists more than the 256 cells
+        // from which a round runs its passes in parallel.
+        assert!(info1.topples > 300 * info1.iterations, "{case}: {info1:?}");
+        for threads in [2, 3] {
+            let (h, info) = relax(threads);
+            assert_eq!(info, info1, "{case}, {threads} threads");
+            assert!(
+                bits(&h) == bits(&h1),
+                "{case}, {threads} threads: h differs"
+            );
+        }
+    }
+}
