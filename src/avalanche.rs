@@ -123,8 +123,6 @@ use ndarray::ArrayRef2;
 
 use crate::error::Error;
 use crate::model::{Field, Model, StepInfo};
-#[cfg(feature = "rayon")]
-use crate::parallel;
 use crate::surface::{Grid, State, check_shape};
 
 /// Newton iterations per topple (the local problem is piecewise quadratic; 2–4 suffice).
@@ -294,15 +292,6 @@ pub struct Bouchaud {
     per_dx2: Divisor,
     per_dy2: Divisor,
     exact_reciprocals: bool,
-    /// The moves of a batch of listed cells, planned in parallel ([`PLAN_BATCH`] slots).
-    #[cfg(feature = "rayon")]
-    plans: Vec<Option<[f64; 4]>>,
-    /// The factors, then the new heights, of a batch of touched cells, and whether each of a
-    /// batch of examined cells is over-steep ([`PLAN_BATCH`] slots each).
-    #[cfg(feature = "rayon")]
-    values: Vec<f64>,
-    #[cfg(feature = "rayon")]
-    steep: Vec<u8>,
 }
 
 /// A grid spacing (or its square) as a divisor. Where `d` is a power of two its reciprocal is
@@ -338,50 +327,6 @@ const BLOCK: usize = 16;
 
 /// Cells per chunk of a row in the sweeps.
 const CHUNK: usize = 64;
-
-/// Fewest listed cells for which a round runs its passes in parallel (with the `rayon`
-/// feature and more than one thread). A round forks and joins four times; on the shared 2-core
-/// VM of `docs/performance.md` §18 a join whose other half went to a sleeping thread costs tens
-/// of µs, a topple's plan ≈ 0.4 µs, so smaller rounds stay serial.
-#[cfg(feature = "rayon")]
-const PARALLEL_ROUND: usize = 256;
-
-/// Entries per batch of a parallel pass (the size of its scratch of slots).
-#[cfg(feature = "rayon")]
-const PLAN_BATCH: usize = 4096;
-
-/// Fewest entries per leaf of a parallel pass.
-#[cfg(feature = "rayon")]
-const ENTRIES_PER_LEAF: usize = 64;
-
-/// `slots[i] = f(items[i])` for every entry, in leaves of contiguous entries on the current
-/// thread pool: one leaf per thread (fewest joins), at least [`ENTRIES_PER_LEAF`] entries each
-/// (one leaf, on this thread, for a short list).
-#[cfg(feature = "rayon")]
-fn map_leaves<T: Send>(items: &[usize], slots: &mut [T], f: &(impl Fn(usize) -> T + Sync)) {
-    let len = items
-        .len()
-        .div_ceil(parallel::threads())
-        .max(ENTRIES_PER_LEAF);
-    let leaves = parallel::leaf_count(items.len(), len);
-    let done: Result<(), std::convert::Infallible> = parallel::for_each_leaf(
-        (slots, items),
-        0..leaves,
-        &|(o, b): (&mut [T], &[usize]), n| {
-            let at = (n * len).min(b.len());
-            let (o1, o2) = o.split_at_mut(at);
-            let (b1, b2) = b.split_at(at);
-            ((o1, b1), (o2, b2))
-        },
-        &|(o, b), _| {
-            for (slot, &k) in o.iter_mut().zip(b) {
-                *slot = f(k);
-            }
-            Ok(())
-        },
-    );
-    let Ok(()) = done;
-}
 
 /// A neighbour slot: `None` is the cell itself (an open edge's ghost, or a periodic axis of one
 /// cell), whose drop is always zero.
@@ -426,12 +371,6 @@ impl Bouchaud {
             per_dx2: per[2],
             per_dy2: per[3],
             exact_reciprocals: per.iter().all(|p| p.exact()),
-            #[cfg(feature = "rayon")]
-            plans: vec![None; PLAN_BATCH.min(n)],
-            #[cfg(feature = "rayon")]
-            values: vec![0.0; PLAN_BATCH.min(n)],
-            #[cfg(feature = "rayon")]
-            steep: vec![0; PLAN_BATCH.min(n)],
         })
     }
 
@@ -629,18 +568,6 @@ impl Bouchaud {
         ((w + e) + (so + n), lowest)
     }
 
-    /// The factor on every inflow of receiver `k` in this round: 1, unless its planned
-    /// inflow would lift it above the lowest of its givers' planned heights.
-    #[inline]
-    fn scale_of(&self, h: &[f64], k: usize) -> f64 {
-        let (inflow, lowest) = self.inflow(k);
-        if inflow <= 0.0 || h[k] + inflow <= lowest {
-            1.0
-        } else {
-            ((lowest - h[k]) / inflow).clamp(0.0, 1.0)
-        }
-    }
-
     /// The height of `k` after this round's moves: its own planned outflows and the inflows
     /// from its neighbours, every move into a receiver `r` multiplied by `scale[r]`. Each move
     /// is the same number on the giver's side and the receiver's, so volume is conserved to
@@ -821,24 +748,6 @@ impl Bouchaud {
         }
         // Detection sweep: the unstable cells, the largest slope, and its record per block.
         let max_slope = self.sweep(h, g, threshold, true);
-        // Rounds large enough to plan in parallel fork from a thread of the pool (one hand-over
-        // per call, not one per round).
-        #[cfg(feature = "rayon")]
-        if self.next.len() >= PARALLEL_ROUND && parallel::enabled() {
-            return parallel::on_pool(|| self.rounds(h, g, threshold, max_slope));
-        }
-        self.rounds(h, g, threshold, max_slope)
-    }
-
-    /// The rounds of [`Self::relax_slices`] from the cells the detection sweep listed (whose
-    /// largest slope is `max_slope`), and the final check.
-    fn rounds(
-        &mut self,
-        h: &mut [f64],
-        g: &[f64],
-        threshold: f64,
-        max_slope: f64,
-    ) -> Result<RelaxInfo, Error> {
         // A listed cell that plans no move (none found so far): the final check then sweeps
         // the whole grid, which lists it again, as before the blocks.
         let mut stuck = false;
@@ -867,13 +776,6 @@ impl Bouchaud {
                     let k = self.active[idx];
                     self.listed[k] = false;
                 }
-                // A large round runs its passes in parallel (the same numbers, see
-                // `round_in_parallel`).
-                #[cfg(feature = "rayon")]
-                if self.active.len() >= PARALLEL_ROUND && parallel::enabled() {
-                    self.round_in_parallel(h, g, threshold, &mut info, &mut stuck);
-                    continue;
-                }
                 for idx in 0..self.active.len() {
                     let k = self.active[idx];
                     let plan = if self.exact_reciprocals {
@@ -881,14 +783,34 @@ impl Bouchaud {
                     } else {
                         self.plan::<false>(h, g, k, threshold)
                     };
-                    self.record(h, k, plan, &mut info, &mut stuck);
+                    let Some(flows) = plan else {
+                        stuck = true;
+                        continue;
+                    };
+                    info.topples += 1;
+                    self.out[k] = flows;
+                    self.lowered[k] = h[k] - ((flows[0] + flows[1]) + (flows[2] + flows[3]));
+                    self.touch(k);
+                    let nb = self.neighbours(k);
+                    for s in 0..4 {
+                        if flows[s] > 0.0 {
+                            if let Some(r) = nb[s] {
+                                self.touch(r);
+                            }
+                        }
+                    }
                 }
                 self.active.clear();
                 // Several givers into one receiver: scale its inflows so that it does not
                 // rise above the lowest of them (each plan alone keeps it below its giver).
                 for idx in 0..self.touched.len() {
                     let k = self.touched[idx];
-                    self.scale[k] = self.scale_of(h, k);
+                    let (inflow, lowest) = self.inflow(k);
+                    self.scale[k] = if inflow <= 0.0 || h[k] + inflow <= lowest {
+                        1.0
+                    } else {
+                        ((lowest - h[k]) / inflow).clamp(0.0, 1.0)
+                    };
                 }
                 // Apply all moves together (each cell's new height depends only on the plans).
                 for idx in 0..self.touched.len() {
@@ -942,144 +864,6 @@ impl Bouchaud {
         }
         self.changed.clear();
         Ok(info)
-    }
-
-    /// Records the move `plan` of listed cell `k` (none: `k` planned no move, `stuck`): its
-    /// outflows, its planned height, and the cells the move changes.
-    #[inline(always)]
-    fn record(
-        &mut self,
-        h: &[f64],
-        k: usize,
-        plan: Option<[f64; 4]>,
-        info: &mut RelaxInfo,
-        stuck: &mut bool,
-    ) {
-        let Some(flows) = plan else {
-            *stuck = true;
-            return;
-        };
-        info.topples += 1;
-        self.out[k] = flows;
-        self.lowered[k] = h[k] - ((flows[0] + flows[1]) + (flows[2] + flows[3]));
-        self.touch(k);
-        let nb = self.neighbours(k);
-        for s in 0..4 {
-            if flows[s] > 0.0 {
-                if let Some(r) = nb[s] {
-                    self.touch(r);
-                }
-            }
-        }
-    }
-
-    /// One round (plan, limit, apply, list) with its per-cell work on the current thread
-    /// pool. Each pass maps a list (the listed cells, then the touched cells) by batches of at
-    /// most [`PLAN_BATCH`] to a slot per entry, in leaves of contiguous entries
-    /// ([`map_leaves`]), from inputs that the pass does not write; this thread then stores the
-    /// slots in list order. So every number is that of the serial round (the same functions
-    /// of the same inputs), and so are the lists (`touched`, `changed`, `next`, in the same
-    /// order).
-    #[cfg(feature = "rayon")]
-    fn round_in_parallel(
-        &mut self,
-        h: &mut [f64],
-        g: &[f64],
-        threshold: f64,
-        info: &mut RelaxInfo,
-        stuck: &mut bool,
-    ) {
-        // Plan: the moves from `h` alone (`plan` takes `&self`), recorded in list order.
-        let mut plans = std::mem::take(&mut self.plans);
-        let active = std::mem::take(&mut self.active);
-        for batch in active.chunks(PLAN_BATCH) {
-            let slots = &mut plans[..batch.len()];
-            let (this, hs) = (&*self, &*h);
-            map_leaves(batch, slots, &|k| {
-                if this.exact_reciprocals {
-                    this.plan::<true>(hs, g, k, threshold)
-                } else {
-                    this.plan::<false>(hs, g, k, threshold)
-                }
-            });
-            for (&k, &plan) in batch.iter().zip(slots.iter()) {
-                self.record(h, k, plan, info, stuck);
-            }
-        }
-        self.active = active;
-        self.active.clear();
-        self.plans = plans;
-        // Limit: each receiver's factor from the planned moves (`out`, `lowered`) and `h`.
-        let mut values = std::mem::take(&mut self.values);
-        let touched = std::mem::take(&mut self.touched);
-        for batch in touched.chunks(PLAN_BATCH) {
-            let slots = &mut values[..batch.len()];
-            let (this, hs) = (&*self, &*h);
-            map_leaves(batch, slots, &|k| this.scale_of(hs, k));
-            for (&k, &v) in batch.iter().zip(slots.iter()) {
-                self.scale[k] = v;
-            }
-        }
-        // Apply: each new height from the cell's own height and the scaled moves.
-        for batch in touched.chunks(PLAN_BATCH) {
-            let slots = &mut values[..batch.len()];
-            let (this, hs) = (&*self, &*h);
-            map_leaves(batch, slots, &|k| this.settled(hs, g, k));
-            for (&k, &new) in batch.iter().zip(slots.iter()) {
-                self.remember(h, k);
-                self.lowered[k] = h[k];
-                h[k] = new;
-            }
-        }
-        self.values = values;
-        // List: which of each changed cell and (if it fell) its neighbours are over-steep
-        // (`h` is final for the round), then, in the serial order (each changed cell, then its
-        // neighbours W, E, S, N), every over-steep cell not yet listed. `next` is empty and no
-        // cell is listed when the round begins to list, so this lists the cells the serial
-        // round lists in the same order: those it examines and finds over-steep, each at its
-        // first examination (there it also skips later examinations, `checked`).
-        self.epoch += 1;
-        let mut steep = std::mem::take(&mut self.steep);
-        for batch in touched.chunks(PLAN_BATCH) {
-            let slots = &mut steep[..batch.len()];
-            let (this, hs) = (&*self, &*h);
-            let (all, fell) = (*stuck, &self.lowered);
-            map_leaves(batch, slots, &|k| {
-                let over = |m: usize| hs[m] > g[m] && this.slope(hs, m) > threshold;
-                let mut mask = u8::from(over(k));
-                if hs[k] < fell[k] || all {
-                    for (s, m) in this.neighbours(k).into_iter().enumerate() {
-                        if m.is_some_and(over) {
-                            mask |= 2 << s;
-                        }
-                    }
-                }
-                mask
-            });
-            for (&k, &mask) in batch.iter().zip(slots.iter()) {
-                self.is_touched[k] = false;
-                self.out[k] = [0.0; 4];
-                self.scale[k] = 1.0;
-                if mask == 0 {
-                    continue;
-                }
-                let nb = self.neighbours(k);
-                for (bit, m) in [Some(k), nb[0], nb[1], nb[2], nb[3]]
-                    .into_iter()
-                    .enumerate()
-                {
-                    if let Some(m) = m {
-                        if mask & (1 << bit) != 0 && !self.listed[m] {
-                            self.listed[m] = true;
-                            self.next.push(m);
-                        }
-                    }
-                }
-            }
-        }
-        self.touched = touched;
-        self.touched.clear();
-        self.steep = steep;
     }
 
     /// Puts back the heights saved before the first change of each cell.
