@@ -215,13 +215,10 @@ fn avalanche(c: &mut Criterion) {
     // Issue 10's mature field: the surfaces of one standard step (stage 1, stage 2, final).
     let (state, params, dt) = common::mature_field();
     let (grid, surfaces, ground) = relaxed_surfaces(state, &params, Some(dt));
-    for (label, h0) in ["stage1", "stage2", "final"].into_iter().zip(surfaces) {
-        // Each surface with the parameters of the relaxation that receives it.
-        let relaxation = if label == "final" {
-            params.avalanche
-        } else {
-            stage_avalanche(&params)
-        };
+    // Each surface with the parameters of the relaxation that receives it.
+    let (stage, last) = (stage_avalanche(&params), params.avalanche);
+    let cases = [("stage1", stage), ("stage2", stage), ("final", last)];
+    for ((label, relaxation), h0) in cases.into_iter().zip(surfaces) {
         bench_relax(
             &mut group,
             "mature",

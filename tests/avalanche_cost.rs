@@ -10,9 +10,6 @@ use ndarray::Array2;
 
 use BoundaryKind::{Open, Periodic};
 
-/// The default slope tolerance of the relaxation.
-const TOLERANCE: f64 = 1e-3;
-
 fn tan_deg(a: f64) -> f64 {
     a.to_radians().tan()
 }
@@ -73,7 +70,7 @@ fn a_thin_layer_on_a_slip_face_costs_one_cascade_per_parcel() {
         "{} rounds for a face of {face} cells",
         info.iterations
     );
-    assert!(info.max_slope <= tan_deg(34.0) + TOLERANCE);
+    assert!(info.max_slope <= tan_deg(34.0) + AvalancheParams::default().tolerance);
     assert!((h.sum() - volume).abs() <= 1e-12 * volume);
 }
 
