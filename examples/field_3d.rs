@@ -107,6 +107,9 @@ struct Args {
     /// Step as a fraction of the estimated stable and accurate step (≤ 1).
     #[arg(long, default_value_t = 1.0)]
     step_fraction: f64,
+    /// Time integrator.
+    #[arg(long, value_enum, default_value_t = common::SchemeArg::SspRk3)]
+    scheme: common::SchemeArg,
     /// A small field for a run under a minute: a quarter of the length and width, and 0.5
     /// years (open) or 1.19 years (periodic), the snapshot times scaled with it.
     #[arg(long)]
@@ -218,6 +221,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
     let hills = (args.hill_density * area / 1e4).round() as usize;
     let params = StandardParams {
         u_star: cfg.u_star,
+        scheme: args.scheme.scheme(),
         ..StandardParams::default()
     };
     let (mut state, mut checkpoints, mut model) =
@@ -226,7 +230,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
     let dt = common::regular_step(&model, &state, args.step_fraction)?;
     let t_end = cfg.years * YEAR;
     println!(
-        "{nx} × {ny} cells of {} m ({} m × {} m, x periodic, y {}), u* = {} m/s, {hills} hills ≤ {} m (σ {} m, seed {}) on a {} m bed; first step {:.2} h (the estimate × {}; shortened by the deposit condition where it binds), {:.2} years ≈ {} steps at that step",
+        "{nx} × {ny} cells of {} m ({} m × {} m, x periodic, y {}), u* = {} m/s, {hills} hills ≤ {} m (σ {} m, seed {}) on a {} m bed; first step {:.2} h ({:?}, the estimate × {}; shortened by the deposit condition where it binds), {:.2} years ≈ {} steps at that step",
         args.dx,
         grid.length_x(),
         grid.length_y(),
@@ -241,6 +245,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
         args.bed.seed,
         args.bed.depth,
         dt / HOUR,
+        params.scheme,
         args.step_fraction,
         cfg.years,
         (t_end / dt).ceil()

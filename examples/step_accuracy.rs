@@ -3,9 +3,11 @@
 //! through the full model against a run at a ten times smaller step.
 //!
 //! ```sh
-//! cargo run --release --example step_accuracy
+//! cargo run --release --example step_accuracy                 # SSP-RK3, the default
+//! cargo run --release --example step_accuracy -- --scheme rk4
 //! ```
 
+use clap::Parser;
 use dunefield::integrator::Scheme;
 use dunefield::stability::Dispersion;
 use dunefield::standard::{StandardParams, measure_mode, shear_params, step_estimate};
@@ -13,9 +15,21 @@ use dunefield::surface::{BoundaryKind, Grid};
 use dunefield::{DAY, Error, HOUR};
 use num_complex::Complex64;
 
+mod common;
+
+/// The tables of `docs/time_stepping.md` for one time integrator.
+#[derive(Parser, Debug)]
+#[command(about)]
+struct Args {
+    /// Time integrator.
+    #[arg(long, value_enum, default_value_t = common::SchemeArg::SspRk3)]
+    scheme: common::SchemeArg,
+}
+
 fn main() -> Result<(), Error> {
+    let scheme = Args::parse().scheme.scheme();
     let cases = [(0.4, 1.0), (0.45, 1.0), (0.5, 1.0), (0.4, 2.0), (0.5, 2.0)];
-    println!("## Step estimate (SSP-RK3, shear low-pass at 0.75 λc)\n");
+    println!("## Step estimate ({scheme:?}, shear low-pass at 0.75 λc)\n");
     println!(
         "| u* (m/s) | dx (m) | λc (m) | unfiltered stable (h) | stable (h) | accurate (h) | step (h) |"
     );
@@ -24,6 +38,7 @@ fn main() -> Result<(), Error> {
         let grid = Grid::profile(1024, dx, BoundaryKind::Periodic)?;
         let p = StandardParams {
             u_star: u,
+            scheme,
             ..StandardParams::default()
         };
         let off = StandardParams {
@@ -48,6 +63,7 @@ fn main() -> Result<(), Error> {
     let p = StandardParams {
         u_star: u,
         allow_unstable: true,
+        scheme,
         ..StandardParams::default()
     };
     let e = step_estimate(&grid, &p)?;
@@ -67,7 +83,7 @@ fn main() -> Result<(), Error> {
         e.dt / HOUR
     );
     println!(
-        "| λ (m) | σ dt (filtered) | \\|e^σdt\\| | \\|R\\| RK3 | \\|R\\| Euler | σ dt (unfiltered) | \\|R\\| RK3 unfiltered |"
+        "| λ (m) | σ dt (filtered) | \\|e^σdt\\| | \\|R\\| {scheme:?} | \\|R\\| Euler | σ dt (unfiltered) | \\|R\\| {scheme:?} unfiltered |"
     );
     println!("|---|---|---|---|---|---|---|");
     for lambda in [2.0, 3.0, 5.0, 8.0, 12.0, 24.0, 48.0, 120.0, 480.0] {
@@ -80,10 +96,10 @@ fn main() -> Result<(), Error> {
             "| {lambda} | {} | {:.4} | {:.4} | {:.4} | {} | {:.3} |",
             fmt(z),
             z.exp().norm(),
-            Scheme::SspRk3.amplification(z).norm(),
+            scheme.amplification(z).norm(),
             Scheme::ForwardEuler.amplification(z).norm(),
             fmt(z0),
-            Scheme::SspRk3.amplification(z0).norm()
+            scheme.amplification(z0).norm()
         );
     }
 
@@ -98,6 +114,7 @@ fn main() -> Result<(), Error> {
         let p = StandardParams {
             u_star: u,
             allow_unstable: true,
+            scheme,
             ..StandardParams::default()
         };
         let e = step_estimate(&grid, &p)?;

@@ -57,6 +57,9 @@ struct Args {
     /// Step as a fraction of the estimated stable and accurate step (≤ 1).
     #[arg(long, default_value_t = 1.0)]
     step_fraction: f64,
+    /// Time integrator.
+    #[arg(long, value_enum, default_value_t = common::SchemeArg::SspRk3)]
+    scheme: common::SchemeArg,
     /// Output folder.
     #[arg(long, default_value = "output/transverse_dune")]
     out: PathBuf,
@@ -73,6 +76,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
     let grid = Grid::profile(nx, args.dx, BoundaryKind::Periodic)?;
     let params = StandardParams {
         u_star: args.u_star,
+        scheme: args.scheme.scheme(),
         ..StandardParams::default()
     };
     let (mut state, mut checkpoints, mut model) =
@@ -86,11 +90,12 @@ fn main() -> Result<(), Box<dyn StdError>> {
         })?;
     let dt = common::regular_step(&model, &state, args.step_fraction)?;
     println!(
-        "{} cells of {} m, u* = {} m/s, first step {:.2} h, {:.2} years",
+        "{} cells of {} m, u* = {} m/s, first step {:.2} h ({:?}), {:.2} years",
         nx,
         args.dx,
         args.u_star,
         dt / HOUR,
+        params.scheme,
         args.years
     );
 

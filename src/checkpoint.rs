@@ -609,11 +609,17 @@ fn visit_params(v: &mut impl Visit, p: &mut StandardParams) -> Result<(), Error>
         Scheme::ForwardEuler => "forward_euler",
         Scheme::Heun => "heun",
         Scheme::SspRk3 => "ssp_rk3",
+        Scheme::Rk4 => "rk4",
     };
-    v.tag("scheme", &mut tag, &["forward_euler", "heun", "ssp_rk3"])?;
+    v.tag(
+        "scheme",
+        &mut tag,
+        &["forward_euler", "heun", "ssp_rk3", "rk4"],
+    )?;
     *scheme = match tag {
         "forward_euler" => Scheme::ForwardEuler,
         "heun" => Scheme::Heun,
+        "rk4" => Scheme::Rk4,
         _ => Scheme::SspRk3,
     };
     visit_policy(v, policy)?;

@@ -8,10 +8,19 @@
 //! the weighted mean of the stage fluxes, so mass is conserved exactly whatever the scheme:
 //!
 //! ```text
+//! RK4 (classical):      q0 = q(h),  h1 = h − dt div(q0/2) / ρ
+//!                       q1 = q(h1), h2 = h − dt div(q1/2) / ρ
+//!                       q2 = q(h2), h3 = h − dt div q2 / ρ
+//!                       q3 = q(h3), h' = h − dt div(q0/6 + q1/3 + q2/3 + q3/6) / ρ
+//!
 //! SSP-RK3 (Shu–Osher):  q0 = q(h),  h1 = h − dt div q0 / ρ
 //!                       q1 = q(h1), h2 = h − dt div((q0 + q1)/4) / ρ
 //!                       q2 = q(h2), h' = h − dt div(q0/6 + q1/6 + 2 q2/3) / ρ
 //! ```
+//!
+//! The standard model uses RK4: for the same accuracy criterion its steps are about twice as
+//! long as SSP-RK3's, so it needs about 1.5× fewer chain evaluations per simulated day
+//! (`docs/time_stepping.md` §8).
 //!
 //! The stage surfaces are limited like the final one (never below the ground). Avalanches are
 //! an instantaneous relaxation and run after the step, outside the integrator.
@@ -37,8 +46,15 @@ pub enum Scheme {
     /// slowly (`|R(iθ)|² = 1 + θ⁴/4`).
     Heun,
     /// Strong-stability-preserving third-order Runge–Kutta (Shu & Osher 1988), three
-    /// evaluations. Stable for travelling modes up to `|σ dt| = √3`. The default.
+    /// evaluations. Stable for travelling modes up to `|σ dt| = √3`. The standard model's
+    /// default until 2026-12-17.
     SspRk3,
+    /// The classical fourth-order Runge–Kutta method, four evaluations. Stable for travelling
+    /// modes up to `|σ dt| = 2√2`; its error per step is `O(|σ dt|⁵)` against SSP-RK3's
+    /// `O(|σ dt|⁴)`, so the accuracy criterion allows longer steps (`docs/time_stepping.md`
+    /// §8). Not strong-stability-preserving; its stage weights are all non-negative, so stage
+    /// surfaces are formed and limited as for the other schemes. The standard model's default.
+    Rk4,
 }
 
 impl Scheme {
@@ -48,6 +64,7 @@ impl Scheme {
             Scheme::ForwardEuler => 1,
             Scheme::Heun => 2,
             Scheme::SspRk3 => 3,
+            Scheme::Rk4 => 4,
         }
     }
 
@@ -59,6 +76,7 @@ impl Scheme {
             Scheme::ForwardEuler => one + z,
             Scheme::Heun => one + z + z * z / 2.0,
             Scheme::SspRk3 => one + z + z * z / 2.0 + z * z * z / 6.0,
+            Scheme::Rk4 => one + z + z * z / 2.0 + z * z * z / 6.0 + z * z * z * z / 24.0,
         }
     }
 
@@ -70,6 +88,12 @@ impl Scheme {
             Scheme::ForwardEuler => &[&[1.0]],
             Scheme::Heun => &[&[1.0], &[0.5, 0.5]],
             Scheme::SspRk3 => &[&[1.0], &[0.25, 0.25], &[1.0 / 6.0, 1.0 / 6.0, 2.0 / 3.0]],
+            Scheme::Rk4 => &[
+                &[0.5],
+                &[0.0, 0.5],
+                &[0.0, 0.0, 1.0],
+                &[1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0],
+            ],
         }
     }
 }
@@ -747,6 +771,7 @@ mod tests {
             (Scheme::ForwardEuler, 1),
             (Scheme::Heun, 2),
             (Scheme::SspRk3, 3),
+            (Scheme::Rk4, 4),
         ] {
             let err = (scheme.amplification(z) - z.exp()).norm();
             let bound = z.norm().powi(order + 1); // (1/(p+1)!) |z|^{p+1} < |z|^{p+1}
@@ -774,9 +799,50 @@ mod tests {
     }
 
     #[test]
+    fn rk4_is_stable_on_the_imaginary_axis_up_to_2_sqrt_2() {
+        // |R(iθ)|² = 1 − θ⁶/72 + θ⁸/576 ≤ 1 ⇔ θ² ≤ 8.
+        let r = |t: f64| Scheme::Rk4.amplification(Complex64::new(0.0, t)).norm();
+        let edge = 8f64.sqrt();
+        assert!(r(0.999 * edge) <= 1.0);
+        assert!(r(1.001 * edge) > 1.0);
+    }
+
+    #[test]
+    fn the_stage_weights_give_the_amplification_factor() {
+        // The flux-form step on the scalar problem y' = z y, stage by stage from the weights:
+        // y_{s+1} = 1 + Σ_i w_{s,i} z y_i with y_0 = 1; the last row gives the step's factor.
+        for scheme in [
+            Scheme::ForwardEuler,
+            Scheme::Heun,
+            Scheme::SspRk3,
+            Scheme::Rk4,
+        ] {
+            for z in [Complex64::new(-0.3, 0.7), Complex64::new(0.1, -1.9)] {
+                let mut y = vec![Complex64::new(1.0, 0.0)];
+                for row in scheme.weights() {
+                    let next = Complex64::new(1.0, 0.0)
+                        + row
+                            .iter()
+                            .zip(&y)
+                            .map(|(w, yi)| *w * z * yi)
+                            .sum::<Complex64>();
+                    y.push(next);
+                }
+                let err = (y[scheme.stages()] - scheme.amplification(z)).norm();
+                assert!(err < 1e-14, "{scheme:?} at {z}: {err}");
+            }
+        }
+    }
+
+    #[test]
     fn weights_are_consistent() {
         // Each final row sums to 1 (consistency) and there is one row per stage.
-        for scheme in [Scheme::ForwardEuler, Scheme::Heun, Scheme::SspRk3] {
+        for scheme in [
+            Scheme::ForwardEuler,
+            Scheme::Heun,
+            Scheme::SspRk3,
+            Scheme::Rk4,
+        ] {
             let w = scheme.weights();
             assert_eq!(w.len(), scheme.stages());
             assert!((w.last().unwrap().iter().sum::<f64>() - 1.0).abs() < 1e-15);

@@ -1,7 +1,7 @@
 //! The adaptive step (`integrator::SpectralControl`): the criterion it states, checked against a
 //! direct evaluation of the dispersion relation, and its use through the stepper.
 
-use dunefield::integrator::{Scheme, StepControl};
+use dunefield::integrator::StepControl;
 use dunefield::stability::Dispersion;
 use dunefield::standard::{
     StandardParams, shear_params, spectral_control, standard_model, step_estimate,
@@ -39,7 +39,7 @@ fn a_single_mode_gets_the_step_its_own_error_allows() {
         let sigma = disp.sigma_with_gain(k, gain);
         let ratio = |dt: f64| {
             let z = sigma * dt;
-            (Scheme::SspRk3.amplification(z) - z.exp()).norm()
+            (p.scheme.amplification(z) - z.exp()).norm()
                 / (z.exp() - Complex64::new(1.0, 0.0)).norm()
         };
         // Scan up from one minute in 0.1 % increments to the first dt over the tolerance.

@@ -330,7 +330,8 @@ fn any_params() -> impl Strategy<Value = StandardParams> {
     let scheme = prop_oneof![
         Just(Scheme::ForwardEuler),
         Just(Scheme::Heun),
-        Just(Scheme::SspRk3)
+        Just(Scheme::SspRk3),
+        Just(Scheme::Rk4)
     ];
     (
         proptest::collection::vec(finite(), 41),
@@ -560,8 +561,8 @@ fn malformed_duplicate_unknown_and_non_finite_keys_are_rejected() {
             Box::new(|t| t.replace("u_star = 0.45", "u_star = fast")),
         ),
         (
-            "expected forward_euler or heun or ssp_rk3",
-            Box::new(|t| t.replace("scheme = ssp_rk3", "scheme = rk4")),
+            "expected forward_euler or heun or ssp_rk3 or rk4",
+            Box::new(|t| t.replace("scheme = ssp_rk3", "scheme = rk5")),
         ),
     ];
     for (expect, edit) in cases {

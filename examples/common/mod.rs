@@ -4,7 +4,28 @@
 //! Not every example uses every helper, hence the `dead_code` allowance.
 #![allow(dead_code)]
 
+use dunefield::integrator::Scheme;
 use indicatif::{ProgressBar, ProgressStyle};
+
+/// The time integrator of an example run (`--scheme`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum SchemeArg {
+    /// SSP-RK3, three chain evaluations per step (the standard model's default).
+    SspRk3,
+    /// Classical RK4, four evaluations per step, about twice as long steps
+    /// (`docs/time_stepping.md` §8).
+    Rk4,
+}
+
+impl SchemeArg {
+    /// The integrator's scheme.
+    pub fn scheme(self) -> Scheme {
+        match self {
+            SchemeArg::SspRk3 => Scheme::SspRk3,
+            SchemeArg::Rk4 => Scheme::Rk4,
+        }
+    }
+}
 
 /// A progress bar over simulated time, `t_end` seconds (position = model time in s).
 ///
