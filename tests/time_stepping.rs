@@ -1,6 +1,7 @@
 //! The time integration of the standard model: accuracy of the estimated step against a
 //! reference run at a ten times smaller step, and the control of grid-scale modes.
 
+use dunefield::integrator::Scheme;
 use dunefield::standard::{StandardParams, measure_mode, standard_model, step_estimate};
 use dunefield::surface::{BoundaryKind, Grid};
 use dunefield::{DAY, HOUR, State};
@@ -30,6 +31,53 @@ fn estimated_step_is_accurate_for_linear_bedforms() {
         eprintln!("λ = {lambda:.1} m: growth {growth:+.2e}, speed {speed:+.2e} (relative)");
         assert!(growth.abs() < 0.05, "λ = {lambda}: growth off by {growth}");
         assert!(speed.abs() < 0.05, "λ = {lambda}: speed off by {speed}");
+    }
+}
+
+/// Each scheme converges at its order through the full model: the error of the measured σ of
+/// a linear bedform (against a run at a sixteenth of the step) falls by 2^p when the step is
+/// halved — 4 for Heun, 8 for SSP-RK3, 16 for RK4 (measured: 7.95–7.99 and 15.73–15.92 at 1.5,
+/// 2 and 4 λc). A wrong stage weight breaks this even where the step stays accurate.
+#[test]
+fn each_scheme_converges_at_its_order_through_the_full_model() {
+    let grid = Grid::profile(256, 1.0, BoundaryKind::Periodic).unwrap();
+    let rk3 = StandardParams {
+        u_star: 0.45,
+        allow_unstable: true,
+        ..StandardParams::default()
+    };
+    let rk3_dt = step_estimate(&grid, &rk3).unwrap().dt;
+    let t = 20.0 * DAY;
+    for (scheme, order) in [(Scheme::Heun, 2), (Scheme::SspRk3, 3), (Scheme::Rk4, 4)] {
+        let p = StandardParams {
+            scheme,
+            ..rk3.clone()
+        };
+        // Heun has no estimate of its own (it amplifies travelling modes): SSP-RK3's step.
+        let est = step_estimate(&grid, &p).unwrap();
+        let dt = if scheme == Scheme::Heun {
+            rk3_dt
+        } else {
+            est.dt
+        };
+        let n = (t / dt).ceil() as usize;
+        let lambda = 2.0 * est.neutral_wavelength;
+        let sigma = |m: usize| {
+            measure_mode(&p, lambda, 1.0, 1e-3, t / (m * n) as f64, m * n)
+                .unwrap()
+                .sigma
+        };
+        let (a, b, r) = (sigma(1), sigma(2), sigma(16));
+        let ratio = (a - r).norm() / (b - r).norm();
+        let expected = 2f64.powi(order);
+        eprintln!(
+            "{scheme:?}, dt {:.2} h: error ratio {ratio:.2} (2^{order} = {expected})",
+            dt / HOUR
+        );
+        assert!(
+            (ratio / expected - 1.0).abs() < 0.15,
+            "{scheme:?}: halving the step divides the error by {ratio}, not {expected}"
+        );
     }
 }
 
