@@ -1,7 +1,9 @@
 //! The algebraic grain-velocity balance of one cell.
 
 use super::SaltationParams;
-use super::lane::{F4, Lane};
+#[cfg(target_arch = "x86_64")]
+use super::lane::F4Avx;
+use super::lane::{F4, Lane, Quad};
 
 /// `|(x, y)|` without the overflow guard of `hypot` (several times faster; the arguments here
 /// are velocities, slopes and stresses of order one, far from overflow).
@@ -218,6 +220,28 @@ impl GrainBalance {
     /// `row.{ux, uy, tau, speed}` hold `u`, `|τ|` and `|u|`. Cells where `skip` is set get
     /// zeros.
     pub(super) fn solve_row(&self, row: &mut Row<'_>, skip: &[bool]) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx") {
+            // SAFETY: AVX is available (checked just above).
+            unsafe { self.solve_row_avx(row, skip) };
+            return;
+        }
+        self.solve_row_in::<F4>(row, skip);
+    }
+
+    /// [`Self::solve_row`] in AVX registers, four lanes per instruction: the same bits.
+    ///
+    /// # Safety
+    /// Only where AVX is available.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    unsafe fn solve_row_avx(&self, row: &mut Row<'_>, skip: &[bool]) {
+        self.solve_row_in::<F4Avx>(row, skip);
+    }
+
+    /// [`Self::solve_row`] with the lanes of `Q`.
+    #[inline(always)]
+    fn solve_row_in<Q: Quad>(&self, row: &mut Row<'_>, skip: &[bool]) {
         let n = row.tx.len();
         let mut i0 = 0;
         while i0 < n {
@@ -228,10 +252,10 @@ impl GrainBalance {
             // no corrections.
             let along_x = (0..m).all(|l| row.ty[i0 + l] == 0.0 && row.sy[i0 + l] == 0.0);
             let lanes = self.solve_lanes(
-                F4::new(std::array::from_fn(|l| row.tx[at(l)])),
-                F4::new(std::array::from_fn(|l| row.ty[at(l)])),
-                F4::new(std::array::from_fn(|l| row.sx[at(l)])),
-                F4::new(std::array::from_fn(|l| row.sy[at(l)])),
+                Q::new(std::array::from_fn(|l| row.tx[at(l)])),
+                Q::new(std::array::from_fn(|l| row.ty[at(l)])),
+                Q::new(std::array::from_fn(|l| row.sx[at(l)])),
+                Q::new(std::array::from_fn(|l| row.sy[at(l)])),
                 if along_x { 0 } else { ROW_CORRECTIONS },
             );
             row.ux[i0..i0 + m].copy_from_slice(&lanes[0][..m]);
@@ -257,11 +281,18 @@ impl GrainBalance {
     /// has not settled after `corrections` Newton corrections of the direction (0 where every
     /// lane is along x: those take the explicit solution whatever the corrections).
     #[inline(always)]
-    fn solve_lanes(&self, tx: F4, ty: F4, sx: F4, sy: F4, corrections: usize) -> [[f64; LANES]; 3] {
+    fn solve_lanes<Q: Quad>(
+        &self,
+        tx: Q,
+        ty: Q,
+        sx: Q,
+        sy: Q,
+        corrections: usize,
+    ) -> [[f64; LANES]; 3] {
         let st = self.start(tx, ty, sx, sy);
-        let mut delta = F4::splat(0.0);
+        let mut delta = Q::splat(0.0);
         let (u, along) = if corrections == 0 {
-            (st.along, F4::splat(1.0))
+            (st.along, Q::splat(1.0))
         } else {
             let en = norm(st.along[0], st.along[1]);
             let mut e = [st.along[0] / en, st.along[1] / en];
@@ -570,9 +601,26 @@ mod tests {
     #[test]
     fn four_lanes_compute_the_bits_of_one_cell() {
         let b = GrainBalance::new(&SaltationParams::default());
+        four_lanes_against_one_cell::<F4>(&b);
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx") {
+            /// # Safety
+            /// Only where AVX is available.
+            #[target_feature(enable = "avx")]
+            unsafe fn in_avx(b: &GrainBalance) {
+                four_lanes_against_one_cell::<F4Avx>(b);
+            }
+            // SAFETY: AVX is available (checked above).
+            unsafe { in_avx(&b) };
+        }
+    }
+
+    /// The body of [`four_lanes_compute_the_bits_of_one_cell`] for the lanes of `Q`.
+    #[inline(always)]
+    fn four_lanes_against_one_cell<Q: Quad>(b: &GrainBalance) {
         let cells = sample(4000);
         for c in cells.chunks_exact(4) {
-            let lane = |k: usize| F4::new(std::array::from_fn(|l| c[l][k]));
+            let lane = |k: usize| Q::new(std::array::from_fn(|l| c[l][k]));
             let st = b.start(lane(0), lane(1), lane(2), lane(3));
             let e = [lane(0), lane(1)];
             let (turned, delta) = b.turn(e, st.v, st.big_g);
@@ -673,6 +721,47 @@ mod tests {
             explicit > 50 && stopped > 50,
             "{explicit} explicit, {stopped} stopped"
         );
+    }
+
+    /// On x86-64 with AVX the row solve runs in AVX registers ([`F4Avx`]): every output bit
+    /// equals that of the SSE2 code ([`F4`]), on random cells with stopped, non-finite,
+    /// along-x and skipped ones among them.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn the_avx_row_solve_computes_the_bits_of_the_sse2_one() {
+        if !std::arch::is_x86_feature_detected!("avx") {
+            eprintln!("no AVX on this machine: nothing to compare");
+            return;
+        }
+        let b = GrainBalance::new(&SaltationParams::default());
+        let mut cells = sample(4003);
+        for (k, c) in cells.iter_mut().enumerate().filter(|(k, _)| k % 5 == 0) {
+            match k % 4 {
+                0 => (c[1], c[3]) = (0.0, 0.0),
+                1 => c[0] = 0.01,
+                2 => c[2] = f64::NAN,
+                _ => c[2] = 0.95,
+            }
+        }
+        let n = cells.len();
+        let skip: Vec<bool> = (0..n).map(|i| i % 13 == 5).collect();
+        let solved = |avx: bool| {
+            let mut buffer = vec![0.0; Row::LEN * n];
+            let mut row = Row::new(&mut buffer, n);
+            for (i, c) in cells.iter().enumerate() {
+                (row.tx[i], row.ty[i], row.sx[i], row.sy[i]) = (c[0], c[1], c[2], c[3]);
+            }
+            if avx {
+                // SAFETY: AVX is available (checked above).
+                unsafe { b.solve_row_avx(&mut row, &skip) };
+            } else {
+                b.solve_row_in::<F4>(&mut row, &skip);
+            }
+            buffer.iter().map(|x| x.to_bits()).collect::<Vec<u64>>()
+        };
+        let (sse2, avx) = (solved(false), solved(true));
+        let differ = sse2.iter().zip(&avx).filter(|(a, b)| a != b).count();
+        assert_eq!(differ, 0, "{differ} of {} values differ", sse2.len());
     }
 
     /// A row along x only (a profile) takes the explicit solution in lockstep, without

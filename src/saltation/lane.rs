@@ -56,6 +56,26 @@ impl F4 {
     }
 }
 
+/// Four lanes read and written through arrays: [`F4`], or [`F4Avx`] inside code compiled for
+/// AVX.
+pub(super) trait Quad: Lane {
+    /// The lanes `x`.
+    fn new(x: [f64; 4]) -> Self;
+    /// The lanes as an array.
+    fn lanes(self) -> [f64; 4];
+}
+
+impl Quad for F4 {
+    #[inline(always)]
+    fn new(x: [f64; 4]) -> Self {
+        F4::new(x)
+    }
+    #[inline(always)]
+    fn lanes(self) -> [f64; 4] {
+        F4::lanes(self)
+    }
+}
+
 macro_rules! lanewise {
     ($trait:ident, $method:ident, $imp:ident) => {
         impl $trait for F4 {
@@ -92,6 +112,87 @@ impl Lane for F4 {
     #[inline(always)]
     fn if_gt(self, other: Self, a: Self, b: Self) -> Self {
         F4(imp::if_gt(self.0, other.0, a.0, b.0))
+    }
+}
+
+/// Four lanes of `f64` in one AVX register. Its operations are AVX instructions, so a value
+/// may only be made and used in code that runs where AVX is available (a function with
+/// `#[target_feature(enable = "avx")]` called after `is_x86_feature_detected!("avx")`, into
+/// which these `#[inline(always)]` operations are inlined). The same IEEE operations as
+/// [`F4`]'s SSE2 code, four lanes at a time: the same bits.
+#[cfg(target_arch = "x86_64")]
+#[derive(Debug, Clone, Copy)]
+pub(super) struct F4Avx(std::arch::x86_64::__m256d);
+
+#[cfg(target_arch = "x86_64")]
+mod avx {
+    use super::{F4Avx, Lane, Quad};
+    use std::arch::x86_64::{
+        _CMP_GT_OQ, _mm256_add_pd, _mm256_blendv_pd, _mm256_cmp_pd, _mm256_div_pd, _mm256_loadu_pd,
+        _mm256_mul_pd, _mm256_set1_pd, _mm256_sqrt_pd, _mm256_storeu_pd, _mm256_sub_pd,
+        _mm256_xor_pd,
+    };
+    use std::ops::{Add, Div, Mul, Neg, Sub};
+
+    macro_rules! lanewise {
+        ($trait:ident, $method:ident, $intr:ident) => {
+            impl $trait for F4Avx {
+                type Output = F4Avx;
+                #[inline(always)]
+                fn $method(self, o: F4Avx) -> F4Avx {
+                    // SAFETY: an F4Avx exists only where AVX is available (type docs).
+                    F4Avx(unsafe { $intr(self.0, o.0) })
+                }
+            }
+        };
+    }
+    lanewise!(Add, add, _mm256_add_pd);
+    lanewise!(Sub, sub, _mm256_sub_pd);
+    lanewise!(Mul, mul, _mm256_mul_pd);
+    lanewise!(Div, div, _mm256_div_pd);
+
+    impl Neg for F4Avx {
+        type Output = F4Avx;
+        #[inline(always)]
+        fn neg(self) -> F4Avx {
+            // SAFETY: as above.
+            F4Avx(unsafe { _mm256_xor_pd(self.0, _mm256_set1_pd(-0.0)) })
+        }
+    }
+
+    impl Lane for F4Avx {
+        #[inline(always)]
+        fn splat(x: f64) -> Self {
+            // SAFETY: as above.
+            F4Avx(unsafe { _mm256_set1_pd(x) })
+        }
+        #[inline(always)]
+        fn sqrt(self) -> Self {
+            // SAFETY: as above.
+            F4Avx(unsafe { _mm256_sqrt_pd(self.0) })
+        }
+        #[inline(always)]
+        fn if_gt(self, other: Self, a: Self, b: Self) -> Self {
+            // SAFETY: as above. Ordered `>` (false where either is NaN), as SSE2's `cmpgt`.
+            F4Avx(unsafe {
+                _mm256_blendv_pd(b.0, a.0, _mm256_cmp_pd::<_CMP_GT_OQ>(self.0, other.0))
+            })
+        }
+    }
+
+    impl Quad for F4Avx {
+        #[inline(always)]
+        fn new(x: [f64; 4]) -> Self {
+            // SAFETY: as above; reads four f64 from a local array.
+            F4Avx(unsafe { _mm256_loadu_pd(x.as_ptr()) })
+        }
+        #[inline(always)]
+        fn lanes(self) -> [f64; 4] {
+            let mut x = [0.0; 4];
+            // SAFETY: as above; writes four f64 into a local array.
+            unsafe { _mm256_storeu_pd(x.as_mut_ptr(), self.0) };
+            x
+        }
     }
 }
 
