@@ -37,25 +37,6 @@ impl Lane for f64 {
     }
 }
 
-/// Four lanes of `f64`. On x86-64 two SSE2 registers (SSE2 is part of the x86-64 baseline,
-/// so no feature detection is needed), elsewhere an array the compiler may vectorise.
-/// Read and written through arrays ([`F4::new`], [`F4::lanes`]).
-#[derive(Debug, Clone, Copy)]
-pub(super) struct F4(imp::V);
-
-impl F4 {
-    /// The lanes `x`.
-    #[inline(always)]
-    pub fn new(x: [f64; 4]) -> Self {
-        F4(imp::load(x))
-    }
-    /// The lanes as an array.
-    #[inline(always)]
-    pub fn lanes(self) -> [f64; 4] {
-        imp::store(self.0)
-    }
-}
-
 /// Four lanes read and written through arrays: [`F4`], or [`F4Avx`] inside code compiled for
 /// AVX.
 pub(super) trait Quad: Lane {
@@ -65,55 +46,63 @@ pub(super) trait Quad: Lane {
     fn lanes(self) -> [f64; 4];
 }
 
-impl Quad for F4 {
-    #[inline(always)]
-    fn new(x: [f64; 4]) -> Self {
-        F4::new(x)
-    }
-    #[inline(always)]
-    fn lanes(self) -> [f64; 4] {
-        F4::lanes(self)
-    }
-}
-
-macro_rules! lanewise {
-    ($trait:ident, $method:ident, $imp:ident) => {
-        impl $trait for F4 {
-            type Output = F4;
+/// A four-lane type over the module `$imp` of its instructions (`V`, `load`, `store`, `add`,
+/// `sub`, `mul`, `div`, `neg`, `sqrt`, `if_gt`): the operators and [`Lane`], [`Quad`].
+macro_rules! quad {
+    ($ty:ident, $imp:ident) => {
+        impl Quad for $ty {
             #[inline(always)]
-            fn $method(self, o: F4) -> F4 {
-                F4(imp::$imp(self.0, o.0))
+            fn new(x: [f64; 4]) -> Self {
+                $ty($imp::load(x))
+            }
+            #[inline(always)]
+            fn lanes(self) -> [f64; 4] {
+                $imp::store(self.0)
+            }
+        }
+        quad!(@op $ty, $imp, Add, add);
+        quad!(@op $ty, $imp, Sub, sub);
+        quad!(@op $ty, $imp, Mul, mul);
+        quad!(@op $ty, $imp, Div, div);
+        impl Neg for $ty {
+            type Output = $ty;
+            #[inline(always)]
+            fn neg(self) -> $ty {
+                $ty($imp::neg(self.0))
+            }
+        }
+        impl Lane for $ty {
+            #[inline(always)]
+            fn splat(x: f64) -> Self {
+                <$ty as Quad>::new([x; 4])
+            }
+            #[inline(always)]
+            fn sqrt(self) -> Self {
+                $ty($imp::sqrt(self.0))
+            }
+            #[inline(always)]
+            fn if_gt(self, other: Self, a: Self, b: Self) -> Self {
+                $ty($imp::if_gt(self.0, other.0, a.0, b.0))
+            }
+        }
+    };
+    (@op $ty:ident, $imp:ident, $trait:ident, $method:ident) => {
+        impl $trait for $ty {
+            type Output = $ty;
+            #[inline(always)]
+            fn $method(self, o: $ty) -> $ty {
+                $ty($imp::$method(self.0, o.0))
             }
         }
     };
 }
-lanewise!(Add, add, add);
-lanewise!(Sub, sub, sub);
-lanewise!(Mul, mul, mul);
-lanewise!(Div, div, div);
 
-impl Neg for F4 {
-    type Output = F4;
-    #[inline(always)]
-    fn neg(self) -> F4 {
-        F4(imp::neg(self.0))
-    }
-}
-
-impl Lane for F4 {
-    #[inline(always)]
-    fn splat(x: f64) -> Self {
-        F4::new([x; 4])
-    }
-    #[inline(always)]
-    fn sqrt(self) -> Self {
-        F4(imp::sqrt(self.0))
-    }
-    #[inline(always)]
-    fn if_gt(self, other: Self, a: Self, b: Self) -> Self {
-        F4(imp::if_gt(self.0, other.0, a.0, b.0))
-    }
-}
+/// Four lanes of `f64`. On x86-64 two SSE2 registers (SSE2 is part of the x86-64 baseline,
+/// so no feature detection is needed), elsewhere an array the compiler may vectorise.
+/// Read and written through arrays ([`Quad::new`], [`Quad::lanes`]).
+#[derive(Debug, Clone, Copy)]
+pub(super) struct F4(imp::V);
+quad!(F4, imp);
 
 /// Four lanes of `f64` in one AVX register. Its operations are AVX instructions, so a value
 /// may only be made and used in code that runs where AVX is available (a function with
@@ -122,77 +111,62 @@ impl Lane for F4 {
 /// [`F4`]'s SSE2 code, four lanes at a time: the same bits.
 #[cfg(target_arch = "x86_64")]
 #[derive(Debug, Clone, Copy)]
-pub(super) struct F4Avx(std::arch::x86_64::__m256d);
+pub(super) struct F4Avx(avx::V);
+#[cfg(target_arch = "x86_64")]
+quad!(F4Avx, avx);
 
+/// The AVX instructions of [`F4Avx`]. Every `unsafe` block here relies on the type's contract:
+/// an `F4Avx` exists only where AVX is available.
 #[cfg(target_arch = "x86_64")]
 mod avx {
-    use super::{F4Avx, Lane, Quad};
     use std::arch::x86_64::{
-        _CMP_GT_OQ, _mm256_add_pd, _mm256_blendv_pd, _mm256_cmp_pd, _mm256_div_pd, _mm256_loadu_pd,
-        _mm256_mul_pd, _mm256_set1_pd, _mm256_sqrt_pd, _mm256_storeu_pd, _mm256_sub_pd,
-        _mm256_xor_pd,
+        __m256d, _CMP_GT_OQ, _mm256_add_pd, _mm256_blendv_pd, _mm256_cmp_pd, _mm256_div_pd,
+        _mm256_loadu_pd, _mm256_mul_pd, _mm256_set1_pd, _mm256_sqrt_pd, _mm256_storeu_pd,
+        _mm256_sub_pd, _mm256_xor_pd,
     };
-    use std::ops::{Add, Div, Mul, Neg, Sub};
 
-    macro_rules! lanewise {
-        ($trait:ident, $method:ident, $intr:ident) => {
-            impl $trait for F4Avx {
-                type Output = F4Avx;
-                #[inline(always)]
-                fn $method(self, o: F4Avx) -> F4Avx {
-                    // SAFETY: an F4Avx exists only where AVX is available (type docs).
-                    F4Avx(unsafe { $intr(self.0, o.0) })
-                }
+    pub type V = __m256d;
+
+    #[inline(always)]
+    pub fn load(x: [f64; 4]) -> V {
+        // SAFETY: AVX is available (module docs); reads four f64 from a local array.
+        unsafe { _mm256_loadu_pd(x.as_ptr()) }
+    }
+    #[inline(always)]
+    pub fn store(v: V) -> [f64; 4] {
+        let mut x = [0.0; 4];
+        // SAFETY: AVX is available (module docs); writes four f64 into a local array.
+        unsafe { _mm256_storeu_pd(x.as_mut_ptr(), v) };
+        x
+    }
+    macro_rules! binary {
+        ($name:ident, $intr:ident) => {
+            #[inline(always)]
+            pub fn $name(a: V, b: V) -> V {
+                // SAFETY: AVX is available (module docs).
+                unsafe { $intr(a, b) }
             }
         };
     }
-    lanewise!(Add, add, _mm256_add_pd);
-    lanewise!(Sub, sub, _mm256_sub_pd);
-    lanewise!(Mul, mul, _mm256_mul_pd);
-    lanewise!(Div, div, _mm256_div_pd);
-
-    impl Neg for F4Avx {
-        type Output = F4Avx;
-        #[inline(always)]
-        fn neg(self) -> F4Avx {
-            // SAFETY: as above.
-            F4Avx(unsafe { _mm256_xor_pd(self.0, _mm256_set1_pd(-0.0)) })
-        }
+    binary!(add, _mm256_add_pd);
+    binary!(sub, _mm256_sub_pd);
+    binary!(mul, _mm256_mul_pd);
+    binary!(div, _mm256_div_pd);
+    #[inline(always)]
+    pub fn neg(a: V) -> V {
+        // SAFETY: AVX is available (module docs).
+        unsafe { _mm256_xor_pd(a, _mm256_set1_pd(-0.0)) }
     }
-
-    impl Lane for F4Avx {
-        #[inline(always)]
-        fn splat(x: f64) -> Self {
-            // SAFETY: as above.
-            F4Avx(unsafe { _mm256_set1_pd(x) })
-        }
-        #[inline(always)]
-        fn sqrt(self) -> Self {
-            // SAFETY: as above.
-            F4Avx(unsafe { _mm256_sqrt_pd(self.0) })
-        }
-        #[inline(always)]
-        fn if_gt(self, other: Self, a: Self, b: Self) -> Self {
-            // SAFETY: as above. Ordered `>` (false where either is NaN), as SSE2's `cmpgt`.
-            F4Avx(unsafe {
-                _mm256_blendv_pd(b.0, a.0, _mm256_cmp_pd::<_CMP_GT_OQ>(self.0, other.0))
-            })
-        }
+    #[inline(always)]
+    pub fn sqrt(a: V) -> V {
+        // SAFETY: AVX is available (module docs).
+        unsafe { _mm256_sqrt_pd(a) }
     }
-
-    impl Quad for F4Avx {
-        #[inline(always)]
-        fn new(x: [f64; 4]) -> Self {
-            // SAFETY: as above; reads four f64 from a local array.
-            F4Avx(unsafe { _mm256_loadu_pd(x.as_ptr()) })
-        }
-        #[inline(always)]
-        fn lanes(self) -> [f64; 4] {
-            let mut x = [0.0; 4];
-            // SAFETY: as above; writes four f64 into a local array.
-            unsafe { _mm256_storeu_pd(x.as_mut_ptr(), self.0) };
-            x
-        }
+    #[inline(always)]
+    pub fn if_gt(x: V, y: V, a: V, b: V) -> V {
+        // SAFETY: AVX is available (module docs). Ordered `>` (false where either is NaN), as
+        // SSE2's `cmpgt`.
+        unsafe { _mm256_blendv_pd(b, a, _mm256_cmp_pd::<_CMP_GT_OQ>(x, y)) }
     }
 }
 
