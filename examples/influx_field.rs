@@ -86,6 +86,9 @@ struct Args {
     /// A short run: 1 km and 1 year (overrides --length and --years).
     #[arg(long)]
     quick: bool,
+    /// Time integrator.
+    #[arg(long, value_enum, default_value_t = common::SchemeArg::SspRk3)]
+    scheme: common::SchemeArg,
     /// Output folder.
     #[arg(long, default_value = "output/influx_field")]
     out: PathBuf,
@@ -120,6 +123,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
     let grid = Grid::profile(nx, args.dx, BoundaryKind::Open)?;
     let params = StandardParams {
         u_star: args.u_star,
+        scheme: args.scheme.scheme(),
         influx: args.influx,
         ..StandardParams::default()
     };
@@ -129,7 +133,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
     let q_s = saturated(args.u_star, &params.saltation)?.q_s;
     let dt = common::regular_step(&model, &state, args.step_fraction)?;
     println!(
-        "{} cells of {} m (open), sand {} m deep, u* = {} m/s, influx {} kg/m/s (saturated flux {:.4} kg/m/s), first step {:.2} h, {:.2} years",
+        "{} cells of {} m (open), sand {} m deep, u* = {} m/s, influx {} kg/m/s (saturated flux {:.4} kg/m/s), first step {:.2} h ({:?}), {:.2} years",
         nx,
         args.dx,
         args.depth,
@@ -137,6 +141,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
         args.influx,
         q_s,
         dt / HOUR,
+        params.scheme,
         args.years
     );
 

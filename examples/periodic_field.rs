@@ -119,6 +119,9 @@ struct Args {
     /// within 1 yr (overrides --length, --years, --min-age-years, --handover-years).
     #[arg(long)]
     quick: bool,
+    /// Time integrator.
+    #[arg(long, value_enum, default_value_t = common::SchemeArg::SspRk3)]
+    scheme: common::SchemeArg,
     /// Output folder.
     #[arg(long, default_value = "output/periodic_field")]
     out: PathBuf,
@@ -186,6 +189,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
     let length = grid.length_x();
     let params = StandardParams {
         u_star: args.u_star,
+        scheme: args.scheme.scheme(),
         ..StandardParams::default()
     };
     let hills = (args.hills_per_km * length / 1000.0).round() as usize;
@@ -195,7 +199,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
     let dt = common::regular_step(&model, &state, 1.0)?;
     let t_end = args.years * YEAR;
     println!(
-        "{nx} cells of {} m (periodic), sand {} m deep, {hills} hills ≤ {} m (σ {} m, seed {}), u* = {} m/s, first step {:.3} h, {:.2} years ≈ {:.0} steps at that step",
+        "{nx} cells of {} m (periodic), sand {} m deep, {hills} hills ≤ {} m (σ {} m, seed {}), u* = {} m/s, first step {:.3} h ({:?}), {:.2} years ≈ {:.0} steps at that step",
         args.dx,
         args.bed.depth,
         args.bed.hill_height,
@@ -203,6 +207,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
         args.bed.seed,
         args.u_star,
         dt / HOUR,
+        params.scheme,
         args.years,
         t_end / dt
     );
