@@ -18,8 +18,9 @@
 //!                       q2 = q(h2), h' = h − dt div(q0/6 + q1/6 + 2 q2/3) / ρ
 //! ```
 //!
-//! The standard model uses RK4: for the same accuracy criterion its steps are about twice as
-//! long as SSP-RK3's, so it needs about 1.5× fewer chain evaluations per simulated day
+//! The standard model uses SSP-RK3. RK4's steps are about twice as long for the same accuracy
+//! criterion (about 1.5× fewer chain evaluations per simulated day), but on a dune at dx = 1 m
+//! it is the less accurate of the two; at dx = 2 m and u* = 0.4 m/s it is the cheaper choice
 //! (`docs/time_stepping.md` §8).
 //!
 //! The stage surfaces are limited like the final one (never below the ground). Avalanches are
@@ -47,13 +48,13 @@ pub enum Scheme {
     Heun,
     /// Strong-stability-preserving third-order Runge–Kutta (Shu & Osher 1988), three
     /// evaluations. Stable for travelling modes up to `|σ dt| = √3`. The standard model's
-    /// default until 2026-12-17.
+    /// default.
     SspRk3,
     /// The classical fourth-order Runge–Kutta method, four evaluations. Stable for travelling
     /// modes up to `|σ dt| = 2√2`; its error per step is `O(|σ dt|⁵)` against SSP-RK3's
     /// `O(|σ dt|⁴)`, so the accuracy criterion allows longer steps (`docs/time_stepping.md`
     /// §8). Not strong-stability-preserving; its stage weights are all non-negative, so stage
-    /// surfaces are formed and limited as for the other schemes. The standard model's default.
+    /// surfaces are formed and limited as for the other schemes.
     Rk4,
 }
 
