@@ -727,7 +727,9 @@ impl Integrator {
 /// `out = Σ w[s] q[s]`.
 fn combine(out: &mut Array2<f64>, q: &[Array2<f64>], w: &[f64]) {
     out.fill(0.0);
-    for (qs, &ws) in q.iter().zip(w) {
+    // A zero weight (RK4's stage rows) adds ±0 to every face: skipped, the same bits (the
+    // fluxes are finite: the saltation and the surface update refuse any other).
+    for (qs, &ws) in q.iter().zip(w).filter(|&(_, &ws)| ws != 0.0) {
         out.scaled_add(ws, qs);
     }
 }
@@ -808,16 +810,19 @@ mod tests {
         assert!(r(1.001 * edge) > 1.0);
     }
 
+    /// Every scheme.
+    const SCHEMES: [Scheme; 4] = [
+        Scheme::ForwardEuler,
+        Scheme::Heun,
+        Scheme::SspRk3,
+        Scheme::Rk4,
+    ];
+
     #[test]
     fn the_stage_weights_give_the_amplification_factor() {
         // The flux-form step on the scalar problem y' = z y, stage by stage from the weights:
         // y_{s+1} = 1 + Σ_i w_{s,i} z y_i with y_0 = 1; the last row gives the step's factor.
-        for scheme in [
-            Scheme::ForwardEuler,
-            Scheme::Heun,
-            Scheme::SspRk3,
-            Scheme::Rk4,
-        ] {
+        for scheme in SCHEMES {
             for z in [Complex64::new(-0.3, 0.7), Complex64::new(0.1, -1.9)] {
                 let mut y = vec![Complex64::new(1.0, 0.0)];
                 for row in scheme.weights() {
@@ -838,12 +843,7 @@ mod tests {
     #[test]
     fn weights_are_consistent() {
         // Each final row sums to 1 (consistency) and there is one row per stage.
-        for scheme in [
-            Scheme::ForwardEuler,
-            Scheme::Heun,
-            Scheme::SspRk3,
-            Scheme::Rk4,
-        ] {
+        for scheme in SCHEMES {
             let w = scheme.weights();
             assert_eq!(w.len(), scheme.stages());
             assert!((w.last().unwrap().iter().sum::<f64>() - 1.0).abs() < 1e-15);

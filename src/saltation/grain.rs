@@ -502,6 +502,17 @@ mod tests {
 
     /// A deterministic sample of shear stresses (up to 2 Pa, u* ≈ 1.3 m/s, at up to ±1.2 rad
     /// from x) and slopes (up to ±0.9 along each axis: beyond the angle of repose).
+    /// A row of the cells `[tx, ty, sx, sy]`, its scratch in `buffer`.
+    fn row_of<'a>(buffer: &'a mut Vec<f64>, cells: &[[f64; 4]]) -> Row<'a> {
+        let n = cells.len();
+        *buffer = vec![0.0; Row::LEN * n];
+        let row = Row::new(buffer, n);
+        for (i, c) in cells.iter().enumerate() {
+            (row.tx[i], row.ty[i], row.sx[i], row.sy[i]) = (c[0], c[1], c[2], c[3]);
+        }
+        row
+    }
+
     fn sample(n: usize) -> Vec<[f64; 4]> {
         let mut x: u64 = 0x2545_f491_4f6c_dd1d;
         let mut next = move || {
@@ -686,11 +697,8 @@ mod tests {
         }
         let n = cells.len();
         let skip: Vec<bool> = (0..n).map(|i| i % 11 == 3).collect();
-        let mut buffer = vec![0.0; Row::LEN * n];
-        let mut row = Row::new(&mut buffer, n);
-        for (i, c) in cells.iter().enumerate() {
-            (row.tx[i], row.ty[i], row.sx[i], row.sy[i]) = (c[0], c[1], c[2], c[3]);
-        }
+        let mut buffer = Vec::new();
+        let mut row = row_of(&mut buffer, &cells);
         b.solve_row(&mut row, &skip);
         let (mut explicit, mut stopped) = (0, 0);
         for (i, c) in cells.iter().enumerate() {
@@ -746,11 +754,8 @@ mod tests {
         let n = cells.len();
         let skip: Vec<bool> = (0..n).map(|i| i % 13 == 5).collect();
         let solved = |avx: bool| {
-            let mut buffer = vec![0.0; Row::LEN * n];
-            let mut row = Row::new(&mut buffer, n);
-            for (i, c) in cells.iter().enumerate() {
-                (row.tx[i], row.ty[i], row.sx[i], row.sy[i]) = (c[0], c[1], c[2], c[3]);
-            }
+            let mut buffer = Vec::new();
+            let mut row = row_of(&mut buffer, &cells);
             if avx {
                 // SAFETY: AVX is available (checked above).
                 unsafe { b.solve_row_avx(&mut row, &skip) };
@@ -781,11 +786,8 @@ mod tests {
             }
         }
         let n = cells.len();
-        let mut buffer = vec![0.0; Row::LEN * n];
-        let mut row = Row::new(&mut buffer, n);
-        for (i, c) in cells.iter().enumerate() {
-            (row.tx[i], row.ty[i], row.sx[i], row.sy[i]) = (c[0], c[1], c[2], c[3]);
-        }
+        let mut buffer = Vec::new();
+        let mut row = row_of(&mut buffer, &cells);
         b.solve_row(&mut row, &vec![false; n]);
         let mut moving = 0;
         for (i, c) in cells.iter().enumerate() {
