@@ -502,6 +502,23 @@ mod tests {
 
     /// A deterministic sample of shear stresses (up to 2 Pa, u* ≈ 1.3 m/s, at up to ±1.2 rad
     /// from x) and slopes (up to ±0.9 along each axis: beyond the angle of repose).
+    /// 4003 random cells (a row with a remainder after chunks of four), every seventh made a
+    /// special case: along x only, stopped grains, a non-finite slope, zero stress, or a slope
+    /// beyond the angle of repose.
+    fn mixed_cells() -> Vec<[f64; 4]> {
+        let mut cells = sample(4003);
+        for (k, c) in cells.iter_mut().enumerate().filter(|(k, _)| k % 7 == 0) {
+            match k % 5 {
+                0 => (c[1], c[3]) = (0.0, 0.0),
+                1 => c[0] = 0.01,
+                2 => c[2] = f64::NAN,
+                3 => (c[0], c[1]) = (0.0, 0.0),
+                _ => c[2] = 0.95,
+            }
+        }
+        cells
+    }
+
     /// A row of the cells `[tx, ty, sx, sy]`, its scratch in `buffer`.
     fn row_of<'a>(buffer: &'a mut Vec<f64>, cells: &[[f64; 4]]) -> Row<'a> {
         let n = cells.len();
@@ -684,17 +701,7 @@ mod tests {
     #[test]
     fn the_row_solve_is_the_one_cell_solve() {
         let b = GrainBalance::new(&SaltationParams::default());
-        let mut cells = sample(4003);
-        // Profiles (along x only), stopped grains, non-finite input, zero stress.
-        for (k, c) in cells.iter_mut().enumerate().filter(|(k, _)| k % 7 == 0) {
-            match k % 5 {
-                0 => (c[1], c[3]) = (0.0, 0.0),
-                1 => c[0] = 0.01,
-                2 => c[2] = f64::NAN,
-                3 => (c[0], c[1]) = (0.0, 0.0),
-                _ => c[2] = 0.95,
-            }
-        }
+        let cells = mixed_cells();
         let n = cells.len();
         let skip: Vec<bool> = (0..n).map(|i| i % 11 == 3).collect();
         let mut buffer = Vec::new();
@@ -732,8 +739,7 @@ mod tests {
     }
 
     /// On x86-64 with AVX the row solve runs in AVX registers ([`F4Avx`]): every output bit
-    /// equals that of the SSE2 code ([`F4`]), on random cells with stopped, non-finite,
-    /// along-x and skipped ones among them.
+    /// equals that of the SSE2 code ([`F4`]), on [`mixed_cells`] with skipped ones among them.
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn the_avx_row_solve_computes_the_bits_of_the_sse2_one() {
@@ -742,15 +748,7 @@ mod tests {
             return;
         }
         let b = GrainBalance::new(&SaltationParams::default());
-        let mut cells = sample(4003);
-        for (k, c) in cells.iter_mut().enumerate().filter(|(k, _)| k % 5 == 0) {
-            match k % 4 {
-                0 => (c[1], c[3]) = (0.0, 0.0),
-                1 => c[0] = 0.01,
-                2 => c[2] = f64::NAN,
-                _ => c[2] = 0.95,
-            }
-        }
+        let cells = mixed_cells();
         let n = cells.len();
         let skip: Vec<bool> = (0..n).map(|i| i % 13 == 5).collect();
         let solved = |avx: bool| {
