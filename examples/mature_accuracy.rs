@@ -1,0 +1,272 @@
+//! How long a step a mature dune field can take: the developed field of
+//! `dunefield::testing::developed_field` (dunes of 3–7 m on a 2 m sand bed, one per 128 cells,
+//! periodic profile) run at several steps and compared dune by dune with a run at a small
+//! reference step. For each dune of the reference's final profile (a crest of its 41-m running
+//! mean at least 2 m above the lowest point) the table gives how far the run's dune lies behind
+//! (−) or ahead of it (the least-squares shift of the profiles within ±60 m of the crest) and
+//! how much its height differs; as the scale, how far the reference's dune travelled (followed
+//! back day by day). `output/mature_accuracy/dunes.csv` has the numbers per dune;
+//! `docs/time_stepping.md` §9 the results.
+//!
+//! ```sh
+//! cargo run --release --example mature_accuracy                    # u* 0.5, dx 1 m, one year
+//! cargo run --release --example mature_accuracy -- --dx 2
+//! cargo run --release --example mature_accuracy -- --scheme rk4 --steps 0,3
+//! ```
+
+use std::error::Error as StdError;
+use std::fs;
+use std::io::Write;
+use std::path::PathBuf;
+
+use clap::Parser;
+use dunefield::standard::{StandardParams, standard_model};
+use dunefield::{DAY, HOUR, State};
+
+mod common;
+
+/// A year of a mature field at several steps against a small reference step.
+#[derive(Parser, Debug)]
+#[command(about)]
+struct Args {
+    /// Shear velocity, m/s.
+    #[arg(long, default_value_t = 0.5)]
+    u_star: f64,
+    /// Grid spacing, m.
+    #[arg(long, default_value_t = 1.0)]
+    dx: f64,
+    /// Length of the periodic profile, m (one dune per 128 cells).
+    #[arg(long, default_value_t = 1024.0)]
+    length: f64,
+    /// Simulated days.
+    #[arg(long, default_value_t = 365.0)]
+    days: f64,
+    /// Time integrator (also of the reference).
+    #[arg(long, value_enum, default_value_t = common::SchemeArg::SspRk3)]
+    scheme: common::SchemeArg,
+    /// Steps to compare, hours; 0 = the standard model's proposal before every step.
+    #[arg(long, value_delimiter = ',', default_values_t = vec![0.0, 2.0, 3.0])]
+    steps: Vec<f64>,
+    /// Step of the reference run, hours.
+    #[arg(long, default_value_t = 0.1)]
+    reference_step: f64,
+    /// Output folder.
+    #[arg(long, default_value = "output/mature_accuracy")]
+    out: PathBuf,
+}
+
+/// One run: its steps and its surface at the end of every day (the last one at the end).
+struct Run {
+    label: String,
+    steps: usize,
+    mean_step_h: f64,
+    days: Vec<Vec<f64>>,
+}
+
+impl Run {
+    /// The final surface.
+    fn h(&self) -> &[f64] {
+        self.days.last().expect("at least the initial surface")
+    }
+}
+
+/// The shift `s` (cells, to a fraction of a cell) that best lays the periodic row `a` over `b`
+/// on the cells `lo..hi`: the least-squares minimum of `Σ (a[i + s] − b[i])²` over the whole
+/// shifts up to `max` cells, refined by a parabola through its neighbours.
+fn shift(a: &[f64], b: &[f64], lo: i64, hi: i64, max: i64) -> f64 {
+    let n = a.len() as i64;
+    let ssd = |s: i64| -> f64 {
+        (lo..hi)
+            .map(|i| {
+                let d = a[(i + s).rem_euclid(n) as usize] - b[i.rem_euclid(n) as usize];
+                d * d
+            })
+            .sum()
+    };
+    let best = (-max..=max)
+        .min_by(|&x, &y| ssd(x).total_cmp(&ssd(y)))
+        .expect("a range of shifts");
+    let (l, c, r) = (ssd(best - 1), ssd(best), ssd(best + 1));
+    let curvature = l - 2.0 * c + r;
+    let offset = if curvature > 0.0 {
+        (0.5 * (l - r) / curvature).clamp(-0.5, 0.5)
+    } else {
+        0.0
+    };
+    best as f64 + offset
+}
+
+/// The dunes of the periodic row `h`: the crests (cells) of its running mean over about 41 m
+/// that stand at least 2 m above its lowest point.
+fn crests(h: &[f64], dx: f64) -> Vec<usize> {
+    let n = h.len();
+    let w = ((41.0 / dx).round() as usize) | 1;
+    let mean: Vec<f64> = (0..n)
+        .map(|i| (0..w).map(|j| h[(i + n + j - w / 2) % n]).sum::<f64>() / w as f64)
+        .collect();
+    let low = mean.iter().cloned().fold(f64::INFINITY, f64::min);
+    (0..n)
+        .filter(|&i| {
+            let (l, c, r) = (mean[(i + n - 1) % n], mean[i], mean[(i + 1) % n]);
+            c > l && c >= r && c > low + 2.0
+        })
+        .collect()
+}
+
+fn run(args: &Args, dt_hours: f64, label: String) -> Result<Run, Box<dyn StdError>> {
+    let nx = (args.length / args.dx).round() as usize;
+    let mut state: State = dunefield::testing::developed_field(nx, 1, args.dx)?;
+    let params = StandardParams {
+        u_star: args.u_star,
+        scheme: args.scheme.scheme(),
+        allow_unstable: true,
+        ..StandardParams::default()
+    };
+    let mut model = standard_model(state.grid(), &params)?;
+    model.init(&state)?;
+    let t_end = args.days * DAY;
+    let (mut steps, mut next_sample) = (0usize, DAY);
+    let mut days = vec![state.h.iter().copied().collect::<Vec<f64>>()];
+    while !common::reached(state.time, t_end) {
+        let dt = if dt_hours > 0.0 {
+            dt_hours * HOUR
+        } else {
+            common::regular_step(&model, &state, 1.0)?
+        };
+        let step = common::step_towards(t_end - state.time, dt);
+        model.step(&mut state, step)?;
+        steps += 1;
+        if state.time >= next_sample || common::reached(state.time, t_end) {
+            days.push(state.h.iter().copied().collect());
+            next_sample += DAY;
+        }
+    }
+    Ok(Run {
+        label,
+        steps,
+        mean_step_h: state.time / steps as f64 / HOUR,
+        days,
+    })
+}
+
+fn main() -> Result<(), Box<dyn StdError>> {
+    let args = Args::parse();
+    fs::create_dir_all(&args.out)?;
+    println!("writing to {}", args.out.display());
+    println!(
+        "developed field, {} m at dx = {} m, u* = {} m/s, {:?}, {} days; reference step {} h",
+        args.length,
+        args.dx,
+        args.u_star,
+        args.scheme.scheme(),
+        args.days,
+        args.reference_step
+    );
+    let reference = run(
+        &args,
+        args.reference_step,
+        format!("reference {} h", args.reference_step),
+    )?;
+    let dunes = crests(reference.h(), args.dx);
+    let half = (60.0 / args.dx).round() as i64;
+    let max = (30.0 / args.dx).round() as i64;
+    let height = |h: &[f64], c: usize| {
+        let n = h.len() as i64;
+        let w = (c as i64 - half..c as i64 + half).map(|i| h[i.rem_euclid(n) as usize]);
+        let (lo, hi) = w.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+            (a.min(x), b.max(x))
+        });
+        hi - lo
+    };
+    // How far each final dune of the reference travelled: followed back day by day by the
+    // shift that lays the day before over the day (a day's travel is well below 10 m).
+    let daily = (10.0 / args.dx).ceil() as i64;
+    let travel: Vec<f64> = dunes
+        .iter()
+        .map(|&c| {
+            let (mut x, mut d) = (c as f64, 0.0);
+            for pair in reference.days.windows(2).rev() {
+                let at = x.round() as i64;
+                let s = shift(&pair[0], &pair[1], at - half, at + half, daily);
+                x += s;
+                d -= s;
+            }
+            d * args.dx
+        })
+        .collect();
+    println!(
+        "reference: {} steps; {} dunes of {} m, which travelled {} m",
+        reference.steps,
+        dunes.len(),
+        dunes
+            .iter()
+            .map(|&c| format!("{:.1}", height(reference.h(), c)))
+            .collect::<Vec<_>>()
+            .join(", "),
+        travel
+            .iter()
+            .map(|d| format!("{d:.1}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    let mut csv = fs::File::create(args.out.join("dunes.csv"))?;
+    writeln!(
+        csv,
+        "run,steps,mean_step_h,dune_crest_m,shift_m,reference_travel_m,height_change_pct"
+    )?;
+    println!(
+        "\n| step | steps | mean step (h) | shift of each dune (m) | mean shift | shift / travel | heights |"
+    );
+    println!("|---|---|---|---|---|---|---|");
+    for &dt in &args.steps {
+        let label = if dt > 0.0 {
+            format!("{dt} h")
+        } else {
+            "proposed".to_string()
+        };
+        let r = run(&args, dt, label)?;
+        let mut shifts = Vec::new();
+        let mut heights = Vec::new();
+        let mut relative = Vec::new();
+        for (&c, &d) in dunes.iter().zip(&travel) {
+            // How far the run's dune lies downwind (+) of the reference's.
+            let s = args.dx * shift(r.h(), reference.h(), c as i64 - half, c as i64 + half, max);
+            let dh = 100.0 * (height(r.h(), c) / height(reference.h(), c) - 1.0);
+            writeln!(
+                csv,
+                "{},{},{:.4},{:.1},{s:.4},{:.4},{dh:.4}",
+                r.label,
+                r.steps,
+                r.mean_step_h,
+                c as f64 * args.dx,
+                d
+            )?;
+            shifts.push(s);
+            relative.push(100.0 * s / d);
+            heights.push(dh);
+        }
+        let mean = shifts.iter().sum::<f64>() / shifts.len() as f64;
+        let mean_relative = relative.iter().sum::<f64>() / relative.len() as f64;
+        let (hlo, hhi) = heights
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+                (a.min(v), b.max(v))
+            });
+        println!(
+            "| {} | {} | {:.2} | {} | {:+.2} m | {:+.2} % | {:+.1} to {:+.1} % |",
+            r.label,
+            r.steps,
+            r.mean_step_h,
+            shifts
+                .iter()
+                .map(|s| format!("{s:+.1}"))
+                .collect::<Vec<_>>()
+                .join(" "),
+            mean,
+            mean_relative,
+            hlo,
+            hhi
+        );
+    }
+    Ok(())
+}
