@@ -47,6 +47,10 @@ struct Args {
     /// Steps to compare, hours; 0 = the standard model's proposal before every step.
     #[arg(long, value_delimiter = ',', default_values_t = vec![0.0, 2.0, 3.0])]
     steps: Vec<f64>,
+    /// Deposit condition of the proposed step (`StepPolicy::deposit_limit`; the standard
+    /// model's default is 1).
+    #[arg(long)]
+    deposit_limit: Option<f64>,
     /// Step of the reference run, hours.
     #[arg(long, default_value_t = 0.1)]
     reference_step: f64,
@@ -116,12 +120,15 @@ fn crests(h: &[f64], dx: f64) -> Vec<usize> {
 fn run(args: &Args, dt_hours: f64, label: String) -> Result<Run, Box<dyn StdError>> {
     let nx = (args.length / args.dx).round() as usize;
     let mut state: State = dunefield::testing::developed_field(nx, 1, args.dx)?;
-    let params = StandardParams {
+    let mut params = StandardParams {
         u_star: args.u_star,
         scheme: args.scheme.scheme(),
         allow_unstable: true,
         ..StandardParams::default()
     };
+    if let Some(c) = args.deposit_limit {
+        params.policy.deposit_limit = Some(c);
+    }
     let mut model = standard_model(state.grid(), &params)?;
     model.init(&state)?;
     let t_end = args.days * DAY;
@@ -154,13 +161,14 @@ fn main() -> Result<(), Box<dyn StdError>> {
     fs::create_dir_all(&args.out)?;
     println!("writing to {}", args.out.display());
     println!(
-        "developed field, {} m at dx = {} m, u* = {} m/s, {:?}, {} days; reference step {} h",
+        "developed field, {} m at dx = {} m, u* = {} m/s, {:?}, {} days; reference step {} h; deposit limit {:?}",
         args.length,
         args.dx,
         args.u_star,
         args.scheme.scheme(),
         args.days,
-        args.reference_step
+        args.reference_step,
+        args.deposit_limit
     );
     let reference = run(
         &args,
