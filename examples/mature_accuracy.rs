@@ -156,8 +156,35 @@ fn run(args: &Args, dt_hours: f64, label: String) -> Result<Run, Box<dyn StdErro
     })
 }
 
+/// The options a run needs, checked before anything runs.
+fn check(args: &Args) -> Result<(), String> {
+    for (name, v) in [
+        ("u-star", args.u_star),
+        ("dx", args.dx),
+        ("days", args.days),
+        ("reference-step", args.reference_step),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(format!("--{name} must be finite and > 0, got {v}"));
+        }
+    }
+    if !(args.length >= 256.0 && args.length.is_finite()) {
+        return Err(format!(
+            "--length must be at least 256 m (two dunes), got {}",
+            args.length
+        ));
+    }
+    if let Some(s) = args.steps.iter().find(|s| !(s.is_finite() && **s >= 0.0)) {
+        return Err(format!(
+            "--steps must be ≥ 0 hours (0 = the proposed step), got {s}"
+        ));
+    }
+    Ok(())
+}
+
 fn main() -> Result<(), Box<dyn StdError>> {
     let args = Args::parse();
+    check(&args)?;
     fs::create_dir_all(&args.out)?;
     println!("writing to {}", args.out.display());
     println!(
@@ -176,6 +203,9 @@ fn main() -> Result<(), Box<dyn StdError>> {
         format!("reference {} h", args.reference_step),
     )?;
     let dunes = crests(reference.h(), args.dx);
+    if dunes.is_empty() {
+        return Err("the reference ends with no dune 2 m above its lowest point".into());
+    }
     let half = (60.0 / args.dx).round() as i64;
     let max = (30.0 / args.dx).round() as i64;
     let height = |h: &[f64], c: usize| {
