@@ -20,8 +20,10 @@ use std::io::Write;
 use std::path::PathBuf;
 
 use clap::Parser;
+use dunefield::analysis::profile_shift;
 use dunefield::standard::{StandardParams, standard_model};
-use dunefield::{DAY, HOUR, State};
+use dunefield::{DAY, Error, HOUR, State};
+use ndarray::ArrayView1;
 
 mod common;
 
@@ -74,30 +76,15 @@ impl Run {
     }
 }
 
-/// The shift `s` (cells, to a fraction of a cell) that best lays the periodic row `a` over `b`
-/// on the cells `lo..hi`: the least-squares minimum of `Σ (a[i + s] − b[i])²` over the whole
-/// shifts up to `max` cells, refined by a parabola through its neighbours.
-fn shift(a: &[f64], b: &[f64], lo: i64, hi: i64, max: i64) -> f64 {
-    let n = a.len() as i64;
-    let ssd = |s: i64| -> f64 {
-        (lo..hi)
-            .map(|i| {
-                let d = a[(i + s).rem_euclid(n) as usize] - b[i.rem_euclid(n) as usize];
-                d * d
-            })
-            .sum()
-    };
-    let best = (-max..=max)
-        .min_by(|&x, &y| ssd(x).total_cmp(&ssd(y)))
-        .expect("a range of shifts");
-    let (l, c, r) = (ssd(best - 1), ssd(best), ssd(best + 1));
-    let curvature = l - 2.0 * c + r;
-    let offset = if curvature > 0.0 {
-        (0.5 * (l - r) / curvature).clamp(-0.5, 0.5)
-    } else {
-        0.0
-    };
-    best as f64 + offset
+/// How far `later` lies downwind of `earlier` (cells) on the cells `lo..hi`
+/// ([`profile_shift`]).
+fn shift(earlier: &[f64], later: &[f64], lo: i64, hi: i64, max: i64) -> Result<f64, Error> {
+    profile_shift(
+        ArrayView1::from(earlier),
+        ArrayView1::from(later),
+        lo as isize..hi as isize,
+        max as usize,
+    )
 }
 
 /// The dunes of the periodic row `h`: the crests (cells) of its running mean over about 41 m
@@ -221,17 +208,18 @@ fn main() -> Result<(), Box<dyn StdError>> {
     let daily = (10.0 / args.dx).ceil() as i64;
     let travel: Vec<f64> = dunes
         .iter()
-        .map(|&c| {
+        .map(|&c| -> Result<f64, Error> {
             let (mut x, mut d) = (c as f64, 0.0);
             for pair in reference.days.windows(2).rev() {
                 let at = x.round() as i64;
-                let s = shift(&pair[0], &pair[1], at - half, at + half, daily);
-                x += s;
-                d -= s;
+                // The window on the later day, where the dune is known to be.
+                let v = -shift(&pair[1], &pair[0], at - half, at + half, daily)?;
+                x -= v;
+                d += v;
             }
-            d * args.dx
+            Ok(d * args.dx)
         })
-        .collect();
+        .collect::<Result<_, Error>>()?;
     println!(
         "reference: {} steps; {} dunes of {} m, which travelled {} m",
         reference.steps,
@@ -268,7 +256,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
         let mut relative = Vec::new();
         for (&c, &d) in dunes.iter().zip(&travel) {
             // How far the run's dune lies downwind (+) of the reference's.
-            let s = args.dx * shift(r.h(), reference.h(), c as i64 - half, c as i64 + half, max);
+            let s = args.dx * shift(reference.h(), r.h(), c as i64 - half, c as i64 + half, max)?;
             let dh = 100.0 * (height(r.h(), c) / height(reference.h(), c) - 1.0);
             writeln!(
                 csv,

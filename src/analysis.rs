@@ -1,5 +1,6 @@
 //! Dune analysis of a surface: crests, troughs, brinks, slip faces, dune heights, crest spacing
-//! and migration velocity by tracking crests between two snapshots.
+//! and migration velocity by tracking crests between two snapshots, or by the least-squares
+//! shift of a stretch of profile ([`profile_shift`]).
 //!
 //! Everything here works on plain height arrays (a row `j` of an `(ny, nx)` field is one slice
 //! along the wind, x), so it can be used on the model's `State::h`, on measured profiles, or on
@@ -725,6 +726,106 @@ pub fn migration(
         }
     }
     Ok(out)
+}
+
+/// How far a periodic slice moved between two snapshots, to a fraction of a cell: the shift `s`
+/// (in cells; positive when `later` lies downwind, +x, of `earlier`) that minimises
+///
+/// ```text
+/// E(s) = Σ_{i ∈ cells} (later[i + s] − earlier[i])²        (indices modulo n)
+/// ```
+///
+/// over the whole shifts `|s| ≤ max_shift`, refined by the vertex of the parabola through `E`
+/// at the best whole shift and its two neighbours (at most half a cell either way). `cells`
+/// picks the part of `earlier` that is followed and may run below 0 or past `n` (it wraps):
+/// a window of about one dune spacing around a crest follows that dune (whatever its crest
+/// does: the whole shape is fitted), the whole slice gives the drift of a field. Where `E` is
+/// symmetric about its minimum — a sinusoid moved by a whole number of cells, over whole
+/// periods — the result is exact; a smooth profile moved by a fraction of a cell is recovered to a few hundredths of a
+/// cell (`tests/analysis.rs`). It does not tell dunes apart: keep `max_shift` below half
+/// their spacing.
+///
+/// ```
+/// use dunefield::analysis::profile_shift;
+/// use ndarray::Array1;
+///
+/// let n = 256;
+/// let dune = |x: f64| 2.0 + 3.0 * (-((x - 100.0) / 12.0).powi(2)).exp();
+/// let earlier = Array1::from_shape_fn(n, |i| dune(i as f64));
+/// let later = Array1::from_shape_fn(n, |i| dune(i as f64 - 4.3)); // 4.3 cells downwind
+/// let s = profile_shift(earlier.view(), later.view(), 60..140, 20)?;
+/// assert!((s - 4.3).abs() < 0.05);
+/// # Ok::<(), dunefield::Error>(())
+/// ```
+///
+/// # Errors
+/// [`Error::BadParameter`] if the slices are empty or differ in length, if `cells` is empty,
+/// or if `max_shift` is not below half the slice length; [`Error::NonFinite`] (field
+/// `"earlier"` or `"later"`, row 0) for NaN or an infinity.
+pub fn profile_shift(
+    earlier: ArrayView1<'_, f64>,
+    later: ArrayView1<'_, f64>,
+    cells: std::ops::Range<isize>,
+    max_shift: usize,
+) -> Result<f64, Error> {
+    let n = earlier.len();
+    if n == 0 {
+        return Err(Error::param("earlier.len()", 0.0, "at least 1 cell"));
+    }
+    if later.len() != n {
+        return Err(Error::param(
+            "later.len()",
+            later.len() as f64,
+            "the length of earlier",
+        ));
+    }
+    if cells.is_empty() {
+        return Err(Error::param(
+            "cells",
+            (cells.end - cells.start) as f64,
+            "a non-empty range",
+        ));
+    }
+    if 2 * max_shift >= n {
+        return Err(Error::param(
+            "max_shift",
+            max_shift as f64,
+            "below half the slice length",
+        ));
+    }
+    for (field, v) in [("earlier", &earlier), ("later", &later)] {
+        if let Some((i, &value)) = v.iter().enumerate().find(|(_, x)| !x.is_finite()) {
+            return Err(Error::NonFinite {
+                field,
+                j: 0,
+                i,
+                value,
+            });
+        }
+    }
+    let at = |v: &ArrayView1<'_, f64>, k: isize| v[k.rem_euclid(n as isize) as usize];
+    let misfit = |s: isize| -> f64 {
+        cells
+            .clone()
+            .map(|i| {
+                let d = at(&later, i + s) - at(&earlier, i);
+                d * d
+            })
+            .sum()
+    };
+    let m = max_shift as isize;
+    let best = (-m..=m)
+        .map(|s| (s, misfit(s)))
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .map_or(0, |(s, _)| s);
+    let (l, c, r) = (misfit(best - 1), misfit(best), misfit(best + 1));
+    let curvature = l - 2.0 * c + r;
+    let offset = if curvature > 0.0 {
+        (0.5 * (l - r) / curvature).clamp(-0.5, 0.5)
+    } else {
+        0.0
+    };
+    Ok(best as f64 + offset)
 }
 
 /// Least-squares fit of Bagnold's law `v = Φ / (h + C)` (see [`bagnold_fit`]).

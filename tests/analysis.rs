@@ -4,7 +4,8 @@
 
 use dunefield::Error;
 use dunefield::analysis::{
-    CrestFit, DuneParams, TrackParams, analyse, dunes_in_slice, migration, spacings, track,
+    CrestFit, DuneParams, TrackParams, analyse, dunes_in_slice, migration, profile_shift, spacings,
+    track,
 };
 use dunefield::surface::{BoundaryKind, Grid};
 use ndarray::{Array1, Array2};
@@ -757,5 +758,70 @@ mod bagnold {
         assert!(bagnold_fit(&[(1.0, 2.0), (2.0, 1.0)]).is_none());
         assert!(bagnold_fit(&[(2.0, 1.0), (2.0, 1.5), (2.0, 0.5)]).is_none());
         assert!(bagnold_fit(&[(1.0, f64::NAN), (2.0, -1.0), (-1.0, 3.0), (4.0, 1.0)]).is_none());
+    }
+}
+
+/// A sinusoid moved by a whole number of cells, over windows of whole periods: the misfit
+/// `E(s) ∝ 1 − cos(k (s − 7))` is symmetric about the shift, so its parabola's vertex is the
+/// shift itself (up to round-off), in either direction and with a window that wraps around the
+/// slice's ends.
+#[test]
+fn a_sinusoid_moved_by_whole_cells_gives_the_shift_exactly() {
+    let n = 200;
+    let k = std::f64::consts::TAU / 50.0;
+    let wave = |x: f64| 3.0 + (k * x).sin();
+    let earlier = Array1::from_shape_fn(n, |i| wave(i as f64));
+    for shift in [7.0, -7.0, 0.0] {
+        let later = Array1::from_shape_fn(n, |i| wave(i as f64 - shift));
+        for cells in [0..n as isize, -50..50, 150..250] {
+            let s = profile_shift(earlier.view(), later.view(), cells.clone(), 20).unwrap();
+            assert!((s - shift).abs() < 1e-9, "{shift} over {cells:?}: {s}");
+        }
+    }
+}
+
+/// A smooth dune (a Gaussian hill on a bed) moved by a fraction of a cell, each way: recovered
+/// to a few hundredths of a cell, whatever the rest of the slice holds (a second hill outside
+/// the window moved the other way).
+#[test]
+fn a_smooth_dune_moved_by_a_fraction_of_a_cell_is_recovered() {
+    let n = 256;
+    let hill = |x: f64, c: f64| 3.0 * (-((x - c) / 12.0).powi(2)).exp();
+    for shift in [4.3, -2.7, 0.45, 9.5] {
+        let earlier =
+            Array1::from_shape_fn(n, |i| 2.0 + hill(i as f64, 100.0) + hill(i as f64, 200.0));
+        let later = Array1::from_shape_fn(n, |i| {
+            2.0 + hill(i as f64 - shift, 100.0) + hill(i as f64 + 5.0, 200.0)
+        });
+        let s = profile_shift(earlier.view(), later.view(), 60..140, 20).unwrap();
+        assert!((s - shift).abs() < 0.05, "{shift}: {s}");
+    }
+}
+
+#[test]
+fn profile_shift_rejects_bad_input() {
+    let a = Array1::from_elem(64, 1.0);
+    let b = Array1::from_elem(63, 1.0);
+    let bad = |r: Result<f64, Error>, name: &str| match r {
+        Err(Error::BadParameter { name: got, .. }) => assert_eq!(got, name),
+        other => panic!("{name}: {other:?}"),
+    };
+    bad(profile_shift(a.view(), b.view(), 0..10, 5), "later.len()");
+    bad(profile_shift(a.view(), a.view(), 10..10, 5), "cells");
+    bad(profile_shift(a.view(), a.view(), 0..10, 32), "max_shift");
+    let empty = Array1::<f64>::zeros(0);
+    bad(
+        profile_shift(empty.view(), empty.view(), 0..1, 0),
+        "earlier.len()",
+    );
+    let mut nan = a.clone();
+    nan[5] = f64::NAN;
+    match profile_shift(a.view(), nan.view(), 0..10, 5) {
+        Err(Error::NonFinite {
+            field: "later",
+            i: 5,
+            ..
+        }) => {}
+        other => panic!("NaN: {other:?}"),
     }
 }
