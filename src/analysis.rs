@@ -741,9 +741,9 @@ pub fn migration(
 /// a window of about one dune spacing around a crest follows that dune (whatever its crest
 /// does: the whole shape is fitted), the whole slice gives the drift of a field. Where `E` is
 /// symmetric about its minimum — a sinusoid moved by a whole number of cells, over whole
-/// periods — the result is exact; a smooth profile moved by a fraction of a cell is recovered to a few hundredths of a
-/// cell (`tests/analysis.rs`). It does not tell dunes apart: keep `max_shift` below half
-/// their spacing.
+/// periods — the result is exact; a smooth profile moved by a fraction of a cell is recovered
+/// to a few hundredths of a cell (`tests/analysis.rs`). It does not tell dunes apart: keep
+/// `max_shift` below half their spacing.
 ///
 /// ```
 /// use dunefield::analysis::profile_shift;
@@ -782,7 +782,7 @@ pub fn profile_shift(
     if cells.is_empty() {
         return Err(Error::param(
             "cells",
-            (cells.end - cells.start) as f64,
+            cells.end as f64 - cells.start as f64,
             "a non-empty range",
         ));
     }
