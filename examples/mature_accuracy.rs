@@ -87,23 +87,6 @@ fn shift(earlier: &[f64], later: &[f64], lo: i64, hi: i64, max: i64) -> Result<f
     )
 }
 
-/// The dunes of the periodic row `h`: the crests (cells) of its running mean over about 41 m
-/// that stand at least 2 m above its lowest point.
-fn crests(h: &[f64], dx: f64) -> Vec<usize> {
-    let n = h.len();
-    let w = ((41.0 / dx).round() as usize) | 1;
-    let mean: Vec<f64> = (0..n)
-        .map(|i| (0..w).map(|j| h[(i + n + j - w / 2) % n]).sum::<f64>() / w as f64)
-        .collect();
-    let low = mean.iter().cloned().fold(f64::INFINITY, f64::min);
-    (0..n)
-        .filter(|&i| {
-            let (l, c, r) = (mean[(i + n - 1) % n], mean[i], mean[(i + 1) % n]);
-            c > l && c >= r && c > low + 2.0
-        })
-        .collect()
-}
-
 fn run(args: &Args, dt_hours: f64, label: String) -> Result<Run, Box<dyn StdError>> {
     let nx = (args.length / args.dx).round() as usize;
     let mut state: State = dunefield::testing::developed_field(nx, 1, args.dx)?;
@@ -189,7 +172,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
         args.reference_step,
         format!("reference {} h", args.reference_step),
     )?;
-    let dunes = crests(reference.h(), args.dx);
+    let dunes = dunefield::testing::dune_crests(reference.h(), args.dx, 41.0, 2.0);
     if dunes.is_empty() {
         return Err("the reference ends with no dune 2 m above its lowest point".into());
     }

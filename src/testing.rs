@@ -341,6 +341,42 @@ pub fn developed_field(nx: usize, ny: usize, dx: f64) -> Result<State, crate::Er
     dune_field(&grid, 2.0, &dunes)
 }
 
+/// The dunes of a periodic profile `h` (cells `dx` metres wide) at the scale of the dunes: the
+/// local maxima of its running mean over `window` metres (an odd number of cells, at least 1)
+/// that stand at least `relief` metres above that mean's lowest point, in ascending order.
+/// Superimposed bedforms shorter than the window make no crests of their own (a dune much
+/// longer than the window may still give two) — places at which to compare two runs dune by
+/// dune (`tests/mature_field.rs`, `examples/mature_accuracy.rs`).
+///
+/// ```
+/// use dunefield::testing::{developed_field, dune_crests};
+///
+/// // One dune per 128 cells, 3.0, 7.0, 6.6 and 6.2 m high on a 2 m bed, crests at cells 90,
+/// // 218, 346, 474: the mean peaks 16 cells upwind of the three high ones, over their sand;
+/// // the 3 m dune stands less than 2 m above the bed in the 41-m mean.
+/// let field = developed_field(512, 1, 1.0)?;
+/// let h: Vec<f64> = field.h.iter().copied().collect();
+/// assert_eq!(dune_crests(&h, 1.0, 41.0, 2.0), vec![202, 330, 458]);
+/// # Ok::<(), dunefield::Error>(())
+/// ```
+pub fn dune_crests(h: &[f64], dx: f64, window: f64, relief: f64) -> Vec<usize> {
+    let n = h.len();
+    if n == 0 {
+        return Vec::new();
+    }
+    let w = (((window / dx).round().max(1.0) as usize) | 1).min(if n % 2 == 1 { n } else { n - 1 });
+    let mean: Vec<f64> = (0..n)
+        .map(|i| (0..w).map(|j| h[(i + n + j - w / 2) % n]).sum::<f64>() / w as f64)
+        .collect();
+    let low = mean.iter().copied().fold(f64::INFINITY, f64::min);
+    (0..n)
+        .filter(|&i| {
+            let (l, c, r) = (mean[(i + n - 1) % n], mean[i], mean[(i + 1) % n]);
+            c > l && c >= r && c > low + relief
+        })
+        .collect()
+}
+
 /// A global allocator that counts allocations (and reallocations), for tests that a hot path
 /// allocates nothing. Install it in a test binary of its own and read [`allocations`]:
 ///

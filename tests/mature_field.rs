@@ -1,14 +1,14 @@
 //! A mature dune field at u* = 0.5 m/s against a run at a small step (`docs/time_stepping.md`
 //! §9, the CI-sized version of `examples/mature_accuracy.rs`): how far each dune ends behind the
 //! reference's, as a fraction of how far the reference's dune travelled, after 45 days: within
-//! the 2 % of issue 7 at dx = 1 m with the standard model's own step (measured 0.6–0.7 %) and at
+//! the 2 % of issue 7 at dx = 1 m with the standard model's own step (measured 0.4–0.7 %) and at
 //! dx = 2 m with steps of 3 h (1.4 %). Over a year the example measures 1.9 % and, on average
 //! over eight dunes, 0.3 %; a dune's shift scatters by a few metres at dx = 2 m. Steps of 3 h
 //! at dx = 1 m fail the first test (one dune 0.64 m, 2.4 %, behind; tried by hand).
 
 use dunefield::analysis::profile_shift;
 use dunefield::standard::{StandardParams, standard_model};
-use dunefield::testing::developed_field;
+use dunefield::testing::{developed_field, dune_crests};
 use dunefield::{DAY, HOUR, State};
 use ndarray::ArrayView1;
 
@@ -33,21 +33,6 @@ fn run(nx: usize, dx: f64, days: f64, step_h: Option<f64>) -> (Vec<f64>, Vec<f64
     (start, state.h.iter().copied().collect())
 }
 
-/// The crests (cells) of the 21-cell running mean of `h` at least 2 m above its lowest point.
-fn crests(h: &[f64]) -> Vec<usize> {
-    let n = h.len();
-    let mean: Vec<f64> = (0..n)
-        .map(|i| (0..21).map(|j| h[(i + n + j - 10) % n]).sum::<f64>() / 21.0)
-        .collect();
-    let low = mean.iter().copied().fold(f64::INFINITY, f64::min);
-    (0..n)
-        .filter(|&i| {
-            let (l, c, r) = (mean[(i + n - 1) % n], mean[i], mean[(i + 1) % n]);
-            c > l && c >= r && c > low + 2.0
-        })
-        .collect()
-}
-
 /// For each dune of the reference's final surface: the run's shift against it and the
 /// reference's travel since the start (both m, from [`profile_shift`] on ±`half` cells around
 /// the crest).
@@ -56,7 +41,7 @@ fn lags(reference: &(Vec<f64>, Vec<f64>), run: &[f64], dx: f64, half: isize) -> 
         ArrayView1::from(&reference.0[..]),
         ArrayView1::from(&reference.1[..]),
     );
-    let dunes = crests(&reference.1);
+    let dunes = dune_crests(&reference.1, dx, 41.0, 2.0);
     assert!(!dunes.is_empty(), "the reference field holds dunes");
     dunes
         .iter()
@@ -71,32 +56,29 @@ fn lags(reference: &(Vec<f64>, Vec<f64>), run: &[f64], dx: f64, half: isize) -> 
         .collect()
 }
 
-#[test]
-fn the_standard_step_keeps_a_mature_field_within_two_percent_at_dx_1() {
-    let (nx, dx, days) = (256, 1.0, 45.0);
+/// Runs the field at `dx` for 45 days with `step` (`None`: the proposal) and with a 0.2-h
+/// reference, and checks each dune's shift against `bound` times its travel (windows of
+/// ±`half` cells around the reference's crests).
+fn assert_within(nx: usize, dx: f64, step: Option<f64>, half: isize, bound: f64) {
+    let days = 45.0;
     let reference = run(nx, dx, days, Some(0.2));
-    let (_, proposed) = run(nx, dx, days, None);
-    for (shift, travel) in lags(&reference, &proposed, dx, 60) {
+    let (_, tested) = run(nx, dx, days, step);
+    for (shift, travel) in lags(&reference, &tested, dx, half) {
         println!("shift {shift:+.3} m of {travel:.2} m travel");
         assert!(travel > 10.0, "the dunes travel: {travel} m");
         assert!(
-            shift.abs() <= 0.02 * travel,
+            shift.abs() <= bound * travel,
             "{shift} m of {travel} m travel"
         );
     }
 }
 
 #[test]
+fn the_standard_step_keeps_a_mature_field_within_two_percent_at_dx_1() {
+    assert_within(256, 1.0, None, 60, 0.02);
+}
+
+#[test]
 fn three_hour_steps_keep_a_mature_field_within_two_percent_at_dx_2() {
-    let (nx, dx, days) = (128, 2.0, 45.0);
-    let reference = run(nx, dx, days, Some(0.2));
-    let (_, long) = run(nx, dx, days, Some(3.0));
-    for (shift, travel) in lags(&reference, &long, dx, 30) {
-        println!("shift {shift:+.3} m of {travel:.2} m travel");
-        assert!(travel > 10.0, "the dunes travel: {travel} m");
-        assert!(
-            shift.abs() <= 0.02 * travel,
-            "{shift} m of {travel} m travel"
-        );
-    }
+    assert_within(128, 2.0, Some(3.0), 30, 0.02);
 }
