@@ -61,7 +61,8 @@ struct Args {
     out: PathBuf,
 }
 
-/// One run: its steps and its surface at the end of every day (the last one at the end).
+/// One run: its steps and its surface at the end of every day, or only at the end (the last
+/// entry is always the final surface).
 struct Run {
     label: String,
     steps: usize,
@@ -87,7 +88,7 @@ fn shift(earlier: &[f64], later: &[f64], lo: i64, hi: i64, max: i64) -> Result<f
     )
 }
 
-fn run(args: &Args, dt_hours: f64, label: String) -> Result<Run, Box<dyn StdError>> {
+fn run(args: &Args, dt_hours: f64, label: String, daily: bool) -> Result<Run, Box<dyn StdError>> {
     let nx = (args.length / args.dx).round() as usize;
     let mut state: State = dunefield::testing::developed_field(nx, 1, args.dx)?;
     let mut params = StandardParams {
@@ -113,10 +114,13 @@ fn run(args: &Args, dt_hours: f64, label: String) -> Result<Run, Box<dyn StdErro
         let step = common::step_towards(t_end - state.time, dt);
         model.step(&mut state, step)?;
         steps += 1;
-        if state.time >= next_sample || common::reached(state.time, t_end) {
+        if daily && (state.time >= next_sample || common::reached(state.time, t_end)) {
             days.push(state.h.iter().copied().collect());
             next_sample += DAY;
         }
+    }
+    if !daily {
+        days.push(state.h.iter().copied().collect());
     }
     Ok(Run {
         label,
@@ -171,6 +175,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
         &args,
         args.reference_step,
         format!("reference {} h", args.reference_step),
+        true,
     )?;
     let dunes = dunefield::testing::dune_crests(reference.h(), args.dx, 41.0, 2.0);
     if dunes.is_empty() {
@@ -233,7 +238,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
         } else {
             "proposed".to_string()
         };
-        let r = run(&args, dt, label)?;
+        let r = run(&args, dt, label, false)?;
         let mut shifts = Vec::new();
         let mut heights = Vec::new();
         let mut relative = Vec::new();

@@ -364,7 +364,8 @@ pub fn dune_crests(h: &[f64], dx: f64, window: f64, relief: f64) -> Vec<usize> {
     if n == 0 {
         return Vec::new();
     }
-    let w = (((window / dx).round().max(1.0) as usize) | 1).min(if n % 2 == 1 { n } else { n - 1 });
+    // Odd, and at most the largest odd number ≤ n.
+    let w = (((window / dx).round().max(1.0) as usize) | 1).min(n - 1 + n % 2);
     let mean: Vec<f64> = (0..n)
         .map(|i| (0..w).map(|j| h[(i + n + j - w / 2) % n]).sum::<f64>() / w as f64)
         .collect();

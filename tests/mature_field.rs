@@ -25,11 +25,15 @@ fn run(nx: usize, dx: f64, days: f64, step_h: Option<f64>) -> (Vec<f64>, Vec<f64
     model.init(&state).unwrap();
     let start: Vec<f64> = state.h.iter().copied().collect();
     let t_end = days * DAY;
-    while state.time < t_end * (1.0 - 1e-12) {
-        let dt = step_h.map_or_else(|| model.stable_dt(&state).unwrap(), |h| h * HOUR);
-        let dt = dt.min(t_end - state.time);
-        model.step(&mut state, dt).unwrap();
+    match step_h {
+        None => model.run_until(&mut state, t_end),
+        Some(h) => {
+            let steps = t_end / (h * HOUR);
+            assert_eq!(steps.fract(), 0.0, "{days} days are whole steps of {h} h");
+            model.run(&mut state, h * HOUR, steps as usize)
+        }
     }
+    .unwrap();
     (start, state.h.iter().copied().collect())
 }
 
