@@ -349,15 +349,22 @@ pub fn developed_field(nx: usize, ny: usize, dx: f64) -> Result<State, crate::Er
 /// dune (`tests/mature_field.rs`, `examples/mature_accuracy.rs`).
 ///
 /// ```
-/// use dunefield::testing::{developed_field, dune_crests};
+/// use dunefield::testing::dune_crests;
 ///
-/// // One dune per 128 cells, 3.0, 7.0, 6.6 and 6.2 m high on a 2 m bed, crests at cells 90,
-/// // 218, 346, 474: the mean peaks 16 cells upwind of the three high ones, over their sand;
-/// // the 3 m dune stands less than 2 m above the bed in the 41-m mean.
-/// let field = developed_field(512, 1, 1.0)?;
-/// let h: Vec<f64> = field.h.iter().copied().collect();
-/// assert_eq!(dune_crests(&h, 1.0, 41.0, 2.0), vec![202, 330, 458]);
-/// # Ok::<(), dunefield::Error>(())
+/// // Two 4 m hills on a 2 m bed, 200 cells apart on a ring of 400 (so each is symmetric about
+/// // its centre), under ripples of exactly five periods per 41 cells, which a 41-cell mean
+/// // removes: the crests are the hills' centres.
+/// let h: Vec<f64> = (0..400)
+///     .map(|i| {
+///         let x = i as f64;
+///         let hill = |c: f64| 4.0 * (-((x - c) / 20.0).powi(2) / 2.0).exp();
+///         let ripple = 0.3 * (std::f64::consts::TAU * 5.0 * x / 41.0).sin();
+///         2.0 + hill(100.0) + hill(300.0) + ripple
+///     })
+///     .collect();
+/// assert_eq!(dune_crests(&h, 1.0, 41.0, 2.0), vec![100, 300]);
+/// // Without the mean (a window of one cell) every ripple on the hills is a crest.
+/// assert!(dune_crests(&h, 1.0, 1.0, 2.0).len() > 2);
 /// ```
 pub fn dune_crests(h: &[f64], dx: f64, window: f64, relief: f64) -> Vec<usize> {
     let n = h.len();
