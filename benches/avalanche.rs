@@ -15,7 +15,10 @@
 //!   one the final relaxation gets (`200x200-final`), each relaxed with the parameters of the
 //!   relaxation that receives it (the stage surfaces at `StandardParams::stage_tolerance`);
 //!
-//! and the worst case, a freshly dumped pile (`dumped-pile`). Setup (copying the surface back)
+//! and the worst case, a freshly dumped pile (`dumped-pile`); and, as the unit of a full-grid
+//! pass, `stable`: a relaxed surface relaxed again (4096×1, 512×64, 512×128, 1024×128 of the
+//! developed field, and the mature 200×200 field), which validates and sweeps the grid once and
+//! moves nothing. Setup (copying the surface back)
 //! is outside the timed routine via `iter_batched_ref`.
 
 mod common;
@@ -202,6 +205,19 @@ fn avalanche(c: &mut Criterion) {
             );
         }
     }
+    // The price of one full-grid pass: the relaxed developed field relaxed again (validation
+    // and the detection sweep, nothing moves; the call returns it bit-identical), the unit in
+    // which the cases above and below are measured against the grid.
+    for (nx, ny) in [(4096usize, 1usize), (512, 64), (512, 128), (1024, 128)] {
+        let params = AvalancheParams::default();
+        bench_relax(
+            &mut group,
+            "stable",
+            &format!("{nx}x{ny}"),
+            params,
+            dune_field(nx, ny, params, 0.0, 0),
+        );
+    }
     // 200×200 at dx = 2 m: the 400 m × 400 m field of issue 10.
     for (nx, ny, dx) in [(512usize, 64usize, 1.0), (1024, 128, 1.0), (200, 200, 2.0)] {
         bench_relax(
@@ -218,6 +234,7 @@ fn avalanche(c: &mut Criterion) {
     // Each surface with the parameters of the relaxation that receives it.
     let (stage, last) = (stage_avalanche(&params), params.avalanche);
     let cases = [("stage1", stage), ("stage2", stage), ("final", last)];
+    let surfaces_final = surfaces.last().expect("final surface").clone();
     for ((label, relaxation), h0) in cases.into_iter().zip(surfaces) {
         bench_relax(
             &mut group,
@@ -227,6 +244,13 @@ fn avalanche(c: &mut Criterion) {
             (grid, h0, ground.clone()),
         );
     }
+    // The same unit on issue 10's field: its final surface, relaxed, relaxed again.
+    let mut h = surfaces_final.clone();
+    Bouchaud::new(&grid, last)
+        .expect("valid params")
+        .relax(&mut h, &ground)
+        .expect("converges");
+    bench_relax(&mut group, "stable", "200x200", last, (grid, h, ground));
     group.finish();
 }
 

@@ -123,7 +123,7 @@ use ndarray::ArrayRef2;
 
 use crate::error::Error;
 use crate::model::{Field, Model, StepInfo};
-use crate::surface::{Grid, State, check_shape};
+use crate::surface::{Grid, State, check_shape, finite_fast};
 
 /// Newton iterations per topple (the local problem is piecewise quadratic; 2–4 suffice).
 const NEWTON_ITERATIONS: usize = 40;
@@ -508,6 +508,18 @@ impl Bouchaud {
     /// `|∇h|` at flat index `k` with neighbours `n`.
     #[inline]
     fn slope_nb(&self, h: &[f64], k: usize, n: [Nbr; 4]) -> f64 {
+        self.slope_sq_nb(h, k, n).sqrt()
+    }
+
+    /// `|∇h|²` at flat index `k` (the square that [`Self::slope`] takes the root of).
+    #[inline]
+    fn slope_sq(&self, h: &[f64], k: usize) -> f64 {
+        self.slope_sq_nb(h, k, self.neighbours(k))
+    }
+
+    /// `|∇h|²` at flat index `k` with neighbours `n`.
+    #[inline]
+    fn slope_sq_nb(&self, h: &[f64], k: usize, n: [Nbr; 4]) -> f64 {
         let c = h[k];
         let low = |a: Nbr, b: Nbr| {
             let ha = a.map_or(c, |m| h[m]);
@@ -516,7 +528,7 @@ impl Bouchaud {
         };
         let ax = low(n[0], n[1]) / self.grid.dx();
         let ay = low(n[2], n[3]) / self.grid.dy();
-        (ax * ax + ay * ay).sqrt()
+        ax * ax + ay * ay
     }
 
     /// Lists `k` for the next round if it holds sand and is steeper than `threshold`.
@@ -638,17 +650,42 @@ impl Bouchaud {
 
     /// The largest `|∇h|` over the sand cells of the whole grid, listing every over-steep one.
     /// With `record`, also the largest slope of each block, into `block_max`. Row by row: the
-    /// slopes of a row's inner cells from the row and its two neighbour rows (the same
-    /// arithmetic as [`Self::slope`]; an open edge's ghost row is the row itself), then the
-    /// sand cells among them, by chunks of [`CHUNK`] cells: a chunk without sand is skipped.
+    /// squared slopes `(Dx/dx)² + (Dy/dy)²` of a row's inner cells from the row and its two
+    /// neighbour rows (the same arithmetic as [`Self::slope`] before its square root; an open
+    /// edge's ghost row is the row itself), then the sand cells among them, by chunks of
+    /// [`CHUNK`] cells: a chunk without sand is skipped.
+    ///
+    /// The square root is taken only where it decides something: a correctly rounded `√` is
+    /// monotone, so the largest slope of a block (or of the grid) is the root of the largest
+    /// square, bit for bit, and a cell is compared with `threshold` by its root only if its
+    /// square is above `(threshold · (1 − 1e-9))²`, a bound below every square whose root could
+    /// exceed `threshold`. The listing and the slopes are those of [`Self::slope`] cell by cell.
     fn sweep(&mut self, h: &[f64], g: &[f64], threshold: f64, record: bool) -> f64 {
+        if self.exact_reciprocals {
+            self.sweep_impl::<true>(h, g, threshold, record)
+        } else {
+            self.sweep_impl::<false>(h, g, threshold, record)
+        }
+    }
+
+    fn sweep_impl<const EXACT: bool>(
+        &mut self,
+        h: &[f64],
+        g: &[f64],
+        threshold: f64,
+        record: bool,
+    ) -> f64 {
         let (nx, ny) = (self.grid.nx(), self.grid.ny());
-        let (dx, dy) = (self.grid.dx(), self.grid.dy());
+        let (per_dx, per_dy) = (self.per_dx, self.per_dy);
+        let candidate = {
+            let t = threshold * (1.0 - 1e-9);
+            t * t
+        };
         if record {
             self.block_max.fill(0.0);
         }
-        let mut row_slope = std::mem::take(&mut self.row_slope);
-        let mut max_slope = 0.0f64;
+        let mut row_sq = std::mem::take(&mut self.row_slope);
+        let mut max_sq = 0.0f64;
         for j in 0..ny {
             let base = j * nx;
             // The S and N neighbours of the row's first cell start their rows (or are ghosts).
@@ -666,37 +703,60 @@ impl Bouchaud {
                 if nx >= 3 {
                     for i in c0.max(1)..c1.min(nx - 1) {
                         let c = row[i];
-                        let ax = (c - row[i - 1].min(row[i + 1])).max(0.0) / dx;
-                        let ay = (c - south[i].min(north[i])).max(0.0) / dy;
-                        row_slope[i] = (ax * ax + ay * ay).sqrt();
+                        let ax = per_dx.of::<EXACT>((c - row[i - 1].min(row[i + 1])).max(0.0));
+                        let ay = per_dy.of::<EXACT>((c - south[i].min(north[i])).max(0.0));
+                        row_sq[i] = ax * ax + ay * ay;
                     }
                     if c0 == 0 {
-                        row_slope[0] = self.slope(h, base);
+                        row_sq[0] = self.slope_sq(h, base);
                     }
                     if c1 == nx {
-                        row_slope[nx - 1] = self.slope(h, base + nx - 1);
+                        row_sq[nx - 1] = self.slope_sq(h, base + nx - 1);
                     }
                 } else {
-                    for (i, s) in row_slope[c0..c1].iter_mut().enumerate() {
-                        *s = self.slope(h, base + c0 + i);
+                    for (i, q) in row_sq[c0..c1].iter_mut().enumerate() {
+                        *q = self.slope_sq(h, base + c0 + i);
                     }
                 }
+                // Bare cells count as 0 (their slope is not measured); every value is finite
+                // (validated), so plain comparisons take the maxima.
+                let mut chunk_max = 0.0f64;
                 for i in c0..c1 {
-                    let k = base + i;
-                    if row[i] > grow[i] {
-                        let s = row_slope[i];
-                        max_slope = max_slope.max(s);
-                        if record {
-                            let b = &mut self.block_max[k / BLOCK];
-                            *b = b.max(s);
+                    let q = if row[i] > grow[i] { row_sq[i] } else { 0.0 };
+                    row_sq[i] = q;
+                    chunk_max = if q > chunk_max { q } else { chunk_max };
+                }
+                max_sq = if chunk_max > max_sq {
+                    chunk_max
+                } else {
+                    max_sq
+                };
+                if record {
+                    let mut k = base + c0;
+                    while k < base + c1 {
+                        let end = ((k / BLOCK + 1) * BLOCK).min(base + c1);
+                        let m = row_sq[k - base..end - base]
+                            .iter()
+                            .fold(0.0f64, |m, &q| if q > m { q } else { m });
+                        let b = &mut self.block_max[k / BLOCK];
+                        *b = if m > *b { m } else { *b };
+                        k = end;
+                    }
+                }
+                if chunk_max > candidate {
+                    for (i, &q) in row_sq.iter().enumerate().take(c1).skip(c0) {
+                        if q > candidate {
+                            self.list_steep(base + i, q.sqrt(), threshold);
                         }
-                        self.list_steep(k, s, threshold);
                     }
                 }
             }
         }
-        self.row_slope = row_slope;
-        max_slope
+        self.row_slope = row_sq;
+        if record {
+            self.block_max.iter_mut().for_each(|b| *b = b.sqrt());
+        }
+        max_sq.sqrt()
     }
 
     /// The largest `|∇h|` over the sand cells after the rounds, listing every over-steep one,
@@ -739,10 +799,12 @@ impl Bouchaud {
     fn relax_slices(&mut self, h: &mut [f64], g: &[f64]) -> Result<RelaxInfo, Error> {
         let threshold = self.tan_repose + self.params.tolerance;
         // Validation: one pass over the contiguous arrays; the first bad cell is reported.
-        let valid = h
-            .iter()
-            .zip(g)
-            .all(|(&a, &b)| a.is_finite() && b.is_finite() && a >= b);
+        // By chunks, each without an early exit, so that the compiler vectorises it.
+        let valid = h.chunks(CHUNK).zip(g.chunks(CHUNK)).all(|(hc, gc)| {
+            hc.iter().zip(gc).fold(true, |ok, (&a, &b)| {
+                ok & finite_fast(a) & finite_fast(b) & (a >= b)
+            })
+        });
         if !valid {
             if let Some(err) = self.first_bad(h, g) {
                 return Err(err);
@@ -1285,6 +1347,84 @@ mod tests {
             let again = b.relax_slices(&mut h, &g).unwrap();
             assert_eq!(again.topples, 0);
             assert_eq!(again.max_slope.to_bits(), full(&b, &h).to_bits());
+        }
+    }
+
+    /// The detection sweep gives, bit for bit, what the per-cell slope gives: the largest
+    /// slope over the sand cells, the largest of each block, and the list of the sand cells
+    /// steeper than the threshold, in layout order — on grids whose spacings take the exact
+    /// reciprocals and on others, on every kind of axis, with bare cells, and at thresholds
+    /// equal to a cell's slope and one unit in the last place below it (the sweep compares
+    /// squares and takes roots only near the threshold).
+    #[test]
+    fn the_sweep_gives_the_slopes_of_the_cells() {
+        let mut seed = 0x2545_f491_4f6c_dd1d_u64;
+        let mut random = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let t = AvalancheParams::default()
+            .repose_angle_deg
+            .to_radians()
+            .tan();
+        let spacings = [(1.0, 1.0), (2.0, 2.0), (1.0, 1.5), (0.7, 0.3)];
+        let axes = [(Periodic, Periodic), (Open, Open), (Periodic, Open)];
+        for (nx, ny) in [(150usize, 7usize), (2, 5), (70, 1)] {
+            for (dx, dy) in spacings {
+                for (bx, by) in axes {
+                    let grid = Grid::new(nx, ny, dx, dy, bx, by).unwrap();
+                    let mut b = Bouchaud::new(&grid, AvalancheParams::default()).unwrap();
+                    let n = nx * ny;
+                    // A face near the angle with noise; about one cell in eight bare.
+                    let h: Vec<f64> = (0..n)
+                        .map(|k| {
+                            let (j, i) = ((k / nx) as f64, (k % nx) as f64);
+                            20.0 - t * dx * i * (0.9 + 0.2 * random())
+                                + 0.1 * dy * j
+                                + 0.05 * random()
+                        })
+                        .collect();
+                    let g: Vec<f64> = h
+                        .iter()
+                        .map(|&v| if random() < 0.125 { v } else { v - 5.0 })
+                        .collect();
+                    let sand: Vec<usize> = (0..n).filter(|&k| h[k] > g[k]).collect();
+                    let slopes: Vec<f64> = (0..n).map(|k| b.slope(&h, k)).collect();
+                    let pick = sand[sand.len() / 2];
+                    let at = slopes[pick];
+                    let below = f64::from_bits(at.to_bits() - 1);
+                    for threshold in [t, at, below] {
+                        let largest = b.sweep(&h, &g, threshold, true);
+                        let expected = sand.iter().fold(0.0f64, |m, &k| m.max(slopes[k]));
+                        assert_eq!(largest.to_bits(), expected.to_bits());
+                        let steep: Vec<usize> = sand
+                            .iter()
+                            .copied()
+                            .filter(|&k| slopes[k] > threshold)
+                            .collect();
+                        assert_eq!(b.next, steep, "{nx}x{ny} {dx} {dy} {bx:?} {by:?}");
+                        if threshold == at {
+                            assert!(!steep.contains(&pick));
+                        }
+                        if threshold == below {
+                            assert!(steep.contains(&pick));
+                        }
+                        for (blk, &m) in b.block_max.iter().enumerate() {
+                            let cells = blk * BLOCK..((blk + 1) * BLOCK).min(n);
+                            let want = cells
+                                .filter(|&k| h[k] > g[k])
+                                .fold(0.0f64, |m, k| m.max(slopes[k]));
+                            assert_eq!(m.to_bits(), want.to_bits(), "block {blk}");
+                        }
+                        for &k in &b.next {
+                            b.listed[k] = false;
+                        }
+                        b.next.clear();
+                    }
+                }
+            }
         }
     }
 

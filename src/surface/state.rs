@@ -348,13 +348,21 @@ pub(crate) fn check_shape(
     }
 }
 
+/// `v.is_finite()` as one floating-point comparison, which a loop without an early exit
+/// vectorises with baseline x86-64 instructions (a test of the exponent bits needs 64-bit
+/// integer compares, which SSE2 lacks): `v − v` is exactly 0 for a finite `v` and NaN for an
+/// infinite or NaN one, and NaN compares unequal.
+#[inline(always)]
+#[allow(clippy::eq_op)]
+pub(crate) fn finite_fast(v: f64) -> bool {
+    v - v == 0.0
+}
+
 /// Returns the first non-finite value of `a` as an error.
 pub(crate) fn check_finite(field: &'static str, a: &ArrayRef2<f64>) -> Result<(), Error> {
     // One contiguous pass in the usual case; the index is looked for only when it fails.
-    // Without an early exit, so that the pass vectorises: a value is not finite iff its
-    // exponent bits are all set.
-    const EXPONENT: u64 = 0x7ff0_0000_0000_0000;
-    let not_finite = |bad: bool, v: &f64| bad | (v.to_bits() & EXPONENT == EXPONENT);
+    // Without an early exit, so that the pass vectorises.
+    let not_finite = |bad: bool, v: &f64| bad | !finite_fast(*v);
     let all_finite = !match a.as_slice_memory_order() {
         Some(s) => s.iter().fold(false, not_finite),
         None => a.iter().fold(false, not_finite),
