@@ -245,7 +245,7 @@ fn avalanche(c: &mut Criterion) {
         );
     }
     // The same unit on issue 10's field: its final surface, relaxed, relaxed again.
-    let mut h = surfaces_final.clone();
+    let mut h = surfaces_final;
     Bouchaud::new(&grid, last)
         .expect("valid params")
         .relax(&mut h, &ground)

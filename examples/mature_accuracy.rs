@@ -5,7 +5,7 @@
 //! mean at least 2 m above the lowest point) the table gives how far the run's dune lies behind
 //! (−) or ahead of it (the least-squares shift of the profiles within ±60 m of the crest) and
 //! how much its height differs; as the scale, how far the reference's dune travelled (followed
-//! back day by day). `output/mature_accuracy/dunes.csv` has the numbers per dune;
+//! back ten days at a time). `output/mature_accuracy/dunes.csv` has the numbers per dune;
 //! `docs/time_stepping.md` §9 the results.
 //!
 //! ```sh
@@ -191,17 +191,27 @@ fn main() -> Result<(), Box<dyn StdError>> {
         });
         hi - lo
     };
-    // How far each final dune of the reference travelled: followed back day by day by the
-    // shift that lays the day before over the day (a day's travel is well below 10 m).
-    let daily = (10.0 / args.dx).ceil() as i64;
+    // How far each final dune of the reference travelled: followed back by the shifts that
+    // lay the profile of STRIDE days before over the later one (at most 30 m), the last
+    // interval shorter. Not day by day: a day's travel is a fraction of a cell, and the
+    // sub-cell refinement of `profile_shift` on an evolving slip face is biased at that scale
+    // (measured: a daily chain gave 260–310 m in a year at u* = 0.4 m/s and dx = 1 m, where
+    // the crests moved ≈ 140 m).
+    const STRIDE: usize = 10;
+    let last = reference.days.len() - 1;
+    let mut marks: Vec<usize> = (0..=last).step_by(STRIDE).collect();
+    if marks.last() != Some(&last) {
+        marks.push(last);
+    }
     let travel: Vec<f64> = dunes
         .iter()
         .map(|&c| -> Result<f64, Error> {
             let (mut x, mut d) = (c as f64, 0.0);
-            for pair in reference.days.windows(2).rev() {
+            for pair in marks.windows(2).rev() {
                 let at = x.round() as i64;
                 // The window on the later day, where the dune is known to be.
-                let v = -shift(&pair[1], &pair[0], at - half, at + half, daily)?;
+                let (earlier, later) = (&reference.days[pair[0]], &reference.days[pair[1]]);
+                let v = -shift(later, earlier, at - half, at + half, max)?;
                 x -= v;
                 d += v;
             }

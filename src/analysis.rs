@@ -742,7 +742,11 @@ pub fn migration(
 /// does: the whole shape is fitted), the whole slice gives the drift of a field. Where `E` is
 /// symmetric about its minimum — a sinusoid moved by a whole number of cells, over whole
 /// periods — the result is exact; a smooth profile moved by a fraction of a cell is recovered
-/// to a few hundredths of a cell (`tests/analysis.rs`). It does not tell dunes apart: keep
+/// to a few hundredths of a cell (`tests/analysis.rs`). A profile that changes its shape as it
+/// moves is no shifted copy of itself, and the fraction of a cell is then biased: a model dune
+/// whose slip face advances by filling cells, followed day by day (0.4–0.5 cells a day), gave
+/// twice its travel at one shear velocity and 0.6 of it at another (`docs/time_stepping.md` §9);
+/// compare snapshots several cells of travel apart. It does not tell dunes apart: keep
 /// `max_shift` below half their spacing.
 ///
 /// ```

@@ -1392,7 +1392,11 @@ mod tests {
                         .collect();
                     let sand: Vec<usize> = (0..n).filter(|&k| h[k] > g[k]).collect();
                     let slopes: Vec<f64> = (0..n).map(|k| b.slope(&h, k)).collect();
-                    let pick = sand[sand.len() / 2];
+                    // A sand cell with a positive slope (a threshold one unit in the last
+                    // place below it is then a positive number too).
+                    let steep_enough: Vec<usize> =
+                        sand.iter().copied().filter(|&k| slopes[k] > 0.0).collect();
+                    let pick = steep_enough[steep_enough.len() / 2];
                     let at = slopes[pick];
                     let below = f64::from_bits(at.to_bits() - 1);
                     for threshold in [t, at, below] {

@@ -122,8 +122,8 @@ pub struct StepPolicy {
     /// `dt ≤ c · tan θ · ρsand · d² / max |q|` on each axis. Where a brink feeds a separation
     /// bubble all of that sand lands in the first cell of the bubble, and a dune lags behind the
     /// converged solution by about 1 % of its migration per unit of `q dt / (ρsand tan θ d²)`
-    /// (a single dune at u* = 0.4 m/s; a mature field at u* = 0.5 m/s and dx = 1 m loses 1.9 %
-    /// of a year's migration with the default, 0.5 % with 0.4, `docs/time_stepping.md` §9).
+    /// (a single dune at u* = 0.4 m/s; a mature field at u* = 0.5 m/s and dx = 1 m loses 1.4 %
+    /// of a year's migration with the default, 0.4 % with 0.4, `docs/time_stepping.md` §9).
     /// The condition depends on the fluxes of the present surface, so the integrator applies it
     /// ([`Integrator::proposed_dt`]), not [`StepEstimate`]; it shortens the step as `d²`, so it
     /// binds on fine grids (measured: dx ≤ 1 m at u* = 0.4–0.45 m/s, not at dx = 2 m).
