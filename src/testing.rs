@@ -317,6 +317,12 @@ pub fn dune_fields(grid: Grid) -> impl Strategy<Value = State> {
 /// mean windward slope 0.1, brink slope 0.3 of it, 34° slip faces, on a 2 m sand bed, with
 /// crests swaying 3 m in 2-D.
 ///
+/// The slip faces are at 34° along x; where the crests sway the lateral drop adds to that, so
+/// in 2-D the faces stand slightly above the angle of repose by the measure of
+/// [`crate::avalanche`] (measured: `|∇h|` ≈ 0.684 against tan 34° = 0.675 on a face of the
+/// 512 × 64 field) and a first relaxation moves sand on every face. Relax it once for a surface
+/// at the angle.
+///
 /// # Errors
 /// As [`Grid::new`].
 pub fn developed_field(nx: usize, ny: usize, dx: f64) -> Result<State, crate::Error> {
