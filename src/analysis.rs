@@ -75,7 +75,7 @@
 //! # Ok::<(), dunefield::Error>(())
 //! ```
 
-use ndarray::{ArrayRef2, ArrayView1};
+use ndarray::{ArrayRef2, ArrayView1, Axis};
 
 use crate::error::{Error, non_negative, positive};
 use crate::surface::{Grid, check_finite, check_shape};
@@ -797,16 +797,8 @@ pub fn profile_shift(
             "below half the slice length",
         ));
     }
-    for (field, v) in [("earlier", &earlier), ("later", &later)] {
-        if let Some((i, &value)) = v.iter().enumerate().find(|(_, x)| !x.is_finite()) {
-            return Err(Error::NonFinite {
-                field,
-                j: 0,
-                i,
-                value,
-            });
-        }
-    }
+    check_finite("earlier", &earlier.insert_axis(Axis(0)))?;
+    check_finite("later", &later.insert_axis(Axis(0)))?;
     let at = |v: &ArrayView1<'_, f64>, k: isize| v[k.rem_euclid(n as isize) as usize];
     let misfit = |s: isize| -> f64 {
         cells

@@ -285,8 +285,8 @@ pub struct Bouchaud {
     block_max: Vec<f64>,
     dirty: Vec<bool>,
     dirty_blocks: Vec<usize>,
-    /// The slopes of one row, for the sweeps.
-    row_slope: Vec<f64>,
+    /// The squared slopes of one row, for the sweeps.
+    row_sq: Vec<f64>,
     /// Division by `dx`, `dy`, `dx²` and `dy²` in the topples, and whether all four are
     /// powers of two (see [`Divisor`]).
     per_dx: Divisor,
@@ -367,7 +367,7 @@ impl Bouchaud {
             block_max: vec![0.0; n.div_ceil(BLOCK)],
             dirty: vec![false; n.div_ceil(BLOCK)],
             dirty_blocks: Vec::with_capacity(n.div_ceil(BLOCK)),
-            row_slope: vec![0.0; grid.nx()],
+            row_sq: vec![0.0; grid.nx()],
             per_dx: per[0],
             per_dy: per[1],
             per_dx2: per[2],
@@ -684,7 +684,7 @@ impl Bouchaud {
         if record {
             self.block_max.fill(0.0);
         }
-        let mut row_sq = std::mem::take(&mut self.row_slope);
+        let mut row_sq = std::mem::take(&mut self.row_sq);
         let mut max_sq = 0.0f64;
         for j in 0..ny {
             let base = j * nx;
@@ -752,7 +752,7 @@ impl Bouchaud {
                 }
             }
         }
-        self.row_slope = row_sq;
+        self.row_sq = row_sq;
         if record {
             self.block_max.iter_mut().for_each(|b| *b = b.sqrt());
         }

@@ -2,7 +2,7 @@
 //! §9, the CI-sized version of `examples/mature_accuracy.rs`): how far each dune ends behind the
 //! reference's, as a fraction of how far the reference's dune travelled, after 45 days: within
 //! the 2 % of issue 7 at dx = 1 m with the standard model's own step (measured 0.4–0.7 %) and at
-//! dx = 2 m with steps of 3 h (1.4 %). Over a year the example measures 1.9 % and, on average
+//! dx = 2 m with steps of 3 h (1.4 %). Over a year the example measures 1.4 % and, on average
 //! over eight dunes, 0.3 %; a dune's shift scatters by a few metres at dx = 2 m. Steps of 3 h
 //! at dx = 1 m fail the first test (one dune 0.64 m, 2.4 %, behind; tried by hand).
 
