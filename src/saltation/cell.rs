@@ -73,17 +73,49 @@ pub(super) fn riccati(c0: f64, c1: f64, c2: f64, rho0: f64, t: f64) -> (f64, f64
         let integral = rho0 * f1 + c0 * phi2(c1, t);
         return (end.max(0.0), integral.max(0.0));
     }
-    // Roots of c2 ρ² − c1 ρ − c0: ρ+ ≥ 0 (stable) and ρ− ≤ 0; λ = c2 (ρ+ − ρ−).
-    let lambda = (c1 * c1 + 4.0 * c0 * c2).sqrt();
-    let plus = stable_root(c0, c1, c2, lambda);
-    // y = ρ − ρ+ obeys y' = −c2 y (y + ρ+ − ρ−): y(ξ) = y0 e^{−λξ} / (1 + c2 y0 H(ξ)),
-    // H = (1 − e^{−λξ})/λ, and ∫ y = ln(1 + c2 y0 H)/c2.
-    let y0 = rho0 - plus;
-    let (e, h) = exp_and_one_minus_exp_over(lambda, t);
-    let denom = 1.0 + c2 * y0 * h;
-    let end = plus + y0 * e / denom;
-    let integral = plus * t + ln_1p(c2 * y0 * h) / c2;
-    (end.max(0.0), integral.max(0.0))
+    let parts = RiccatiParts::new(c0, c1, c2, t);
+    let (end, x) = parts.end(c2, rho0);
+    (end, parts.integral(c2, x, t))
+}
+
+/// The part of [`riccati`] (for `c2 ≠ 0`) that does not depend on the initial density: the
+/// stable root `ρ+` and, with `λ = c2 (ρ+ − ρ−)`, `e^{−λt}` and `H = (1 − e^{−λt})/λ`. A march
+/// whose cells have no lateral gain computes these for every cell ahead of the downwind chain,
+/// so that the chain itself carries no `exp`; [`RiccatiParts::end`] and
+/// [`RiccatiParts::integral`] finish the cell, bit for bit as [`riccati`] does.
+#[derive(Debug, Clone, Copy, Default)]
+pub(super) struct RiccatiParts {
+    plus: f64,
+    e: f64,
+    h: f64,
+}
+
+impl RiccatiParts {
+    pub(super) fn new(c0: f64, c1: f64, c2: f64, t: f64) -> Self {
+        // Roots of c2 ρ² − c1 ρ − c0: ρ+ ≥ 0 (stable) and ρ− ≤ 0; λ = c2 (ρ+ − ρ−).
+        let lambda = (c1 * c1 + 4.0 * c0 * c2).sqrt();
+        let plus = stable_root(c0, c1, c2, lambda);
+        let (e, h) = exp_and_one_minus_exp_over(lambda, t);
+        RiccatiParts { plus, e, h }
+    }
+
+    /// The value at `t` from `ρ(0) = rho0` (clamped at ≥ 0), and `x = c2 y0 H` (with
+    /// `y0 = rho0 − ρ+`), which [`Self::integral`] needs: y = ρ − ρ+ obeys
+    /// y' = −c2 y (y + ρ+ − ρ−), so y(ξ) = y0 e^{−λξ} / (1 + c2 y0 H(ξ)).
+    #[inline]
+    pub(super) fn end(&self, c2: f64, rho0: f64) -> (f64, f64) {
+        let y0 = rho0 - self.plus;
+        let x = c2 * y0 * self.h;
+        let end = self.plus + y0 * self.e / (1.0 + x);
+        (end.max(0.0), x)
+    }
+
+    /// The integral over `[0, t]` (clamped at ≥ 0) from the `x` of [`Self::end`]:
+    /// ∫ y = ln(1 + c2 y0 H)/c2.
+    #[inline]
+    pub(super) fn integral(&self, c2: f64, x: f64, t: f64) -> f64 {
+        (self.plus * t + ln_1p(x) / c2).max(0.0)
+    }
 }
 
 /// The root `ρ+ ≥ 0` of `c2 ρ² − c1 ρ − c0`, given `λ = sqrt(c1² + 4 c0 c2)`, in the form

@@ -3,7 +3,7 @@
 use ndarray::{Array2, ArrayViewMut2, Axis};
 
 use super::SaltationParams;
-use super::cell::{bare, bare_d, riccati, riccati_d};
+use super::cell::{RiccatiParts, bare, bare_d, riccati, riccati_d};
 use super::grain::{GrainBalance, Row, norm};
 use crate::error::Error;
 use crate::model::{Field, Model, StepInfo};
@@ -87,6 +87,39 @@ pub struct Steady2D {
     /// `(2 + Row::LEN) nx`).
     rows_per_leaf: usize,
     slopes: Vec<Vec<f64>>,
+    /// On a profile (`ny = 1`), per cell what the march's downwind chain needs, computed for
+    /// all cells ahead of it ([`ProfileCell`]); empty on a 2-D grid.
+    profile: Vec<ProfileCell>,
+}
+
+/// How a profile's march treats a cell ([`ProfileCell::how`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+enum ProfileHow {
+    /// No grains move: nothing leaves, the mean is zero.
+    #[default]
+    Blocked,
+    /// The Riccati integration from the precomputed [`RiccatiParts`]; the mean after the chain.
+    Riccati,
+    /// Any other cell (bare ground that may erode, no quadratic term): [`Steady2D::cell`].
+    General,
+}
+
+/// One cell of a profile's march without lateral exchange: its integration split into the part
+/// that does not depend on the incoming flux (`exp` included), computed for every cell before
+/// the downwind chain, and the part that does, so that the chain — serial by nature: each cell
+/// waits for its upwind neighbour — carries a few multiplications and divisions per cell
+/// instead of an `exp` and a `ln`. The same operations as [`Steady2D::cell`], bit for bit.
+#[derive(Debug, Clone, Copy, Default)]
+struct ProfileCell {
+    how: ProfileHow,
+    /// Travel time across the cell, `dx / ux`, s.
+    t: f64,
+    /// The entrainment floor of the incoming density (−∞ where none applies).
+    floor: f64,
+    parts: RiccatiParts,
+    /// For a Riccati cell the `x` of [`RiccatiParts::end`], from which the mean follows
+    /// (NaN where the incoming density was zero: the mean is then zero); else the mean itself.
+    x_or_mean: f64,
 }
 
 /// The fields the downwind march reads and writes, stored **column-major** (`[[i, j]]`, shape
@@ -321,6 +354,7 @@ impl Steady2D {
                 vec![0.0; (2 + Row::LEN) * grid.nx()];
                 parallel::leaf_count(grid.ny(), rows_per_leaf)
             ],
+            profile: vec![ProfileCell::default(); if grid.ny() == 1 { grid.nx() } else { 0 }],
         })
     }
 
@@ -352,11 +386,14 @@ impl Steady2D {
         let mut m = std::mem::take(&mut self.cols);
         let mut slopes = std::mem::take(&mut self.slopes);
         let mut column = std::mem::take(&mut self.column);
+        let mut profile = std::mem::take(&mut self.profile);
         let this = &*self;
-        let result = parallel::on_pool(|| this.solve(state, &mut m, &mut slopes, &mut column));
+        let result =
+            parallel::on_pool(|| this.solve(state, &mut m, &mut slopes, &mut column, &mut profile));
         self.cols = m;
         self.slopes = slopes;
         self.column = column;
+        self.profile = profile;
         result
     }
 
@@ -367,8 +404,17 @@ impl Steady2D {
         m: &mut Columns,
         slopes: &mut [Vec<f64>],
         column: &mut Column,
+        profile: &mut [ProfileCell],
     ) -> Result<StepInfo, Error> {
         self.prepare(state, m, slopes);
+        // A profile without lateral exchange marches its cells from precomputed parts.
+        let coupled = self.lateral && m.uy.iter().any(|&u| u != 0.0);
+        let mut profile = if profile.is_empty() || coupled {
+            None
+        } else {
+            self.prepare_profile(m, profile);
+            Some(profile)
+        };
         let (ny, nx) = self.grid.shape();
         let mut info = StepInfo::default();
         if !self.grid.x_boundary().is_periodic() {
@@ -387,7 +433,7 @@ impl Steady2D {
                 }
                 m.qx[[0, j]] = q;
             }
-            self.march(m, column, false);
+            self.march(m, column, profile.as_deref_mut(), false);
             info.iterations = 1;
         } else {
             // Warm start from the previous inlet flux.
@@ -400,7 +446,7 @@ impl Steady2D {
             while passes < self.params.max_iterations {
                 // From the second pass on, a column whose outputs repeat the previous pass's
                 // bit for bit ends the pass (see `march`).
-                let qmax = self.march(m, column, passes > 0);
+                let qmax = self.march(m, column, profile.as_deref_mut(), passes > 0);
                 passes += 1;
                 let mut diff: f64 = 0.0;
                 for j in 0..ny {
@@ -524,25 +570,32 @@ impl Steady2D {
             let (tau_x, tau_y) = (input.tau_x.row(j), input.tau_y.row(j));
             let bubble = input.bubble.row(j);
             let bubble = bubble.as_slice().expect("standard layout");
+            // Sample the cell's coefficients a fraction θ of a cell downwind of its centre
+            // (see `sampling_shift`), towards the next cell unless that one is in a bubble or
+            // beyond an open outlet. (Bubble cells get no grain velocity.) First, for every
+            // cell, the argument `dx / ls` of the shift, with the saturation length of the flat
+            // bed at the cell's stress (slope ignored), NaN below the threshold: no branch, so
+            // that the loop vectorises; `row.speed` is scratch until the grain balance.
+            ndarray::Zip::from(ndarray::ArrayViewMut1::from(&mut *row.speed))
+                .and(&tau_x)
+                .and(&tau_y)
+                .for_each(|r, &tx, &ty| {
+                    let tn = norm(tx, ty);
+                    let us = (self.balance.v_eff((tn / p.rho_air).sqrt()) - slip).max(1e-3);
+                    let ls = us * us / (rate * (tn - self.tau_t));
+                    *r = if tn > self.tau_t { dx / ls } else { f64::NAN };
+                });
             for i in 0..nx {
                 let (mut tx, mut ty) = (tau_x[i], tau_y[i]);
                 let (mut sxi, mut syi) = (sx[i], sy[i]);
-                // Sample the cell's coefficients a fraction θ of a cell downwind of its centre
-                // (see `sampling_shift`), towards the next cell unless that one is in a bubble
-                // or beyond an open outlet. (Bubble cells get no grain velocity.)
                 let next = g.x_after(i).filter(|&n| !bubble[i] && !bubble[n]);
-                if let Some(n) = next {
-                    let tn = norm(tx, ty);
-                    if tn > self.tau_t {
-                        // Saturation length of the flat bed at this stress (slope ignored).
-                        let us = (self.balance.v_eff((tn / p.rho_air).sqrt()) - slip).max(1e-3);
-                        let ls = us * us / (rate * (tn - self.tau_t));
-                        let theta = sampling_shift(dx / ls);
-                        tx += theta * (tau_x[n] - tx);
-                        ty += theta * (tau_y[n] - ty);
-                        sxi += theta * (sx[n] - sxi);
-                        syi += theta * (sy[n] - syi);
-                    }
+                let r = row.speed[i];
+                if let Some(n) = next.filter(|_| !r.is_nan()) {
+                    let theta = sampling_shift(r);
+                    tx += theta * (tau_x[n] - tx);
+                    ty += theta * (tau_y[n] - ty);
+                    sxi += theta * (sx[n] - sxi);
+                    syi += theta * (sy[n] - syi);
                 }
                 (row.tx[i], row.ty[i], row.sx[i], row.sy[i]) = (tx, ty, sxi, syi);
             }
@@ -631,7 +684,16 @@ impl Steady2D {
     /// previous pass bit for bit: column `i + 1` reads only column `i`'s outputs and the setup,
     /// so every later column would repeat the previous pass exactly, and its values are still
     /// in `m` — the result is the full pass's, bit for bit.
-    fn march(&self, m: &mut Columns, column: &mut Column, repeat: bool) -> f64 {
+    fn march(
+        &self,
+        m: &mut Columns,
+        column: &mut Column,
+        profile: Option<&mut [ProfileCell]>,
+        repeat: bool,
+    ) -> f64 {
+        if let Some(cells) = profile {
+            return self.march_profile(m, cells, repeat);
+        }
         let (ny, nx) = self.grid.shape();
         let mut qmax: f64 = 0.0;
         // One leaf of a column per thread: a column is forked and joined once per thread, the
@@ -676,6 +738,96 @@ impl Steady2D {
                 }
                 break;
             }
+        }
+        qmax
+    }
+
+    /// The parts of every cell of a profile (`ny = 1`) without lateral exchange that do not
+    /// depend on the incoming flux ([`ProfileCell`]), from the setup in `m`: what
+    /// [`Self::cell_with`] computes before it reads the incoming flux.
+    fn prepare_profile(&self, m: &Columns, cells: &mut [ProfileCell]) {
+        for (i, c) in cells.iter_mut().enumerate() {
+            let kind = m.kind[[i, 0]];
+            let (a, b) = (m.a[[i, 0]], m.b[[i, 0]]);
+            *c = ProfileCell::default();
+            if kind == BLOCKED {
+                continue;
+            }
+            if (kind == BARE && a > 0.0) || b == 0.0 {
+                c.how = ProfileHow::General;
+                continue;
+            }
+            let loss = if self.lateral {
+                m.uy[[i, 0]].abs() / self.grid.dy()
+            } else {
+                0.0
+            };
+            c.how = ProfileHow::Riccati;
+            c.t = self.grid.dx() / m.ux[[i, 0]];
+            c.floor = if kind == ERODIBLE && a > 0.0 {
+                self.params.entrainment_floor * a / b
+            } else {
+                f64::NEG_INFINITY
+            };
+            c.parts = RiccatiParts::new(0.0, a - loss, b, c.t);
+        }
+    }
+
+    /// [`Self::march`] on a profile without lateral exchange, from the parts of
+    /// [`Self::prepare_profile`]: the downwind chain of the face fluxes first, then the cell
+    /// means (and the y faces) of the cells it reached. The same numbers as the general march,
+    /// bit for bit, including the early end of a repeated pass: the means of the previous pass
+    /// stay in `m.rho` until the chain is done, so a cell's new mean is compared with them
+    /// where its outgoing flux repeats.
+    fn march_profile(&self, m: &mut Columns, cells: &mut [ProfileCell], repeat: bool) -> f64 {
+        let nx = self.grid.nx();
+        let mut qmax: f64 = 0.0;
+        let mut reached = nx;
+        for (i, c) in cells.iter_mut().enumerate() {
+            let previous = m.qx[[i + 1, 0]];
+            let q = match c.how {
+                ProfileHow::Blocked => {
+                    c.x_or_mean = 0.0;
+                    0.0
+                }
+                ProfileHow::Riccati => {
+                    let ux = m.ux[[i, 0]];
+                    let rho0 = (m.qx[[i, 0]] / ux).max(c.floor);
+                    if rho0 == 0.0 {
+                        // ρ = 0 is an exact fixed point ([`riccati`]).
+                        c.x_or_mean = f64::NAN;
+                        0.0 * ux
+                    } else {
+                        let (end, x) = c.parts.end(m.b[[i, 0]], rho0);
+                        c.x_or_mean = x;
+                        end * ux
+                    }
+                }
+                ProfileHow::General => {
+                    let (q, mean) = self.cell(m, 0, i, 0.0);
+                    c.x_or_mean = mean;
+                    q
+                }
+            };
+            m.qx[[i + 1, 0]] = q;
+            qmax = qmax.max(q);
+            if repeat
+                && q.to_bits() == previous.to_bits()
+                && profile_mean(c, m.b[[i, 0]]).to_bits() == m.rho[[i, 0]].to_bits()
+            {
+                // The rest of the pass is the previous one's.
+                reached = i + 1;
+                for q in m.qx.slice(ndarray::s![i + 2.., ..]) {
+                    qmax = qmax.max(*q);
+                }
+                break;
+            }
+        }
+        for (i, c) in cells.iter().enumerate().take(reached) {
+            m.rho[[i, 0]] = profile_mean(c, m.b[[i, 0]]);
+        }
+        for i in 0..reached {
+            self.lateral_faces(m, i);
         }
         qmax
     }
@@ -786,6 +938,7 @@ impl Steady2D {
     }
 
     /// The y face fluxes of column `i` by flux-vector splitting of the cell means.
+    #[inline]
     fn lateral_faces(&self, m: &mut Columns, i: usize) {
         let ny = self.grid.ny();
         let py = self.grid.y_boundary().is_periodic();
@@ -837,6 +990,16 @@ impl Model for Steady2D {
 /// Where in a cell its uniform coefficients are sampled, as a fraction of a cell downwind of
 /// the centre, for `r = dx / ls`.
 ///
+/// The cell mean of a profile cell after the chain of [`Steady2D::march_profile`] (`b` its
+/// quadratic rate): as [`Steady2D::cell`] returns it.
+fn profile_mean(c: &ProfileCell, b: f64) -> f64 {
+    match c.how {
+        ProfileHow::Riccati if c.x_or_mean.is_nan() => 0.0 / c.t,
+        ProfileHow::Riccati => c.parts.integral(b, c.x_or_mean, c.t) / c.t,
+        _ => c.x_or_mean,
+    }
+}
+
 /// The march integrates each cell with uniform coefficients. For the linearised relaxation
 /// `ls dq/dx = qs(x) − q` with `qs` varying linearly across the cell, the exact outflow equals
 /// the uniform-coefficient one if `qs` is sampled at `x* = dx / (1 − e^{−r}) − ls` from the
@@ -884,5 +1047,104 @@ mod sampling_tests {
         }
         assert!(sampling_shift(1e-9).abs() < 1e-9);
         assert!((sampling_shift(1e6) - 0.5).abs() < 1e-5);
+    }
+}
+
+#[cfg(test)]
+mod profile_tests {
+    use super::Steady2D;
+    use crate::bubble::{Separation, SeparationParams};
+    use crate::model::Model;
+    use crate::saltation::SaltationParams;
+    use crate::shear::{ShearParams, WengFourier};
+    use crate::surface::{BoundaryKind, Grid, State};
+    use ndarray::Array2;
+
+    /// Profiles of every kind of cell: dunes with slip faces and bubbles, bare ground (a
+    /// non-erodible floor that the sand leaves uncovered), stress below the threshold, on
+    /// periodic and open x, with and without influx and entrainment floor.
+    fn cases() -> Vec<(State, SaltationParams)> {
+        let mut out = Vec::new();
+        for (x, influx) in [
+            (BoundaryKind::Periodic, 0.0),
+            (BoundaryKind::Open, 0.0),
+            (BoundaryKind::Open, 0.02),
+        ] {
+            for (u_star, floor) in [(0.45, None), (0.5, Some(0.0)), (0.25, None)] {
+                let grid = Grid::profile(400, 1.0, x).unwrap();
+                let (h, ground) = (
+                    Array2::from_shape_fn(grid.shape(), |(_, i)| {
+                        let x = i as f64;
+                        let dune = |c: f64, hgt: f64| {
+                            let d = x - c;
+                            if d < 0.0 {
+                                hgt * (-(d * d) / 800.0).exp()
+                            } else {
+                                (hgt - 0.67 * d).max(0.0)
+                            }
+                        };
+                        0.3 + 0.4 * (0.37 * x).sin() + dune(120.0, 5.0).max(dune(300.0, 3.0))
+                    }),
+                    Array2::from_shape_fn(grid.shape(), |(_, i)| {
+                        if (180..230).contains(&i) { 0.75 } else { 0.0 }
+                    }),
+                );
+                let h = ndarray::Zip::from(&h)
+                    .and(&ground)
+                    .map_collect(|&a, &b| a.max(b));
+                let mut state = State::from_arrays(&grid, h, ground).unwrap();
+                state.inflow.fill(influx);
+                let mut params = SaltationParams::default();
+                if let Some(f) = floor {
+                    params.entrainment_floor = f;
+                }
+                let shear = ShearParams {
+                    u_star,
+                    ..ShearParams::default()
+                };
+                Separation::new(&grid, SeparationParams::default())
+                    .unwrap()
+                    .step(&mut state, 1.0)
+                    .unwrap();
+                WengFourier::new(&grid, shear)
+                    .unwrap()
+                    .step(&mut state, 1.0)
+                    .unwrap();
+                out.push((state, params));
+            }
+        }
+        out
+    }
+
+    /// The profile march (its parts computed ahead of the downwind chain) gives the general
+    /// march's fluxes, means and grain velocities bit for bit, and the same passes.
+    #[test]
+    fn the_profile_march_gives_the_bits_of_the_general_march() {
+        let bits = |a: &Array2<f64>| a.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+        let mut kinds = [0usize; 3];
+        for (state, params) in cases() {
+            let grid = *state.grid();
+            let mut fast = Steady2D::new(&grid, params).unwrap();
+            let mut general = Steady2D::new(&grid, params).unwrap();
+            general.profile.clear();
+            let (mut a, mut b) = (state.clone(), state.clone());
+            let info_a = fast.flux_into(&mut a).unwrap();
+            let info_b = general.flux_into(&mut b).unwrap();
+            assert_eq!(info_a.iterations, info_b.iterations);
+            assert_eq!(info_a.residual.to_bits(), info_b.residual.to_bits());
+            for (f, g) in [
+                (&a.qx, &b.qx),
+                (&a.qy, &b.qy),
+                (&a.rho, &b.rho),
+                (&a.ux, &b.ux),
+            ] {
+                assert_eq!(bits(f), bits(g));
+            }
+            for c in &fast.profile {
+                kinds[c.how as usize] += 1;
+            }
+        }
+        // Every kind of cell was met.
+        assert!(kinds.iter().all(|&k| k > 100), "{kinds:?}");
     }
 }
