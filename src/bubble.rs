@@ -242,6 +242,8 @@ pub struct Separation {
     env: Vec<f64>,
     /// Bubble mask of the slice.
     mask: Vec<bool>,
+    /// Downwind slopes `d(i)` of the slice the brinks are searched on.
+    slopes: Vec<f64>,
     /// Streamlines of the last call; capacity for the most brinks a grid can hold.
     bubbles: Vec<Bubble>,
     /// Brinks of the last call left without a bubble (no reattachment point).
@@ -289,6 +291,7 @@ impl Separation {
             row: vec![0.0; nx],
             env: vec![0.0; nx],
             mask: vec![false; nx],
+            slopes: vec![0.0; nx],
             bubbles: Vec::with_capacity(max_bubbles),
             unattached: 0,
         })
@@ -374,17 +377,24 @@ impl Separation {
         let row_start = self.bubbles.len();
         // The lowest point of the slice, which bounds every streamline's length.
         let lowest = self.row.iter().copied().fold(f64::INFINITY, f64::min);
-        for i0 in 0..nx {
+        // The downwind slope of every cell once (each serves a cell and its downwind neighbour).
+        {
             let f: &[f64] = if self.kernel.is_empty() {
                 &self.row
             } else {
                 &self.filtered
             };
-            let here = forward_slope(f, i0, periodic, dx);
+            for (d, w) in self.slopes.iter_mut().zip(f.windows(2)) {
+                *d = (w[1] - w[0]) / dx;
+            }
+            self.slopes[nx - 1] = forward_slope(f, nx - 1, periodic, dx);
+        }
+        for i0 in 0..nx {
+            let here = self.slopes[i0];
             let before = if i0 > 0 {
-                forward_slope(f, i0 - 1, periodic, dx)
+                self.slopes[i0 - 1]
             } else if periodic {
-                forward_slope(f, nx - 1, periodic, dx)
+                self.slopes[nx - 1]
             } else {
                 0.0
             };
