@@ -31,12 +31,8 @@ mod common;
 #[derive(Parser, Debug)]
 #[command(about)]
 struct Args {
-    /// Shear velocity, m/s.
-    #[arg(long, default_value_t = 0.5)]
-    u_star: f64,
-    /// Grid spacing, m.
-    #[arg(long, default_value_t = 1.0)]
-    dx: f64,
+    #[command(flatten)]
+    wind: common::WindAndGrid,
     /// Length of the periodic profile, m (one dune per 128 cells).
     #[arg(long, default_value_t = 1024.0)]
     length: f64,
@@ -89,10 +85,10 @@ fn shift(earlier: &[f64], later: &[f64], lo: i64, hi: i64, max: i64) -> Result<f
 }
 
 fn run(args: &Args, dt_hours: f64, label: String, daily: bool) -> Result<Run, Box<dyn StdError>> {
-    let nx = (args.length / args.dx).round() as usize;
-    let mut state: State = dunefield::testing::developed_field(nx, 1, args.dx)?;
+    let nx = (args.length / args.wind.dx).round() as usize;
+    let mut state: State = dunefield::testing::developed_field(nx, 1, args.wind.dx)?;
     let mut params = StandardParams {
-        u_star: args.u_star,
+        u_star: args.wind.u_star,
         scheme: args.scheme.scheme(),
         allow_unstable: true,
         ..StandardParams::default()
@@ -106,11 +102,7 @@ fn run(args: &Args, dt_hours: f64, label: String, daily: bool) -> Result<Run, Bo
     let (mut steps, mut next_sample) = (0usize, DAY);
     let mut days = vec![state.h.iter().copied().collect::<Vec<f64>>()];
     while !common::reached(state.time, t_end) {
-        let dt = if dt_hours > 0.0 {
-            dt_hours * HOUR
-        } else {
-            common::regular_step(&model, &state, 1.0)?
-        };
+        let dt = common::fixed_or_proposed(&model, &state, dt_hours)?;
         let step = common::step_towards(t_end - state.time, dt);
         model.step(&mut state, step)?;
         steps += 1;
@@ -132,16 +124,12 @@ fn run(args: &Args, dt_hours: f64, label: String, daily: bool) -> Result<Run, Bo
 
 /// The options a run needs, checked before anything runs.
 fn check(args: &Args) -> Result<(), String> {
-    for (name, v) in [
-        ("u-star", args.u_star),
-        ("dx", args.dx),
+    common::check_positive(&[
+        ("u-star", args.wind.u_star),
+        ("dx", args.wind.dx),
         ("days", args.days),
         ("reference-step", args.reference_step),
-    ] {
-        if !(v.is_finite() && v > 0.0) {
-            return Err(format!("--{name} must be finite and > 0, got {v}"));
-        }
-    }
+    ])?;
     if !(args.length >= 256.0 && args.length.is_finite()) {
         return Err(format!(
             "--length must be at least 256 m (two dunes), got {}",
@@ -164,8 +152,8 @@ fn main() -> Result<(), Box<dyn StdError>> {
     println!(
         "developed field, {} m at dx = {} m, u* = {} m/s, {:?}, {} days; reference step {} h; deposit limit {:?}",
         args.length,
-        args.dx,
-        args.u_star,
+        args.wind.dx,
+        args.wind.u_star,
         args.scheme.scheme(),
         args.days,
         args.reference_step,
@@ -177,12 +165,12 @@ fn main() -> Result<(), Box<dyn StdError>> {
         format!("reference {} h", args.reference_step),
         true,
     )?;
-    let dunes = dunefield::testing::dune_crests(reference.h(), args.dx, 41.0, 2.0);
+    let dunes = dunefield::testing::dune_crests(reference.h(), args.wind.dx, 41.0, 2.0);
     if dunes.is_empty() {
         return Err("the reference ends with no dune 2 m above its lowest point".into());
     }
-    let half = (60.0 / args.dx).round() as i64;
-    let max = (30.0 / args.dx).round() as i64;
+    let half = (60.0 / args.wind.dx).round() as i64;
+    let max = (30.0 / args.wind.dx).round() as i64;
     let height = |h: &[f64], c: usize| {
         let n = h.len() as i64;
         let w = (c as i64 - half..c as i64 + half).map(|i| h[i.rem_euclid(n) as usize]);
@@ -215,7 +203,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
                 x -= v;
                 d += v;
             }
-            Ok(d * args.dx)
+            Ok(d * args.wind.dx)
         })
         .collect::<Result<_, Error>>()?;
     println!(
@@ -254,7 +242,8 @@ fn main() -> Result<(), Box<dyn StdError>> {
         let mut relative = Vec::new();
         for (&c, &d) in dunes.iter().zip(&travel) {
             // How far the run's dune lies downwind (+) of the reference's.
-            let s = args.dx * shift(reference.h(), r.h(), c as i64 - half, c as i64 + half, max)?;
+            let s =
+                args.wind.dx * shift(reference.h(), r.h(), c as i64 - half, c as i64 + half, max)?;
             let dh = 100.0 * (height(r.h(), c) / height(reference.h(), c) - 1.0);
             writeln!(
                 csv,
@@ -262,7 +251,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
                 r.label,
                 r.steps,
                 r.mean_step_h,
-                c as f64 * args.dx,
+                c as f64 * args.wind.dx,
                 d
             )?;
             shifts.push(s);

@@ -33,12 +33,8 @@ mod common;
 #[derive(Parser, Debug)]
 #[command(about)]
 struct Args {
-    /// Shear velocity, m/s.
-    #[arg(long, default_value_t = 0.5)]
-    u_star: f64,
-    /// Grid spacing, m.
-    #[arg(long, default_value_t = 1.0)]
-    dx: f64,
+    #[command(flatten)]
+    wind: common::WindAndGrid,
     /// Length of the periodic profile, m.
     #[arg(long, default_value_t = 128.0)]
     length: f64,
@@ -120,11 +116,7 @@ fn run(
     for day in 1..=days {
         let t_end = t0 + day as f64 * DAY;
         while !common::reached(state.time, t_end) {
-            let dt = if step_h > 0.0 {
-                step_h * HOUR
-            } else {
-                common::regular_step(&model, &state, 1.0)?
-            };
+            let dt = common::fixed_or_proposed(&model, &state, step_h)?;
             let dt = common::step_towards(t_end - state.time, dt);
             model.step(&mut state, dt)?;
             steps += 1;
@@ -153,13 +145,22 @@ fn run(
 
 fn main() -> Result<(), Box<dyn StdError>> {
     let args = Args::parse();
-    if args.steps.is_empty() || args.days < 2.0 {
-        return Err("give at least one step and two days".into());
+    common::check_positive(&[
+        ("u-star", args.wind.u_star),
+        ("dx", args.wind.dx),
+        ("length", args.length),
+        ("spin-up-step", args.spin_up_step),
+    ])?;
+    if args.steps.is_empty() || args.steps.iter().any(|s| !(s.is_finite() && *s >= 0.0)) {
+        return Err(format!("--steps must be finite and >= 0, got {:?}", args.steps).into());
+    }
+    if !(args.days >= 2.0 && args.days.is_finite() && args.spin_up >= 0.0) {
+        return Err("--days must be at least 2 and --spin-up at least 0".into());
     }
     fs::create_dir_all(&args.out)?;
     println!("output folder: {}", args.out.display());
-    let nx = (args.length / args.dx).round() as usize;
-    let grid = Grid::profile(nx, args.dx, BoundaryKind::Periodic)?;
+    let nx = (args.length / args.wind.dx).round() as usize;
+    let grid = Grid::profile(nx, args.wind.dx, BoundaryKind::Periodic)?;
     let dune = Dune {
         crest_x: args.length / 2.0,
         height: 6.0,
@@ -170,7 +171,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
     };
     let mut state = dune_field(&grid, 2.0, &[dune])?;
     let params = StandardParams {
-        u_star: args.u_star,
+        u_star: args.wind.u_star,
         scheme: args.scheme.scheme(),
         allow_unstable: true,
         ..StandardParams::default()
@@ -184,7 +185,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
     }
     println!(
         "u* = {} m/s, dx = {} m, {} m periodic, {:?}; spun up {} days at {} h",
-        args.u_star, args.dx, args.length, args.scheme, args.spin_up, args.spin_up_step
+        args.wind.u_star, args.wind.dx, args.length, args.scheme, args.spin_up, args.spin_up_step
     );
     let mut csv = fs::File::create(args.out.join("speeds.csv"))?;
     writeln!(

@@ -27,6 +27,28 @@ impl SchemeArg {
     }
 }
 
+/// The wind and the grid spacing of the step-size experiments (`mature_accuracy`,
+/// `single_dune_step`): `--u-star`, `--dx`.
+#[derive(Debug, Clone, Copy, clap::Args)]
+pub struct WindAndGrid {
+    /// Shear velocity, m/s.
+    #[arg(long, default_value_t = 0.5)]
+    pub u_star: f64,
+    /// Grid spacing, m.
+    #[arg(long, default_value_t = 1.0)]
+    pub dx: f64,
+}
+
+/// `Err` naming the first of `options` (flag name, value) that is not finite and > 0.
+pub fn check_positive(options: &[(&str, f64)]) -> Result<(), String> {
+    for &(name, v) in options {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(format!("--{name} must be finite and > 0, got {v}"));
+        }
+    }
+    Ok(())
+}
+
 /// A progress bar over simulated time, `t_end` seconds (position = model time in s).
 ///
 /// # Errors
@@ -64,6 +86,23 @@ pub fn regular_step(
         .stable_dt(state)
         .map(|dt| fraction * dt)
         .ok_or("no step estimate")
+}
+
+/// The step of a run at fixed steps of `hours`, or, for `hours = 0`, the model's proposal
+/// before every step ([`regular_step`]), s.
+///
+/// # Errors
+/// If the model proposes no step.
+pub fn fixed_or_proposed(
+    model: &dunefield::Stepper,
+    state: &dunefield::State,
+    hours: f64,
+) -> Result<f64, &'static str> {
+    if hours > 0.0 {
+        Ok(hours * dunefield::HOUR)
+    } else {
+        regular_step(model, state, 1.0)
+    }
 }
 
 /// `true` once the model time `t` has reached `target` (to a relative 1e-9).
