@@ -1122,6 +1122,7 @@ mod profile_tests {
     fn the_profile_march_gives_the_bits_of_the_general_march() {
         let bits = |a: &Array2<f64>| a.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
         let mut kinds = [0usize; 3];
+        let mut repeated = 0;
         for (state, params) in cases() {
             let grid = *state.grid();
             let mut fast = Steady2D::new(&grid, params).unwrap();
@@ -1131,6 +1132,9 @@ mod profile_tests {
             let info_a = fast.flux_into(&mut a).unwrap();
             let info_b = general.flux_into(&mut b).unwrap();
             assert_eq!(info_a.iterations, info_b.iterations);
+            if info_a.iterations > 1 {
+                repeated += 1;
+            }
             assert_eq!(info_a.residual.to_bits(), info_b.residual.to_bits());
             for (f, g) in [
                 (&a.qx, &b.qx),
@@ -1144,7 +1148,8 @@ mod profile_tests {
                 kinds[c.how as usize] += 1;
             }
         }
-        // Every kind of cell was met.
+        // Every kind of cell was met, and repeated passes (with their early end) were run.
         assert!(kinds.iter().all(|&k| k > 100), "{kinds:?}");
+        assert!(repeated >= 2, "{repeated} cases with repeated passes");
     }
 }
