@@ -122,6 +122,25 @@ struct ProfileCell {
     x_or_mean: f64,
 }
 
+/// The per-cell inputs of the exact integration across a cell ([`Steady2D::cell_setup`]).
+#[derive(Debug, Clone, Copy)]
+struct CellSetup {
+    /// Grain velocity along x, m s⁻¹ (> 0).
+    ux: f64,
+    /// Travel time across the cell, `dx / ux`, s.
+    t: f64,
+    /// Linear and quadratic rates (see [`Columns`]).
+    a: f64,
+    b: f64,
+    /// Lateral loss rate `|uy| / dy`, s⁻¹ (0 without lateral exchange).
+    loss: f64,
+    /// The entrainment floor of the incoming density on erodible sand above the threshold
+    /// (−∞ elsewhere: no floor).
+    floor: f64,
+    /// Bare ground that could erode: the density switches between branches ([`bare`]).
+    bare_branches: bool,
+}
+
 /// The fields the downwind march reads and writes, stored **column-major** (`[[i, j]]`, shape
 /// `(nx, ny)`; faces `(nx + 1, ny)` and `(nx, ny + 1)`): the march visits one column at a time
 /// and couples its cells in y, so this keeps its memory access contiguous. Filled by
@@ -630,23 +649,19 @@ impl Steady2D {
     /// As [`Self::cell`], returning `[q, mean, ∂q/∂c0, ∂mean/∂c0]`; the derivatives only if
     /// `derivative` (else zero).
     fn cell_with(&self, m: &Columns, j: usize, i: usize, c0: f64, derivative: bool) -> [f64; 4] {
-        let kind = m.kind[[i, j]];
-        if kind == BLOCKED {
+        let Some(CellSetup {
+            ux,
+            t,
+            a,
+            b,
+            loss,
+            floor,
+            bare_branches,
+        }) = self.cell_setup(m, j, i)
+        else {
             return [0.0; 4];
-        }
-        let ux = m.ux[[i, j]];
-        let loss = if self.lateral {
-            m.uy[[i, j]].abs() / self.grid.dy()
-        } else {
-            0.0
         };
-        let t = self.grid.dx() / ux;
-        let (a, b) = (m.a[[i, j]], m.b[[i, j]]);
-        let mut rho0 = m.qx[[i, j]] / ux;
-        let bare_branches = kind == BARE && a > 0.0;
-        if kind == ERODIBLE && a > 0.0 {
-            rho0 = rho0.max(self.params.entrainment_floor * a / b);
-        }
+        let rho0 = (m.qx[[i, j]] / ux).max(floor);
         let [end, integral, d_end, d_integral] = match (bare_branches, derivative) {
             (true, true) => bare_d(c0, loss, a, b, rho0, t),
             (false, true) => riccati_d(c0, a - loss, b, rho0, t),
@@ -660,6 +675,35 @@ impl Steady2D {
             }
         };
         [end * ux, integral / t, d_end * ux, d_integral / t]
+    }
+
+    /// What the integration of cell `(j, i)` takes from the setup, before the incoming flux and
+    /// the lateral gain: `None` where no grains move (a blocked cell).
+    #[inline]
+    fn cell_setup(&self, m: &Columns, j: usize, i: usize) -> Option<CellSetup> {
+        let kind = m.kind[[i, j]];
+        if kind == BLOCKED {
+            return None;
+        }
+        let ux = m.ux[[i, j]];
+        let (a, b) = (m.a[[i, j]], m.b[[i, j]]);
+        Some(CellSetup {
+            ux,
+            t: self.grid.dx() / ux,
+            a,
+            b,
+            loss: if self.lateral {
+                m.uy[[i, j]].abs() / self.grid.dy()
+            } else {
+                0.0
+            },
+            floor: if kind == ERODIBLE && a > 0.0 {
+                self.params.entrainment_floor * a / b
+            } else {
+                f64::NEG_INFINITY
+            },
+            bare_branches: kind == BARE && a > 0.0,
+        })
     }
 
     /// Lateral gain of cell `(j, i)` from its y neighbours, kg m⁻² s⁻¹, with the neighbours'
@@ -747,29 +791,20 @@ impl Steady2D {
     /// [`Self::cell_with`] computes before it reads the incoming flux.
     fn prepare_profile(&self, m: &Columns, cells: &mut [ProfileCell]) {
         for (i, c) in cells.iter_mut().enumerate() {
-            let kind = m.kind[[i, 0]];
-            let (a, b) = (m.a[[i, 0]], m.b[[i, 0]]);
-            *c = ProfileCell::default();
-            if kind == BLOCKED {
-                continue;
-            }
-            if (kind == BARE && a > 0.0) || b == 0.0 {
-                c.how = ProfileHow::General;
-                continue;
-            }
-            let loss = if self.lateral {
-                m.uy[[i, 0]].abs() / self.grid.dy()
-            } else {
-                0.0
+            *c = match self.cell_setup(m, 0, i) {
+                None => ProfileCell::default(),
+                Some(s) if s.bare_branches || s.b == 0.0 => ProfileCell {
+                    how: ProfileHow::General,
+                    ..ProfileCell::default()
+                },
+                Some(s) => ProfileCell {
+                    how: ProfileHow::Riccati,
+                    t: s.t,
+                    floor: s.floor,
+                    parts: RiccatiParts::new(0.0, s.a - s.loss, s.b, s.t),
+                    x_or_mean: 0.0,
+                },
             };
-            c.how = ProfileHow::Riccati;
-            c.t = self.grid.dx() / m.ux[[i, 0]];
-            c.floor = if kind == ERODIBLE && a > 0.0 {
-                self.params.entrainment_floor * a / b
-            } else {
-                f64::NEG_INFINITY
-            };
-            c.parts = RiccatiParts::new(0.0, a - loss, b, c.t);
         }
     }
 
@@ -987,9 +1022,6 @@ impl Model for Steady2D {
     }
 }
 
-/// Where in a cell its uniform coefficients are sampled, as a fraction of a cell downwind of
-/// the centre, for `r = dx / ls`.
-///
 /// The cell mean of a profile cell after the chain of [`Steady2D::march_profile`] (`b` its
 /// quadratic rate): as [`Steady2D::cell`] returns it.
 fn profile_mean(c: &ProfileCell, b: f64) -> f64 {
@@ -1000,6 +1032,9 @@ fn profile_mean(c: &ProfileCell, b: f64) -> f64 {
     }
 }
 
+/// Where in a cell its uniform coefficients are sampled, as a fraction of a cell downwind of
+/// the centre, for `r = dx / ls`.
+///
 /// The march integrates each cell with uniform coefficients. For the linearised relaxation
 /// `ls dq/dx = qs(x) − q` with `qs` varying linearly across the cell, the exact outflow equals
 /// the uniform-coefficient one if `qs` is sampled at `x* = dx / (1 − e^{−r}) − ls` from the
