@@ -5,6 +5,8 @@
 //! or loss, and the quadratic saturation term). Its solutions are monotone in ξ and known in
 //! closed form; this module returns the value after a time `t` and the integral over `[0, t]`.
 
+use super::grain::exact_square_root;
+
 /// `(e^{c t} − 1)/c`, stable as `c → 0`.
 fn phi1(c: f64, t: f64) -> f64 {
     let z = c * t;
@@ -93,7 +95,12 @@ pub(super) struct RiccatiParts {
 impl RiccatiParts {
     pub(super) fn new(c0: f64, c1: f64, c2: f64, t: f64) -> Self {
         // Roots of c2 ρ² − c1 ρ − c0: ρ+ ≥ 0 (stable) and ρ− ≤ 0; λ = c2 (ρ+ − ρ−).
-        let lambda = (c1 * c1 + 4.0 * c0 * c2).sqrt();
+        let lambda = if c0 == 0.0 && c2.is_finite() && exact_square_root(c1) {
+            // No gain: 4 c0 c2 is a zero and c1² + 0 = c1², whose root is |c1|, bit for bit.
+            c1.abs()
+        } else {
+            (c1 * c1 + 4.0 * c0 * c2).sqrt()
+        };
         let plus = stable_root(c0, c1, c2, lambda);
         let (e, h) = exp_and_one_minus_exp_over(lambda, t);
         RiccatiParts { plus, e, h }
@@ -248,6 +255,41 @@ pub(super) fn bare(c0: f64, k: f64, a: f64, b: f64, rho0: f64, t: f64) -> (f64, 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Without gain (`c0` a zero of either sign) the parts take `λ = |c1|` instead of
+    /// `sqrt(c1² + 4 c0 c2)`: the same bits, for linear rates of both signs over many binades,
+    /// zero, and rates too small for the shortcut (which take the square root).
+    #[test]
+    fn the_parts_without_gain_are_those_of_the_square_root() {
+        let mut x: u64 = 0x2545_f491_4f6c_dd1d;
+        let mut next = move || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut rates = vec![0.0, -0.0, 1e-160, -1e-170, 2.0f64.powi(-511)];
+        for _ in 0..20_000 {
+            let m = (1.0 + next()) * 10f64.powf(-8.0 + 10.0 * next());
+            rates.push(if next() < 0.5 { m } else { -m });
+        }
+        for (k, &c1) in rates.iter().enumerate() {
+            let c0 = if k % 2 == 0 { 0.0 } else { -0.0 };
+            let (c2, t) = (
+                10f64.powf(-3.0 + 4.0 * next()),
+                10f64.powf(-3.0 + 2.0 * next()),
+            );
+            let lambda = (c1 * c1 + 4.0 * c0 * c2).sqrt();
+            let (e, h) = exp_and_one_minus_exp_over(lambda, t);
+            let want = [stable_root(c0, c1, c2, lambda), e, h];
+            let got = RiccatiParts::new(c0, c1, c2, t);
+            assert_eq!(
+                [got.plus, got.e, got.h].map(f64::to_bits),
+                want.map(f64::to_bits),
+                "c1 {c1:e}, c2 {c2:e}, t {t:e}"
+            );
+        }
+    }
 
     /// Classical fourth-order Runge–Kutta with many small steps: an independent reference.
     fn rk4(f: impl Fn(f64) -> f64, rho0: f64, t: f64, n: usize) -> (f64, f64) {

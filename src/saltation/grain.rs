@@ -68,6 +68,19 @@ struct Start<L> {
     along: [L; 2],
 }
 
+/// Whether `sqrt(x · x)` is `|x|` bit for bit: in binary floating point with rounding to
+/// nearest it is wherever `x · x` neither underflows nor overflows (S. Boldo, "Stupid is as
+/// stupid does: taking the square root of the square of a floating-point number", 2015), and
+/// at zero (`+0`); not for NaN.
+#[inline(always)]
+pub(super) fn exact_square_root(x: f64) -> bool {
+    // 2^−511 and 2^511: x · x from 2^−1022 (the least normal number) to 2^1022.
+    const LO: f64 = f64::from_bits((1023 - 511) << 52);
+    const HI: f64 = f64::from_bits((1023 + 511) << 52);
+    let m = x.abs();
+    m == 0.0 || (LO..=HI).contains(&m)
+}
+
 /// The grains stop where `pn = |A v_eff v − G|` is at most the friction `g/(2α)` (the
 /// subgradient of Φ at u = 0 contains 0), or where the input was not finite.
 #[inline(always)]
@@ -189,6 +202,48 @@ impl GrainBalance {
         }
     }
 
+    /// [`Self::start`] for cells whose stress and slope lie along x (`ty` and `sy` zero, of
+    /// either sign), with the operations whose results are known exactly left out — bit for
+    /// bit the same, where [`exact_square_root`] holds for `tx` and for the x components of
+    /// `A v_eff v − G` and of `R` (the second value: `false` where it may not, and then the
+    /// start is not that of [`Self::start`]). With `ty = sy = 0` the norms are square roots of
+    /// squares, `|τ|`, `pn` and `|r|` (the y terms add `+0`); `tx/|τ|` and `p/pn` are `±1`, and
+    /// the y components are zeros that a division by a positive number leaves as they are.
+    /// (`e0` is then not that of [`Self::start`] where `pn = 0`; such a cell stops, and
+    /// [`Self::solve_lanes`] then reads only `tau` and `pn`.) Three divisions and three square
+    /// roots instead of eight and six.
+    #[inline(always)]
+    fn start_along_x<L: Lane>(&self, tx: L, ty: L, sx: L, sy: L) -> (Start<L>, [L; 3]) {
+        let (zero, one) = (L::splat(0.0), L::splat(1.0));
+        let tau = tx.abs();
+        let ex = tx.if_gt(zero, one, (-tx).if_gt(zero, -one, one));
+        let ey = tau.if_gt(zero, ty, zero);
+        let veff = self.v_eff((tau / L::splat(self.rho_air)).sqrt());
+        let v = [veff * ex, veff * ey];
+        let big_g = [L::splat(self.g) * sx, L::splat(self.g) * sy];
+        let (a, s) = (L::splat(self.drag), L::splat(self.friction));
+        let p = [a * veff * v[0] - big_g[0], a * veff * v[1] - big_g[1]];
+        let pn = p[0].abs();
+        let e0 = [p[0].if_gt(zero, one, -one), p[1]];
+        let r = [(s * e0[0] + big_g[0]) / a, s * e0[1] + big_g[1]];
+        let rn = r[0].abs();
+        let k = one / rn.sqrt();
+        let along = [
+            rn.if_gt(zero, v[0] - r[0] * k, v[0]),
+            rn.if_gt(zero, v[1] - r[1] * k, v[1]),
+        ];
+        let start = Start {
+            tau,
+            veff,
+            v,
+            big_g,
+            pn,
+            e0,
+            along,
+        };
+        (start, [tx, p[0], r[0]])
+    }
+
     /// [`Self::solve`] with the two norms it has on the way: `(u, |τ|, |u|)`, bit for bit
     /// `norm(tx, ty)` and `norm(u[0], u[1])` (Pa, m s⁻¹).
     pub fn solve_with_norms(&self, tx: f64, ty: f64, sx: f64, sy: f64) -> ([f64; 2], f64, f64) {
@@ -289,7 +344,19 @@ impl GrainBalance {
         sy: Q,
         corrections: usize,
     ) -> [[f64; LANES]; 3] {
-        let st = self.start(tx, ty, sx, sy);
+        let st = if corrections == 0 {
+            let (st, squared) = self.start_along_x(tx, ty, sx, sy);
+            if squared
+                .iter()
+                .all(|x| x.lanes().into_iter().all(exact_square_root))
+            {
+                st
+            } else {
+                self.start(tx, ty, sx, sy)
+            }
+        } else {
+            self.start(tx, ty, sx, sy)
+        };
         let mut delta = Q::splat(0.0);
         let (u, along) = if corrections == 0 {
             (st.along, Q::splat(1.0))
@@ -768,7 +835,9 @@ mod tests {
     }
 
     /// A row along x only (a profile) takes the explicit solution in lockstep, without
-    /// corrections: the bits of the one-cell solve, stopped and non-finite cells included.
+    /// corrections, from [`GrainBalance::start_along_x`]: the bits of the one-cell solve,
+    /// stopped and non-finite cells, zeros of either sign along y, stresses against x and
+    /// stresses too small for [`exact_square_root`] (those lanes take the full start) included.
     #[test]
     fn a_row_along_x_is_the_explicit_solution_bit_for_bit() {
         let b = GrainBalance::new(&SaltationParams::default());
@@ -780,6 +849,12 @@ mod tests {
                 2 => c[2] = f64::NAN,
                 3 => c[0] = 0.0,
                 4 => c[2] = 0.95,
+                5 => c[1] = -0.0,
+                6 => c[3] = -0.0,
+                7 => c[0] = 1e-160,
+                8 => c[0] = -c[0].abs(),
+                9 => (c[1], c[3]) = (-0.0, -0.0),
+                10 => c[0] = -0.0,
                 _ => {}
             }
         }
@@ -799,5 +874,34 @@ mod tests {
             moving += usize::from(speed > 0.0);
         }
         assert!(moving > n / 2 && moving < n, "{moving} of {n} cells move");
+    }
+
+    /// [`exact_square_root`]'s range: `sqrt(x · x)` is `|x|` bit for bit at its ends, at zero
+    /// and on a sample of every binade in between (both signs).
+    #[test]
+    fn the_square_root_of_a_square_is_exact_in_the_range() {
+        let exact = |x: f64| (x * x).sqrt().to_bits() == x.abs().to_bits();
+        let (lo, hi) = (2.0f64.powi(-511), 2.0f64.powi(511));
+        assert!(exact_square_root(lo) && exact_square_root(hi) && exact_square_root(-0.0));
+        assert!(!exact_square_root(lo * (1.0 - f64::EPSILON)) && !exact_square_root(hi * 1.5));
+        assert!(!exact_square_root(f64::NAN) && !exact_square_root(f64::INFINITY));
+        let mut x: u64 = 0x9e37_79b9_7f4a_7c15;
+        let mut checked = 0;
+        for e in -511..511 {
+            for _ in 0..64 {
+                x ^= x << 13;
+                x ^= x >> 7;
+                x ^= x << 17;
+                let m = 1.0 + (x >> 12) as f64 / (1u64 << 52) as f64;
+                for v in [m * 2.0f64.powi(e), -m * 2.0f64.powi(e)] {
+                    if exact_square_root(v) {
+                        assert!(exact(v), "{v:e}");
+                        checked += 1;
+                    }
+                }
+            }
+        }
+        assert!(exact(0.0) && exact(-0.0) && exact(lo) && exact(hi));
+        assert!(checked > 100_000, "{checked}");
     }
 }

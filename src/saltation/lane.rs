@@ -18,6 +18,8 @@ pub(super) trait Lane:
     fn splat(x: f64) -> Self;
     /// Square root, lane by lane.
     fn sqrt(self) -> Self;
+    /// Absolute value (the sign bit cleared), lane by lane.
+    fn abs(self) -> Self;
     /// `if self > other { a } else { b }`, lane by lane.
     fn if_gt(self, other: Self, a: Self, b: Self) -> Self;
 }
@@ -30,6 +32,10 @@ impl Lane for f64 {
     #[inline(always)]
     fn sqrt(self) -> Self {
         f64::sqrt(self)
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        f64::abs(self)
     }
     #[inline(always)]
     fn if_gt(self, other: Self, a: Self, b: Self) -> Self {
@@ -47,7 +53,7 @@ pub(super) trait Quad: Lane {
 }
 
 /// A four-lane type over the module `$imp` of its instructions (`V`, `load`, `store`, `add`,
-/// `sub`, `mul`, `div`, `neg`, `sqrt`, `if_gt`): the operators and [`Lane`], [`Quad`].
+/// `sub`, `mul`, `div`, `neg`, `sqrt`, `abs`, `if_gt`): the operators and [`Lane`], [`Quad`].
 macro_rules! quad {
     ($ty:ident, $imp:ident) => {
         impl Quad for $ty {
@@ -79,6 +85,10 @@ macro_rules! quad {
             #[inline(always)]
             fn sqrt(self) -> Self {
                 $ty($imp::sqrt(self.0))
+            }
+            #[inline(always)]
+            fn abs(self) -> Self {
+                $ty($imp::abs(self.0))
             }
             #[inline(always)]
             fn if_gt(self, other: Self, a: Self, b: Self) -> Self {
@@ -120,9 +130,9 @@ quad!(F4Avx, avx);
 #[cfg(target_arch = "x86_64")]
 mod avx {
     use std::arch::x86_64::{
-        __m256d, _CMP_GT_OQ, _mm256_add_pd, _mm256_blendv_pd, _mm256_cmp_pd, _mm256_div_pd,
-        _mm256_loadu_pd, _mm256_mul_pd, _mm256_set1_pd, _mm256_sqrt_pd, _mm256_storeu_pd,
-        _mm256_sub_pd, _mm256_xor_pd,
+        __m256d, _CMP_GT_OQ, _mm256_add_pd, _mm256_andnot_pd, _mm256_blendv_pd, _mm256_cmp_pd,
+        _mm256_div_pd, _mm256_loadu_pd, _mm256_mul_pd, _mm256_set1_pd, _mm256_sqrt_pd,
+        _mm256_storeu_pd, _mm256_sub_pd, _mm256_xor_pd,
     };
 
     pub type V = __m256d;
@@ -161,6 +171,11 @@ mod avx {
     pub fn sqrt(a: V) -> V {
         // SAFETY: AVX is available (module docs).
         unsafe { _mm256_sqrt_pd(a) }
+    }
+    #[inline(always)]
+    pub fn abs(a: V) -> V {
+        // SAFETY: AVX is available (module docs).
+        unsafe { _mm256_andnot_pd(_mm256_set1_pd(-0.0), a) }
     }
     #[inline(always)]
     pub fn if_gt(x: V, y: V, a: V, b: V) -> V {
@@ -222,6 +237,14 @@ mod imp {
         unsafe { [_mm_sqrt_pd(a[0]), _mm_sqrt_pd(a[1])] }
     }
     #[inline(always)]
+    pub fn abs(a: V) -> V {
+        // SAFETY: SSE2 is enabled on every x86-64 target.
+        unsafe {
+            let sign = _mm_set1_pd(-0.0);
+            [_mm_andnot_pd(sign, a[0]), _mm_andnot_pd(sign, a[1])]
+        }
+    }
+    #[inline(always)]
     pub fn if_gt(x: V, y: V, a: V, b: V) -> V {
         // SAFETY: SSE2 is enabled on every x86-64 target.
         unsafe {
@@ -265,6 +288,10 @@ mod imp {
     #[inline(always)]
     pub fn sqrt(a: V) -> V {
         a.map(f64::sqrt)
+    }
+    #[inline(always)]
+    pub fn abs(a: V) -> V {
+        a.map(f64::abs)
     }
     #[inline(always)]
     pub fn if_gt(x: V, y: V, a: V, b: V) -> V {

@@ -8,7 +8,7 @@ use super::grain::{GrainBalance, Row, norm};
 use crate::error::Error;
 use crate::model::{Field, Model, StepInfo};
 use crate::parallel;
-use crate::surface::{Grid, State};
+use crate::surface::{Grid, State, all_finite};
 
 /// Flux scale (kg m⁻¹ s⁻¹) below which the periodic-x residual is measured absolutely: the
 /// residual is `max_j |q_out − q_in| / max(q_max, PERIODIC_FLUX_SCALE)`, so a field whose flux
@@ -310,7 +310,7 @@ fn check_finite(state: &State) -> Result<(), Error> {
         ("tau_x", &state.tau_x),
         ("tau_y", &state.tau_y),
     ];
-    if fields.iter().all(|(_, f)| f.iter().all(|v| v.is_finite())) {
+    if fields.iter().all(|(_, f)| all_finite(f)) {
         return Ok(());
     }
     for ((j, i), _) in state.h.indexed_iter() {
@@ -861,10 +861,26 @@ impl Steady2D {
         for (i, c) in cells.iter().enumerate().take(reached) {
             m.rho[[i, 0]] = profile_mean(c, m.b[[i, 0]]);
         }
-        for i in 0..reached {
-            self.lateral_faces(m, i);
-        }
+        self.profile_faces(m, reached);
         qmax
+    }
+
+    /// [`Self::lateral_faces`] of the first `cells` columns of a profile (`ny = 1`), in one
+    /// loop over the contiguous arrays: the same arithmetic, so the same bits.
+    fn profile_faces(&self, m: &mut Columns, cells: usize) {
+        let py = self.grid.y_boundary().is_periodic();
+        let (rho, uy) = (&m.rho.as_slice().expect("standard layout")[..cells], &m.uy);
+        let uy = &uy.as_slice().expect("standard layout")[..cells];
+        let qy = &mut m.qy.as_slice_mut().expect("standard layout")[..2 * cells];
+        for ((q, &r), &u) in qy.chunks_exact_mut(2).zip(rho).zip(uy) {
+            let (up, down) = (r * u.max(0.0), r * u.min(0.0));
+            if py {
+                let q0 = up + down;
+                (q[0], q[1]) = (q0, q0);
+            } else {
+                (q[0], q[1]) = (down, up);
+            }
+        }
     }
 
     /// `cells[j] = f(j)` for every cell of a column, in leaves of `len` cells

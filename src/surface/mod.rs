@@ -13,4 +13,4 @@ pub use grid::{BoundaryKind, Grid};
 pub use state::State;
 
 #[allow(unused_imports)] // used by the components as they land
-pub(crate) use state::{check_finite, check_shape, finite_fast};
+pub(crate) use state::{all_finite, check_finite, check_shape, finite_fast};

@@ -358,16 +358,20 @@ pub(crate) fn finite_fast(v: f64) -> bool {
     v - v == 0.0
 }
 
-/// Returns the first non-finite value of `a` as an error.
-pub(crate) fn check_finite(field: &'static str, a: &ArrayRef2<f64>) -> Result<(), Error> {
-    // One contiguous pass in the usual case; the index is looked for only when it fails.
-    // Without an early exit, so that the pass vectorises.
+/// Whether every value of `a` is finite: one contiguous pass in the usual case, without an
+/// early exit, so that the pass vectorises.
+pub(crate) fn all_finite(a: &ArrayRef2<f64>) -> bool {
     let not_finite = |bad: bool, v: &f64| bad | !finite_fast(*v);
-    let all_finite = !match a.as_slice_memory_order() {
+    !match a.as_slice_memory_order() {
         Some(s) => s.iter().fold(false, not_finite),
         None => a.iter().fold(false, not_finite),
-    };
-    if all_finite {
+    }
+}
+
+/// Returns the first non-finite value of `a` as an error.
+pub(crate) fn check_finite(field: &'static str, a: &ArrayRef2<f64>) -> Result<(), Error> {
+    // The index is looked for only when the pass fails.
+    if all_finite(a) {
         return Ok(());
     }
     match a.indexed_iter().find(|(_, v)| !v.is_finite()) {
