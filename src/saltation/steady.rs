@@ -325,29 +325,50 @@ fn check_finite(state: &State) -> Result<(), Error> {
 }
 
 /// Thomas elimination of `lo[j] x[j−1] + bb[j] x[j] + up[j] x[j+1] = x[j]` (no corner terms,
-/// `lo[0]` and `up[n−1]` ignored), in place in `x`. Stable without pivoting for the diagonally
-/// dominant systems here.
-/// The elimination's pivots are kept in `den`, for [`thomas_again`].
-fn thomas(lo: &[f64], bb: &[f64], up: &[f64], x: &mut [f64], cp: &mut [f64], den: &mut [f64]) {
+/// `lo[0]` and `up[n−1]` ignored), in place in `x`, and of a second right-hand side of the same
+/// matrix in `z` if given (the cyclic systems' Sherman–Morrison vector). Stable without pivoting
+/// for the diagonally dominant systems here. The elimination of the matrix and the forward
+/// sweeps run in one loop, so that their chains of divisions overlap; each value is computed by
+/// the same operations as in separate sweeps.
+fn thomas(
+    lo: &[f64],
+    bb: &[f64],
+    up: &[f64],
+    x: &mut [f64],
+    z: Option<&mut [f64]>,
+    cp: &mut [f64],
+    den: &mut [f64],
+) {
+    let n = x.len();
+    let (lo, bb, up, cp, den) = (&lo[..n], &bb[..n], &up[..n], &mut cp[..n], &mut den[..n]);
     den[0] = bb[0];
     cp[0] = up[0] / den[0];
-    for j in 1..x.len() {
-        den[j] = bb[j] - lo[j] * cp[j - 1];
-        cp[j] = up[j] / den[j];
-    }
-    thomas_again(lo, x, cp, den);
-}
-
-/// The right-hand-side part of [`thomas`]: solves for `x` from the `cp` and `den` of the
-/// matrix's elimination (so a second right-hand side of the same matrix costs only this).
-fn thomas_again(lo: &[f64], x: &mut [f64], cp: &[f64], den: &[f64]) {
-    let n = x.len();
     x[0] /= den[0];
-    for j in 1..n {
-        x[j] = (x[j] - lo[j] * x[j - 1]) / den[j];
-    }
-    for j in (0..n - 1).rev() {
-        x[j] -= cp[j] * x[j + 1];
+    match z {
+        Some(z) => {
+            let z = &mut z[..n];
+            z[0] /= den[0];
+            for j in 1..n {
+                den[j] = bb[j] - lo[j] * cp[j - 1];
+                cp[j] = up[j] / den[j];
+                x[j] = (x[j] - lo[j] * x[j - 1]) / den[j];
+                z[j] = (z[j] - lo[j] * z[j - 1]) / den[j];
+            }
+            for j in (0..n - 1).rev() {
+                x[j] -= cp[j] * x[j + 1];
+                z[j] -= cp[j] * z[j + 1];
+            }
+        }
+        None => {
+            for j in 1..n {
+                den[j] = bb[j] - lo[j] * cp[j - 1];
+                cp[j] = up[j] / den[j];
+                x[j] = (x[j] - lo[j] * x[j - 1]) / den[j];
+            }
+            for j in (0..n - 1).rev() {
+                x[j] -= cp[j] * x[j + 1];
+            }
+        }
     }
 }
 
@@ -679,7 +700,7 @@ impl Steady2D {
 
     /// What the integration of cell `(j, i)` takes from the setup, before the incoming flux and
     /// the lateral gain: `None` where no grains move (a blocked cell).
-    #[inline]
+    #[inline(always)]
     fn cell_setup(&self, m: &Columns, j: usize, i: usize) -> Option<CellSetup> {
         let kind = m.kind[[i, j]];
         if kind == BLOCKED {
@@ -957,20 +978,23 @@ impl Steady2D {
                 col.bb[0] -= gamma;
                 col.bb[ny - 1] -= alpha * beta / gamma;
             }
+            let z = corners.map(|(_, alpha, gamma)| {
+                col.z.fill(0.0);
+                col.z[0] = gamma;
+                col.z[ny - 1] = alpha;
+                &mut col.z[..]
+            });
+            // With the corners, the same matrix solves for the correction vector `z` too.
             thomas(
                 &col.lo,
                 &col.bb,
                 &col.up,
                 &mut col.x,
+                z,
                 &mut col.cp,
                 &mut col.den,
             );
-            if let Some((beta, alpha, gamma)) = corners {
-                col.z.fill(0.0);
-                col.z[0] = gamma;
-                col.z[ny - 1] = alpha;
-                // The same matrix: its elimination is reused.
-                thomas_again(&col.lo, &mut col.z, &col.cp, &col.den);
+            if let Some((beta, _, gamma)) = corners {
                 let fact = (col.x[0] + beta * col.x[ny - 1] / gamma)
                     / (1.0 + col.z[0] + beta * col.z[ny - 1] / gamma);
                 for j in 0..ny {
@@ -1073,6 +1097,60 @@ pub(crate) fn sampling_shift(r: f64) -> f64 {
         -(-r).exp_m1()
     };
     1.0 / one_minus - 1.0 / r - 0.5
+}
+
+#[cfg(test)]
+mod thomas_tests {
+    use super::thomas;
+
+    /// The elimination solves a diagonally dominant tridiagonal system (checked against the
+    /// matrix itself), and a second right-hand side solved alongside gets the bits of its own
+    /// solve.
+    #[test]
+    fn the_elimination_solves_both_right_hand_sides() {
+        let mut x: u64 = 0x853c_49e6_748f_ea9b;
+        let mut next = move || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for n in [1, 2, 3, 8, 37] {
+            let lo: Vec<f64> = (0..n).map(|_| next()).collect();
+            let up: Vec<f64> = (0..n).map(|_| next()).collect();
+            let bb: Vec<f64> = (0..n)
+                .map(|j| 1.5 + next() + lo[j].abs() + up[j].abs())
+                .collect();
+            let r1: Vec<f64> = (0..n).map(|_| next()).collect();
+            let r2: Vec<f64> = (0..n).map(|_| next()).collect();
+            let (mut cp, mut den) = (vec![0.0; n], vec![0.0; n]);
+            let (mut a, mut b) = (r1.clone(), r2.clone());
+            thomas(&lo, &bb, &up, &mut a, Some(&mut b), &mut cp, &mut den);
+            let (mut a1, mut b1) = (r1.clone(), r2.clone());
+            thomas(&lo, &bb, &up, &mut a1, None, &mut cp, &mut den);
+            thomas(&lo, &bb, &up, &mut b1, None, &mut cp, &mut den);
+            for (got, alone, rhs) in [(&a, &a1, &r1), (&b, &b1, &r2)] {
+                assert_eq!(
+                    got.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                    alone.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+                );
+                for j in 0..n {
+                    let mut row = bb[j] * got[j];
+                    if j > 0 {
+                        row += lo[j] * got[j - 1];
+                    }
+                    if j + 1 < n {
+                        row += up[j] * got[j + 1];
+                    }
+                    assert!(
+                        (row - rhs[j]).abs() <= 1e-14,
+                        "n {n}, row {j}: {row} vs {}",
+                        rhs[j]
+                    );
+                }
+            }
+        }
+    }
 }
 
 #[cfg(test)]
