@@ -309,6 +309,19 @@ pub fn saturated(u_star: f64, params: &SaltationParams) -> Result<Saturated, Err
     })
 }
 
+/// Uniform numbers in `[0, 1)` from a xorshift64 generator seeded with `seed` (non-zero): the
+/// samples of this module's unit tests, the same on every machine.
+#[cfg(test)]
+pub(crate) fn uniform(seed: u64) -> impl FnMut() -> f64 {
+    let mut x = seed;
+    move || {
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        (x >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

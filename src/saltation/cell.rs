@@ -261,13 +261,7 @@ mod tests {
     /// zero, and rates too small for the shortcut (which take the square root).
     #[test]
     fn the_parts_without_gain_are_those_of_the_square_root() {
-        let mut x: u64 = 0x2545_f491_4f6c_dd1d;
-        let mut next = move || {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            (x >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut next = crate::saltation::uniform(0x2545_f491_4f6c_dd1d);
         let mut rates = vec![0.0, -0.0, 1e-160, -1e-170, 2.0f64.powi(-511)];
         for _ in 0..20_000 {
             let m = (1.0 + next()) * 10f64.powf(-8.0 + 10.0 * next());

@@ -81,6 +81,37 @@ pub(super) fn exact_square_root(x: f64) -> bool {
     m == 0.0 || (LO..=HI).contains(&m)
 }
 
+impl<L: Lane> Start<L> {
+    /// The start from its parts and `(r, |r|)`, `r = (s e0 + G)/A`: with them the exact
+    /// solution if u were along `e0`, `A w|w| = s e0 + G`.
+    #[inline(always)]
+    fn new(
+        tau: L,
+        veff: L,
+        v: [L; 2],
+        big_g: [L; 2],
+        pn: L,
+        e0: [L; 2],
+        (r, rn): ([L; 2], L),
+    ) -> Self {
+        let (zero, one) = (L::splat(0.0), L::splat(1.0));
+        let k = one / rn.sqrt();
+        let along = [
+            rn.if_gt(zero, v[0] - r[0] * k, v[0]),
+            rn.if_gt(zero, v[1] - r[1] * k, v[1]),
+        ];
+        Start {
+            tau,
+            veff,
+            v,
+            big_g,
+            pn,
+            e0,
+            along,
+        }
+    }
+}
+
 /// The grains stop where `pn = |A v_eff v − G|` is at most the friction `g/(2α)` (the
 /// subgradient of Φ at u = 0 contains 0), or where the input was not finite.
 #[inline(always)]
@@ -186,20 +217,7 @@ impl GrainBalance {
         // Exact solution when u is known to be along e0: A w|w| = s e0 + G.
         let r = [(s * e0[0] + big_g[0]) / a, (s * e0[1] + big_g[1]) / a];
         let rn = norm(r[0], r[1]);
-        let k = one / rn.sqrt();
-        let along = [
-            rn.if_gt(zero, v[0] - r[0] * k, v[0]),
-            rn.if_gt(zero, v[1] - r[1] * k, v[1]),
-        ];
-        Start {
-            tau,
-            veff,
-            v,
-            big_g,
-            pn,
-            e0,
-            along,
-        }
+        Start::new(tau, veff, v, big_g, pn, e0, (r, rn))
     }
 
     /// [`Self::start`] for cells whose stress and slope lie along x (`ty` and `sy` zero, of
@@ -227,20 +245,7 @@ impl GrainBalance {
         let e0 = [p[0].if_gt(zero, one, -one), p[1]];
         let r = [(s * e0[0] + big_g[0]) / a, s * e0[1] + big_g[1]];
         let rn = r[0].abs();
-        let k = one / rn.sqrt();
-        let along = [
-            rn.if_gt(zero, v[0] - r[0] * k, v[0]),
-            rn.if_gt(zero, v[1] - r[1] * k, v[1]),
-        ];
-        let start = Start {
-            tau,
-            veff,
-            v,
-            big_g,
-            pn,
-            e0,
-            along,
-        };
+        let start = Start::new(tau, veff, v, big_g, pn, e0, (r, rn));
         (start, [tx, p[0], r[0]])
     }
 
@@ -566,6 +571,7 @@ pub fn grain_velocity(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::saltation::uniform;
 
     /// A deterministic sample of shear stresses (up to 2 Pa, u* ≈ 1.3 m/s, at up to ±1.2 rad
     /// from x) and slopes (up to ±0.9 along each axis: beyond the angle of repose).
@@ -598,13 +604,7 @@ mod tests {
     }
 
     fn sample(n: usize) -> Vec<[f64; 4]> {
-        let mut x: u64 = 0x2545_f491_4f6c_dd1d;
-        let mut next = move || {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            (x >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut next = uniform(0x2545_f491_4f6c_dd1d);
         (0..n)
             .map(|_| {
                 let (t, ang) = (2.0 * next(), 2.4 * (next() - 0.5));
@@ -885,14 +885,11 @@ mod tests {
         assert!(exact_square_root(lo) && exact_square_root(hi) && exact_square_root(-0.0));
         assert!(!exact_square_root(lo * (1.0 - f64::EPSILON)) && !exact_square_root(hi * 1.5));
         assert!(!exact_square_root(f64::NAN) && !exact_square_root(f64::INFINITY));
-        let mut x: u64 = 0x9e37_79b9_7f4a_7c15;
+        let mut next = uniform(0x9e37_79b9_7f4a_7c15);
         let mut checked = 0;
         for e in -511..511 {
             for _ in 0..64 {
-                x ^= x << 13;
-                x ^= x >> 7;
-                x ^= x << 17;
-                let m = 1.0 + (x >> 12) as f64 / (1u64 << 52) as f64;
+                let m = 1.0 + next();
                 for v in [m * 2.0f64.powi(e), -m * 2.0f64.powi(e)] {
                     if exact_square_root(v) {
                         assert!(exact(v), "{v:e}");

@@ -1108,13 +1108,8 @@ mod thomas_tests {
     /// solve.
     #[test]
     fn the_elimination_solves_both_right_hand_sides() {
-        let mut x: u64 = 0x853c_49e6_748f_ea9b;
-        let mut next = move || {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            (x >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
+        let mut uniform = crate::saltation::uniform(0x853c_49e6_748f_ea9b);
+        let mut next = move || uniform() - 0.5;
         for n in [1, 2, 3, 8, 37] {
             let lo: Vec<f64> = (0..n).map(|_| next()).collect();
             let up: Vec<f64> = (0..n).map(|_| next()).collect();
