@@ -8,7 +8,9 @@
 //! no crest or brink), sampled daily; its speed is the mean over the second half of the run.
 //! Also per run, averaged over the daily samples: the highest cell, the largest face flux, and
 //! the coefficient of variation of the shear stress outside the bubbles (how strong the
-//! superimposed bedforms on the windward side are). Writes `speeds.csv` into `--out`.
+//! superimposed bedforms on the windward side are); and the run's deposit number
+//! `r = |q|max dt / (ρsand tan θ dx²)` (`docs/time_stepping.md` §7) with the first run's largest
+//! flux and the run's mean step. Writes `speeds.csv` into `--out`.
 //!
 //! ```sh
 //! cargo run --release --example single_dune_step                   # u* 0.5, dx 1 m
@@ -190,12 +192,18 @@ fn main() -> Result<(), Box<dyn StdError>> {
     let mut csv = fs::File::create(args.out.join("speeds.csv"))?;
     writeln!(
         csv,
-        "step_h,mean_step_h,steps,travel_m,speed_m_per_yr,lag,crest_m,q_max,shear_cv"
+        "step_h,mean_step_h,steps,travel_m,speed_m_per_yr,lag,crest_m,q_max,shear_cv,deposit_number"
     )?;
     println!(
-        "step (h) | mean (h) | steps | travel (m) | speed (m/yr) | against the first | crest (m) | largest flux | shear cv"
+        "step (h) | mean (h) | steps | travel (m) | speed (m/yr) | against the first | crest (m) | largest flux | shear cv | deposit number"
     );
-    let mut reference = None;
+    // The deposit number r = |q|max dt / (ρsand tan θ dx²) of `docs/time_stepping.md` §7, with
+    // the first run's largest flux.
+    let capacity = params.rho_sand
+        * params.avalanche.repose_angle_deg.to_radians().tan()
+        * args.wind.dx
+        * args.wind.dx;
+    let (mut reference, mut q_reference) = (None, None);
     for &step in &args.steps {
         let m = run(
             &state,
@@ -207,13 +215,14 @@ fn main() -> Result<(), Box<dyn StdError>> {
         let speed = m.speed * dunefield::YEAR;
         let r = *reference.get_or_insert(speed);
         let lag = speed / r - 1.0;
+        let deposit = *q_reference.get_or_insert(m.q_max) * m.step_h * HOUR / capacity;
         let label = if step > 0.0 {
             format!("{step:8.2}")
         } else {
             "proposed".to_string()
         };
         println!(
-            "{label} | {:8.2} | {:5} | {:10.3} | {:12.2} | {:+16.2} % | {:9.3} | {:12.4} | {:8.3}",
+            "{label} | {:8.2} | {:5} | {:10.3} | {:12.2} | {:+16.2} % | {:9.3} | {:12.4} | {:8.3} | {:14.2}",
             m.step_h,
             m.steps,
             m.travel,
@@ -221,11 +230,12 @@ fn main() -> Result<(), Box<dyn StdError>> {
             100.0 * lag,
             m.crest,
             m.q_max,
-            m.shear_cv
+            m.shear_cv,
+            deposit
         );
         writeln!(
             csv,
-            "{step},{},{},{},{speed},{lag},{},{},{}",
+            "{step},{},{},{},{speed},{lag},{},{},{},{deposit}",
             m.step_h, m.steps, m.travel, m.crest, m.q_max, m.shear_cv
         )?;
     }
