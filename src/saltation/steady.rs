@@ -4,7 +4,7 @@ use ndarray::{Array2, ArrayViewMut2, Axis};
 
 use super::SaltationParams;
 use super::cell::{RiccatiParts, bare, bare_d, riccati, riccati_d};
-use super::grain::{GrainBalance, Row, norm};
+use super::grain::{GrainBalance, Row, ShiftArgs};
 use crate::error::Error;
 use crate::model::{Field, Model, StepInfo};
 use crate::parallel;
@@ -558,6 +558,12 @@ impl Steady2D {
         let rate = p.g * p.gamma / (2.0 * p.alpha * self.tau_t);
         let friction = p.friction();
         let slip = p.slip();
+        let shift = ShiftArgs {
+            rate,
+            slip,
+            tau_t: self.tau_t,
+            dx,
+        };
         let (raw, rest) = part.slopes[0].split_at_mut(2 * nx);
         let (sx, sy) = raw.split_at_mut(nx);
         let mut row = Row::new(rest, nx);
@@ -614,17 +620,15 @@ impl Steady2D {
             // (see `sampling_shift`), towards the next cell unless that one is in a bubble or
             // beyond an open outlet. (Bubble cells get no grain velocity.) First, for every
             // cell, the argument `dx / ls` of the shift, with the saturation length of the flat
-            // bed at the cell's stress (slope ignored), NaN below the threshold: no branch, so
-            // that the loop vectorises; `row.speed` is scratch until the grain balance.
-            ndarray::Zip::from(ndarray::ArrayViewMut1::from(&mut *row.speed))
-                .and(&tau_x)
-                .and(&tau_y)
-                .for_each(|r, &tx, &ty| {
-                    let tn = norm(tx, ty);
-                    let us = (self.balance.v_eff((tn / p.rho_air).sqrt()) - slip).max(1e-3);
-                    let ls = us * us / (rate * (tn - self.tau_t));
-                    *r = if tn > self.tau_t { dx / ls } else { f64::NAN };
-                });
+            // bed at the cell's stress (slope ignored), NaN below the threshold, four cells per
+            // instruction (`GrainBalance::shift_arguments`); `row.speed` is scratch until the
+            // grain balance.
+            let (tx_row, ty_row) = (
+                tau_x.as_slice().expect("standard layout"),
+                tau_y.as_slice().expect("standard layout"),
+            );
+            self.balance
+                .shift_arguments(row.speed, tx_row, ty_row, &shift);
             for i in 0..nx {
                 let (mut tx, mut ty) = (tau_x[i], tau_y[i]);
                 let (mut sxi, mut syi) = (sx[i], sy[i]);
