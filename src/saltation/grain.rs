@@ -81,37 +81,6 @@ pub(super) fn exact_square_root(x: f64) -> bool {
     m == 0.0 || (LO..=HI).contains(&m)
 }
 
-impl<L: Lane> Start<L> {
-    /// The start from its parts and `(r, |r|)`, `r = (s e0 + G)/A`: with them the exact
-    /// solution if u were along `e0`, `A w|w| = s e0 + G`.
-    #[inline(always)]
-    fn new(
-        tau: L,
-        veff: L,
-        v: [L; 2],
-        big_g: [L; 2],
-        pn: L,
-        e0: [L; 2],
-        (r, rn): ([L; 2], L),
-    ) -> Self {
-        let (zero, one) = (L::splat(0.0), L::splat(1.0));
-        let k = one / rn.sqrt();
-        let along = [
-            rn.if_gt(zero, v[0] - r[0] * k, v[0]),
-            rn.if_gt(zero, v[1] - r[1] * k, v[1]),
-        ];
-        Start {
-            tau,
-            veff,
-            v,
-            big_g,
-            pn,
-            e0,
-            along,
-        }
-    }
-}
-
 /// The grains stop where `pn = |A v_eff v − G|` is at most the friction `g/(2α)` (the
 /// subgradient of Φ at u = 0 contains 0), or where the input was not finite.
 #[inline(always)]
@@ -214,21 +183,7 @@ impl GrainBalance {
     /// and the slope `(sx, sy)`: no branch, so that it serves [`F4`] lanes too.
     #[inline(always)]
     fn start<L: Lane>(&self, tx: L, ty: L, sx: L, sy: L) -> Start<L> {
-        let (zero, one) = (L::splat(0.0), L::splat(1.0));
-        let tau = norm(tx, ty);
-        let ex = tau.if_gt(zero, tx / tau, one);
-        let ey = tau.if_gt(zero, ty / tau, zero);
-        let veff = self.v_eff((tau / L::splat(self.rho_air)).sqrt());
-        let v = [veff * ex, veff * ey];
-        let big_g = [L::splat(self.g) * sx, L::splat(self.g) * sy];
-        let (a, s) = (L::splat(self.drag), L::splat(self.friction));
-        let p = [a * veff * v[0] - big_g[0], a * veff * v[1] - big_g[1]];
-        let pn = norm(p[0], p[1]);
-        let e0 = [p[0] / pn, p[1] / pn];
-        // Exact solution when u is known to be along e0: A w|w| = s e0 + G.
-        let r = [(s * e0[0] + big_g[0]) / a, (s * e0[1] + big_g[1]) / a];
-        let rn = norm(r[0], r[1]);
-        Start::new(tau, veff, v, big_g, pn, e0, (r, rn))
+        self.start_in::<L, false>(tx, ty, sx, sy).0
     }
 
     /// [`Self::start`] for cells whose stress and slope lie along x (`ty` and `sy` zero, of
@@ -243,20 +198,66 @@ impl GrainBalance {
     /// roots instead of eight and six.
     #[inline(always)]
     fn start_along_x<L: Lane>(&self, tx: L, ty: L, sx: L, sy: L) -> (Start<L>, [L; 3]) {
+        self.start_in::<L, true>(tx, ty, sx, sy)
+    }
+
+    /// [`Self::start`] (`ALONG_X` false) or [`Self::start_along_x`] (true), the two side by
+    /// side where they differ; with the values whose squares' roots the second takes as
+    /// absolute values: `[tx, p_x, r_x]`.
+    #[inline(always)]
+    fn start_in<L: Lane, const ALONG_X: bool>(
+        &self,
+        tx: L,
+        ty: L,
+        sx: L,
+        sy: L,
+    ) -> (Start<L>, [L; 3]) {
         let (zero, one) = (L::splat(0.0), L::splat(1.0));
-        let tau = tx.abs();
-        let ex = tx.if_gt(zero, one, (-tx).if_gt(zero, -one, one));
-        let ey = tau.if_gt(zero, ty, zero);
+        let (tau, ex, ey) = if ALONG_X {
+            let tau = tx.abs();
+            let ex = tx.if_gt(zero, one, (-tx).if_gt(zero, -one, one));
+            (tau, ex, tau.if_gt(zero, ty, zero))
+        } else {
+            let tau = norm(tx, ty);
+            (
+                tau,
+                tau.if_gt(zero, tx / tau, one),
+                tau.if_gt(zero, ty / tau, zero),
+            )
+        };
         let veff = self.v_eff((tau / L::splat(self.rho_air)).sqrt());
         let v = [veff * ex, veff * ey];
         let big_g = [L::splat(self.g) * sx, L::splat(self.g) * sy];
         let (a, s) = (L::splat(self.drag), L::splat(self.friction));
         let p = [a * veff * v[0] - big_g[0], a * veff * v[1] - big_g[1]];
-        let pn = p[0].abs();
-        let e0 = [p[0].if_gt(zero, one, -one), p[1]];
-        let r = [(s * e0[0] + big_g[0]) / a, s * e0[1] + big_g[1]];
-        let rn = r[0].abs();
-        let start = Start::new(tau, veff, v, big_g, pn, e0, (r, rn));
+        let (pn, e0) = if ALONG_X {
+            (p[0].abs(), [p[0].if_gt(zero, one, -one), p[1]])
+        } else {
+            let pn = norm(p[0], p[1]);
+            (pn, [p[0] / pn, p[1] / pn])
+        };
+        // Exact solution when u is known to be along e0: A w|w| = s e0 + G.
+        let (r, rn) = if ALONG_X {
+            let r = [(s * e0[0] + big_g[0]) / a, s * e0[1] + big_g[1]];
+            (r, r[0].abs())
+        } else {
+            let r = [(s * e0[0] + big_g[0]) / a, (s * e0[1] + big_g[1]) / a];
+            (r, norm(r[0], r[1]))
+        };
+        let k = one / rn.sqrt();
+        let along = [
+            rn.if_gt(zero, v[0] - r[0] * k, v[0]),
+            rn.if_gt(zero, v[1] - r[1] * k, v[1]),
+        ];
+        let start = Start {
+            tau,
+            veff,
+            v,
+            big_g,
+            pn,
+            e0,
+            along,
+        };
         (start, [tx, p[0], r[0]])
     }
 

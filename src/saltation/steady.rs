@@ -339,35 +339,45 @@ fn thomas(
     cp: &mut [f64],
     den: &mut [f64],
 ) {
+    match z {
+        Some(z) => eliminate::<true>(lo, bb, up, x, z, cp, den),
+        None => eliminate::<false>(lo, bb, up, x, &mut [], cp, den),
+    }
+}
+
+/// [`thomas`], with the second right-hand side `z` swept only if `BOTH` (else `z` is not
+/// read and may be empty): one loop body for both cases.
+#[inline(always)]
+fn eliminate<const BOTH: bool>(
+    lo: &[f64],
+    bb: &[f64],
+    up: &[f64],
+    x: &mut [f64],
+    z: &mut [f64],
+    cp: &mut [f64],
+    den: &mut [f64],
+) {
     let n = x.len();
     let (lo, bb, up, cp, den) = (&lo[..n], &bb[..n], &up[..n], &mut cp[..n], &mut den[..n]);
+    let z = if BOTH { &mut z[..n] } else { z };
     den[0] = bb[0];
     cp[0] = up[0] / den[0];
     x[0] /= den[0];
-    match z {
-        Some(z) => {
-            let z = &mut z[..n];
-            z[0] /= den[0];
-            for j in 1..n {
-                den[j] = bb[j] - lo[j] * cp[j - 1];
-                cp[j] = up[j] / den[j];
-                x[j] = (x[j] - lo[j] * x[j - 1]) / den[j];
-                z[j] = (z[j] - lo[j] * z[j - 1]) / den[j];
-            }
-            for j in (0..n - 1).rev() {
-                x[j] -= cp[j] * x[j + 1];
-                z[j] -= cp[j] * z[j + 1];
-            }
+    if BOTH {
+        z[0] /= den[0];
+    }
+    for j in 1..n {
+        den[j] = bb[j] - lo[j] * cp[j - 1];
+        cp[j] = up[j] / den[j];
+        x[j] = (x[j] - lo[j] * x[j - 1]) / den[j];
+        if BOTH {
+            z[j] = (z[j] - lo[j] * z[j - 1]) / den[j];
         }
-        None => {
-            for j in 1..n {
-                den[j] = bb[j] - lo[j] * cp[j - 1];
-                cp[j] = up[j] / den[j];
-                x[j] = (x[j] - lo[j] * x[j - 1]) / den[j];
-            }
-            for j in (0..n - 1).rev() {
-                x[j] -= cp[j] * x[j + 1];
-            }
+    }
+    for j in (0..n - 1).rev() {
+        x[j] -= cp[j] * x[j + 1];
+        if BOTH {
+            z[j] -= cp[j] * z[j + 1];
         }
     }
 }
@@ -898,7 +908,7 @@ impl Steady2D {
         let uy = &uy.as_slice().expect("standard layout")[..cells];
         let qy = &mut m.qy.as_slice_mut().expect("standard layout")[..2 * cells];
         for ((q, &r), &u) in qy.chunks_exact_mut(2).zip(rho).zip(uy) {
-            let (up, down) = (r * u.max(0.0), r * u.min(0.0));
+            let (up, down) = upwind(r, u);
             if py {
                 let q0 = up + down;
                 (q[0], q[1]) = (q0, q0);
@@ -1021,8 +1031,8 @@ impl Steady2D {
     fn lateral_faces(&self, m: &mut Columns, i: usize) {
         let ny = self.grid.ny();
         let py = self.grid.y_boundary().is_periodic();
-        let up = |m: &Columns, k: usize| m.rho[[i, k]] * m.uy[[i, k]].max(0.0);
-        let down = |m: &Columns, k: usize| m.rho[[i, k]] * m.uy[[i, k]].min(0.0);
+        let up = |m: &Columns, k: usize| upwind(m.rho[[i, k]], m.uy[[i, k]]).0;
+        let down = |m: &Columns, k: usize| upwind(m.rho[[i, k]], m.uy[[i, k]]).1;
         for j in 1..ny {
             m.qy[[i, j]] = up(m, j - 1) + down(m, j);
         }
@@ -1064,6 +1074,13 @@ impl Model for Steady2D {
     fn writes(&self) -> &'static [Field] {
         &[Field::Flux]
     }
+}
+
+/// The flux-vector splitting of a cell's lateral flux `ρ uy`: the parts carried towards +y and
+/// towards −y, `(ρ max(uy, 0), ρ min(uy, 0))` ([`Steady2D::lateral_faces`]).
+#[inline(always)]
+fn upwind(rho: f64, uy: f64) -> (f64, f64) {
+    (rho * uy.max(0.0), rho * uy.min(0.0))
 }
 
 /// The cell mean of a profile cell after the chain of [`Steady2D::march_profile`] (`b` its
