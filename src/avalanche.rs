@@ -39,7 +39,10 @@
 //! angle, `tan θr` (`θr = θ` by default), *after* that volume has landed on its downhill
 //! receivers (the lowest x- and the lowest y-neighbour; an exact tie shares equally). The
 //! volume is split between the x- and y-receivers along the steepest descent, in proportion to
-//! `(Dx/dx)·dy : (Dy/dy)·dx`, the fluxes through the two faces. A cell never gives more than its
+//! `(Dx/dx)·dy : (Dy/dy)·dx`, the fluxes through the two faces: the mean step of the sand is
+//! then along the gradient, so sand dropped on a face at the angle comes to rest on the fall
+//! line through where it fell, whatever the face's orientation to the grid
+//! (`tests/avalanche.rs`, within 0.5° on planes at 10–40° to x). A cell never gives more than its
 //! erodible sand (the non-erodible ground is never cut), and never raises a receiver above
 //! itself. Every move takes a volume from one cell and gives it to a neighbour, so the sand
 //! volume is conserved to round-off with no correction step.

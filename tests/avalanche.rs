@@ -390,6 +390,71 @@ fn diagonal_planes_are_measured_by_their_true_slope() {
     assert!((h.sum() - volume).abs() <= 1e-12 * volume);
 }
 
+/// Sand runs down the steepest descent, not along the grid. A plane at exactly 34° whose fall
+/// line makes an angle α with x (drops `tan 34° · cos α` per cell in x and `tan 34° · sin α`
+/// in y: every plane cell is at the angle, so sand landing on it rolls on) ends in a flat
+/// floor; 0.5 m dropped on one cell near its top slides down and comes to rest at the foot.
+/// The deposit's centroid, seen from the source, must lie on the fall line through it: at α
+/// within 1° for α = 10°, 20°, 30°, 40° and −30° (towards −y), on square cells (measured:
+/// within 0.1°) and on cells half as long in y (within 0.5°). Routing every topple to the
+/// steeper axis alone (fewer, cheaper topples) leaves it at 0° for α = 10° and 2.5° for
+/// α = 30°; a split 20 % off the face fluxes (`fx^0.8`), at 7.8° for α = 10°.
+#[test]
+fn sand_runs_down_the_fall_line() {
+    let t = tan_deg(34.0);
+    // Square cells, and cells half as long in y (the split weighs each axis' drop by the
+    // length of its faces, so the fall line is followed in metres, not in cells).
+    for (ny, dy) in [(96usize, 1.0f64), (192, 0.5)] {
+        let nx = 96;
+        let grid = Grid::new(nx, ny, 1.0, dy, Open, Open).unwrap();
+        let ground = Array2::zeros(grid.shape());
+        for alpha in [10.0f64, 20.0, 30.0, 40.0, -30.0] {
+            let (c, s) = (alpha.to_radians().cos(), alpha.to_radians().sin());
+            // The source near the top corner the fall line leaves from (8 m from both edges).
+            let edge = (8.0 / dy) as usize;
+            let (js, is) = (if alpha >= 0.0 { edge } else { ny - 1 - edge }, 8);
+            let (ys, xs) = (js as f64 * dy, is as f64);
+            let plane = Array2::from_shape_fn(grid.shape(), |(j, i)| {
+                let along = i as f64 * c + (j as f64 * dy - ys) * s;
+                (22.0 - t * along).max(2.0)
+            });
+            let mut h = plane.clone();
+            h[[js, is]] += 0.5;
+            let info = Bouchaud::new(&grid, AvalancheParams::default())
+                .unwrap()
+                .relax(&mut h, &ground)
+                .unwrap();
+            assert!(info.topples > 0);
+            assert!(max_sand_slope(&grid, &h, &ground) <= t + TOLERANCE);
+            let (mut v, mut vx, mut vy) = (0.0, 0.0, 0.0);
+            for ((j, i), &z) in h.indexed_iter() {
+                let d = z - plane[[j, i]];
+                if d > 0.0 && (j, i) != (js, is) {
+                    v += d;
+                    vx += d * (i as f64 - xs);
+                    vy += d * (j as f64 * dy - ys);
+                }
+            }
+            // Nearly all of the parcel travelled (what stays on the source is its share of
+            // the tolerance band), and far enough to measure a direction.
+            assert!(
+                v > 0.45 && v <= 0.5 + 1e-12,
+                "dy {dy} alpha {alpha}: deposit {v}"
+            );
+            let (cx, cy) = (vx / v, vy / v);
+            assert!(
+                cx.hypot(cy) > 10.0,
+                "dy {dy} alpha {alpha}: centroid ({cx}, {cy})"
+            );
+            let angle = cy.atan2(cx).to_degrees();
+            assert!(
+                (angle - alpha).abs() <= 1.0,
+                "dy {dy} alpha {alpha}: the sand came to rest at {angle}° from the source"
+            );
+        }
+    }
+}
+
 /// A column on the left edge spreads across a periodic edge onto the last cells, and never
 /// across an open one (there the last cells stay bare and no volume is lost).
 #[test]
