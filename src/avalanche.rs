@@ -60,7 +60,13 @@
 //!
 //! *Split.* The x/y shares of a topple are those of the drops the move *leaves* (found by a
 //! few fixed-point rounds from the present drops): a side drop that the move itself removes
-//! sends nothing sideways.
+//! sends nothing sideways. In particular, where the move stops at the level of its receiver on
+//! one axis ("never raise a receiver above itself") while the cell is still over-steep, that
+//! axis is dropped and the move solved again without it — kept if that receiver then stands at
+//! or above the cell, else the fixed point alone decides. (Without this, the fixed point's share
+//! for that axis only shrinks from round to round, and a brink holding a step's deposit gives
+//! no more than its small side drop per topple: `tests/avalanche_cost.rs`,
+//! `docs/performance.md` §27.)
 //!
 //! # Rounds: independent of the order of the cells
 //!
@@ -114,8 +120,9 @@
 //! from the highest down on the round's surface, so still independent of the order of the
 //! cells) was tried and not kept: 1.5–5× fewer topples on the bench surfaces and 1.4–2.5×
 //! faster on the standard model's, but only 1.24–1.30× on the per-step dune field at 512×64 and
-//! up to 2.8× slower with hysteresis; in 2-D the topples that remain are the plain-rule ones
-//! around the brink (`docs/performance.md` §14).
+//! up to 2.8× slower with hysteresis; in 2-D the topples that remain were the plain-rule ones
+//! around the brink (`docs/performance.md` §14), since cut 2–3× by the axis rule of *Split*
+//! (§27).
 //!
 //! # Source
 //! J.-P. Bouchaud, M. E. Cates, J. Ravi Prakash, S. F. Edwards, "A model for the dynamics of
@@ -1153,69 +1160,117 @@ impl Bouchaud {
         // taken from the drops the move leaves (the steepest descent of the relaxed cell; a
         // transient side drop that the move itself removes sends nothing sideways). A few
         // fixed-point rounds, starting from the present drops.
-        let mut fx = sx * dy / (sx * dy + sy * dx);
-        let mut delta = 0.0f64;
-        for round in 0..SPLIT_ROUNDS {
-            let fy = 1.0 - fx;
-            let gains = [
-                shares[0] * fx,
-                shares[1] * fx,
-                shares[2] * fy,
-                shares[3] * fy,
-            ];
-            // Largest lowering that keeps every receiver at or below c, and the sand available.
-            let mut delta_max = sand;
-            for s in 0..4 {
-                if gains[s] > 0.0 {
-                    delta_max = delta_max.min((c - heights[s]) / (1.0 + gains[s]));
+        //
+        // Where the move stops at the level of a receiver on one axis (the bound "never raise
+        // a receiver above the cell") while the cell is still over-steep, that axis' share
+        // would only shrink from one split round to the next, and the cell give no more than
+        // that receiver's drop: a brink cell holding a step's deposit, 0.3 m above the angle
+        // with a neighbour row's brink 0.1 m below it, gave 0.1 m per topple. So the axis is
+        // dropped (its receiver gets nothing) and the move solved again without it; kept if
+        // that receiver then stands at or above the cell (no drop to it left, so no share by
+        // the rule above), else the split is found by the fixed point alone, from the start.
+        let fx_start = sx * dy / (sx * dy + sy * dx);
+        let mut fx;
+        let mut delta;
+        let mut allow_drop = true;
+        'split: loop {
+            fx = fx_start;
+            delta = 0.0f64;
+            let mut dropped = false;
+            for round in 0..=SPLIT_ROUNDS {
+                let fy = 1.0 - fx;
+                let gains = [
+                    shares[0] * fx,
+                    shares[1] * fx,
+                    shares[2] * fy,
+                    shares[3] * fy,
+                ];
+                // Largest lowering that keeps every receiver at or below c, and the sand
+                // available; `bound`: the slot whose receiver sets it (4: the sand).
+                let mut delta_max = sand;
+                let mut bound = 4;
+                for s in 0..4 {
+                    if gains[s] > 0.0 {
+                        let level = (c - heights[s]) / (1.0 + gains[s]);
+                        if level < delta_max {
+                            delta_max = level;
+                            bound = s;
+                        }
+                    }
                 }
-            }
-            // Newton on φ(δ) = |∇h|²(δ) − tan²θr, convex and decreasing (each receiver rises
-            // by min(gain·δ, room), concave in δ): from δ = 0 it approaches the root from
-            // below, so the cell does not lower past the relaxed angle against the receivers'
-            // assumed rise. `at` keeps (Dx/dx, Dy/dy) at δ while φ was last evaluated there.
-            delta = 0.0;
-            let mut at = None;
-            for iteration in 0..NEWTON_ITERATIONS {
-                let (x, y) = if iteration == 0 {
-                    (
-                        (ax0, slope_at_zero(&gains, slot_x0)),
-                        (ay0, slope_at_zero(&gains, slot_y0)),
-                    )
-                } else {
-                    drops(&gains, delta)
+                // Newton on φ(δ) = |∇h|²(δ) − tan²θr, convex and decreasing (each receiver
+                // rises by min(gain·δ, room), concave in δ): from δ = 0 it approaches the root
+                // from below, so the cell does not lower past the relaxed angle against the
+                // receivers' assumed rise. `at` keeps (Dx/dx, Dy/dy) at δ while φ was last
+                // evaluated there.
+                delta = 0.0;
+                let mut at = None;
+                for iteration in 0..NEWTON_ITERATIONS {
+                    let (x, y) = if iteration == 0 {
+                        (
+                            (ax0, slope_at_zero(&gains, slot_x0)),
+                            (ay0, slope_at_zero(&gains, slot_y0)),
+                        )
+                    } else {
+                        drops(&gains, delta)
+                    };
+                    let (slopes, v, dv) = phi(x, y);
+                    at = Some(slopes);
+                    if v <= stop || dv >= 0.0 {
+                        break;
+                    }
+                    let next = (delta - v / dv).min(delta_max);
+                    if next <= delta {
+                        break;
+                    }
+                    delta = next;
+                    at = None;
+                    if delta >= delta_max {
+                        break;
+                    }
+                }
+                // (`steep`: φ above the stop where the Newton ended on the bound.)
+                let ((qx, qy), steep) = match at {
+                    Some(slopes) => (slopes, false),
+                    None => {
+                        let (x, y) = drops(&gains, delta);
+                        let (slopes, v, _) = phi(x, y);
+                        (slopes, v > stop)
+                    }
                 };
-                let (slopes, v, dv) = phi(x, y);
-                at = Some(slopes);
-                if v <= stop || dv >= 0.0 {
+                let (wx, wy) = (qx * dy, qy * dx);
+                if wx + wy <= 0.0 {
                     break;
                 }
-                let next = (delta - v / dv).min(delta_max);
-                if next <= delta {
+                let fx_new = wx / (wx + wy);
+                if dropped {
+                    // The move without the dropped axis: kept if no drop to it is left.
+                    if fx_new == fx {
+                        break;
+                    }
+                    allow_drop = false;
+                    continue 'split;
+                }
+                // Stopped at the level of a receiver while still over-steep (the Newton ended
+                // on the bound, not at the root), with a receiver on the other axis.
+                let on_bound = allow_drop && steep && delta >= delta_max && bound < 4;
+                if on_bound && bound >= 2 && fx < 1.0 && drop_x > 0.0 {
+                    (fx, dropped) = (1.0, true);
+                    continue;
+                }
+                if on_bound && bound < 2 && fx > 0.0 && drop_y > 0.0 {
+                    (fx, dropped) = (0.0, true);
+                    continue;
+                }
+                // An axis whose drop the move removes gets nothing; re-solve without it, since
+                // "never raise a receiver above the cell" bound δ by that (tiny) drop.
+                let axis_dropped = (fx_new == 1.0 && fx < 1.0) || (fx_new == 0.0 && fx > 0.0);
+                if ((fx_new - fx).abs() <= 1e-9 && !axis_dropped) || round + 1 >= SPLIT_ROUNDS {
                     break;
                 }
-                delta = next;
-                at = None;
-                if delta >= delta_max {
-                    break;
-                }
+                fx = fx_new;
             }
-            let (qx, qy) = at.unwrap_or_else(|| {
-                let (x, y) = drops(&gains, delta);
-                phi(x, y).0
-            });
-            let (wx, wy) = (qx * dy, qy * dx);
-            if wx + wy <= 0.0 {
-                break;
-            }
-            let fx_new = wx / (wx + wy);
-            // An axis whose drop the move removes gets nothing; re-solve without it, since
-            // "never raise a receiver above the cell" bound δ by that (tiny) drop.
-            let axis_dropped = (fx_new == 1.0 && fx < 1.0) || (fx_new == 0.0 && fx > 0.0);
-            if ((fx_new - fx).abs() <= 1e-9 && !axis_dropped) || round + 1 == SPLIT_ROUNDS {
-                break;
-            }
-            fx = fx_new;
+            break;
         }
         let fy = 1.0 - fx;
         if delta <= 0.0 {

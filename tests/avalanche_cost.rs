@@ -1,8 +1,9 @@
 //! `avalanche::Bouchaud`: the work of a relaxation follows the sand. A thin layer on the top of
 //! a slip face already at the angle of repose (the situation after every surface update) is
-//! carried down the face in one cascade per released parcel instead of diffusing down it, and
-//! a surface made of identical rows relaxes row by row exactly as the profile does (no
-//! spurious sideways flow from the order in which the cells are visited).
+//! carried down the face in one cascade per released parcel instead of diffusing down it, as
+//! is a brink deposit standing above slightly lower deposits in the neighbouring rows; and a
+//! surface made of identical rows relaxes row by row exactly as the profile does (no spurious
+//! sideways flow from the order in which the cells are visited).
 
 use dunefield::avalanche::{AvalancheParams, Bouchaud, RelaxInfo};
 use dunefield::surface::{BoundaryKind, Grid};
@@ -115,5 +116,41 @@ fn identical_rows_relax_like_the_profile() {
             }
         }
         assert_eq!(info.topples, ny * info1.topples, "ny {ny}");
+    }
+}
+
+/// A step's deposit on the first cell of a slip face in three rows (periodic in y), the middle
+/// row's 0.114 m higher than its neighbours' (0.6 m against 0.486 m above the angle; the
+/// lateral difference of neighbouring brinks on a dune field): each row's excess runs down its
+/// face in one go, as on a profile. Bound, as for the thin layer above: three parcels, each
+/// rolling over at most the face plus four cells at up to two topples per cell,
+/// 2 · 3 · (face + 4). Identical deposits take 66 topples (measured); before a topple that
+/// stops at the level of its lower side neighbour dropped that side, the middle brink gave at
+/// most its 0.114 m side drop per topple, and the relaxation took 1919 topples in 117 rounds
+/// (550 for deposits of 0.34 / 0.226 m; measured).
+#[test]
+fn a_brink_deposit_above_its_neighbour_rows_runs_down_in_one_go() {
+    let nx = 120;
+    let grid = Grid::new(nx, 3, 1.0, 1.0, Open, Periodic).unwrap();
+    let t = tan_deg(34.0);
+    let profile = dune_with_layer(nx, 0.0);
+    for (middle, sides) in [(0.6, 0.486), (0.34, 0.226)] {
+        let mut h = Array2::from_shape_fn((3, nx), |(_, i)| profile[[0, i]]);
+        h[[1, 61]] += middle;
+        h[[0, 61]] += sides;
+        h[[2, 61]] += sides;
+        let volume = h.sum();
+        let info = relax(&grid, &mut h);
+        let face = (60.0 * tan_deg(10.0) / t).ceil() as usize;
+        assert!(info.topples > 0);
+        assert!(
+            info.topples <= 2 * 3 * (face + 4),
+            "{middle}/{sides}: {} topples for three parcels over a face of {face} cells",
+            info.topples
+        );
+        assert!(info.max_slope <= t + AvalancheParams::default().tolerance);
+        assert!((h.sum() - volume).abs() <= 1e-12 * volume);
+        // Rows 0 and 2 are mirror images about row 1: they end identical.
+        assert_eq!(h.row(0), h.row(2), "{middle}/{sides}");
     }
 }
