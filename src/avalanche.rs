@@ -1252,14 +1252,16 @@ impl Bouchaud {
                     continue 'split;
                 }
                 // Stopped at the level of a receiver while still over-steep (the Newton ended
-                // on the bound, not at the root), with a receiver on the other axis.
-                let on_bound = allow_drop && steep && delta >= delta_max && bound < 4;
-                if on_bound && bound >= 2 && fx < 1.0 && drop_x > 0.0 {
-                    (fx, dropped) = (1.0, true);
-                    continue;
-                }
-                if on_bound && bound < 2 && fx > 0.0 && drop_y > 0.0 {
-                    (fx, dropped) = (0.0, true);
+                // on the bound, not at the root): the split without that receiver's axis, if
+                // the other axis has a receiver. (A restart after a rejected drop repeats the
+                // rounds before it; 0.7–1.6 % of the topples on the standard step's surfaces.)
+                let without = match bound {
+                    0 | 1 if fx > 0.0 && drop_y > 0.0 => Some(0.0),
+                    2 | 3 if fx < 1.0 && drop_x > 0.0 => Some(1.0),
+                    _ => None,
+                };
+                if let (Some(f), true) = (without, allow_drop && steep && delta >= delta_max) {
+                    (fx, dropped) = (f, true);
                     continue;
                 }
                 // An axis whose drop the move removes gets nothing; re-solve without it, since

@@ -134,6 +134,7 @@ fn a_brink_deposit_above_its_neighbour_rows_runs_down_in_one_go() {
     let grid = Grid::new(nx, 3, 1.0, 1.0, Open, Periodic).unwrap();
     let t = tan_deg(34.0);
     let profile = dune_with_layer(nx, 0.0);
+    let face = (60.0 * tan_deg(10.0) / t).ceil() as usize;
     for (middle, sides) in [(0.6, 0.486), (0.34, 0.226)] {
         let mut h = Array2::from_shape_fn((3, nx), |(_, i)| profile[[0, i]]);
         h[[1, 61]] += middle;
@@ -141,7 +142,6 @@ fn a_brink_deposit_above_its_neighbour_rows_runs_down_in_one_go() {
         h[[2, 61]] += sides;
         let volume = h.sum();
         let info = relax(&grid, &mut h);
-        let face = (60.0 * tan_deg(10.0) / t).ceil() as usize;
         assert!(info.topples > 0);
         assert!(
             info.topples <= 2 * 3 * (face + 4),
