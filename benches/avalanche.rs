@@ -15,13 +15,13 @@
 //!   one the final relaxation gets (`200x200-final`), each relaxed with the parameters of the
 //!   relaxation that receives it (the stage surfaces at `StandardParams::stage_tolerance`);
 //!
-//! and the worst case, a freshly dumped pile (`dumped-pile`); the same 4 m block of 16 × 16 cells on a
-//! 1 m sand bed in grids of 128², 512² and 1024² cells (`local-pile`), with the bed alone (`flat-bed`),
-//! to show what the grid's size adds to a fixed amount of work; and, as the unit of a full-grid
-//! pass, `stable`: a relaxed surface relaxed again (4096×1, 512×64, 512×128, 1024×128 of the
-//! developed field, and the mature 200×200 field), which validates and sweeps the grid once and
-//! moves nothing. Setup (copying the surface back)
-//! is outside the timed routine via `iter_batched_ref`.
+//! and the worst case, a freshly dumped pile (`dumped-pile`); the same 4 m block of 16 × 16
+//! cells on a 1 m sand bed in grids of 128², 512² and 1024² cells (`local-pile`), with the bed
+//! alone (`flat-bed`), to show what the grid's size adds to a fixed amount of work; and, as the
+//! unit of a full-grid pass, `stable`: a relaxed surface relaxed again (4096×1, 512×64,
+//! 512×128, 1024×128 of the developed field, and the mature 200×200 field), which validates and
+//! sweeps the grid once and moves nothing. Setup (copying the surface back) is outside the
+//! timed routine via `iter_batched_ref`.
 
 mod common;
 
@@ -207,10 +207,11 @@ fn avalanche(c: &mut Criterion) {
             );
         }
     }
-    // Cost against the grid at fixed work: the same 5 m column dumped on a 1 m sand bed in
-    // the middle of ever larger grids (`local-pile`: the same rounds, topples and relaxed pile
-    // on every grid), and the bed alone (`flat-bed`: the full-grid pass, nothing moves). The
-    // difference of the two is the work of the avalanche, which should not grow with the grid.
+    // Cost against the grid at fixed work: the same 4 m block of 16 × 16 cells dumped on a 1 m
+    // sand bed in the middle of ever larger grids (`local-pile`: the same rounds, topples and
+    // cells changed on every grid), and the bed alone (`flat-bed`: the full-grid pass, nothing
+    // moves). The difference of the two is the work of the avalanche, which should not grow
+    // with the grid.
     for n in [128usize, 512, 1024] {
         let grid = Grid::new(
             n,
