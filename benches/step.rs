@@ -19,10 +19,22 @@
 //!   field of that run itself after 8.0 years (`mature-200x200`: `field_3d --setup periodic
 //!   --years 8`, its `snapshot_4_h.npy`, stored in `benches/data/`; three full-width slip faces
 //!   and small dunes between them, over flat ground at 0); the state evolves.
+//! * `step-parts`: one call of each part of a chain evaluation on the developed field after one
+//!   standard step, at the grids of `step` but 1024×1024 — `bubble` (`envelope_into`),
+//!   `shear` (`shear_into`), `saltation` (`flux_into`), `exner` (the flux-form update at `dt` with the
+//!   fluxes of that state) and `avalanche` (the relaxation of the surface that update leaves,
+//!   with the parameters of the final relaxation; the surface copied back outside the timed
+//!   routine) — and `fft`: the transforms one shear call needs and nothing else (the
+//!   rows forward, real to complex, the columns forward and two inverse, the rows of the two
+//!   stresses back; `realfft` and `rustfft` planned once, as `WengFourier` does), the floor of
+//!   any Fourier-space shear stress on that grid. A step of the standard chain (SSP-RK3) costs
+//!   three bubble, shear, saltation calls, one update and three relaxations (two of the stage
+//!   surfaces, at the looser stage tolerance).
 mod common;
 
 use criterion::{BatchSize, BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use dunefield::HOUR;
+use dunefield::avalanche::Bouchaud;
 use dunefield::bubble::Separation;
 use dunefield::integrator::Integrator;
 use dunefield::saltation::Steady2D;
@@ -118,5 +130,166 @@ fn step_field_3d(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, step, step_no_avalanche, step_field_3d);
+/// A complex FFT plan (the columns').
+type Plan = std::sync::Arc<dyn rustfft::Fft<f64>>;
+
+/// The transforms of one shear call on an `nx × ny` periodic grid, planned once: `ny` rows
+/// forward (real to complex), `nx / 2 + 1` columns forward and, for the two stresses, inverse,
+/// then `2 ny` rows back (complex to real).
+struct Transforms {
+    r2c: std::sync::Arc<dyn realfft::RealToComplex<f64>>,
+    c2r: std::sync::Arc<dyn realfft::ComplexToReal<f64>>,
+    columns: Option<(Plan, Plan)>,
+    rows: Vec<f64>,
+    spec: [Vec<num_complex::Complex64>; 2],
+    row_c: Vec<num_complex::Complex64>,
+    scratch: Vec<num_complex::Complex64>,
+    nx: usize,
+    ny: usize,
+}
+
+impl Transforms {
+    fn new(nx: usize, ny: usize) -> Self {
+        let mut real = realfft::RealFftPlanner::<f64>::new();
+        let (r2c, c2r) = (real.plan_fft_forward(nx), real.plan_fft_inverse(nx));
+        let mut scratch = r2c.get_scratch_len().max(c2r.get_scratch_len());
+        let columns = (ny > 1).then(|| {
+            let mut planner = rustfft::FftPlanner::<f64>::new();
+            let pair = (planner.plan_fft_forward(ny), planner.plan_fft_inverse(ny));
+            scratch = scratch
+                .max(pair.0.get_inplace_scratch_len())
+                .max(pair.1.get_inplace_scratch_len());
+            pair
+        });
+        let nk = nx / 2 + 1;
+        let zero = num_complex::Complex64::new(0.0, 0.0);
+        Transforms {
+            r2c,
+            c2r,
+            columns,
+            rows: vec![0.0; nx],
+            spec: [vec![zero; nk * ny], vec![zero; nk * ny]],
+            row_c: vec![zero; nk],
+            scratch: vec![zero; scratch],
+            nx,
+            ny,
+        }
+    }
+
+    /// One shear call's transforms of `h` (row-major `ny × nx`) into `out` (the two stresses).
+    fn run(&mut self, h: &[f64], out: &mut [Vec<f64>; 2]) {
+        let (nx, ny, nk) = (self.nx, self.ny, self.nx / 2 + 1);
+        let [spec, spec_y] = &mut self.spec;
+        for j in 0..ny {
+            self.rows.copy_from_slice(&h[j * nx..(j + 1) * nx]);
+            self.r2c
+                .process_with_scratch(&mut self.rows, &mut self.row_c, &mut self.scratch)
+                .expect("lengths");
+            for (m, &c) in self.row_c.iter().enumerate() {
+                spec[m * ny + j] = c;
+            }
+        }
+        if let Some((forward, inverse)) = &self.columns {
+            forward.process_with_scratch(spec, &mut self.scratch);
+            spec_y.copy_from_slice(spec);
+            inverse.process_with_scratch(spec, &mut self.scratch);
+            inverse.process_with_scratch(spec_y, &mut self.scratch);
+        } else {
+            spec_y.copy_from_slice(spec);
+        }
+        for (s, o) in [&*spec, &*spec_y].into_iter().zip(out.iter_mut()) {
+            for j in 0..ny {
+                for m in 0..nk {
+                    self.row_c[m] = s[m * ny + j];
+                }
+                // A real signal's spectrum: the imaginary parts at 0 and the Nyquist are zero.
+                self.row_c[0].im = 0.0;
+                if nx % 2 == 0 {
+                    self.row_c[nk - 1].im = 0.0;
+                }
+                self.c2r
+                    .process_with_scratch(
+                        &mut self.row_c,
+                        &mut o[j * nx..(j + 1) * nx],
+                        &mut self.scratch,
+                    )
+                    .expect("lengths");
+            }
+        }
+    }
+}
+
+fn step_parts(c: &mut Criterion) {
+    let mut group = c.benchmark_group("step-parts");
+    let params = StandardParams::default();
+    for (nx, ny) in &SIZES[..4] {
+        let (mut state, dt, label) = case(*nx, *ny);
+        let grid = *state.grid();
+        let mut model = standard_model(&grid, &params).expect("valid parameters");
+        model.init(&state).expect("valid state");
+        model.step(&mut state, dt).expect("step");
+        group.throughput(Throughput::Elements(grid.cells() as u64));
+        let h: Vec<f64> = state.h.iter().copied().collect();
+        let mut fft = Transforms::new(*nx, *ny);
+        let mut out = [vec![0.0; h.len()], vec![0.0; h.len()]];
+        // Without transfer functions the transforms return the surface times the cell count.
+        fft.run(&h, &mut out);
+        let n = (nx * ny) as f64;
+        let worst = (h.iter().zip(&out[1]))
+            .map(|(a, b)| (b / n - a).abs())
+            .fold(0.0, f64::max);
+        assert!(worst < 1e-9, "round trip off by {worst} m");
+        group.bench_function(BenchmarkId::new("fft", &label), |b| {
+            b.iter(|| fft.run(&h, &mut out))
+        });
+        let mut bubble = Separation::new(&grid, params.separation).expect("valid");
+        group.bench_function(BenchmarkId::new("bubble", &label), |b| {
+            b.iter(|| {
+                bubble
+                    .envelope_into(&state.h, &mut state.h_sep, &mut state.bubble)
+                    .expect("finite")
+            })
+        });
+        let mut shear = WengFourier::new(&grid, shear_params(&params).expect("valid")).expect("ok");
+        group.bench_function(BenchmarkId::new("shear", &label), |b| {
+            b.iter(|| {
+                shear
+                    .shear_into(
+                        &state.h_sep,
+                        &state.bubble,
+                        params.u_star,
+                        &mut state.tau_x,
+                        &mut state.tau_y,
+                    )
+                    .expect("finite")
+            })
+        });
+        let mut saltation = Steady2D::new(&grid, params.saltation).expect("valid");
+        group.bench_function(BenchmarkId::new("saltation", &label), |b| {
+            b.iter(|| saltation.flux_into(&mut state).expect("finite"))
+        });
+        let mut exner = Exner::new(&grid, params.rho_sand).expect("valid");
+        let start = state.clone();
+        group.bench_function(BenchmarkId::new("exner", &label), |b| {
+            b.iter_batched_ref(
+                || start.clone(),
+                |s| exner.update(s, dt).expect("update"),
+                BatchSize::LargeInput,
+            )
+        });
+        let mut relax = Bouchaud::new(&grid, params.avalanche).expect("valid");
+        exner.update(&mut state, dt).expect("update");
+        let (h1, ground) = (state.h.clone(), state.ground.clone());
+        group.bench_function(BenchmarkId::new("avalanche", &label), |b| {
+            b.iter_batched_ref(
+                || h1.clone(),
+                |h| relax.relax(h, &ground).expect("relaxes"),
+                BatchSize::LargeInput,
+            )
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, step, step_no_avalanche, step_field_3d, step_parts);
 criterion_main!(benches);
