@@ -26,7 +26,8 @@
 //!   with the parameters of the final relaxation; the surface copied back outside the timed
 //!   routine) — and `fft`: the transforms one shear call needs and nothing else (the
 //!   rows forward, real to complex, the columns forward and two inverse, the rows of the two
-//!   stresses back; `realfft` and `rustfft` planned once, as `WengFourier` does), the floor of
+//!   stresses back, and the one copy of the spectrum the second stress needs; `realfft` and
+//!   `rustfft` planned once, as `WengFourier` does), the floor of
 //!   any Fourier-space shear stress on that grid. A step of the standard chain (SSP-RK3) costs
 //!   three bubble, shear, saltation calls, one update and three relaxations (two of the stage
 //!   surfaces, at the looser stage tolerance).
