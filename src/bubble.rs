@@ -234,13 +234,13 @@ pub struct Separation {
     tan_limit: f64,
     /// Gaussian weights for offsets `−w..=w` (empty when the filter is off).
     kernel: Vec<f64>,
-    /// The unfiltered slice.
+    /// The unfiltered slice, when `h` is a strided view (contiguous rows are read in place).
     row: Vec<f64>,
     /// The filtered slice (used only when the filter is on).
     filtered: Vec<f64>,
-    /// Envelope of the slice.
+    /// Envelope of the slice, when `h_sep` is a strided view (else written in place).
     env: Vec<f64>,
-    /// Bubble mask of the slice.
+    /// Bubble mask of the slice, when `bubble` is a strided view (else written in place).
     mask: Vec<bool>,
     /// Downwind slopes `d(i)` of the slice the brinks are searched on.
     slopes: Vec<f64>,
@@ -329,7 +329,8 @@ impl Separation {
     /// [`Error::ShapeMismatch`] if an array is not of shape `(ny, nx)`, [`Error::NonFinite`] for
     /// a non-finite `h` (then nothing has been written); with `strict = true`,
     /// [`Error::NoReattachment`] if a streamline finds no reattachment point (then `h_sep` and
-    /// `bubble` hold the rows before the failing one).
+    /// `bubble` hold the rows before the failing one; the failing row may hold part of its
+    /// envelope and mask, the rows after it are untouched).
     pub fn envelope_into(
         &mut self,
         h: &ArrayRef2<f64>,
@@ -350,37 +351,64 @@ impl Separation {
         self.bubbles.clear();
         self.unattached = 0;
         for j in 0..shape.0 {
-            for (r, &v) in self.row.iter_mut().zip(h.row(j)) {
+            let (h_row, mut env_row, mut mask_row) =
+                (h.row(j), h_sep.row_mut(j), bubble.row_mut(j));
+            if let (Some(h_row), Some(env_row), Some(mask_row)) = (
+                h_row.to_slice(),
+                env_row.as_slice_mut(),
+                mask_row.as_slice_mut(),
+            ) {
+                // Contiguous rows (the arrays of a `State`): the slice is worked in place.
+                self.slice(j, h_row, env_row, mask_row)?;
+                continue;
+            }
+            // Rows of strided views: through the scratch rows.
+            let (mut row, mut env, mut mask) = (
+                std::mem::take(&mut self.row),
+                std::mem::take(&mut self.env),
+                std::mem::take(&mut self.mask),
+            );
+            for (r, &v) in row.iter_mut().zip(h_row) {
                 *r = v;
             }
-            self.slice(j)?;
-            for (o, &v) in h_sep.row_mut(j).iter_mut().zip(&self.env) {
-                *o = v;
+            let done = self.slice(j, &row, &mut env, &mut mask);
+            if done.is_ok() {
+                for (o, &v) in env_row.iter_mut().zip(&env) {
+                    *o = v;
+                }
+                for (o, &v) in mask_row.iter_mut().zip(&mask) {
+                    *o = v;
+                }
             }
-            for (o, &v) in bubble.row_mut(j).iter_mut().zip(&self.mask) {
-                *o = v;
-            }
+            (self.row, self.env, self.mask) = (row, env, mask);
+            done?;
         }
         Ok(self.bubbles.len())
     }
 
-    /// Envelope and mask of the slice in `self.row`, into `self.env` and `self.mask`.
-    fn slice(&mut self, j: usize) -> Result<(), Error> {
+    /// Envelope and mask of the slice `h` (one row of the surface), into `env` and `mask`.
+    fn slice(
+        &mut self,
+        j: usize,
+        h: &[f64],
+        env: &mut [f64],
+        mask: &mut [bool],
+    ) -> Result<(), Error> {
         let nx = self.grid.nx();
         let periodic = self.grid.x_boundary().is_periodic();
-        self.env.copy_from_slice(&self.row);
-        self.mask.fill(false);
+        env.copy_from_slice(h);
+        mask.fill(false);
         if !self.kernel.is_empty() {
-            filter_row(&self.kernel, &self.row, &mut self.filtered, periodic);
+            filter_row(&self.kernel, h, &mut self.filtered, periodic);
         }
         let dx = self.grid.dx();
         let row_start = self.bubbles.len();
         // The lowest point of the slice, which bounds every streamline's length.
-        let lowest = self.row.iter().copied().fold(f64::INFINITY, f64::min);
+        let lowest = h.iter().copied().fold(f64::INFINITY, f64::min);
         // The downwind slope of every cell once (each serves a cell and its downwind neighbour).
         {
             let f: &[f64] = if self.kernel.is_empty() {
-                &self.row
+                h
             } else {
                 &self.filtered
             };
@@ -399,7 +427,7 @@ impl Separation {
                 0.0
             };
             if here < -self.tan_brink && before >= -self.tan_brink {
-                let brink = self.snap(i0);
+                let brink = self.snap(h, i0);
                 // Snapping keeps the brinks in order, so a duplicate (two filtered brinks snapped
                 // to one cell) can only be the previous brink of the row, or (wrapping) its first.
                 let row = &self.bubbles[row_start..];
@@ -407,7 +435,7 @@ impl Separation {
                 if seen(row.last()) || seen(row.first()) {
                     continue;
                 }
-                match self.streamline(j, brink, lowest) {
+                match self.streamline(j, brink, lowest, h, env, mask) {
                     Ok(i1) => self.bubbles.push(Bubble {
                         row: j,
                         brink,
@@ -421,26 +449,26 @@ impl Separation {
         Ok(())
     }
 
-    /// `true` where the unfiltered slice itself has a brink at column `i`.
-    fn is_brink_of_h(&self, i: usize) -> bool {
+    /// `true` where the unfiltered slice `h` itself has a brink at column `i`.
+    fn is_brink_of_h(&self, h: &[f64], i: usize) -> bool {
         let nx = self.grid.nx();
         let periodic = self.grid.x_boundary().is_periodic();
         let dx = self.grid.dx();
         let before = if i > 0 {
-            forward_slope(&self.row, i - 1, periodic, dx)
+            forward_slope(h, i - 1, periodic, dx)
         } else if periodic {
-            forward_slope(&self.row, nx - 1, periodic, dx)
+            forward_slope(h, nx - 1, periodic, dx)
         } else {
             0.0
         };
-        forward_slope(&self.row, i, periodic, dx) < -self.tan_brink && before >= -self.tan_brink
+        forward_slope(h, i, periodic, dx) < -self.tan_brink && before >= -self.tan_brink
     }
 
     /// Moves a brink found on the filtered slice onto the unfiltered surface (a no-op without a
     /// filter): to the nearest brink of `h` itself within the kernel's half-width (upwind first
     /// on a tie); if there is none, upwind while the windward slope of `h` at the cell is
     /// steeper than `−tan θb` (the cell lies on the slip face).
-    fn snap(&self, i0: usize) -> usize {
+    fn snap(&self, h: &[f64], i0: usize) -> usize {
         if self.kernel.is_empty() {
             return i0;
         }
@@ -460,7 +488,7 @@ impl Separation {
                 Some(i0 + r).filter(|&c| c < nx)
             };
             for c in [up, down].into_iter().flatten() {
-                if self.is_brink_of_h(c) {
+                if self.is_brink_of_h(h, c) {
                     return c;
                 }
             }
@@ -474,7 +502,7 @@ impl Separation {
             } else {
                 break;
             };
-            if (self.row[i0] - self.row[prev]) / dx >= -self.tan_brink {
+            if (h[i0] - h[prev]) / dx >= -self.tan_brink {
                 break;
             }
             i0 = prev;
@@ -482,14 +510,21 @@ impl Separation {
         i0
     }
 
-    /// Finds the reattachment of the streamline from brink `i0`, writes it into the envelope
-    /// and mask of the slice, and returns its unwrapped column. `lowest`: the lowest height of
-    /// the slice.
-    fn streamline(&mut self, j: usize, i0: usize, lowest: f64) -> Result<usize, Error> {
+    /// Finds the reattachment of the streamline from brink `i0` of the slice `h`, writes it
+    /// into the slice's envelope `env` and mask `mask`, and returns its unwrapped column.
+    /// `lowest`: the lowest height of the slice.
+    fn streamline(
+        &self,
+        j: usize,
+        i0: usize,
+        lowest: f64,
+        h: &[f64],
+        env: &mut [f64],
+        mask: &mut [bool],
+    ) -> Result<usize, Error> {
         let nx = self.grid.nx();
         let dx = self.grid.dx();
         let periodic = self.grid.x_boundary().is_periodic();
-        let h = &self.row;
         let y0 = h[i0];
         let back = if i0 > 0 {
             (h[i0] - h[i0 - 1]) / dx
@@ -532,10 +567,10 @@ impl Separation {
             for k in 1..end {
                 let c = (i0 + k) % nx;
                 let s = cubic.at(k as f64 / n as f64);
-                if s > self.env[c] {
-                    self.env[c] = s;
+                if s > env[c] {
+                    env[c] = s;
                 }
-                self.mask[c] = true;
+                mask[c] = true;
             }
             return Ok(i1);
         }

@@ -344,6 +344,62 @@ fn the_model_adapter_matches_envelope_into() {
     ));
 }
 
+/// `envelope_into` works contiguous rows in place and the rows of strided views through
+/// scratch: both give the same bits, for every mix of layouts, with and without the filter.
+#[test]
+fn strided_views_give_the_bits_of_contiguous_arrays() {
+    use ndarray::ShapeBuilder;
+    let grid = Grid::new(128, 4, 1.0, 2.0, BoundaryKind::Periodic, BoundaryKind::Open).unwrap();
+    let dunes = [Dune {
+        crest_x: 40.0,
+        height: 5.0,
+        windward_slope: 0.12,
+        crest_slope_fraction: 0.3,
+        lee_angle_deg: 33.0,
+        sway: 2.0,
+    }];
+    let state = dune_field(&grid, 1.0, &dunes).unwrap();
+    let (ny, nx) = grid.shape();
+    let column_major = |a: &Array2<f64>| Array2::from_shape_fn((ny, nx).f(), |(j, i)| a[[j, i]]);
+    for filter in [BrinkFilter::Off, BrinkFilter::Gaussian { sigma: 1.5 }] {
+        let params = SeparationParams {
+            filter,
+            ..Default::default()
+        };
+        let mut sep = Separation::new(&grid, params).unwrap();
+        let (mut env, mut mask) = (state.h_sep.clone(), state.bubble.clone());
+        let bubbles = sep.envelope_into(&state.h, &mut env, &mut mask).unwrap();
+        assert!(bubbles >= ny, "one bubble per row at least: {bubbles}");
+        assert!(mask.iter().any(|&b| b));
+        let h_f = column_major(&state.h);
+        assert!(
+            h_f.row(0).as_slice().is_none(),
+            "the rows of the copy are strided"
+        );
+        for (strided_h, strided_out) in [(true, false), (false, true), (true, true)] {
+            let mut env_f = if strided_out {
+                column_major(&state.h_sep)
+            } else {
+                state.h_sep.clone()
+            };
+            let mut mask_f = if strided_out {
+                Array2::from_shape_fn((ny, nx).f(), |_| false)
+            } else {
+                Array2::from_elem((ny, nx), false)
+            };
+            let h_in = if strided_h { &h_f } else { &state.h };
+            let n = sep.envelope_into(h_in, &mut env_f, &mut mask_f).unwrap();
+            assert_eq!(n, bubbles);
+            for j in 0..ny {
+                for i in 0..nx {
+                    assert_eq!(env_f[[j, i]].to_bits(), env[[j, i]].to_bits(), "({j}, {i})");
+                    assert_eq!(mask_f[[j, i]], mask[[j, i]], "({j}, {i})");
+                }
+            }
+        }
+    }
+}
+
 /// Shifts a periodic profile by a fraction `delta` of a cell with the exact (spectral)
 /// interpolation h(x − δ dx) = Σ ĥ(k) e^{ik(x − δ dx)}; the Nyquist mode keeps its real part.
 fn spectral_shift(h: &[f64], delta: f64) -> Vec<f64> {
