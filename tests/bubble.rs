@@ -313,8 +313,8 @@ fn shapes_and_values_are_checked_before_anything_is_written() {
 }
 
 /// The `Model` adapter gives the same numbers as the plain method and declares its fields.
-#[test]
-fn the_model_adapter_matches_envelope_into() {
+/// One swaying dune on a 128 × 4 field, periodic in x, open in y, on 1 m of sand.
+fn swaying_dune() -> (Grid, State) {
     let grid = Grid::new(128, 4, 1.0, 2.0, BoundaryKind::Periodic, BoundaryKind::Open).unwrap();
     let dunes = [Dune {
         crest_x: 40.0,
@@ -324,7 +324,12 @@ fn the_model_adapter_matches_envelope_into() {
         lee_angle_deg: 33.0,
         sway: 2.0,
     }];
-    let mut by_hand = dune_field(&grid, 1.0, &dunes).unwrap();
+    (grid, dune_field(&grid, 1.0, &dunes).unwrap())
+}
+
+#[test]
+fn the_model_adapter_matches_envelope_into() {
+    let (grid, mut by_hand) = swaying_dune();
     let mut by_model = by_hand.clone();
     let mut sep = Separation::new(&grid, SeparationParams::default()).unwrap();
     assert_eq!(run(&mut sep, &mut by_hand), 4);
@@ -349,16 +354,7 @@ fn the_model_adapter_matches_envelope_into() {
 #[test]
 fn strided_views_give_the_bits_of_contiguous_arrays() {
     use ndarray::ShapeBuilder;
-    let grid = Grid::new(128, 4, 1.0, 2.0, BoundaryKind::Periodic, BoundaryKind::Open).unwrap();
-    let dunes = [Dune {
-        crest_x: 40.0,
-        height: 5.0,
-        windward_slope: 0.12,
-        crest_slope_fraction: 0.3,
-        lee_angle_deg: 33.0,
-        sway: 2.0,
-    }];
-    let state = dune_field(&grid, 1.0, &dunes).unwrap();
+    let (grid, state) = swaying_dune();
     let (ny, nx) = grid.shape();
     let column_major = |a: &Array2<f64>| Array2::from_shape_fn((ny, nx).f(), |(j, i)| a[[j, i]]);
     for filter in [BrinkFilter::Off, BrinkFilter::Gaussian { sigma: 1.5 }] {
