@@ -1255,14 +1255,16 @@ impl Bouchaud {
                 // on the bound, not at the root): the split without that receiver's axis, if
                 // the other axis has a receiver. (A restart after a rejected drop repeats the
                 // rounds before it; 0.7–1.6 % of the topples on the standard step's surfaces.)
-                let without = match bound {
-                    0 | 1 if fx > 0.0 && drop_y > 0.0 => Some(0.0),
-                    2 | 3 if fx < 1.0 && drop_x > 0.0 => Some(1.0),
-                    _ => None,
-                };
-                if let (Some(f), true) = (without, allow_drop && steep && delta >= delta_max) {
-                    (fx, dropped) = (f, true);
-                    continue;
+                if allow_drop && steep && delta >= delta_max {
+                    let without = match bound {
+                        0 | 1 if fx > 0.0 && drop_y > 0.0 => Some(0.0),
+                        2 | 3 if fx < 1.0 && drop_x > 0.0 => Some(1.0),
+                        _ => None,
+                    };
+                    if let Some(f) = without {
+                        (fx, dropped) = (f, true);
+                        continue;
+                    }
                 }
                 // An axis whose drop the move removes gets nothing; re-solve without it, since
                 // "never raise a receiver above the cell" bound δ by that (tiny) drop.

@@ -368,18 +368,10 @@ impl Separation {
                 std::mem::take(&mut self.env),
                 std::mem::take(&mut self.mask),
             );
-            for (r, &v) in row.iter_mut().zip(h_row) {
-                *r = v;
-            }
+            ndarray::aview_mut1(&mut row).assign(&h_row);
             let done = self.slice(j, &row, &mut env, &mut mask);
-            if done.is_ok() {
-                for (o, &v) in env_row.iter_mut().zip(&env) {
-                    *o = v;
-                }
-                for (o, &v) in mask_row.iter_mut().zip(&mask) {
-                    *o = v;
-                }
-            }
+            env_row.assign(&ndarray::aview1(&env));
+            mask_row.assign(&ndarray::aview1(&mask));
             (self.row, self.env, self.mask) = (row, env, mask);
             done?;
         }
