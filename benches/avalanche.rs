@@ -25,17 +25,13 @@
 
 mod common;
 
-use std::cell::RefCell;
-use std::rc::Rc;
+use std::sync::{Arc, Mutex};
 
 use criterion::{BatchSize, BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use dunefield::avalanche::{AvalancheParams, Bouchaud};
-use dunefield::bubble::Separation;
 use dunefield::integrator::Integrator;
-use dunefield::saltation::Steady2D;
-use dunefield::shear::WengFourier;
 use dunefield::standard::{
-    StandardParams, shear_params, stage_avalanche, standard_model, step_estimate,
+    StandardParams, stage_avalanche, standard_model, step_estimate, transport_chain,
 };
 use dunefield::surface::{BoundaryKind, Exner, Grid};
 use dunefield::testing::developed_field;
@@ -92,16 +88,12 @@ fn relaxed_surfaces(
     model.init(&state).expect("valid state");
     let dt = dt.unwrap_or_else(|| model.stable_dt(&state).expect("estimate").min(2.0 * HOUR));
     model.step(&mut state, dt).expect("step");
-    let chain: Vec<Box<dyn Model>> = vec![
-        Box::new(Separation::new(&grid, params.separation).expect("valid")),
-        Box::new(WengFourier::new(&grid, shear_params(params).expect("valid")).expect("ok")),
-        Box::new(Steady2D::new(&grid, params.saltation).expect("valid")),
-    ];
+    let chain = transport_chain(&grid, params).expect("valid");
     let exner = Exner::new(&grid, params.rho_sand).expect("valid");
-    let seen = Rc::new(RefCell::new(Vec::new()));
+    let seen = Arc::new(Mutex::new(Vec::new()));
     let stage_relaxation = Recorded {
         inner: Bouchaud::new(&grid, stage_avalanche(params)).expect("valid"),
-        seen: Rc::clone(&seen),
+        seen: Arc::clone(&seen),
     };
     let mut integrator = Integrator::new(&grid, chain, exner, params.scheme)
         .expect("valid chain")
@@ -109,7 +101,7 @@ fn relaxed_surfaces(
         .with_stage_relaxation(Box::new(stage_relaxation));
     integrator.init(&state).expect("valid state");
     integrator.step(&mut state, dt).expect("step");
-    let mut surfaces = seen.take();
+    let mut surfaces = std::mem::take(&mut *seen.lock().expect("not poisoned"));
     surfaces.push(state.h);
     (grid, surfaces, state.ground)
 }
@@ -117,24 +109,30 @@ fn relaxed_surfaces(
 /// A stage relaxation that keeps a copy of each surface it receives.
 struct Recorded {
     inner: Bouchaud,
-    seen: Rc<RefCell<Vec<Array2<f64>>>>,
+    seen: Arc<Mutex<Vec<Array2<f64>>>>,
 }
 
 impl Model for Recorded {
     fn name(&self) -> &'static str {
         self.inner.name()
     }
-    fn reads(&self) -> &'static [Field] {
+    fn role(&self) -> dunefield::Role {
+        self.inner.role()
+    }
+    fn reads(&self) -> &[Field] {
         self.inner.reads()
     }
-    fn writes(&self) -> &'static [Field] {
+    fn writes(&self) -> &[Field] {
         self.inner.writes()
     }
     fn init(&mut self, state: &State) -> Result<(), Error> {
         self.inner.init(state)
     }
     fn step(&mut self, state: &mut State, dt: f64) -> Result<StepInfo, Error> {
-        self.seen.borrow_mut().push(state.h.clone());
+        self.seen
+            .lock()
+            .expect("not poisoned")
+            .push(state.h.clone());
         self.inner.step(state, dt)
     }
 }

@@ -40,7 +40,9 @@ use dunefield::bubble::Separation;
 use dunefield::integrator::Integrator;
 use dunefield::saltation::Steady2D;
 use dunefield::shear::WengFourier;
-use dunefield::standard::{StandardParams, shear_params, standard_model, step_estimate};
+use dunefield::standard::{
+    StandardParams, shear_params, standard_model, step_estimate, transport_chain,
+};
 use dunefield::surface::Exner;
 use dunefield::testing::developed_field;
 use dunefield::{Model, State};
@@ -95,13 +97,7 @@ fn step_no_avalanche(c: &mut Criterion) {
         let grid = *state.grid();
         group.sample_size(if nx * ny > 200_000 { 10 } else { 20 });
         // The chain of `standard_model`, without the avalanche relaxations.
-        let chain: Vec<Box<dyn Model>> = vec![
-            Box::new(Separation::new(&grid, params.separation).expect("valid")),
-            Box::new(
-                WengFourier::new(&grid, shear_params(&params).expect("valid")).expect("valid"),
-            ),
-            Box::new(Steady2D::new(&grid, params.saltation).expect("valid")),
-        ];
+        let chain = transport_chain(&grid, &params).expect("valid");
         let exner = Exner::new(&grid, params.rho_sand).expect("valid");
         let mut integrator =
             Integrator::new(&grid, chain, exner, params.scheme).expect("flux chain");

@@ -1,18 +1,22 @@
-//! Writing your own boundary conditions, outside the crate.
+//! Writing your own boundary conditions, outside the crate, on the paper's model.
 //!
-//! Two plug-ins on an open profile:
+//! Two plug-ins on an open profile run by the standard model (bubble, shear, saltation,
+//! surface update, avalanches):
 //! * `SeasonalInflux` — an inlet flux that varies through the year (it sets `state.inflow`,
 //!   which the surface update counts as sand entering);
 //! * `SandTrap` — a trench at the outlet that removes all sand above the ground in the last
 //!   `width` cells after every step, and reports what it removed to the ledger.
 //!
-//! The run checks the ledger after every step: the sand volume changes by exactly what the
-//! ledger says, whatever the plug-ins do.
+//! The seasonal influx takes the place of the standard model's constant influx; the trap is
+//! added after it. The run checks the ledger after every step: the sand volume changes by
+//! exactly what the ledger says, whatever the plug-ins do (the stepper also checks every
+//! plug-in's ledger against the volume itself, and names a plug-in whose ledger is wrong).
 //!
 //! Run with `cargo run --release --example custom_boundary`.
 
-use dunefield::surface::{BoundaryKind, Exner, Grid, RHO_SAND};
-use dunefield::{Boundary, Error, HOUR, Ledger, Model, State, StepInfo, Stepper, YEAR};
+use dunefield::standard::{StandardParams, standard_model};
+use dunefield::surface::{BoundaryKind, Grid};
+use dunefield::{Boundary, DAY, Error, Ledger, State, YEAR};
 
 /// An inlet flux `q0 (1 + a sin(2π t / year))`, kg m⁻¹ s⁻¹.
 struct SeasonalInflux {
@@ -58,55 +62,28 @@ impl Boundary for SandTrap {
     }
 }
 
-/// A stand-in transport until the saltation component is used: it carries the inlet flux
-/// unchanged along the profile, except that it deposits a fraction `f` of it in every cell
-/// (so that there is something for the trap to catch at the outlet).
-struct LeakyTransport {
-    f: f64,
-}
-
-impl Model for LeakyTransport {
-    fn name(&self) -> &'static str {
-        "leaky transport"
-    }
-    fn writes(&self) -> &'static [dunefield::Field] {
-        &[dunefield::Field::Flux]
-    }
-    fn step(&mut self, state: &mut State, _dt: f64) -> Result<StepInfo, Error> {
-        let (ny, nx) = state.grid().shape();
-        for j in 0..ny {
-            let mut q = state.inflow[j];
-            for i in 0..=nx {
-                state.qx[[j, i]] = q;
-                q *= 1.0 - self.f;
-            }
-        }
-        Ok(StepInfo::default())
-    }
-}
-
-fn main() -> Result<(), Error> {
+fn main() -> Result<(), Box<dyn std::error::Error>> {
     let grid = Grid::profile(200, 1.0, BoundaryKind::Open)?;
-    let mut state = State::flat(&grid, 0.0)?;
-    let mut stepper = Stepper::new()
-        .with_boundary(SeasonalInflux { q0: 0.01, a: 0.5 })
-        .with_boundary(SandTrap { width: 5 })
-        .with(LeakyTransport { f: 0.01 })
-        .with(Exner::new(&grid, RHO_SAND)?);
-    stepper.init(&state)?;
+    let mut state = State::flat(&grid, 0.1)?.with_hill(60.0, 0.0, 2.0, 10.0)?;
+    let mut model = standard_model(&grid, &StandardParams::default())?;
+    model.replace_boundary("constant influx", SeasonalInflux { q0: 0.01, a: 0.5 })?;
+    model.push_boundary(Box::new(SandTrap { width: 5 }));
+    model.init(&state)?;
 
-    let dt = 6.0 * HOUR;
     let mut ledger = Ledger::default();
     let mut worst: f64 = 0.0;
-    let steps = (YEAR / dt) as usize;
-    for _ in 0..steps {
+    let t_end = 60.0 * DAY;
+    while state.time < t_end {
+        model.sync(&mut state)?;
+        let dt = model.stable_dt(&state).ok_or("no step estimate")?;
         let before = state.sand_volume();
-        let info = stepper.step(&mut state, dt)?;
+        let dt = dt.min(t_end - state.time);
+        let info = model.step(&mut state, dt)?;
         let error = (state.sand_volume() - before - info.ledger.net()).abs();
         worst = worst.max(error / state.sand_volume().max(1e-300));
         ledger += info.ledger;
     }
-    println!("one year in {steps} steps of {} h:", dt / HOUR);
+    println!("{} days in {} steps:", t_end / DAY, state.steps);
     println!(
         "  sand entered        {:10.4} m³ per metre of crest",
         ledger.volume_in
@@ -114,7 +91,10 @@ fn main() -> Result<(), Error> {
     println!("  sand trapped / out  {:10.4} m³", ledger.volume_out);
     println!("  sand on the profile {:10.4} m³", state.sand_volume());
     println!("  worst ledger error  {worst:10.2e} (relative)");
-    println!("  trap cells hold     {:10.4} m", state.h[[0, 199]]);
+    println!(
+        "  trap cells hold     {:10.4} m",
+        state.h[[0, 199]] - state.ground[[0, 199]]
+    );
     assert!(worst <= 1e-12, "the ledger must be exact");
     Ok(())
 }

@@ -132,7 +132,7 @@
 use ndarray::ArrayRef2;
 
 use crate::error::Error;
-use crate::model::{Field, Model, StepInfo};
+use crate::model::{Field, Model, Role, StepInfo};
 use crate::surface::{Grid, State, check_shape, finite_fast};
 
 /// Newton iterations per topple (the local problem is piecewise quadratic; 2–4 suffice).
@@ -1309,6 +1309,9 @@ impl Bouchaud {
 impl Model for Bouchaud {
     fn name(&self) -> &'static str {
         "avalanche"
+    }
+    fn role(&self) -> Role {
+        Role::Relaxation
     }
     fn reads(&self) -> &'static [Field] {
         &[Field::Surface, Field::Ground]

@@ -16,7 +16,11 @@ use crate::model::Ledger;
 use crate::surface::State;
 
 /// A boundary condition, run by the [`crate::Stepper`] around its chain of components.
-pub trait Boundary {
+///
+/// After each call the stepper checks the state as a chain checks a component
+/// ([`crate::Chain`]): every field finite, `h ≥ ground`, the ledger finite, ≥ 0 and equal to
+/// the change of the sand volume; an error names the plug-in.
+pub trait Boundary: Send {
     /// Short name used in errors.
     fn name(&self) -> &'static str;
 

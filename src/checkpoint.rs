@@ -185,6 +185,8 @@ pub fn read(dir: impl AsRef<Path>) -> Result<Checkpoint, Error> {
     let grid = read_grid(&mut entries)?;
     let time: f64 = entries.parse("state.time")?;
     let steps: u64 = entries.parse("state.steps")?;
+    let wind_u: f64 = entries.parse("state.wind.u_star")?;
+    let wind_dir: f64 = entries.parse("state.wind.direction")?;
     let dt_next = match entries.take("state.dt_next")?.as_str() {
         "none" => None,
         text => Some(
@@ -214,6 +216,14 @@ pub fn read(dir: impl AsRef<Path>) -> Result<Checkpoint, Error> {
     state.inflow = read_array(&dir, "inflow", grid.ny(), sums["inflow"])?;
     state.time = time;
     state.steps = steps;
+    state.wind = crate::surface::Wind {
+        u_star: wind_u,
+        direction: wind_dir,
+    };
+    state
+        .wind
+        .validate()
+        .map_err(|e| fail(&path, format!("state.wind: {e}")))?;
     state.dt_next = dt_next;
     state.validate().map_err(|e| invalid(&dir, e))?;
     Ok(Checkpoint { state, params })
@@ -504,6 +514,14 @@ fn params_text(state: &State, params: &StandardParams) -> Result<String, Error> 
         ("state.time".into(), format!("{:?}", state.time)),
         ("state.steps".into(), state.steps.to_string()),
         (
+            "state.wind.u_star".into(),
+            format!("{:?}", state.wind.u_star),
+        ),
+        (
+            "state.wind.direction".into(),
+            format!("{:?}", state.wind.direction),
+        ),
+        (
             "state.dt_next".into(),
             state.dt_next.map_or("none".into(), |dt| format!("{dt:?}")),
         ),
@@ -676,7 +694,6 @@ fn visit_shear(v: &mut impl Visit, p: &mut ShearParams) -> Result<(), Error> {
         l_char,
         kappa,
         rho_air,
-        u_star,
         filter,
         padding,
     } = p;
@@ -684,7 +701,6 @@ fn visit_shear(v: &mut impl Visit, p: &mut ShearParams) -> Result<(), Error> {
     v.f64("shear.l_char", l_char)?;
     v.f64("shear.kappa", kappa)?;
     v.f64("shear.rho_air", rho_air)?;
-    v.f64("shear.u_star", u_star)?;
     // The filter's numbers, as (key suffix, value) in a fixed order per variant.
     let (mut tag, mut a, mut b) = match *filter {
         Filter::Off => ("off", 0.0, 0.0),

@@ -121,7 +121,8 @@ pub enum Error {
         /// The stable estimate, s.
         limit: f64,
     },
-    /// The stepper's chain of components is inconsistent.
+    /// A chain's order is inconsistent: a component reads a field that only a later component
+    /// writes.
     #[error("invalid chain: {component} reads {field}, which {writer} writes later in the chain")]
     ChainOrder {
         /// The component that reads too early.
@@ -130,6 +131,76 @@ pub enum Error {
         field: &'static str,
         /// The component that writes it.
         writer: &'static str,
+    },
+    /// A component sits where its role may not: e.g. a [`crate::Role::Source`] inside an
+    /// integrator's transport chain.
+    #[error("invalid chain: {component} ({role}) cannot run in {place}")]
+    ChainRole {
+        /// The component.
+        component: &'static str,
+        /// Its role, e.g. `"Role::Source"`.
+        role: &'static str,
+        /// The place, e.g. `"a transport chain"`.
+        place: &'static str,
+    },
+    /// No part of a chain has this name.
+    #[error("the chain has no part called {name:?}")]
+    NoSuchPart {
+        /// The name looked for.
+        name: String,
+    },
+    /// A component or plug-in reported a ledger with a non-finite or negative entry, or a
+    /// non-zero one although its role adds and removes no sand.
+    #[error(
+        "{component} ({role}) reported the ledger volume_in = {volume_in} m3, volume_out = {volume_out} m3: entries must be finite and >= 0, and zero unless the role is Role::Source"
+    )]
+    BadLedger {
+        /// The component or plug-in.
+        component: &'static str,
+        /// Its role.
+        role: &'static str,
+        /// The volume it reported entering, m³.
+        volume_in: f64,
+        /// The volume it reported leaving, m³.
+        volume_out: f64,
+    },
+    /// A component or plug-in left the sand surface below the non-erodible ground.
+    #[error(
+        "{component} left the sand surface h = {h} m below the ground {ground} m at [{j}, {i}]"
+    )]
+    BelowGroundInStep {
+        /// The component or plug-in.
+        component: &'static str,
+        /// Row (y index).
+        j: usize,
+        /// Column (x index).
+        i: usize,
+        /// Surface height, m.
+        h: f64,
+        /// Ground height, m.
+        ground: f64,
+    },
+    /// A component or plug-in changed the sand volume by other than what its ledger says.
+    #[error("{component} changed the sand volume by {change} m3 but its ledger says {ledger} m3")]
+    Unbalanced {
+        /// The component or plug-in.
+        component: &'static str,
+        /// The change of [`crate::State::sand_volume`], m³.
+        change: f64,
+        /// The ledger's net `volume_in − volume_out`, m³.
+        ledger: f64,
+    },
+    /// A component or plug-in left a wind with a negative or non-finite value.
+    #[error(
+        "{component} set the wind to u* = {u_star} m/s, direction {direction} rad: must be finite, u* >= 0"
+    )]
+    BadWind {
+        /// The component or plug-in.
+        component: &'static str,
+        /// Shear velocity, m s⁻¹.
+        u_star: f64,
+        /// Direction, rad.
+        direction: f64,
     },
     /// The stepper was stepped before `init`, or after a component was added.
     #[error("the stepper must be initialised with `init` before stepping")]

@@ -19,9 +19,12 @@
 //! restartable checkpoints (`docs/reliability.md`).
 //!
 //! Components own their parameters and scratch, never the state. They are joined by the
-//! [`Model`] trait and run in an order the caller chooses by a [`Stepper`], with boundary
-//! plug-ins ([`Boundary`]) and observers around them — or called one by one from a
-//! hand-written loop. Units are SI throughout; time is in seconds ([`YEAR`], [`HOUR`] help).
+//! [`Model`] trait, each with a [`Role`], and run by one mechanism, the [`Chain`], with the same
+//! checks wherever it runs: in a [`Stepper`] (with boundary plug-ins ([`Boundary`]) and
+//! observers around it) or inside an [`integrator::Integrator`] at every Runge–Kutta stage. The
+//! wind is forcing data in the state ([`Wind`], set by [`forcing`]). The standard model is an
+//! open stepper with named parts (`docs/writing_a_component.md`). Units are SI throughout; time
+//! is in seconds ([`YEAR`], [`HOUR`] help).
 //!
 //! ```
 //! use dunefield::surface::{BoundaryKind, Exner, Grid, RHO_SAND};
@@ -52,8 +55,7 @@
 //! With the `rayon` feature, the shear's transforms and the saltation run their independent
 //! loops (rows, blocks of rows, the cells of a column) on rayon's current thread pool: the
 //! global pool (its size set by `RAYON_NUM_THREADS`), or a pool of your own when the calls run
-//! inside its `ThreadPool::install` (build the model inside the closure: a `Stepper` is not
-//! `Send`). The results are bit-identical to the serial build for any number of threads, and a
+//! inside its `ThreadPool::install` (a `Stepper` is `Send`: build it anywhere and move it in). The results are bit-identical to the serial build for any number of threads, and a
 //! pool of one thread runs the serial code. The other components are serial
 //! (`docs/performance.md`).
 #![warn(missing_docs)]
@@ -62,9 +64,11 @@ pub mod analysis;
 pub mod avalanche;
 pub mod boundary;
 pub mod bubble;
+mod chain;
 #[cfg(feature = "checkpoint")]
 pub mod checkpoint;
 mod error;
+pub mod forcing;
 pub mod integrator;
 mod model;
 mod parallel;
@@ -78,10 +82,11 @@ pub mod surface;
 pub mod testing;
 
 pub use boundary::{Boundary, ConstantInflux};
+pub use chain::{Chain, Place};
 pub use error::Error;
-pub use model::{Field, Ledger, Model, StepInfo};
+pub use model::{Field, Ledger, Model, Role, StepInfo};
 pub use stepper::{Every, Observer, Stepper};
-pub use surface::State;
+pub use surface::{State, Wind};
 
 /// One hour, s.
 pub const HOUR: f64 = 3600.0;
@@ -94,3 +99,8 @@ pub const YEAR: f64 = 365.25 * DAY;
 #[cfg(doctest)]
 #[doc = include_str!("../README.md")]
 struct ReadmeDoctests;
+
+/// The examples of `docs/writing_a_component.md`, compiled and run as doctests.
+#[cfg(doctest)]
+#[doc = include_str!("../docs/writing_a_component.md")]
+struct WritingAComponentDoctests;

@@ -1,11 +1,16 @@
-//! The [`Model`] trait that joins the components, and what a step reports ([`StepInfo`]).
+//! The [`Model`] trait that joins the components, the [`Role`] a component plays in a step, and
+//! what a step reports ([`StepInfo`]).
 
+use std::any::Any;
+
+use crate::chain::Chain;
 use crate::error::Error;
 use crate::surface::State;
 
 /// A named field of [`State`], used to declare what a component reads and writes so that a
-/// [`crate::Stepper`] can check the order of its chain.
+/// [`crate::Chain`] can check its order. Displayed as `Field::Flux` etc.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[non_exhaustive]
 pub enum Field {
     /// Sand surface `h`.
     Surface,
@@ -19,19 +24,83 @@ pub enum Field {
     Flux,
     /// Inlet flux `inflow`.
     Inflow,
+    /// The wind forcing `wind` (shear velocity and direction).
+    Wind,
 }
 
 impl Field {
-    /// The field's name as text.
+    /// The field's name as spelt in the API, e.g. `"Field::Flux"`.
     pub fn name(self) -> &'static str {
+        match self {
+            Field::Surface => "Field::Surface",
+            Field::Ground => "Field::Ground",
+            Field::Envelope => "Field::Envelope",
+            Field::Shear => "Field::Shear",
+            Field::Flux => "Field::Flux",
+            Field::Inflow => "Field::Inflow",
+            Field::Wind => "Field::Wind",
+        }
+    }
+
+    /// The names of the [`State`] members this field stands for, e.g. `"qx, qy, rho, ux, uy"`.
+    pub fn members(self) -> &'static str {
         match self {
             Field::Surface => "h",
             Field::Ground => "ground",
-            Field::Envelope => "h_sep/bubble",
-            Field::Shear => "tau",
-            Field::Flux => "q",
+            Field::Envelope => "h_sep, bubble",
+            Field::Shear => "tau_x, tau_y",
+            Field::Flux => "qx, qy, rho, ux, uy",
             Field::Inflow => "inflow",
+            Field::Wind => "wind",
         }
+    }
+}
+
+impl std::fmt::Display for Field {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// What a component is in a step: where a [`Chain`] may run it and what it may change.
+///
+/// | role | runs | may change `h` | ledger |
+/// |---|---|---|---|
+/// | [`Role::Forcing`] | at every evaluation, at the evaluation's time, and whenever the state's time moves ([`Chain::sync`]) | no | zero |
+/// | [`Role::Transport`] | at every evaluation of a transport chain (every Runge–Kutta stage, on the stage surface at the stage time) | no | zero |
+/// | [`Role::Relaxation`] | once per step, after the transport | yes, without changing the volume | zero |
+/// | [`Role::Source`] | once per step | yes | what it added and removed |
+///
+/// The chain checks each of these after every component ([`Chain`]): a component that changes
+/// the sand volume by more than its ledger says is caught, whatever role it claims.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Role {
+    /// Sets forcing data (the wind, the inlet flux) from `state.time`; changes no sand.
+    Forcing,
+    /// Computes fields from the surface (the envelope, the shear, the fluxes — or changes the
+    /// fluxes, e.g. a flux cap); changes no sand.
+    Transport,
+    /// Rearranges the sand instantly without adding or removing any (avalanches).
+    Relaxation,
+    /// Changes `h` over the step and reports the volume it added and removed: a user's
+    /// deposition, a sand trap, the surface update, an integrator of a transport chain.
+    Source,
+}
+
+impl Role {
+    /// The role's name as spelt in the API, e.g. `"Role::Source"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Role::Forcing => "Role::Forcing",
+            Role::Transport => "Role::Transport",
+            Role::Relaxation => "Role::Relaxation",
+            Role::Source => "Role::Source",
+        }
+    }
+
+    /// Whether a component of this role may report sand added or removed.
+    pub fn has_ledger(self) -> bool {
+        self == Role::Source
     }
 }
 
@@ -114,19 +183,23 @@ impl StepInfo {
 /// One physical process acting on the [`State`] over a time step.
 ///
 /// Only [`Model::step`] and [`Model::name`] are required; the other methods have defaults.
+/// A component is `Send` (a model can be built on one thread and run on another) and `'static`
+/// (so that [`Chain::get_mut`] can find it by its type). Its [`Model::role`] says where a
+/// [`Chain`] may run it; [`Model::reads`] and [`Model::writes`] let the chain check its order.
 /// Components own their parameters, FFT plans and scratch — never the state — and each also
 /// offers a plain method (`envelope_into`, `shear_into`, `flux_into`, `relax`, `update`) for
 /// hand-written loops, of which `step` is a thin adapter.
 ///
 /// ```
-/// use dunefield::{Error, Field, Model, State, StepInfo};
+/// use dunefield::{Error, Field, Model, Role, State, StepInfo};
 ///
 /// /// Sprinkles a uniform layer of sand at a constant rate (m/s): the ledger records it.
 /// struct Rain { rate: f64 }
 ///
 /// impl Model for Rain {
 ///     fn name(&self) -> &'static str { "rain" }
-///     fn writes(&self) -> &'static [Field] { &[Field::Surface] }
+///     fn role(&self) -> Role { Role::Source }
+///     fn writes(&self) -> &[Field] { &[Field::Surface] }
 ///     fn step(&mut self, state: &mut State, dt: f64) -> Result<StepInfo, Error> {
 ///         state.h.mapv_inplace(|h| h + self.rate * dt);
 ///         let added = self.rate * dt * state.grid().cell_area() * state.grid().cells() as f64;
@@ -135,15 +208,28 @@ impl StepInfo {
 /// }
 /// # Ok::<(), Error>(())
 /// ```
-pub trait Model {
-    /// Short name used in errors and diagnostics.
+pub trait Model: Any + Send {
+    /// Short name used in errors and diagnostics, and to find the component in a [`Chain`].
     fn name(&self) -> &'static str;
+
+    /// What the component is in a step. Default: [`Role::Source`] if it declares that it writes
+    /// [`Field::Surface`], else [`Role::Transport`].
+    fn role(&self) -> Role {
+        if self.writes().contains(&Field::Surface) {
+            Role::Source
+        } else {
+            Role::Transport
+        }
+    }
 
     /// Advances `state` by `dt` seconds (for an instantaneous relaxation, `dt` may be ignored).
     ///
     /// # Errors
     /// Whatever the component detects: a shape or grid mismatch, a non-finite result, a solver
     /// that did not converge. A component that fails must leave `h` untouched.
+    ///
+    /// `state.time` is the time at which the component is evaluated: the start of the step, or
+    /// a Runge–Kutta stage's time inside an integrator.
     fn step(&mut self, state: &mut State, dt: f64) -> Result<StepInfo, Error>;
 
     /// Checks once, before the first step, that the component fits the state (grid, shapes).
@@ -155,12 +241,12 @@ pub trait Model {
     }
 
     /// The fields this component reads.
-    fn reads(&self) -> &'static [Field] {
+    fn reads(&self) -> &[Field] {
         &[]
     }
 
     /// The fields this component writes.
-    fn writes(&self) -> &'static [Field] {
+    fn writes(&self) -> &[Field] {
         &[]
     }
 
@@ -168,53 +254,26 @@ pub trait Model {
     fn stable_dt(&self, _state: &State) -> Option<f64> {
         None
     }
-}
 
-/// Checks that the fields `model` declares it writes ([`Model::writes`]) hold only finite
-/// values after it ran on `state`, so that a non-finite value is stopped where it arises —
-/// before the surface update applies it — and reported with the component that produced it.
-/// Scans `h` ([`Field::Surface`]), `h_sep` ([`Field::Envelope`]), `tau_x`, `tau_y`
-/// ([`Field::Shear`]), `qx`, `qy`, `rho`, `ux`, `uy` ([`Field::Flux`]) and `inflow`
-/// ([`Field::Inflow`]); one comparison per value, no allocation.
-///
-/// # Errors
-/// [`Error::NonFiniteInStep`] naming `model`, the field and the first offending index.
-pub(crate) fn check_written(model: &dyn Model, state: &State) -> Result<(), Error> {
-    let found = |field: &'static str, a: &ndarray::ArrayRef2<f64>| {
-        crate::surface::check_finite(field, a).map_err(|e| match e {
-            Error::NonFinite { field, j, i, value } => Error::NonFiniteInStep {
-                component: model.name(),
-                field,
-                j,
-                i,
-                value,
-            },
-            other => other,
-        })
-    };
-    for &field in model.writes() {
-        match field {
-            Field::Surface => found("h", &state.h)?,
-            Field::Ground => found("ground", &state.ground)?,
-            Field::Envelope => found("h_sep", &state.h_sep)?,
-            Field::Shear => {
-                found("tau_x", &state.tau_x)?;
-                found("tau_y", &state.tau_y)?;
-            }
-            Field::Flux => {
-                for (name, a) in [
-                    ("qx", &state.qx),
-                    ("qy", &state.qy),
-                    ("rho", &state.rho),
-                    ("ux", &state.ux),
-                    ("uy", &state.uy),
-                ] {
-                    found(name, a)?;
-                }
-            }
-            // The inlet flux as a column: row j, column 0, as it is reported.
-            Field::Inflow => found("inflow", &state.inflow.view().insert_axis(ndarray::Axis(1)))?,
-        }
+    /// Brings what the component keeps about the state up to `state.time`, without stepping:
+    /// called by a [`Chain`] at `init` and whenever the state's time has moved. A chain runs
+    /// [`Role::Forcing`] components' `step` here itself; a component holding a chain of its
+    /// own (an integrator) passes the call on and refreshes its step estimate for the forcing.
+    ///
+    /// # Errors
+    /// The component's own failure.
+    fn sync(&mut self, _state: &mut State) -> Result<(), Error> {
+        Ok(())
     }
-    Ok(())
+
+    /// The chain of components this one runs inside it (an integrator's transport chain), so
+    /// that a [`Chain`] can find and change parts nested in it. Default `None`.
+    fn parts(&self) -> Option<&Chain> {
+        None
+    }
+
+    /// As [`Model::parts`], mutable.
+    fn parts_mut(&mut self) -> Option<&mut Chain> {
+        None
+    }
 }

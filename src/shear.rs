@@ -146,7 +146,6 @@ pub struct WengFourier {
     grid: Grid,
     params: ShearParams,
     kernel: Kernel,
-    u_star: f64,
     /// Transform length along x and y.
     nxp: usize,
     nyp: usize,
@@ -183,7 +182,6 @@ impl fmt::Debug for WengFourier {
             .field("grid", &self.grid)
             .field("params", &self.params)
             .field("kernel", &self.kernel)
-            .field("u_star", &self.u_star)
             .field("transform", &(self.nyp, self.nxp))
             .finish_non_exhaustive()
     }
@@ -383,7 +381,6 @@ impl WengFourier {
             grid: *grid,
             params,
             kernel,
-            u_star: params.u_star,
             nxp,
             nyp,
             nkx,
@@ -415,7 +412,7 @@ impl WengFourier {
         &self.grid
     }
 
-    /// The parameters (`u_star` as given to [`WengFourier::new`]; see [`WengFourier::u_star`]).
+    /// The parameters.
     pub fn params(&self) -> &ShearParams {
         &self.params
     }
@@ -428,21 +425,6 @@ impl WengFourier {
     /// Transform lengths `(ny_pad, nx_pad)` (equal to the grid's along periodic axes).
     pub fn transform_shape(&self) -> (usize, usize) {
         (self.nyp, self.nxp)
-    }
-
-    /// Shear velocity (m s⁻¹) the [`Model`] adapter uses.
-    pub fn u_star(&self) -> f64 {
-        self.u_star
-    }
-
-    /// Sets the shear velocity (m s⁻¹) the [`Model`] adapter uses from now on (e.g. a u*(t)
-    /// forcing); nothing is recomputed.
-    ///
-    /// # Errors
-    /// [`Error::BadParameter`] if `u` is negative or not finite.
-    pub fn set_u_star(&mut self, u: f64) -> Result<(), Error> {
-        self.u_star = non_negative("u_star", u)?;
-        Ok(())
     }
 
     /// Computes the shear stress (Pa) over the envelope `h_sep` (m) for shear velocity
@@ -712,21 +694,32 @@ impl Model for WengFourier {
     fn name(&self) -> &'static str {
         "shear"
     }
-    fn reads(&self) -> &'static [Field] {
-        &[Field::Envelope]
+    fn reads(&self) -> &[Field] {
+        &[Field::Envelope, Field::Wind]
     }
-    fn writes(&self) -> &'static [Field] {
+    fn writes(&self) -> &[Field] {
         &[Field::Shear]
     }
     fn init(&mut self, state: &State) -> Result<(), Error> {
         self.grid.ensure_same(state.grid())?;
         state.check_shapes()
     }
-    /// Computes `state.tau_x`, `state.tau_y` from `state.h_sep` and `state.bubble` with the
-    /// stored u* ([`WengFourier::set_u_star`]); `dt` is ignored.
+    /// Computes `state.tau_x`, `state.tau_y` from `state.h_sep` and `state.bubble` for the
+    /// state's wind (`state.wind.u_star`); `dt` is ignored.
+    ///
+    /// # Errors
+    /// As [`WengFourier::shear_into`]; [`Error::BadParameter`] for a wind direction other
+    /// than +x (0), which this kernel does not rotate to.
     fn step(&mut self, state: &mut State, _dt: f64) -> Result<StepInfo, Error> {
         self.grid.ensure_same(state.grid())?;
-        let u = self.u_star;
+        if state.wind.direction != 0.0 {
+            return Err(Error::param(
+                "wind.direction",
+                state.wind.direction,
+                "0 (the wind along +x: the only direction the shear supports)",
+            ));
+        }
+        let u = state.wind.u_star;
         self.shear_into(
             &state.h_sep,
             &state.bubble,

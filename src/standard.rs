@@ -1,31 +1,53 @@
 //! The standard model: the paper's chain, assembled from the public components with the
-//! paper's defaults.
+//! paper's defaults, as an open [`Stepper`] whose parts are named.
 //!
 //! ```text
-//! boundary (influx) → integrator [ bubble → shear → saltation ; surface update ] → avalanches
+//! boundary "constant influx" (open x only)
+//!   → "integrator" [ "wind" → "bubble" → "shear" → "saltation" ; surface update ]
+//!   → "avalanche"
 //! ```
 //!
-//! [`standard_model`] returns an ordinary [`Stepper`]; to swap one component, build the same
-//! chain by hand (the function's body is the recipe) with your own part in its place.
+//! Reach a part between steps by its type ([`Stepper::part_mut`], e.g.
+//! `model.part_mut::<Steady2D>()`), replace one by name ([`Stepper::replace`], e.g. the
+//! `"wind"` by a [`crate::forcing::WindSeries`]), or insert your own at the documented
+//! insertion points:
+//!
+//! - [`AFTER_TRANSPORT`] (`"saltation"`): `model.insert_after(AFTER_TRANSPORT, cap)` puts a
+//!   transport component (a flux cap, a vegetation filter) inside the transport chain, where
+//!   it runs at every Runge–Kutta stage before the fluxes are applied;
+//! - [`AFTER_RELAXATION`] (`"avalanche"`): `model.insert_after(AFTER_RELAXATION, source)` runs a
+//!   relaxation or a source (a deposition, a sand trap) once per step after the avalanches.
+//!
+//! The pieces are also available alone ([`integrator`], [`avalanches`]) for a hand-written
+//! loop that gives the stepper's results bit for bit.
+
+/// The insertion point inside the transport chain: after the saltation, before the fluxes are
+/// applied.
+pub const AFTER_TRANSPORT: &str = "saltation";
+/// The insertion point after the step's relaxation (the avalanches).
+pub const AFTER_RELAXATION: &str = "avalanche";
 
 use crate::avalanche::{AvalancheParams, Bouchaud};
 use crate::boundary::ConstantInflux;
 use crate::bubble::{Separation, SeparationParams};
 use crate::error::{Error, non_negative, positive};
+use crate::forcing::ConstantWind;
 use crate::integrator::{
-    Integrator, Scheme, SpectralControl, StepControl, StepEstimate, StepPolicy,
+    FlatBed, Integrator, Scheme, SpectralControl, StepControl, StepEstimate, StepPolicy,
 };
 use crate::model::Model;
 use crate::saltation::{SaltationParams, Steady2D};
 use crate::shear::{Filter, ShearParams, WengFourier};
 use crate::stability::Dispersion;
 use crate::stepper::Stepper;
-use crate::surface::{Exner, Grid, RHO_SAND, State};
+use crate::surface::{Exner, Grid, RHO_SAND, State, Wind};
 
 /// Parameters of the standard model; `Default` gives the paper's set-up at u* = 0.45 m s⁻¹.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StandardParams {
-    /// Shear velocity of the undisturbed wind, m s⁻¹ (overrides `shear.u_star`).
+    /// Shear velocity of the undisturbed wind, m s⁻¹: the standard model's constant wind
+    /// (its part `"wind"`, a [`ConstantWind`]), and the wind the shear filter's cutoff is
+    /// set for.
     pub u_star: f64,
     /// Separation bubble.
     pub separation: SeparationParams,
@@ -92,15 +114,80 @@ impl Default for StandardParams {
     }
 }
 
+/// The flat bed of the standard model: its dispersion relation ([`Dispersion`]) with the
+/// shear filter's gain, for the wind it is set to — what the step estimate follows
+/// ([`Integrator::with_flat_bed`]). The filter's cutoff stays the one set for
+/// `params.u_star` ([`shear_params`]); only the transport's response changes with the wind.
+#[derive(Debug, Clone)]
+pub struct StandardFlatBed {
+    shear: ShearParams,
+    saltation: SaltationParams,
+    rho_sand: f64,
+    dx: f64,
+    dy: f64,
+    dispersion: Option<Dispersion>,
+}
+
+impl StandardFlatBed {
+    /// The flat bed of `params` on `grid`, set to the wind `params.u_star`.
+    ///
+    /// # Errors
+    /// As [`shear_params`] and [`Dispersion::new`].
+    pub fn new(grid: &Grid, params: &StandardParams) -> Result<Self, Error> {
+        let mut bed = StandardFlatBed {
+            shear: shear_params(params)?,
+            saltation: params.saltation,
+            rho_sand: params.rho_sand,
+            dx: grid.dx(),
+            dy: grid.dy(),
+            dispersion: None,
+        };
+        bed.set_wind(&Wind::along_x(params.u_star)?)?;
+        Ok(bed)
+    }
+}
+
+impl FlatBed for StandardFlatBed {
+    fn set_wind(&mut self, wind: &Wind) -> Result<bool, Error> {
+        wind.validate()?;
+        if wind.u_star <= self.saltation.u_star_t {
+            self.dispersion = None;
+            return Ok(false);
+        }
+        self.dispersion = Some(Dispersion::new(
+            wind.u_star,
+            &self.shear,
+            &self.saltation,
+            self.rho_sand,
+        )?);
+        Ok(true)
+    }
+    fn sigma(&self, k: f64) -> num_complex::Complex64 {
+        match &self.dispersion {
+            Some(d) => d.sigma_with_gain(k, self.shear.filter.factor(k, 0.0, self.dx, self.dy)),
+            None => num_complex::Complex64::new(0.0, 0.0),
+        }
+    }
+    fn neutral_wavelength(&self) -> Result<f64, Error> {
+        match &self.dispersion {
+            Some(d) => d.neutral_wavelength(),
+            None => Err(Error::param(
+                "wind.u_star",
+                0.0,
+                "above the threshold (no sand moves, no neutral wavelength)",
+            )),
+        }
+    }
+}
+
 /// The step-size estimate of the standard model's transport chain on `grid` (from the flat-bed
 /// dispersion relation at `params.u_star`, with the shear filter of `params.shear`).
 ///
 /// # Errors
 /// As [`Dispersion::new`] and [`StepEstimate::new`].
 pub fn step_estimate(grid: &Grid, params: &StandardParams) -> Result<StepEstimate, Error> {
-    on_flat_bed(grid, params, |dispersion, gain| {
-        StepEstimate::new(dispersion, grid, params.scheme, &params.policy, gain)
-    })
+    let bed = StandardFlatBed::new(grid, params)?;
+    StepEstimate::new(&bed, grid, params.scheme, &params.policy)
 }
 
 /// The adaptive step control of the standard model's transport chain on `grid`, with the
@@ -113,31 +200,67 @@ pub fn spectral_control(
     params: &StandardParams,
     control: StepControl,
 ) -> Result<SpectralControl, Error> {
-    on_flat_bed(grid, params, |dispersion, gain| {
-        SpectralControl::new(dispersion, grid, params.scheme, control, gain)
-    })
+    let bed = StandardFlatBed::new(grid, params)?;
+    SpectralControl::new(&bed, grid, params.scheme, control)
 }
 
-/// Calls `build` with the flat bed's dispersion relation at `params` and the gain `k ↦ factor`
-/// of the standard model's shear filter on `grid`: what [`step_estimate`] and
-/// [`spectral_control`] are built from.
-fn on_flat_bed<T>(
-    grid: &Grid,
-    params: &StandardParams,
-    build: impl FnOnce(&Dispersion, &dyn Fn(f64) -> f64) -> Result<T, Error>,
-) -> Result<T, Error> {
-    let shear = shear_params(params)?;
-    let dispersion = Dispersion::new(params.u_star, &shear, &params.saltation, params.rho_sand)?;
-    let (filter, dx, dy) = (shear.filter, grid.dx(), grid.dy());
-    build(&dispersion, &|k| filter.factor(k, 0.0, dx, dy))
+/// The standard model's transport chain, in order: `"wind"` ([`ConstantWind`] at
+/// `params.u_star`), `"bubble"` ([`Separation`]), `"shear"` ([`WengFourier`]) and
+/// `"saltation"` ([`Steady2D`]).
+///
+/// # Errors
+/// Any component's parameter error.
+pub fn transport_chain(grid: &Grid, params: &StandardParams) -> Result<Vec<Box<dyn Model>>, Error> {
+    positive("u_star", params.u_star)?;
+    Ok(vec![
+        Box::new(ConstantWind::new(params.u_star)?),
+        Box::new(Separation::new(grid, params.separation)?),
+        Box::new(WengFourier::new(grid, shear_params(params)?)?),
+        Box::new(Steady2D::new(grid, params.saltation)?),
+    ])
 }
 
-/// The standard chain on `grid`: an [`Integrator`] (bubble → shear → saltation, then the
-/// surface update) with the step estimate of [`step_estimate`], followed by avalanches; on an
-/// open x axis a [`ConstantInflux`] of `params.influx`.
+/// The standard model's integrator alone: the [`transport_chain`] and the surface update
+/// under `params.scheme`, with the step estimate following the wind ([`StandardFlatBed`],
+/// `params.policy`), the stage avalanches ([`stage_avalanche`]), the deposit condition and,
+/// with `params.control`, the adaptive step. For a hand-written loop (see [`Integrator`]).
+///
+/// # Errors
+/// Any component's parameter error.
+pub fn integrator(grid: &Grid, params: &StandardParams) -> Result<Integrator, Error> {
+    positive("stage_tolerance", params.stage_tolerance)?;
+    let exner = Exner::new(grid, params.rho_sand)?;
+    let tan_repose = Bouchaud::new(grid, params.avalanche)?.tan_repose();
+    let mut integrator =
+        Integrator::new(grid, transport_chain(grid, params)?, exner, params.scheme)?
+            .with_flat_bed(StandardFlatBed::new(grid, params)?, params.policy.clone())?
+            .allow_unstable(params.allow_unstable)
+            .with_stage_relaxation(Box::new(Bouchaud::new(grid, stage_avalanche(params))?));
+    if let Some(courant) = params.policy.deposit_limit {
+        integrator = integrator.with_deposit_limit(courant, tan_repose)?;
+    }
+    if let Some(control) = params.control {
+        integrator = integrator.with_control(spectral_control(grid, params, control)?);
+    }
+    Ok(integrator)
+}
+
+/// The standard model's relaxation after every step: avalanches with `params.avalanche`.
+///
+/// # Errors
+/// [`Error::BadParameter`] for bad avalanche parameters.
+pub fn avalanches(grid: &Grid, params: &StandardParams) -> Result<Bouchaud, Error> {
+    Bouchaud::new(grid, params.avalanche)
+}
+
+/// The standard chain on `grid`, as an open [`Stepper`]: the [`integrator`] (wind → bubble →
+/// shear → saltation, then the surface update) with its step estimate, followed by the
+/// [`avalanches`]; on an open x axis a [`ConstantInflux`] of `params.influx`. The parts are
+/// named (module docs) and can be reached, replaced and added to between steps.
 ///
 /// ```
-/// use dunefield::standard::{StandardParams, standard_model};
+/// use dunefield::standard::{AFTER_TRANSPORT, StandardParams, standard_model};
+/// use dunefield::saltation::Steady2D;
 /// use dunefield::surface::{BoundaryKind, Grid};
 /// use dunefield::State;
 ///
@@ -149,6 +272,9 @@ fn on_flat_bed<T>(
 /// let volume = state.sand_volume();
 /// model.run(&mut state, dt, 5)?;
 /// assert!((state.sand_volume() - volume).abs() < 1e-12 * volume);
+/// // The parts are reachable by type and by name.
+/// assert!(model.part::<Steady2D>().is_some());
+/// assert!(model.chain().report(AFTER_TRANSPORT).is_some());
 /// # Ok::<(), dunefield::Error>(())
 /// ```
 ///
@@ -158,27 +284,9 @@ fn on_flat_bed<T>(
 pub fn standard_model(grid: &Grid, params: &StandardParams) -> Result<Stepper, Error> {
     // Checked on every grid, also where it is unused (periodic x): a NaN is a bug upstream.
     non_negative("influx", params.influx)?;
-    positive("stage_tolerance", params.stage_tolerance)?;
-    let shear = shear_params(params)?;
-    let chain: Vec<Box<dyn Model>> = vec![
-        Box::new(Separation::new(grid, params.separation)?),
-        Box::new(WengFourier::new(grid, shear)?),
-        Box::new(Steady2D::new(grid, params.saltation)?),
-    ];
-    let exner = Exner::new(grid, params.rho_sand)?;
-    let estimate = step_estimate(grid, params)?;
-    let avalanches = Bouchaud::new(grid, params.avalanche)?;
-    let mut integrator = Integrator::new(grid, chain, exner, params.scheme)?
-        .with_estimate(estimate)
-        .allow_unstable(params.allow_unstable)
-        .with_stage_relaxation(Box::new(Bouchaud::new(grid, stage_avalanche(params))?));
-    if let Some(courant) = params.policy.deposit_limit {
-        integrator = integrator.with_deposit_limit(courant, avalanches.tan_repose())?;
-    }
-    if let Some(control) = params.control {
-        integrator = integrator.with_control(spectral_control(grid, params, control)?);
-    }
-    let mut stepper = Stepper::new().with(integrator).with(avalanches);
+    let mut stepper = Stepper::new()
+        .with(integrator(grid, params)?)
+        .with(avalanches(grid, params)?);
     if !grid.x_boundary().is_periodic() {
         stepper = stepper.with_boundary(ConstantInflux::new(params.influx)?);
     }
@@ -194,15 +302,15 @@ pub fn stage_avalanche(params: &StandardParams) -> AvalancheParams {
     }
 }
 
-/// The shear parameters the standard model uses: `params.shear` with `u_star` set and, for
-/// `filter_fraction = Some(f)`, the low-pass at `f` times the neutral wavelength.
+/// The shear parameters the standard model uses: `params.shear` with, for
+/// `filter_fraction = Some(f)`, the low-pass at `f` times the neutral wavelength at
+/// `params.u_star`.
 ///
 /// # Errors
 /// [`Error::BadParameter`] for a bad `u_star` or `filter_fraction`, or as [`Dispersion::new`].
 pub fn shear_params(params: &StandardParams) -> Result<ShearParams, Error> {
     positive("u_star", params.u_star)?;
     let mut shear = params.shear;
-    shear.u_star = params.u_star;
     if let Some(f) = params.filter_fraction {
         positive("filter_fraction", f)?;
         let unfiltered = ShearParams {

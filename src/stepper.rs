@@ -1,34 +1,54 @@
-//! The [`Stepper`]: an ordered chain of [`Model`]s with boundary plug-ins and observers, that
-//! callers assemble themselves.
+//! The [`Stepper`]: boundary plug-ins, one [`Chain`] of components run once per step, and
+//! observers — assembled by the caller.
 
 use crate::boundary::Boundary;
+use crate::chain::{Audit, Chain, Place, audit};
 use crate::error::Error;
-use crate::model::{Field, Model, StepInfo};
+use crate::model::{Model, Role, StepInfo};
 use crate::surface::State;
 
-/// Something that watches the run after every step: output, progress, diagnostics.
+/// Something that watches the run: output, progress, checkpoints, diagnostics.
 ///
-/// A closure `FnMut(&State, &StepInfo) -> Result<(), Error>` is an observer.
-pub trait Observer {
+/// A closure `FnMut(&State, &StepInfo) -> Result<(), Error> + Send` is an observer (of every
+/// step). [`Observer::init`] runs at [`Stepper::init`], [`Observer::observe`] after every
+/// completed step, [`Observer::finish`] when the caller ends the run ([`Stepper::finish`]).
+pub trait Observer: Send {
+    /// Called once by [`Stepper::init`] with the initial state.
+    ///
+    /// # Errors
+    /// The observer's own failure; `init` fails.
+    fn init(&mut self, _state: &State) -> Result<(), Error> {
+        Ok(())
+    }
+
     /// Called after every completed step with the state and the step's report.
     ///
     /// # Errors
-    /// The observer's own failure (e.g. a file could not be written); the run stops.
+    /// The observer's own failure (e.g. a file could not be written). The step itself has
+    /// completed (the state holds it); the error is reported after it.
     fn observe(&mut self, _state: &State, _info: &StepInfo) -> Result<(), Error> {
+        Ok(())
+    }
+
+    /// Called by [`Stepper::finish`] at the end of a run, e.g. to write a last output.
+    ///
+    /// # Errors
+    /// The observer's own failure.
+    fn finish(&mut self, _state: &State) -> Result<(), Error> {
         Ok(())
     }
 }
 
 impl<F> Observer for F
 where
-    F: FnMut(&State, &StepInfo) -> Result<(), Error>,
+    F: FnMut(&State, &StepInfo) -> Result<(), Error> + Send,
 {
     fn observe(&mut self, state: &State, info: &StepInfo) -> Result<(), Error> {
         self(state, info)
     }
 }
 
-/// Calls an observer only every `n` steps (by `state.steps`).
+/// Calls an observer only every `n` steps (by `state.steps`); `init` and `finish` always.
 pub struct Every<O> {
     n: u64,
     inner: O,
@@ -42,6 +62,9 @@ impl<O: Observer> Every<O> {
 }
 
 impl<O: Observer> Observer for Every<O> {
+    fn init(&mut self, state: &State) -> Result<(), Error> {
+        self.inner.init(state)
+    }
     fn observe(&mut self, state: &State, info: &StepInfo) -> Result<(), Error> {
         if state.steps % self.n == 0 {
             self.inner.observe(state, info)
@@ -49,10 +72,12 @@ impl<O: Observer> Observer for Every<O> {
             Ok(())
         }
     }
+    fn finish(&mut self, state: &State) -> Result<(), Error> {
+        self.inner.finish(state)
+    }
 }
 
-/// An ordered chain of components, run once per step, with boundary plug-ins around it and
-/// observers after it.
+/// Boundary plug-ins, one [`Chain`] of components run once per step, and observers.
 ///
 /// ```
 /// use dunefield::surface::{BoundaryKind, Exner, Grid, RHO_SAND};
@@ -70,34 +95,47 @@ impl<O: Observer> Observer for Every<O> {
 /// # Ok::<(), dunefield::Error>(())
 /// ```
 ///
-/// One step of `dt` seconds runs: every boundary's [`Boundary::before_step`], every component's
-/// [`Model::step`] in order, every boundary's [`Boundary::after_step`], then advances
-/// `state.time` and `state.steps` and calls the observers. The returned [`StepInfo`] sums the
-/// ledgers of all of them; [`Stepper::last_infos`] gives each component's own report.
+/// One step of `dt` seconds runs: every boundary's [`Boundary::before_step`], the chain
+/// ([`Chain::run`]: typically an [`crate::integrator::Integrator`] over the transport chain,
+/// then relaxations and sources), every boundary's [`Boundary::after_step`], then advances
+/// `state.time` and `state.steps`, brings the forcing up to the new time ([`Chain::sync`])
+/// and calls the observers. Every boundary plug-in is checked after it runs as a chain checks
+/// its components (fields finite, `h ≥ ground`, ledger valid and balanced; the error names
+/// the plug-in). The returned [`StepInfo`] sums the ledgers of all of them;
+/// [`Stepper::chain`]`.reports()` gives each component's own report.
 ///
-/// If a component fails, the step stops there with its error; the state then holds what the
-/// components before it wrote (the surface is only changed by components that succeeded) and
-/// the time is not advanced. After each component the fields it declares in
-/// [`Model::writes`] are checked for non-finite values ([`Error::NonFiniteInStep`] names the
-/// component), so a NaN a component produces stops the step before a later component (such as
-/// the surface update) applies it.
-#[derive(Default)]
+/// A bare chain of components (bubble → shear → saltation → surface update → avalanches) is
+/// forward Euler in time: one evaluation of the fluxes per step, which amplifies every
+/// travelling mode. Put the transport in an [`crate::integrator::Integrator`] for the
+/// Runge–Kutta schemes ([`crate::standard::standard_model`] does).
+///
+/// If a component fails, the step stops there with its error and the time is not advanced.
 pub struct Stepper {
-    models: Vec<Box<dyn Model>>,
+    chain: Chain,
     boundaries: Vec<Box<dyn Boundary>>,
     observers: Vec<Box<dyn Observer>>,
-    infos: Vec<StepInfo>,
     initialised: bool,
 }
 
+impl Default for Stepper {
+    fn default() -> Self {
+        Stepper::new()
+    }
+}
+
 impl Stepper {
-    /// An empty chain.
+    /// An empty stepper.
     pub fn new() -> Self {
-        Stepper::default()
+        Stepper {
+            chain: Chain::new(Place::Step),
+            boundaries: Vec::new(),
+            observers: Vec::new(),
+            initialised: false,
+        }
     }
 
     /// Appends a component to the chain (consuming builder).
-    pub fn with(mut self, model: impl Model + 'static) -> Self {
+    pub fn with(mut self, model: impl Model) -> Self {
         self.push(Box::new(model));
         self
     }
@@ -117,85 +155,176 @@ impl Stepper {
 
     /// Appends a boxed component to the chain.
     pub fn push(&mut self, model: Box<dyn Model>) {
-        self.models.push(model);
-        self.infos.push(StepInfo::default());
+        self.chain.push(model);
         self.initialised = false;
+    }
+
+    /// Appends a boundary plug-in.
+    pub fn push_boundary(&mut self, boundary: Box<dyn Boundary>) {
+        self.boundaries.push(boundary);
+        self.initialised = false;
+    }
+
+    /// Replaces the boundary plug-in called `name` (e.g. the standard model's
+    /// `"constant influx"`) and returns the old one. Call [`Stepper::init`] again before
+    /// stepping.
+    ///
+    /// # Errors
+    /// [`Error::NoSuchPart`] if no plug-in is called `name`.
+    pub fn replace_boundary(
+        &mut self,
+        name: &str,
+        boundary: impl Boundary + 'static,
+    ) -> Result<Box<dyn Boundary>, Error> {
+        let k = self
+            .boundaries
+            .iter()
+            .position(|b| b.name() == name)
+            .ok_or_else(|| Error::NoSuchPart {
+                name: name.to_string(),
+            })?;
+        self.initialised = false;
+        Ok(std::mem::replace(
+            &mut self.boundaries[k],
+            Box::new(boundary),
+        ))
+    }
+
+    /// Appends an observer.
+    pub fn push_observer(&mut self, observer: Box<dyn Observer>) {
+        self.observers.push(observer);
+    }
+
+    /// The chain of components.
+    pub fn chain(&self) -> &Chain {
+        &self.chain
+    }
+
+    /// The chain of components, to reach or change its parts ([`Chain::get_mut`],
+    /// [`Chain::insert_after`], [`Chain::replace`]).
+    pub fn chain_mut(&mut self) -> &mut Chain {
+        &mut self.chain
     }
 
     /// The components, in chain order.
     pub fn models(&self) -> impl Iterator<Item = &dyn Model> {
-        self.models.iter().map(|m| m.as_ref())
+        self.chain.models()
     }
 
-    /// Validates the chain and the state once, before the first step: the state's fields
-    /// ([`State::validate`]), the chain order (a component must not read a field that a later
-    /// component of the chain writes, unless an earlier one writes it too — e.g. saltation
-    /// before shear is an error), and every component's and plug-in's own `init`.
+    /// The first component of type `T`, also inside an integrator ([`Chain::get_mut`]).
+    pub fn part_mut<T: Model>(&mut self) -> Option<&mut T> {
+        self.chain.get_mut::<T>()
+    }
+
+    /// The first component of type `T`, also inside an integrator ([`Chain::get`]).
+    pub fn part<T: Model>(&self) -> Option<&T> {
+        self.chain.get::<T>()
+    }
+
+    /// Inserts `model` right after the part called `name`, also inside an integrator's
+    /// transport chain ([`Chain::insert_after`]). Call [`Stepper::init`] again before stepping.
     ///
     /// # Errors
-    /// [`Error::ChainOrder`] or whatever a component's `init` reports.
+    /// [`Error::NoSuchPart`].
+    pub fn insert_after(&mut self, name: &str, model: impl Model) -> Result<(), Error> {
+        self.initialised = false;
+        self.chain.insert_after(name, Box::new(model))
+    }
+
+    /// Replaces the part called `name` (also inside an integrator) and returns the old one.
+    /// Call [`Stepper::init`] again before stepping.
+    ///
+    /// # Errors
+    /// [`Error::NoSuchPart`].
+    pub fn replace(&mut self, name: &str, model: impl Model) -> Result<Box<dyn Model>, Error> {
+        self.initialised = false;
+        self.chain.replace(name, Box::new(model))
+    }
+
+    /// Validates the state ([`State::validate`]), the chain ([`Chain::init`]: roles, order,
+    /// every component's `init`) and every plug-in's `init`, then brings the forcing to the
+    /// state's time ([`Chain::sync`], on a copy: `init` does not change the state) and calls
+    /// the observers' `init`.
+    ///
+    /// # Errors
+    /// [`Error::ChainOrder`], [`Error::ChainRole`] or whatever a component's, plug-in's or
+    /// observer's `init` reports.
     pub fn init(&mut self, state: &State) -> Result<(), Error> {
+        self.initialised = false;
         state.validate()?;
-        for (k, model) in self.models.iter().enumerate() {
-            for &field in model.reads() {
-                let earlier = self.models[..k].iter().any(|m| m.writes().contains(&field));
-                if earlier {
-                    continue;
-                }
-                if let Some(writer) = self.models[k..]
-                    .iter()
-                    .find(|m| m.writes().contains(&field))
-                {
-                    if !matches!(field, Field::Surface | Field::Ground) {
-                        return Err(Error::ChainOrder {
-                            component: model.name(),
-                            field: field.name(),
-                            writer: writer.name(),
-                        });
-                    }
-                }
-            }
-        }
-        for model in &mut self.models {
-            model.init(state)?;
-        }
+        self.chain.init(state)?;
         for boundary in &mut self.boundaries {
             boundary.init(state)?;
+        }
+        for observer in &mut self.observers {
+            observer.init(state)?;
         }
         self.initialised = true;
         Ok(())
     }
 
+    /// Brings the forcing up to `state.time` without stepping ([`Chain::sync`]): the wind a
+    /// forcing component gives for this time is set in `state.wind`, and the step estimate of
+    /// an integrator follows it. [`Stepper::run_until`] calls it before each step and
+    /// [`Stepper::step`] after each step; call it yourself after you change `state.time` or
+    /// the forcing by hand between steps.
+    ///
+    /// # Errors
+    /// [`Error::NotInitialised`], or the error of a forcing component.
+    pub fn sync(&mut self, state: &mut State) -> Result<(), Error> {
+        if !self.initialised || !self.chain.is_initialised() {
+            return Err(Error::NotInitialised);
+        }
+        self.chain.sync(state)
+    }
+
     /// Advances `state` by one step of `dt` seconds.
     ///
     /// # Errors
-    /// [`Error::NotInitialised`] before [`Stepper::init`], [`Error::BadTimeStep`] for a `dt`
-    /// that is not finite and positive, or the first error of a plug-in or component.
+    /// [`Error::NotInitialised`] before [`Stepper::init`] (or after a change of the chain),
+    /// [`Error::BadTimeStep`] for a `dt` that is not finite and positive, or the first error of
+    /// a plug-in, a component or a check.
     pub fn step(&mut self, state: &mut State, dt: f64) -> Result<StepInfo, Error> {
-        if !self.initialised {
-            return Err(Error::NotInitialised);
-        }
         if !(dt.is_finite() && dt > 0.0) {
             return Err(Error::BadTimeStep { dt });
         }
+        if !self.initialised || !self.chain.is_initialised() {
+            return Err(Error::NotInitialised);
+        }
+        self.chain.clear_reports();
         let mut total = StepInfo::default();
+        let mut volume = Audit::of(state).volume;
         for boundary in &mut self.boundaries {
-            total.ledger += boundary.before_step(state, dt)?;
+            let ledger = boundary.before_step(state, dt)?;
+            volume = audit(state, boundary.name(), Role::Source, &ledger, volume)?;
+            total.ledger += ledger;
         }
-        for (model, info) in self.models.iter_mut().zip(self.infos.iter_mut()) {
-            *info = model.step(state, dt)?;
-            crate::model::check_written(model.as_ref(), state)?;
-            total.absorb(info);
-        }
+        total.absorb(&self.chain.run(state, dt)?);
+        volume = Audit::of(state).volume;
         for boundary in &mut self.boundaries {
-            total.ledger += boundary.after_step(state, dt)?;
+            let ledger = boundary.after_step(state, dt)?;
+            volume = audit(state, boundary.name(), Role::Source, &ledger, volume)?;
+            total.ledger += ledger;
         }
+        let _ = volume;
         state.time += dt;
         state.steps += 1;
+        self.chain.sync(state)?;
         for observer in &mut self.observers {
             observer.observe(state, &total)?;
         }
         Ok(total)
+    }
+
+    /// Calls every observer's [`Observer::finish`] with the final state.
+    ///
+    /// # Errors
+    /// The first observer's failure.
+    pub fn finish(&mut self, state: &State) -> Result<(), Error> {
+        for observer in &mut self.observers {
+            observer.finish(state)?;
+        }
+        Ok(())
     }
 
     /// Runs `n` steps of `dt` seconds and returns their summed report.
@@ -211,17 +340,22 @@ impl Stepper {
     }
 
     /// Runs adaptive steps until `state.time` reaches `t_end` (s): each step is the chain's
-    /// [`Stepper::stable_dt`] (shortened to land exactly on `t_end`). Returns the summed report.
+    /// [`Stepper::stable_dt`] for the forcing at the step's start (shortened to land exactly
+    /// on `t_end`). Returns the summed report.
     ///
     /// # Errors
-    /// [`Error::BadParameter`] if `t_end` is not finite or no component of the chain gives a
-    /// step estimate, or as [`Stepper::step`].
+    /// [`Error::BadParameter`] if `t_end` or `state.time` is not finite or no component of the
+    /// chain gives a step estimate, or as [`Stepper::step`].
     pub fn run_until(&mut self, state: &mut State, t_end: f64) -> Result<StepInfo, Error> {
         if !t_end.is_finite() {
             return Err(Error::param("t_end", t_end, "finite"));
         }
+        if !state.time.is_finite() {
+            return Err(Error::param("time", state.time, "finite"));
+        }
         let mut total = StepInfo::default();
         while state.time < t_end {
+            self.sync(state)?;
             let Some(dt) = self.stable_dt(state) else {
                 return Err(Error::param(
                     "stable_dt",
@@ -241,24 +375,16 @@ impl Stepper {
         Ok(total)
     }
 
-    /// Each component's report from the last step, in chain order.
-    pub fn last_infos(&self) -> &[StepInfo] {
-        &self.infos
-    }
-
     /// The smallest stable-step hint of the chain's components (s), if any has one.
     pub fn stable_dt(&self, state: &State) -> Option<f64> {
-        self.models
-            .iter()
-            .filter_map(|m| m.stable_dt(state))
-            .reduce(f64::min)
+        self.chain.stable_dt(state)
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::Ledger;
+    use crate::model::{Field, Ledger};
     use crate::surface::{BoundaryKind, Exner, Grid, RHO_SAND};
 
     /// A stand-in that declares it reads or writes the flux, to test the chain check.
@@ -270,10 +396,10 @@ mod tests {
         fn name(&self) -> &'static str {
             "declares"
         }
-        fn reads(&self) -> &'static [Field] {
+        fn reads(&self) -> &[Field] {
             self.reads
         }
-        fn writes(&self) -> &'static [Field] {
+        fn writes(&self) -> &[Field] {
             self.writes
         }
         fn step(&mut self, _: &mut State, _: f64) -> Result<StepInfo, Error> {
@@ -299,7 +425,7 @@ mod tests {
             bad.init(&s),
             Err(Error::ChainOrder {
                 component: "surface",
-                field: "q",
+                field: "Field::Flux",
                 ..
             })
         ));
@@ -332,23 +458,23 @@ mod tests {
 
     #[test]
     fn observers_see_every_nth_step() {
-        use std::cell::Cell;
-        use std::rc::Rc;
-        let seen = Rc::new(Cell::new(0));
-        let seen2 = Rc::clone(&seen);
+        use std::sync::Arc;
+        use std::sync::atomic::{AtomicUsize, Ordering};
+        let seen = Arc::new(AtomicUsize::new(0));
+        let seen2 = Arc::clone(&seen);
         let mut s = State::flat(&grid(), 1.0).unwrap();
         let mut st = Stepper::new()
             .with(Exner::new(&grid(), RHO_SAND).unwrap())
             .with_observer(Every::new(
                 2,
                 move |_: &State, _: &StepInfo| -> Result<(), Error> {
-                    seen2.set(seen2.get() + 1);
+                    seen2.fetch_add(1, Ordering::Relaxed);
                     Ok(())
                 },
             ));
         st.init(&s).unwrap();
         st.run(&mut s, 1.0, 5).unwrap();
-        assert_eq!(seen.get(), 2);
+        assert_eq!(seen.load(Ordering::Relaxed), 2);
     }
 
     #[test]

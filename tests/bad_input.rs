@@ -94,10 +94,6 @@ fn table() -> Vec<(&'static str, Owner, Range, bool, Set)> {
         ("l_char", Shear, Positive, true, |p, v| p.shear.l_char = v),
         ("kappa", Shear, Positive, true, |p, v| p.shear.kappa = v),
         ("rho_air", Shear, Positive, true, |p, v| p.shear.rho_air = v),
-        // Overridden by `StandardParams::u_star` in the standard model.
-        ("u_star", Shear, NonNegative, false, |p, v| {
-            p.shear.u_star = v
-        }),
         // Replaced by the cutoff of `filter_fraction` (default Some) in the standard model.
         ("filter.order", Shear, Positive, false, |p, v| {
             p.shear.filter = Filter::Exponential {
@@ -462,6 +458,7 @@ fn poisoned_integrator(grid: &Grid, poison: Poison, after_shear: bool) -> Integr
     let p = StandardParams::default();
     let shear = dunefield::standard::shear_params(&p).unwrap();
     let mut chain: Vec<Box<dyn Model>> = vec![
+        Box::new(dunefield::forcing::ConstantWind::new(p.u_star).unwrap()),
         Box::new(Separation::new(grid, p.separation).unwrap()),
         Box::new(WengFourier::new(grid, shear).unwrap()),
     ];

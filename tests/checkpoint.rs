@@ -354,7 +354,6 @@ fn any_params() -> impl Strategy<Value = StandardParams> {
                 l_char: x[4],
                 kappa: x[5],
                 rho_air: x[6],
-                u_star: x[7],
                 filter,
                 padding: x[8],
             },

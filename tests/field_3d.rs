@@ -3,14 +3,14 @@
 //! leaving through open lateral edges is accounted for exactly, and the mirror symmetry about
 //! the field's centre line is kept.
 
-use dunefield::bubble::Separation;
 use dunefield::integrator::Integrator;
-use dunefield::saltation::Steady2D;
 use dunefield::shear::WengFourier;
-use dunefield::standard::{StandardParams, shear_params, standard_model, step_estimate};
+use dunefield::standard::{
+    StandardParams, shear_params, standard_model, step_estimate, transport_chain,
+};
 use dunefield::surface::{BoundaryKind, Exner, Grid, RHO_SAND};
 use dunefield::testing::{Dune, dune_field};
-use dunefield::{Model, State, Stepper};
+use dunefield::{State, Stepper};
 use ndarray::{Array2, ArrayRef2};
 
 /// Steps of each run: enough for the flux, the bubbles and the avalanches of a developed field
@@ -47,11 +47,7 @@ fn model(grid: &Grid, state: &State) -> (Stepper, f64) {
 /// (neither of the stages nor of the result).
 fn transport(grid: &Grid, state: &State) -> (Stepper, f64) {
     let params = StandardParams::default();
-    let chain: Vec<Box<dyn Model>> = vec![
-        Box::new(Separation::new(grid, params.separation).unwrap()),
-        Box::new(WengFourier::new(grid, shear_params(&params).unwrap()).unwrap()),
-        Box::new(Steady2D::new(grid, params.saltation).unwrap()),
-    ];
+    let chain = transport_chain(grid, &params).unwrap();
     let exner = Exner::new(grid, params.rho_sand).unwrap();
     let integrator = Integrator::new(grid, chain, exner, params.scheme)
         .unwrap()
@@ -161,7 +157,7 @@ fn a_field_uniform_in_y_stays_uniform_in_y() {
 fn an_open_y_axis_sees_a_y_independent_surface_as_its_profile() {
     let params = StandardParams::default();
     let shear = shear_params(&params).unwrap();
-    let tau0 = shear.rho_air * shear.u_star * shear.u_star;
+    let tau0 = shear.rho_air * params.u_star * params.u_star;
     let state = dune_field(&grid(BoundaryKind::Open), 1.0, &dunes(0.0)).unwrap();
     let grid = *state.grid();
     let profile = Grid::profile(grid.nx(), grid.dx(), BoundaryKind::Periodic).unwrap();
@@ -169,7 +165,7 @@ fn an_open_y_axis_sees_a_y_independent_surface_as_its_profile() {
         let mut w = WengFourier::new(g, shear).unwrap();
         let bubble = Array2::from_elem(g.shape(), false);
         let (mut tx, mut ty) = (Array2::zeros(g.shape()), Array2::zeros(g.shape()));
-        w.shear_into(h, &bubble, shear.u_star, &mut tx, &mut ty)
+        w.shear_into(h, &bubble, params.u_star, &mut tx, &mut ty)
             .unwrap();
         (tx, ty)
     };

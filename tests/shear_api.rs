@@ -61,11 +61,10 @@ fn bad_input_is_an_error_not_a_panic() {
             shear.shear_into(&s.h_sep, &s.bubble, bad, &mut tx, &mut ty),
             Err(Error::BadParameter { name: "u_star", .. })
         ));
-        assert!(shear.set_u_star(bad).is_err());
     }
     // Every parameter is validated, with its name.
     let d = ShearParams::default();
-    let cases: [(ShearParams, &str); 11] = [
+    let cases: [(ShearParams, &str); 10] = [
         (ShearParams { z0: 0.0, ..d }, "z0"),
         (ShearParams { z0: f64::NAN, ..d }, "z0"),
         (ShearParams { l_char: -1.0, ..d }, "l_char"),
@@ -77,7 +76,6 @@ fn bad_input_is_an_error_not_a_panic() {
             },
             "rho_air",
         ),
-        (ShearParams { u_star: -1.0, ..d }, "u_star"),
         (ShearParams { padding: 1.5, ..d }, "padding"),
         (
             ShearParams {
@@ -145,10 +143,9 @@ fn the_model_adapter_gives_the_same_numbers_as_the_plain_method() {
     let grid = Grid::new(40, 6, 1.0, 2.0, Open, Open).unwrap();
     let mut state = hill_state(&grid);
     state.bubble[[3, 25]] = true;
-    let mut shear = WengFourier::new(&grid, ShearParams::default()).unwrap();
-    assert_eq!(shear.u_star(), 0.45);
-    shear.set_u_star(0.52).unwrap();
-    assert_eq!(shear.reads(), &[Field::Envelope]);
+    let shear = WengFourier::new(&grid, ShearParams::default()).unwrap();
+    state.wind = dunefield::Wind::along_x(0.52).unwrap();
+    assert_eq!(shear.reads(), &[Field::Envelope, Field::Wind]);
     assert_eq!(shear.writes(), &[Field::Shear]);
     let (mut tx, mut ty) = (state.tau_x.clone(), state.tau_y.clone());
     let mut hand = shear.clone();

@@ -17,7 +17,7 @@ fn tau(grid: &Grid, params: ShearParams, h: &Array2<f64>) -> (Array2<f64>, Array
     let b = Array2::from_elem(grid.shape(), false);
     let mut tx = Array2::zeros(grid.shape());
     let mut ty = Array2::zeros(grid.shape());
-    let u = params.u_star;
+    let u = 0.45;
     shear.shear_into(h, &b, u, &mut tx, &mut ty).unwrap();
     let tau0 = params.rho_air * u * u;
     (tx.mapv(|t| t / tau0), ty.mapv(|t| t / tau0))

@@ -73,10 +73,8 @@ fn chain_sigma(u_star: f64, lambda: f64, dx: f64) -> Complex64 {
     };
     // Warm start of the periodic march at the saturated flux.
     s.qx.fill(saturated(u_star, &salt).unwrap().q_s);
-    let shear = ShearParams {
-        u_star,
-        ..ShearParams::default()
-    };
+    s.wind = dunefield::Wind::along_x(u_star).unwrap();
+    let shear = ShearParams::default();
     let mut chain: Vec<Box<dyn Model>> = vec![
         Box::new(Separation::new(&grid, SeparationParams::default()).unwrap()),
         Box::new(WengFourier::new(&grid, shear).unwrap()),

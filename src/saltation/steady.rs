@@ -1243,10 +1243,8 @@ mod profile_tests {
                 if let Some(f) = floor {
                     params.entrainment_floor = f;
                 }
-                let shear = ShearParams {
-                    u_star,
-                    ..ShearParams::default()
-                };
+                state.wind = crate::surface::Wind::along_x(u_star).unwrap();
+                let shear = ShearParams::default();
                 Separation::new(&grid, SeparationParams::default())
                     .unwrap()
                     .step(&mut state, 1.0)

@@ -25,9 +25,6 @@ pub struct ShearParams {
     pub kappa: f64,
     /// Air density ρair, kg m⁻³ (default 1.225).
     pub rho_air: f64,
-    /// Shear velocity u* used by the [`crate::Model`] adapter, m s⁻¹ (default 0.45). The plain
-    /// method [`super::WengFourier::shear_into`] takes u* as an argument instead.
-    pub u_star: f64,
     /// Optional spectral low-pass applied to the perturbation (default [`Filter::Off`]).
     pub filter: Filter,
     /// Minimum ratio of the transform length to the domain length along an *open* axis
@@ -43,7 +40,6 @@ impl Default for ShearParams {
             l_char: 10.0,
             kappa: 0.4,
             rho_air: 1.225,
-            u_star: 0.45,
             filter: Filter::Off,
             padding: 2.0,
         }
@@ -60,7 +56,6 @@ impl ShearParams {
         positive("l_char", self.l_char)?;
         positive("kappa", self.kappa)?;
         positive("rho_air", self.rho_air)?;
-        non_negative("u_star", self.u_star)?;
         if !(self.padding.is_finite() && self.padding >= 2.0) {
             return Err(Error::param("padding", self.padding, "finite and >= 2"));
         }

@@ -10,7 +10,7 @@ mod state;
 
 pub use exner::{Exner, RHO_SAND};
 pub use grid::{BoundaryKind, Grid};
-pub use state::State;
+pub use state::{State, Wind};
 
 #[allow(unused_imports)] // used by the components as they land
 pub(crate) use state::{all_finite, check_finite, check_shape, finite_fast};

@@ -23,6 +23,7 @@ use crate::surface::Grid;
 /// | `rho` | `(ny, nx)` | kg m⁻² | saltating grain density (height-integrated) |
 /// | `ux`, `uy` | `(ny, nx)` | m s⁻¹ | grain velocity |
 /// | `inflow` | `(ny)` | kg m⁻¹ s⁻¹ | flux entering through the open x inlet (set by a boundary plug-in) |
+/// | `wind` | – | m s⁻¹, rad | the wind forcing: shear velocity and direction ([`Wind`]; calm until a forcing sets it) |
 ///
 /// On a periodic axis the first and last face are the same face; components keep them equal.
 #[derive(Debug, Clone, PartialEq)]
@@ -52,6 +53,10 @@ pub struct State {
     pub uy: Array2<f64>,
     /// Flux entering through the open x inlet, per row, kg m⁻¹ s⁻¹ (ignored on a periodic x).
     pub inflow: Array1<f64>,
+    /// The wind: shear velocity of the undisturbed wind and its direction. Set by a forcing
+    /// component ([`crate::forcing`]) from `time`, or by hand; read by the shear stress.
+    /// Calm ([`Wind::default`]) in a new state.
+    pub wind: Wind,
     /// Model time, s.
     pub time: f64,
     /// Steps taken since the state was made.
@@ -175,6 +180,7 @@ impl State {
             ux: Array2::zeros((ny, nx)),
             uy: Array2::zeros((ny, nx)),
             inflow: Array1::zeros(ny),
+            wind: Wind::default(),
             time: 0.0,
             steps: 0,
             dt_next: None,
@@ -255,6 +261,7 @@ impl State {
         if !self.time.is_finite() {
             return Err(Error::param("time", self.time, "finite"));
         }
+        self.wind.validate()?;
         if let Some(dt) = self.dt_next {
             crate::error::positive("dt_next", dt)?;
         }
@@ -280,6 +287,7 @@ impl State {
             ux,
             uy,
             inflow: _,
+            wind: _,
             time: _,
             steps: _,
             dt_next: _,
@@ -316,7 +324,7 @@ impl State {
         ]
     }
 
-    fn check_ground(&self) -> Result<(), Error> {
+    pub(crate) fn check_ground(&self) -> Result<(), Error> {
         for ((j, i), (&h, &g)) in self
             .h
             .indexed_iter()
@@ -326,6 +334,46 @@ impl State {
             if h < g {
                 return Err(Error::SandBelowGround { j, i, h, ground: g });
             }
+        }
+        Ok(())
+    }
+}
+
+/// The wind that drives the model: the shear velocity `u*` of the undisturbed boundary layer
+/// over a flat bed, and the direction it blows towards.
+///
+/// The direction is an angle in radians from the +x axis towards +y; the components of this
+/// crate support the paper's wind along +x (`direction = 0`) and report an error for any
+/// other.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Wind {
+    /// Shear velocity, m s⁻¹ (≥ 0; 0 is calm).
+    pub u_star: f64,
+    /// Direction the wind blows towards, rad from +x (0: along +x).
+    pub direction: f64,
+}
+
+impl Wind {
+    /// A wind of shear velocity `u_star` (m s⁻¹) along +x.
+    ///
+    /// # Errors
+    /// [`Error::BadParameter`] if `u_star` is negative or not finite.
+    pub fn along_x(u_star: f64) -> Result<Self, Error> {
+        non_negative("wind.u_star", u_star)?;
+        Ok(Wind {
+            u_star,
+            direction: 0.0,
+        })
+    }
+
+    /// Checks that `u_star` is finite and ≥ 0 and `direction` finite.
+    ///
+    /// # Errors
+    /// [`Error::BadParameter`] naming the value.
+    pub fn validate(&self) -> Result<(), Error> {
+        non_negative("wind.u_star", self.u_star)?;
+        if !self.direction.is_finite() {
+            return Err(Error::param("wind.direction", self.direction, "finite"));
         }
         Ok(())
     }

@@ -1,0 +1,533 @@
+//! The [`Chain`]: the one mechanism that runs components in order, with the same checks
+//! wherever it runs — in a [`crate::Stepper`] once per step, or inside an
+//! [`crate::integrator::Integrator`] at every Runge–Kutta stage.
+//!
+//! See [`Chain`] for what a chain guarantees.
+
+use std::any::Any;
+
+use crate::error::Error;
+use crate::model::{Field, Ledger, Model, Role, StepInfo};
+use crate::surface::{State, all_finite};
+
+/// Where a chain runs, which decides the roles it accepts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Place {
+    /// Inside an integrator: evaluated at every stage, on the stage surface at the stage time;
+    /// only [`Role::Forcing`] and [`Role::Transport`] components.
+    Transport,
+    /// Once per step (a [`crate::Stepper`]'s chain): every role.
+    Step,
+}
+
+impl Place {
+    fn name(self) -> &'static str {
+        match self {
+            Place::Transport => "a transport chain",
+            Place::Step => "a step chain",
+        }
+    }
+}
+
+struct Part {
+    model: Box<dyn Model>,
+    info: StepInfo,
+}
+
+/// An ordered list of components, run with the same checks wherever the chain runs.
+///
+/// What a chain guarantees, after **every** component (and every boundary plug-in of a
+/// stepper, which is checked the same way):
+///
+/// - **order**: a component does not read a field that only a later component writes
+///   ([`Error::ChainOrder`]); a component may read what it writes itself (a flux cap reads and
+///   writes [`Field::Flux`]). The surface and the ground are the state itself and exempt.
+/// - **roles**: inside a transport chain only [`Role::Forcing`] and [`Role::Transport`]
+///   components may sit ([`Error::ChainRole`]); a step chain takes every role.
+/// - **finite fields**: every field of the state is finite, whatever the component declared it
+///   writes ([`Error::NonFiniteInStep`] names the component and the field).
+/// - **sand stays above the ground**: `h ≥ ground` everywhere ([`Error::BelowGroundInStep`]).
+/// - **the ledger**: the component's ledger entries are finite and ≥ 0, zero unless its role
+///   is [`Role::Source`] ([`Error::BadLedger`]), and the sand volume changed by what the
+///   ledger says ([`Error::Unbalanced`]), to `1e-10` of the scale `Σ(|h| + |ground|) · area`
+///   plus the ledger's own entries. A component that changes `h` without saying so is caught
+///   here, whatever role it claims.
+///
+/// The checks cost one pass over the fields per component, with no allocation.
+///
+/// Parts are found by name ([`Chain::position`], [`Chain::insert_after`], [`Chain::replace`])
+/// or by type ([`Chain::get_mut`]), also inside nested chains (an integrator's transport
+/// chain). Changing a chain makes it uninitialised until the next `init` of its stepper or
+/// integrator ([`Error::NotInitialised`] otherwise).
+pub struct Chain {
+    place: Place,
+    parts: Vec<Part>,
+    initialised: bool,
+}
+
+impl std::fmt::Debug for Chain {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Chain")
+            .field("place", &self.place)
+            .field("parts", &self.names().collect::<Vec<_>>())
+            .finish()
+    }
+}
+
+impl Chain {
+    /// An empty chain for `place`.
+    pub fn new(place: Place) -> Self {
+        Chain {
+            place,
+            parts: Vec::new(),
+            initialised: false,
+        }
+    }
+
+    /// Where the chain runs.
+    pub fn place(&self) -> Place {
+        self.place
+    }
+
+    /// Number of parts (not counting nested ones).
+    pub fn len(&self) -> usize {
+        self.parts.len()
+    }
+
+    /// Whether the chain has no parts.
+    pub fn is_empty(&self) -> bool {
+        self.parts.is_empty()
+    }
+
+    /// Appends a component.
+    pub fn push(&mut self, model: Box<dyn Model>) {
+        self.parts.push(Part {
+            model,
+            info: StepInfo::default(),
+        });
+        self.initialised = false;
+    }
+
+    /// The parts' names, in order (not nested ones).
+    pub fn names(&self) -> impl Iterator<Item = &'static str> + '_ {
+        self.parts.iter().map(|p| p.model.name())
+    }
+
+    /// The components, in order.
+    pub fn models(&self) -> impl Iterator<Item = &dyn Model> {
+        self.parts.iter().map(|p| p.model.as_ref())
+    }
+
+    /// Each part's report of the last run, by name, in order (for a transport chain, summed
+    /// over the stages of the last step: iterations add, residual and slope take the largest).
+    pub fn reports(&self) -> impl Iterator<Item = (&'static str, &StepInfo)> {
+        self.parts.iter().map(|p| (p.model.name(), &p.info))
+    }
+
+    /// The report of the part called `name` in the last run, here or in a nested chain.
+    pub fn report(&self, name: &str) -> Option<&StepInfo> {
+        self.parts.iter().find_map(|p| {
+            if p.model.name() == name {
+                Some(&p.info)
+            } else {
+                p.model.parts().and_then(|c| c.report(name))
+            }
+        })
+    }
+
+    /// The index of the part called `name` in this chain (not nested ones).
+    pub fn position(&self, name: &str) -> Option<usize> {
+        self.parts.iter().position(|p| p.model.name() == name)
+    }
+
+    /// The chain (this one or a nested one) that holds a part called `name`, and its index.
+    fn holder_mut(&mut self, name: &str) -> Option<(&mut Chain, usize)> {
+        if let Some(k) = self.position(name) {
+            return Some((self, k));
+        }
+        self.parts
+            .iter_mut()
+            .find_map(|p| p.model.parts_mut().and_then(|c| c.holder_mut(name)))
+    }
+
+    /// Inserts `model` right after the part called `name` (searched here, then in nested
+    /// chains), in the chain that holds that part.
+    ///
+    /// # Errors
+    /// [`Error::NoSuchPart`] if no part is called `name`.
+    pub fn insert_after(&mut self, name: &str, model: Box<dyn Model>) -> Result<(), Error> {
+        self.insert_at(name, 1, model)
+    }
+
+    /// Inserts `model` right before the part called `name` (as [`Chain::insert_after`]).
+    ///
+    /// # Errors
+    /// [`Error::NoSuchPart`] if no part is called `name`.
+    pub fn insert_before(&mut self, name: &str, model: Box<dyn Model>) -> Result<(), Error> {
+        self.insert_at(name, 0, model)
+    }
+
+    fn insert_at(&mut self, name: &str, offset: usize, model: Box<dyn Model>) -> Result<(), Error> {
+        self.initialised = false;
+        let (chain, k) = self.holder_mut(name).ok_or_else(|| no_such(name))?;
+        chain.parts.insert(
+            k + offset,
+            Part {
+                model,
+                info: StepInfo::default(),
+            },
+        );
+        chain.initialised = false;
+        Ok(())
+    }
+
+    /// Replaces the part called `name` (here or nested) by `model` and returns the old one.
+    ///
+    /// # Errors
+    /// [`Error::NoSuchPart`] if no part is called `name`.
+    pub fn replace(&mut self, name: &str, model: Box<dyn Model>) -> Result<Box<dyn Model>, Error> {
+        self.initialised = false;
+        let (chain, k) = self.holder_mut(name).ok_or_else(|| no_such(name))?;
+        chain.initialised = false;
+        chain.parts[k].info = StepInfo::default();
+        Ok(std::mem::replace(&mut chain.parts[k].model, model))
+    }
+
+    /// Removes the part called `name` (here or nested) and returns it.
+    ///
+    /// # Errors
+    /// [`Error::NoSuchPart`] if no part is called `name`.
+    pub fn remove(&mut self, name: &str) -> Result<Box<dyn Model>, Error> {
+        self.initialised = false;
+        let (chain, k) = self.holder_mut(name).ok_or_else(|| no_such(name))?;
+        chain.initialised = false;
+        Ok(chain.parts.remove(k).model)
+    }
+
+    /// The first component of type `T` (here, then in nested chains), to read its parameters.
+    pub fn get<T: Model>(&self) -> Option<&T> {
+        self.parts.iter().find_map(|p| {
+            let any: &dyn Any = p.model.as_ref();
+            any.downcast_ref::<T>()
+                .or_else(|| p.model.parts().and_then(|c| c.get::<T>()))
+        })
+    }
+
+    /// The first component of type `T` (here, then in nested chains), to change it between
+    /// steps (e.g. `chain.get_mut::<WengFourier>()`). A change of a part's parameters needs no
+    /// new `init`; a part added, removed or replaced does.
+    pub fn get_mut<T: Model>(&mut self) -> Option<&mut T> {
+        for p in &mut self.parts {
+            let found = {
+                let any: &mut dyn Any = p.model.as_mut();
+                any.is::<T>()
+            };
+            if found {
+                let any: &mut dyn Any = p.model.as_mut();
+                return any.downcast_mut::<T>();
+            }
+            if let Some(t) = p.model.parts_mut().and_then(|c| c.get_mut::<T>()) {
+                return Some(t);
+            }
+        }
+        None
+    }
+
+    /// The component called `name` (here, then in nested chains).
+    pub fn by_name_mut(&mut self, name: &str) -> Option<&mut dyn Model> {
+        let (chain, k) = self.holder_mut(name)?;
+        Some(chain.parts[k].model.as_mut())
+    }
+
+    /// Whether the chain (and every nested chain) was initialised since its last change.
+    pub fn is_initialised(&self) -> bool {
+        self.initialised
+            && self
+                .parts
+                .iter()
+                .all(|p| p.model.parts().is_none_or(Chain::is_initialised))
+    }
+
+    /// Validates the chain once, before the first run: every component's own `init`, the
+    /// roles for this chain's place, and the order of reads and writes.
+    ///
+    /// # Errors
+    /// [`Error::ChainRole`], [`Error::ChainOrder`] or whatever a component's `init` reports.
+    pub fn init(&mut self, state: &State) -> Result<(), Error> {
+        self.initialised = false;
+        for part in &mut self.parts {
+            let role = part.model.role();
+            if self.place == Place::Transport && !matches!(role, Role::Forcing | Role::Transport) {
+                return Err(Error::ChainRole {
+                    component: part.model.name(),
+                    role: role.name(),
+                    place: self.place.name(),
+                });
+            }
+            part.model.init(state)?;
+        }
+        for (k, part) in self.parts.iter().enumerate() {
+            for &field in part.model.reads() {
+                if matches!(field, Field::Surface | Field::Ground)
+                    || self.parts[..=k]
+                        .iter()
+                        .any(|p| p.model.writes().contains(&field))
+                {
+                    continue;
+                }
+                if let Some(writer) = self.parts[k + 1..]
+                    .iter()
+                    .find(|p| p.model.writes().contains(&field))
+                {
+                    return Err(Error::ChainOrder {
+                        component: part.model.name(),
+                        field: field.name(),
+                        writer: writer.model.name(),
+                    });
+                }
+            }
+        }
+        self.initialised = true;
+        Ok(())
+    }
+
+    /// The fields the chain reads before any of its parts writes them (its inputs).
+    pub(crate) fn inputs(&self) -> Vec<Field> {
+        let mut out: Vec<Field> = Vec::new();
+        for (k, part) in self.parts.iter().enumerate() {
+            for &f in part.model.reads() {
+                let written = self.parts[..k]
+                    .iter()
+                    .any(|p| p.model.writes().contains(&f));
+                if !written && !out.contains(&f) {
+                    out.push(f);
+                }
+            }
+        }
+        out
+    }
+
+    /// Every field a part writes.
+    pub(crate) fn outputs(&self) -> Vec<Field> {
+        let mut out: Vec<Field> = Vec::new();
+        for part in &self.parts {
+            for &f in part.model.writes() {
+                if !out.contains(&f) {
+                    out.push(f);
+                }
+            }
+        }
+        out
+    }
+
+    /// Clears the reports before the first of several runs that [`Chain::run`] sums.
+    pub(crate) fn clear_reports(&mut self) {
+        for p in &mut self.parts {
+            p.info = StepInfo::default();
+        }
+    }
+
+    /// Runs every part on `state` for a step of `dt` seconds, with the checks of the module
+    /// docs after each; returns the sum of their reports and adds each part's report to its
+    /// own ([`Chain::reports`]; call `clear_reports` first to start a new step).
+    ///
+    /// # Errors
+    /// [`Error::NotInitialised`], or the first error of a part or of a check, naming the part.
+    pub fn run(&mut self, state: &mut State, dt: f64) -> Result<StepInfo, Error> {
+        if !self.initialised {
+            return Err(Error::NotInitialised);
+        }
+        let mut total = StepInfo::default();
+        let mut volume = Audit::of(state).volume;
+        for part in &mut self.parts {
+            let name = part.model.name();
+            let role = part.model.role();
+            let info = part.model.step(state, dt)?;
+            volume = audit(state, name, role, &info.ledger, volume)?;
+            part.info.absorb(&info);
+            total.absorb(&info);
+        }
+        Ok(total)
+    }
+
+    /// Brings every part up to `state.time` without stepping ([`Model::sync`]): runs the
+    /// [`Role::Forcing`] parts (checked as in a run) and passes the call on to the others.
+    ///
+    /// # Errors
+    /// The first error of a part or of a check.
+    pub fn sync(&mut self, state: &mut State) -> Result<(), Error> {
+        let mut volume = None;
+        for part in &mut self.parts {
+            if part.model.role() == Role::Forcing {
+                let before = *volume.get_or_insert_with(|| Audit::of(state).volume);
+                let info = part.model.step(state, 0.0)?;
+                volume = Some(audit(
+                    state,
+                    part.model.name(),
+                    Role::Forcing,
+                    &info.ledger,
+                    before,
+                )?);
+            } else {
+                part.model.sync(state)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// The smallest stable-step hint of the parts (s), if any has one.
+    pub fn stable_dt(&self, state: &State) -> Option<f64> {
+        self.parts
+            .iter()
+            .filter_map(|p| p.model.stable_dt(state))
+            .reduce(f64::min)
+    }
+}
+
+fn no_such(name: &str) -> Error {
+    Error::NoSuchPart {
+        name: name.to_string(),
+    }
+}
+
+/// One pass over `h` and `ground`: the sand volume, the scale of its round-off, and the first
+/// cell below the ground.
+pub(crate) struct Audit {
+    /// Sand volume, m³.
+    pub volume: f64,
+    /// `Σ(|h| + |ground|) · area`, m³.
+    pub scale: f64,
+    /// The first cell with `h < ground`, with its values.
+    pub below: Option<(usize, usize, f64, f64)>,
+}
+
+impl Audit {
+    pub(crate) fn of(state: &State) -> Audit {
+        let area = state.grid().cell_area();
+        let (mut sum, mut abs, mut below) = (0.0, 0.0, false);
+        match (state.h.as_slice(), state.ground.as_slice()) {
+            (Some(h), Some(g)) => {
+                for (&h, &g) in h.iter().zip(g) {
+                    sum += h - g;
+                    abs += h.abs() + g.abs();
+                    below |= h < g;
+                }
+            }
+            _ => {
+                for (&h, &g) in state.h.iter().zip(state.ground.iter()) {
+                    sum += h - g;
+                    abs += h.abs() + g.abs();
+                    below |= h < g;
+                }
+            }
+        }
+        let below = if below {
+            state
+                .h
+                .indexed_iter()
+                .zip(state.ground.iter())
+                .find(|((_, h), g)| **h < **g)
+                .map(|(((j, i), h), g)| (j, i, *h, *g))
+        } else {
+            None
+        };
+        Audit {
+            volume: sum * area,
+            scale: abs * area,
+            below,
+        }
+    }
+}
+
+/// The checks after one component or plug-in `name` of role `role` reported `ledger` on
+/// `state`, whose sand volume before it ran was `before`. Returns the new volume.
+pub(crate) fn audit(
+    state: &State,
+    name: &'static str,
+    role: Role,
+    ledger: &Ledger,
+    before: f64,
+) -> Result<f64, Error> {
+    let Ledger {
+        volume_in,
+        volume_out,
+    } = *ledger;
+    let valid =
+        volume_in.is_finite() && volume_out.is_finite() && volume_in >= 0.0 && volume_out >= 0.0;
+    if !valid || (!role.has_ledger() && (volume_in != 0.0 || volume_out != 0.0)) {
+        return Err(Error::BadLedger {
+            component: name,
+            role: role.name(),
+            volume_in,
+            volume_out,
+        });
+    }
+    check_all_finite(state, name)?;
+    let a = Audit::of(state);
+    if let Some((j, i, h, ground)) = a.below {
+        return Err(Error::BelowGroundInStep {
+            component: name,
+            j,
+            i,
+            h,
+            ground,
+        });
+    }
+    let change = a.volume - before;
+    let tolerance = 1e-10 * (a.scale + volume_in + volume_out);
+    let balanced = (change - ledger.net()).abs() <= tolerance;
+    if !balanced {
+        return Err(Error::Unbalanced {
+            component: name,
+            change,
+            ledger: ledger.net(),
+        });
+    }
+    Ok(a.volume)
+}
+
+/// Every `f64` field, the inlet flux and the time of `state` are finite, and the wind valid;
+/// else the first offending value as [`Error::NonFiniteInStep`] or [`Error::BadWind`] naming
+/// `name`.
+pub(crate) fn check_all_finite(state: &State, name: &'static str) -> Result<(), Error> {
+    for (field, a) in state.f64_fields() {
+        if !all_finite(a) {
+            if let Some(((j, i), &value)) = a.indexed_iter().find(|(_, v)| !v.is_finite()) {
+                return Err(Error::NonFiniteInStep {
+                    component: name,
+                    field,
+                    j,
+                    i,
+                    value,
+                });
+            }
+        }
+    }
+    if let Some((j, &value)) = state.inflow.indexed_iter().find(|(_, v)| !v.is_finite()) {
+        return Err(Error::NonFiniteInStep {
+            component: name,
+            field: "inflow",
+            j,
+            i: 0,
+            value,
+        });
+    }
+    if !state.time.is_finite() {
+        return Err(Error::NonFiniteInStep {
+            component: name,
+            field: "time",
+            j: 0,
+            i: 0,
+            value: state.time,
+        });
+    }
+    let w = state.wind;
+    if w.validate().is_err() {
+        return Err(Error::BadWind {
+            component: name,
+            u_star: w.u_star,
+            direction: w.direction,
+        });
+    }
+    Ok(())
+}
