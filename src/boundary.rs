@@ -13,7 +13,7 @@
 
 use crate::error::{Error, non_negative};
 use crate::model::Ledger;
-use crate::surface::State;
+use crate::state::State;
 
 /// A boundary condition, run by the [`crate::Stepper`] around its chain of components.
 ///
@@ -99,7 +99,7 @@ impl Boundary for ConstantInflux {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::surface::{BoundaryKind, Grid};
+    use crate::state::{BoundaryKind, Grid};
 
     #[test]
     fn influx_sets_the_inlet_and_needs_an_open_axis() {

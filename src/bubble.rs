@@ -84,7 +84,7 @@ use ndarray::ArrayRef2;
 
 use crate::error::{Error, positive};
 use crate::model::{Field, Model, StepInfo};
-use crate::surface::{Grid, State, check_finite, check_shape};
+use crate::state::{Grid, State, check_finite, check_shape};
 
 /// The low-pass filter applied to a slice before its brinks are searched (DESIGN §2.1: the
 /// paper's remedy for grid noise at the brink). The streamline is always anchored on the

@@ -8,7 +8,7 @@ use std::any::Any;
 
 use crate::error::Error;
 use crate::model::{Field, Ledger, Model, Role, StepInfo};
-use crate::surface::{State, all_finite};
+use crate::state::{State, all_finite};
 
 /// Where a chain runs, which decides the roles it accepts.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -61,8 +61,8 @@ use crate::model::StepInfo;
 use crate::saltation::SaltationParams;
 use crate::shear::{Filter, ShearParams};
 use crate::standard::StandardParams;
+use crate::state::{BoundaryKind, Grid, State};
 use crate::stepper::Observer;
-use crate::surface::{BoundaryKind, Grid, State};
 
 /// Version of the checkpoint format this build writes and reads.
 pub const FORMAT_VERSION: u32 = 1;

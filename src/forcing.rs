@@ -31,7 +31,7 @@
 
 use crate::error::{Error, non_negative};
 use crate::model::{Field, Model, Role, StepInfo};
-use crate::surface::{State, Wind};
+use crate::state::{State, Wind};
 
 /// A wind constant in time.
 #[derive(Debug, Clone, Copy, PartialEq)]

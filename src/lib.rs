@@ -76,6 +76,7 @@ pub mod saltation;
 pub mod shear;
 pub mod stability;
 pub mod standard;
+mod state;
 mod stepper;
 pub mod surface;
 #[cfg(feature = "proptest")]

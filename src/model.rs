@@ -5,7 +5,7 @@ use std::any::Any;
 
 use crate::chain::Chain;
 use crate::error::Error;
-use crate::surface::State;
+use crate::state::State;
 
 /// A named field of [`State`], used to declare what a component reads and writes so that a
 /// [`crate::Chain`] can check its order. Displayed as `Field::Flux` etc.

@@ -105,7 +105,7 @@ pub use kernel::{EULER_GAMMA, Filter, Kernel, LayerHeights, ShearParams, kernel,
 use crate::error::{Error, non_negative};
 use crate::model::{Field, Model, StepInfo};
 use crate::parallel;
-use crate::surface::{Grid, State, check_shape};
+use crate::state::{Grid, State, check_shape};
 
 /// The Fourier shear-stress model of DESIGN §2.2 on one [`Grid`]: the seed's first-order
 /// Weng/Kroy kernel applied to the separation envelope.

@@ -39,8 +39,9 @@ use crate::model::Model;
 use crate::saltation::{SaltationParams, Steady2D};
 use crate::shear::{Filter, ShearParams, WengFourier};
 use crate::stability::Dispersion;
+use crate::state::{Grid, State, Wind};
 use crate::stepper::Stepper;
-use crate::surface::{Exner, Grid, RHO_SAND, State, Wind};
+use crate::surface::{Exner, RHO_SAND};
 
 /// Parameters of the standard model; `Default` gives the paper's set-up at u* = 0.45 m s⁻¹.
 #[derive(Debug, Clone, PartialEq)]

@@ -5,7 +5,7 @@ use crate::boundary::Boundary;
 use crate::chain::{Audit, Chain, Place, audit};
 use crate::error::Error;
 use crate::model::{Model, Role, StepInfo};
-use crate::surface::State;
+use crate::state::State;
 
 /// Something that watches the run: output, progress, checkpoints, diagnostics.
 ///
@@ -385,7 +385,8 @@ impl Stepper {
 mod tests {
     use super::*;
     use crate::model::{Field, Ledger};
-    use crate::surface::{BoundaryKind, Exner, Grid, RHO_SAND};
+    use crate::state::{BoundaryKind, Grid};
+    use crate::surface::{Exner, RHO_SAND};
 
     /// A stand-in that declares it reads or writes the flux, to test the chain check.
     struct Declares {

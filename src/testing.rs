@@ -19,8 +19,9 @@ use proptest::prelude::*;
 use proptest::test_runner::TestCaseError;
 
 use crate::model::{Model, StepInfo};
+use crate::state::{BoundaryKind, Grid, State};
 use crate::stepper::Stepper;
-use crate::surface::{BoundaryKind, Grid, RHO_SAND, State};
+use crate::surface::RHO_SAND;
 
 /// Relative tolerance of the ledger assertions: `|ΔV − (V_in − V_out)| ≤ 1e-12 · V`, with `V`
 /// the volume scale of [`ledger_error`].

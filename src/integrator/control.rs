@@ -8,7 +8,7 @@ use realfft::{RealFftPlanner, RealToComplex};
 
 use super::{Scheme, largest_passing};
 use crate::error::{Error, positive};
-use crate::surface::Grid;
+use crate::state::Grid;
 
 /// Parameters of the adaptive step ([`SpectralControl`]).
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -5,7 +5,7 @@ use num_complex::Complex64;
 
 use super::Scheme;
 use crate::error::{Error, positive};
-use crate::surface::{Grid, Wind};
+use crate::state::{Grid, Wind};
 
 /// The linear response of a flat sand bed in saturated transport to a small sinusoid
 /// `e^{ikx}`: the dispersion relation `σ(k)` (s⁻¹) that the step estimate is built from, for

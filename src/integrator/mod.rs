@@ -43,7 +43,8 @@ use ndarray::Array2;
 use crate::chain::{Chain, Place};
 use crate::error::{Error, positive};
 use crate::model::{Field, Model, StepInfo};
-use crate::surface::{Exner, Grid, State, Wind};
+use crate::state::{Grid, State, Wind};
+use crate::surface::Exner;
 
 /// A Runge–Kutta integrator for a transport chain: the components that compute the face
 /// fluxes from the surface (e.g. a wind forcing → bubble → shear → saltation), and the surface

@@ -13,7 +13,7 @@ use ndarray::{Array2, Zip, s};
 
 use crate::error::{Error, positive};
 use crate::model::{Field, Ledger, Model, StepInfo};
-use crate::surface::{Grid, State, check_finite};
+use crate::state::{Grid, State, check_finite};
 
 /// Bulk density of a sand bed, kg m⁻³ (Sauermann/Kroy's value, packing fraction 0.62).
 pub const RHO_SAND: f64 = 1650.0;

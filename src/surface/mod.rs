@@ -5,12 +5,9 @@
 //! the sand volume changes only by what crosses the open edges — exactly, to round-off.
 
 mod exner;
-mod grid;
-mod state;
 
+pub use crate::state::{BoundaryKind, Grid, State, Wind};
 pub use exner::{Exner, RHO_SAND};
-pub use grid::{BoundaryKind, Grid};
-pub use state::{State, Wind};
 
-#[allow(unused_imports)] // used by the components as they land
-pub(crate) use state::{all_finite, check_finite, check_shape, finite_fast};
+#[allow(unused_imports)] // the components import them from here
+pub(crate) use crate::state::{all_finite, check_finite, check_shape, finite_fast};

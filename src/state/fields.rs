@@ -2,8 +2,8 @@
 
 use ndarray::{Array1, Array2, ArrayRef2};
 
+use super::Grid;
 use crate::error::{Error, non_negative, positive};
-use crate::surface::Grid;
 
 /// All fields of the dune model on one [`Grid`], and the model time (DESIGN §3).
 ///

@@ -1,0 +1,13 @@
+//! The data of the model: the [`Grid`] (geometry and the boundary kind of each axis) and the
+//! [`State`] (every field on the grid, the wind and the time). This module imports nothing of
+//! the physics or of the time stepping; everything else builds on it. Public as
+//! `dunefield::surface::{Grid, BoundaryKind, State, Wind}` and `dunefield::{State, Wind}`.
+
+mod fields;
+mod grid;
+
+pub use fields::{State, Wind};
+pub use grid::{BoundaryKind, Grid};
+
+#[allow(unused_imports)] // used by the components
+pub(crate) use fields::{all_finite, check_finite, check_shape, finite_fast};
