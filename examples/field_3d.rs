@@ -224,9 +224,9 @@ fn main() -> Result<(), Box<dyn StdError>> {
         scheme: args.scheme.scheme(),
         ..StandardParams::default()
     };
-    let (mut state, mut checkpoints, mut model) =
-        args.checkpoint
-            .begin(&grid, &params, &cfg.out, || args.bed.state(&grid, hills))?;
+    let (mut state, mut model) = args
+        .checkpoint
+        .begin(&grid, &params, &cfg.out, || args.bed.state(&grid, hills))?;
     let dt = common::regular_step(&model, &state, args.step_fraction)?;
     let t_end = cfg.years * YEAR;
     println!(
@@ -295,7 +295,6 @@ fn main() -> Result<(), Box<dyn StdError>> {
         let clock = Instant::now();
         let info = model.step(&mut state, step)?;
         step_wall += clock.elapsed().as_secs_f64();
-        checkpoints.after_step(&state)?;
         entered += info.ledger.volume_in;
         left += info.ledger.volume_out;
         steps += 1;
@@ -305,7 +304,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
         }
     }
     bar.finish();
-    checkpoints.finish(&state)?;
+    model.finish(&state)?;
     let balance = state.sand_volume() - volume0 - (entered - left);
     println!(
         "{steps} steps, {step_wall:.1} s stepping ({:.1} ms per step); sand {volume0:.1} m³, out through the open edges {left:.2} m³, ledger error {balance:.2e} m³ ({:.1e} of the volume)",

@@ -127,9 +127,9 @@ fn main() -> Result<(), Box<dyn StdError>> {
         influx: args.influx,
         ..StandardParams::default()
     };
-    let (mut state, mut checkpoints, mut model) =
-        args.checkpoint
-            .begin(&grid, &params, &args.out, || State::flat(&grid, args.depth))?;
+    let (mut state, mut model) = args
+        .checkpoint
+        .begin(&grid, &params, &args.out, || State::flat(&grid, args.depth))?;
     let q_s = saturated(args.u_star, &params.saltation)?.q_s;
     let dt = common::regular_step(&model, &state, args.step_fraction)?;
     println!(
@@ -217,7 +217,6 @@ fn main() -> Result<(), Box<dyn StdError>> {
         let dt = common::regular_step(&model, &state, args.step_fraction)?;
         let step = common::step_towards(next - t, dt);
         let info = model.step(&mut state, step)?;
-        checkpoints.after_step(&state)?;
         entered += info.ledger.volume_in;
         left += info.ledger.volume_out;
         steps += 1;
@@ -227,7 +226,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
         }
     }
     bar.finish();
-    checkpoints.finish(&state)?;
+    model.finish(&state)?;
     let elapsed = wall.elapsed().as_secs_f64();
     let balance = state.sand_volume() - volume0 - (entered - left);
     println!(

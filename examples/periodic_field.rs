@@ -193,9 +193,9 @@ fn main() -> Result<(), Box<dyn StdError>> {
         ..StandardParams::default()
     };
     let hills = (args.hills_per_km * length / 1000.0).round() as usize;
-    let (mut state, mut checkpoints, mut model) =
-        args.checkpoint
-            .begin(&grid, &params, &args.out, || args.bed.state(&grid, hills))?;
+    let (mut state, mut model) = args
+        .checkpoint
+        .begin(&grid, &params, &args.out, || args.bed.state(&grid, hills))?;
     let dt = common::regular_step(&model, &state, 1.0)?;
     let t_end = args.years * YEAR;
     println!(
@@ -265,7 +265,6 @@ fn main() -> Result<(), Box<dyn StdError>> {
         let t0 = Instant::now();
         model.step(&mut state, step)?;
         stepping += t0.elapsed().as_secs_f64();
-        checkpoints.after_step(&state)?;
         steps += 1;
         if steps % 256 == 0 {
             bar.set_position(state.time as u64);
@@ -274,7 +273,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
         }
     }
     bar.finish();
-    checkpoints.finish(&state)?;
+    model.finish(&state)?;
     let balance = state.sand_volume() - volume0;
     println!(
         "{steps} steps in {:.1} s of wall time ({stepping:.1} s stepping, {:.2} ms per step, {:.2} s per simulated year); sand volume change {balance:.2e} m³/m (periodic: 0)",

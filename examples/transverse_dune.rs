@@ -79,15 +79,9 @@ fn main() -> Result<(), Box<dyn StdError>> {
         scheme: args.scheme.scheme(),
         ..StandardParams::default()
     };
-    let (mut state, mut checkpoints, mut model) =
-        args.checkpoint.begin(&grid, &params, &args.out, || {
-            State::flat(&grid, args.depth)?.with_hill(
-                args.length / 3.0,
-                0.0,
-                args.height,
-                args.width,
-            )
-        })?;
+    let (mut state, mut model) = args.checkpoint.begin(&grid, &params, &args.out, || {
+        State::flat(&grid, args.depth)?.with_hill(args.length / 3.0, 0.0, args.height, args.width)
+    })?;
     let dt = common::regular_step(&model, &state, args.step_fraction)?;
     println!(
         "{} cells of {} m, u* = {} m/s, first step {:.2} h ({:?}), {:.2} years",
@@ -119,14 +113,13 @@ fn main() -> Result<(), Box<dyn StdError>> {
         let dt = common::regular_step(&model, &state, args.step_fraction)?;
         let step = dt.min(t_end - state.time);
         model.step(&mut state, step)?;
-        checkpoints.after_step(&state)?;
         steps += 1;
         bar.set_position(state.time as u64);
         bar.set_message(format!("t = {:.0} d", state.time / DAY));
     }
     record(&mut history, &state, &grid, &dune_params)?;
     bar.finish();
-    checkpoints.finish(&state)?;
+    model.finish(&state)?;
 
     let drift = (state.sand_volume() - volume0) / volume0;
     println!("{steps} steps; relative change of sand volume {drift:.2e}");

@@ -348,8 +348,13 @@ impl Checkpointer {
 }
 
 impl Observer for Checkpointer {
+    /// Writes a checkpoint after every `every`-th step ([`Checkpointer::after_step`]).
     fn observe(&mut self, state: &State, _info: &StepInfo) -> Result<(), Error> {
         self.after_step(state).map(|_| ())
+    }
+    /// Writes the final checkpoint ([`crate::Stepper::finish`]).
+    fn finish(&mut self, state: &State) -> Result<(), Error> {
+        self.write(state)
     }
 }
 

@@ -5,9 +5,9 @@
 //! mod checkpoint_args;
 //! ```
 //!
-//! flatten [`CheckpointArgs`] into the example's `clap` arguments (`#[command(flatten)]`),
-//! start from [`CheckpointArgs::begin`] and call [`Checkpoints::after_step`] after every step
-//! and [`Checkpoints::finish`] at the end.
+//! flatten [`CheckpointArgs`] into the example's `clap` arguments (`#[command(flatten)]`) and
+//! start from [`CheckpointArgs::begin`]: the model it returns writes the checkpoints itself (a
+//! [`Checkpointer`] observer); call `model.finish(&state)` at the end for the last one.
 
 use std::path::{Path, PathBuf};
 
@@ -37,12 +37,14 @@ impl CheckpointArgs {
         params: &StandardParams,
         out: &Path,
         fresh: impl FnOnce() -> Result<State, Error>,
-    ) -> Result<(State, Checkpoints, Stepper), Error> {
+    ) -> Result<(State, Stepper), Error> {
         let state = self.start(grid, params, fresh)?;
-        let checkpoints = self.checkpoints(out, params)?;
         let mut model = standard_model(grid, params)?;
+        if let Some(ck) = self.checkpointer(out, params)? {
+            model.push_observer(Box::new(ck));
+        }
         model.init(&state)?;
-        Ok((state, checkpoints, model))
+        Ok((state, model))
     }
 
     /// The state to start from: the checkpoint of `--resume` (checked against `grid` and
@@ -68,40 +70,20 @@ impl CheckpointArgs {
         }
     }
 
-    /// The checkpoints of this run, written into `out/checkpoint` if `--checkpoint-every` was
+    /// The checkpointer of this run, writing into `out/checkpoint`, if `--checkpoint-every` was
     /// given.
-    fn checkpoints(&self, out: &Path, params: &StandardParams) -> Result<Checkpoints, Error> {
-        let inner = match self.checkpoint_every {
+    fn checkpointer(
+        &self,
+        out: &Path,
+        params: &StandardParams,
+    ) -> Result<Option<Checkpointer>, Error> {
+        Ok(match self.checkpoint_every {
             Some(n) => {
                 let ck = Checkpointer::new(out.join("checkpoint"), n, params)?;
                 println!("checkpoint every {n} steps into {}", ck.dir().display());
                 Some(ck)
             }
             None => None,
-        };
-        Ok(Checkpoints { inner })
-    }
-}
-
-/// Periodic checkpoints of a run (nothing if `--checkpoint-every` was not given).
-pub struct Checkpoints {
-    inner: Option<Checkpointer>,
-}
-
-impl Checkpoints {
-    /// Writes a checkpoint if this step is one of them.
-    pub fn after_step(&mut self, state: &State) -> Result<(), Error> {
-        match &mut self.inner {
-            Some(ck) => ck.after_step(state).map(|_| ()),
-            None => Ok(()),
-        }
-    }
-
-    /// Writes the final checkpoint.
-    pub fn finish(&self, state: &State) -> Result<(), Error> {
-        match &self.inner {
-            Some(ck) => ck.write(state),
-            None => Ok(()),
-        }
+        })
     }
 }
