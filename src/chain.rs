@@ -327,23 +327,66 @@ impl Chain {
         }
     }
 
-    /// Runs every part on `state` for a step of `dt` seconds, with the checks of the module
-    /// docs after each; returns the sum of their reports and adds each part's report to its
-    /// own ([`Chain::reports`]; call `clear_reports` first to start a new step).
+    /// Runs every part on `state` for a step of `dt` seconds, with the checks of [`Chain`]
+    /// after each; returns the sum of their reports and adds each part's report to its own
+    /// ([`Chain::reports`]).
     ///
     /// # Errors
     /// [`Error::NotInitialised`], or the first error of a part or of a check, naming the part.
     pub fn run(&mut self, state: &mut State, dt: f64) -> Result<StepInfo, Error> {
+        let volume = Audit::of(state).volume;
+        self.run_from(state, dt, volume).map(|(info, _)| info)
+    }
+
+    /// As [`Chain::run`], given the sand volume before the run; returns the volume after it.
+    pub(crate) fn run_from(
+        &mut self,
+        state: &mut State,
+        dt: f64,
+        volume: f64,
+    ) -> Result<(StepInfo, f64), Error> {
         if !self.initialised {
             return Err(Error::NotInitialised);
         }
         let mut total = StepInfo::default();
-        let mut volume = Audit::of(state).volume;
+        let mut volume = volume;
+        for part in &mut self.parts {
+            let info = part.model.step(state, dt)?;
+            volume = audit(
+                state,
+                part.model.name(),
+                part.model.role(),
+                &info.ledger,
+                volume,
+            )?;
+            part.info.absorb(&info);
+            total.absorb(&info);
+        }
+        Ok((total, volume))
+    }
+
+    /// As [`Chain::run`]; with `full = false` (the scratch surfaces of an integrator's later
+    /// stages, which never become the state) every field is checked finite and the ledger's
+    /// entries are checked, but not the sand volume or the ground: a later stage's surface
+    /// reaches the state only through its fluxes.
+    pub(crate) fn run_checked(
+        &mut self,
+        state: &mut State,
+        dt: f64,
+        full: bool,
+    ) -> Result<StepInfo, Error> {
+        if full {
+            return self.run(state, dt);
+        }
+        if !self.initialised {
+            return Err(Error::NotInitialised);
+        }
+        let mut total = StepInfo::default();
         for part in &mut self.parts {
             let name = part.model.name();
-            let role = part.model.role();
             let info = part.model.step(state, dt)?;
-            volume = audit(state, name, role, &info.ledger, volume)?;
+            check_ledger(name, part.model.role(), &info.ledger)?;
+            check_all_finite(state, name)?;
             part.info.absorb(&info);
             total.absorb(&info);
         }
@@ -404,23 +447,37 @@ pub(crate) struct Audit {
 impl Audit {
     pub(crate) fn of(state: &State) -> Audit {
         let area = state.grid().cell_area();
-        let (mut sum, mut abs, mut below) = (0.0, 0.0, false);
-        match (state.h.as_slice(), state.ground.as_slice()) {
-            (Some(h), Some(g)) => {
-                for (&h, &g) in h.iter().zip(g) {
-                    sum += h - g;
-                    abs += h.abs() + g.abs();
-                    below |= h < g;
+        // Eight independent partial sums, so the pass vectorises; `below` without an early exit.
+        const LANES: usize = 8;
+        let (mut sum, mut abs, mut below) = ([0.0; LANES], [0.0; LANES], false);
+        let mut add = |h: &[f64], g: &[f64]| {
+            let (hc, gc) = (h.chunks_exact(LANES), g.chunks_exact(LANES));
+            let (hr, gr) = (hc.remainder(), gc.remainder());
+            for (h, g) in hc.zip(gc) {
+                for k in 0..LANES {
+                    sum[k] += h[k] - g[k];
+                    abs[k] += h[k].abs() + g[k].abs();
+                    below |= h[k] < g[k];
                 }
             }
+            for (k, (&h, &g)) in hr.iter().zip(gr).enumerate() {
+                sum[k] += h - g;
+                abs[k] += h.abs() + g.abs();
+                below |= h < g;
+            }
+        };
+        match (state.h.as_slice(), state.ground.as_slice()) {
+            (Some(h), Some(g)) => add(h, g),
             _ => {
                 for (&h, &g) in state.h.iter().zip(state.ground.iter()) {
-                    sum += h - g;
-                    abs += h.abs() + g.abs();
+                    sum[0] += h - g;
+                    abs[0] += h.abs() + g.abs();
                     below |= h < g;
                 }
             }
         }
+        let sum: f64 = sum.iter().sum();
+        let abs: f64 = abs.iter().sum();
         let below = if below {
             state
                 .h
@@ -484,6 +541,25 @@ pub(crate) fn audit(
         });
     }
     Ok(a.volume)
+}
+
+/// The ledger's entries are finite and ≥ 0, and zero unless `role` has a ledger.
+fn check_ledger(name: &'static str, role: Role, ledger: &Ledger) -> Result<(), Error> {
+    let Ledger {
+        volume_in,
+        volume_out,
+    } = *ledger;
+    let valid =
+        volume_in.is_finite() && volume_out.is_finite() && volume_in >= 0.0 && volume_out >= 0.0;
+    if !valid || (!role.has_ledger() && (volume_in != 0.0 || volume_out != 0.0)) {
+        return Err(Error::BadLedger {
+            component: name,
+            role: role.name(),
+            volume_in,
+            volume_out,
+        });
+    }
+    Ok(())
 }
 
 /// Every `f64` field, the inlet flux and the time of `state` are finite, and the wind valid;

@@ -299,14 +299,13 @@ impl Stepper {
             volume = audit(state, boundary.name(), Role::Source, &ledger, volume)?;
             total.ledger += ledger;
         }
-        total.absorb(&self.chain.run(state, dt)?);
-        volume = Audit::of(state).volume;
+        let (info, mut volume) = self.chain.run_from(state, dt, volume)?;
+        total.absorb(&info);
         for boundary in &mut self.boundaries {
             let ledger = boundary.after_step(state, dt)?;
             volume = audit(state, boundary.name(), Role::Source, &ledger, volume)?;
             total.ledger += ledger;
         }
-        let _ = volume;
         state.time += dt;
         state.steps += 1;
         self.chain.sync(state)?;

@@ -354,7 +354,7 @@ impl Integrator {
         for (s, w) in self.scheme.weights().iter().enumerate() {
             // Evaluate the chain on stage surface s (stage 0 is the state itself).
             let target = if s == 0 { &mut *state } else { &mut self.stage };
-            let i = self.chain.run(target, dt)?;
+            let i = self.chain.run_checked(target, dt, s == 0)?;
             info.iterations += i.iterations;
             info.residual = info.residual.max(i.residual);
             if s == 0 {

@@ -407,12 +407,28 @@ pub(crate) fn finite_fast(v: f64) -> bool {
 }
 
 /// Whether every value of `a` is finite: one contiguous pass in the usual case, without an
-/// early exit, so that the pass vectorises.
+/// early exit, so that the pass vectorises. It sums `v − v` in eight independent lanes: the
+/// sum stays exactly 0 while every value is finite and becomes NaN at the first that is not
+/// (`∞ − ∞` and `NaN − NaN` are NaN, and NaN absorbs every later addition).
+#[allow(clippy::eq_op)]
 pub(crate) fn all_finite(a: &ArrayRef2<f64>) -> bool {
-    let not_finite = |bad: bool, v: &f64| bad | !finite_fast(*v);
-    !match a.as_slice_memory_order() {
-        Some(s) => s.iter().fold(false, not_finite),
-        None => a.iter().fold(false, not_finite),
+    match a.as_slice_memory_order() {
+        Some(s) => {
+            const LANES: usize = 8;
+            let mut acc = [0.0f64; LANES];
+            let chunks = s.chunks_exact(LANES);
+            let tail = chunks.remainder();
+            for c in chunks {
+                for k in 0..LANES {
+                    acc[k] += c[k] - c[k];
+                }
+            }
+            for (k, &v) in tail.iter().enumerate() {
+                acc[k] += v - v;
+            }
+            acc.iter().all(|&x| x == 0.0)
+        }
+        None => !a.iter().fold(false, |bad, v| bad | !finite_fast(*v)),
     }
 }
 
