@@ -1,5 +1,5 @@
 //! Boundary plug-ins: the sand influx at an open inlet, and the trait through which users
-//! write their own boundary conditions (DESIGN §2.6).
+//! write their own boundary conditions.
 //!
 //! A plug-in runs twice per step of a [`crate::Stepper`]: [`Boundary::before_step`] before the
 //! chain of components (to set what enters, e.g. `state.inflow`), and

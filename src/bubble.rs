@@ -1,4 +1,4 @@
-//! The separation bubble in the lee of a dune — [`Separation`] (DESIGN §2.1).
+//! The separation bubble in the lee of a dune — [`Separation`].
 //!
 //! Downwind of a dune's brink the flow separates; the wind sees the *envelope* of the surface
 //! and of the separation streamline instead of the slip face. Each slice along x (one row `j`)
@@ -37,7 +37,7 @@
 //! **Length.** The search ends at `L ≤ 3 (h0 − min h) / tan θs` ([`MAX_LENGTH_FACTOR`]; `min h`
 //! the lowest point of the slice), three times the length a streamline needs to descend from the
 //! brink to the lowest point at the slope limit (a cubic with level ends needs 1.5 times that;
-//! landing on a windward slope of up to tan θs, about 2 times). DESIGN is silent on a bound, and
+//! landing on a windward slope of up to tan θs, about 2 times). The model sets no bound, and
 //! without one the two conditions are met far downwind by arches: a cubic whose length is many
 //! times its drop rises above the brink by up to `L m0 / 8` with the windward slope `m0`, clears
 //! every dune and nowhere descends steeply. On a jagged crest (a brink just upwind of a higher
@@ -56,7 +56,7 @@
 //! edge), the search may reattach there, and the bubble is cut at the outlet. At the inlet the
 //! windward slope of a brink in the first cell is taken as zero.
 //!
-//! **Choices where DESIGN is silent** (also in `docs/model.md`):
+//! **Choices where the paper is silent** (also in `docs/model.md`):
 //! * The brink is searched on the filtered profile, the streamline anchored on `h`. If `h`'s
 //!   windward slope at the brink is already steeper than `−tan θs` (possible only with a filter
 //!   or with `θb > θs`), the start slope is clamped to `−tan θs`: the streamline then leaves the
@@ -86,7 +86,7 @@ use crate::error::{Error, positive};
 use crate::model::{Field, Model, StepInfo};
 use crate::state::{Grid, State, check_finite, check_shape};
 
-/// The low-pass filter applied to a slice before its brinks are searched (DESIGN §2.1: the
+/// The low-pass filter applied to a slice before its brinks are searched (the
 /// paper's remedy for grid noise at the brink). The streamline is always anchored on the
 /// unfiltered surface.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -102,7 +102,7 @@ pub enum BrinkFilter {
     },
 }
 
-/// Parameters of [`Separation`]. `Default` gives the seed values of DESIGN §2.1.
+/// Parameters of [`Separation`]. `Default` gives the seed values of the model.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SeparationParams {
     /// Brink angle θb, degrees: a brink is where the downwind slope first drops below `−tan θb`.
@@ -180,8 +180,8 @@ impl Bubble {
     }
 }
 
-/// The separation bubble: brinks, separation streamlines and the envelope `h_sep` (DESIGN §2.1;
-/// the equations are in the [module docs](self)).
+/// The separation bubble: brinks, separation streamlines and the envelope `h_sep`
+/// (the equations are in the [module docs](self)).
 ///
 /// * **Units**: heights in m, angles in degrees (parameters), slopes dimensionless.
 /// * **Input/output**: reads `h`, writes `h_sep = max(h, s)` (m) and the bubble mask.

@@ -1,5 +1,5 @@
-//! Steady two-dimensional saltation transport with a saturation length — [`Steady2D`]
-//! (DESIGN §2.3), after Sauermann, Kroy & Herrmann (2001) as used by Schwämmle & Herrmann,
+//! Steady two-dimensional saltation transport with a saturation length — [`Steady2D`],
+//! after Sauermann, Kroy & Herrmann (2001) as used by Schwämmle & Herrmann,
 //! *Modelling transverse dunes*.
 //!
 //! # Equations
@@ -90,14 +90,14 @@
 //!   [`crate::StepInfo`]. A repeated pass ends at the first column whose outgoing fluxes and
 //!   means equal the previous pass's bit for bit (everything downwind would repeat too), so
 //!   the confirming pass usually costs a few tens of columns.
-//! * Open y: nothing enters through an open y edge (DESIGN §2.6); sand moving out leaves.
+//! * Open y: nothing enters through an open y edge; sand moving out leaves.
 //!   Periodic y: the first and last y face are one face.
 //!
 //! # Limits
 //!
 //! The march runs downwind in +x, so grains must not move towards −x: where the balance gives
 //! `ux ≤ 0` (shear against the x direction, or an uphill slope steeper than `1/(2α)` ≈ 55°)
-//! the grains are stopped. The shear component never reverses the wind (DESIGN §2.2).
+//! the grains are stopped. The shear component never reverses the wind.
 
 mod cell;
 mod grain;
@@ -110,7 +110,7 @@ pub use steady::{PERIODIC_FLUX_SCALE, Steady2D};
 use crate::error::{Error, non_negative, positive};
 
 /// Parameters of the saltation model, SI units. [`Default`] gives the seed constants of
-/// Sauermann et al. (2001) used by Schwämmle & Herrmann (DESIGN §2.3).
+/// Sauermann et al. (2001) used by Schwämmle & Herrmann.
 ///
 /// The bulk sand density of the bed (1650 kg m⁻³) is not here: it belongs to the surface
 /// update, [`crate::surface::RHO_SAND`].
@@ -219,7 +219,7 @@ impl SaltationParams {
     }
 
     /// Effective wind speed `v_eff(u*)` (magnitude, m s⁻¹) for a shear velocity `u* ≥ 0`
-    /// (m s⁻¹), from the modified log profile at `z1` (DESIGN §2.3).
+    /// (m s⁻¹), from the modified log profile at `z1`.
     pub fn v_eff(&self, u_star: f64) -> f64 {
         let r = self.z_1 / self.z_m;
         let ut = self.u_star_t;
@@ -263,7 +263,7 @@ pub struct Saturated {
 }
 
 /// The flat-bed saturated saltation state for a shear velocity `u_star` (m s⁻¹), with
-/// `τ = ρair u*²` (DESIGN §2.3): the flux law of the model on its own.
+/// `τ = ρair u*²`: the flux law of the model on its own.
 ///
 /// At or below the threshold (`u* ≤ u*t`) there is no saturated transport: `rho_s = q_s = 0`
 /// and `t_s = l_s = +∞` (an incoming flux only deposits); `v_eff` and `u_s` are still the

@@ -1,4 +1,4 @@
-//! Wind shear stress over the surface and its separation bubble — [`WengFourier`] (DESIGN §2.2).
+//! Wind shear stress over the surface and its separation bubble — [`WengFourier`].
 //!
 //! The first-order Weng et al. (1991) / Kroy, Sauermann & Herrmann (2002) perturbation of the
 //! shear stress, computed in Fourier space on the separation envelope `h_sep`:
@@ -107,7 +107,7 @@ use crate::model::{Field, Model, StepInfo};
 use crate::parallel;
 use crate::state::{Grid, State, check_shape};
 
-/// The Fourier shear-stress model of DESIGN §2.2 on one [`Grid`]: the seed's first-order
+/// The Fourier shear-stress model on one [`Grid`]: the seed's first-order
 /// Weng/Kroy kernel applied to the separation envelope.
 ///
 /// * **Equation**: see the [module docs](self): `τx = τ0 (1 + τx')`, `τy = τ0 τy'`,

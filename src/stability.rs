@@ -2,7 +2,7 @@
 //! and the fastest-growing wavelength.
 //!
 //! A small bedform `h = ε e^{ikx}` on a flat bed in saturated transport at shear velocity `u*`
-//! evolves as `e^{σ(k) t}`. Linearising the model of DESIGN §2.2–2.4 about that bed
+//! evolves as `e^{σ(k) t}`. Linearising the model about that bed
 //! (profile, `ky = 0`; derivation in `docs/time_stepping.md`):
 //!
 //! ```text

@@ -1,4 +1,4 @@
-//! The seed transfer function of the shear-stress perturbation (DESIGN §2.2): layer heights,
+//! The seed transfer function of the shear-stress perturbation: layer heights,
 //! the kernel itself with its long-wave treatment, and the optional spectral low-pass filter.
 
 use num_complex::Complex64;
@@ -11,7 +11,7 @@ pub const EULER_GAMMA: f64 = 0.577_215_664_9;
 /// Iteration cap of the safeguarded Newton solves (they need about 6–10 iterations).
 const MAX_NEWTON: usize = 200;
 
-/// Parameters of the shear-stress perturbation [`super::WengFourier`] (DESIGN §2.2).
+/// Parameters of the shear-stress perturbation [`super::WengFourier`].
 ///
 /// `Default` gives the seed values.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -149,7 +149,7 @@ pub struct LayerHeights {
     pub u_l: f64,
 }
 
-/// Solves the two implicit layer-height equations of DESIGN §2.2 to machine precision:
+/// Solves the two implicit layer-height equations of the inner and middle layers to machine precision:
 /// `l · ln(l/z0) = 2 κ² L` and `hm · sqrt(ln(hm/z0)) = L`, and returns them with
 /// `U(l) = ln(l/z0) / ln(hm/z0)`.
 ///
@@ -236,7 +236,7 @@ fn solve_increasing(
     })
 }
 
-/// The seed transfer function of DESIGN §2.2, precomputed for one set of parameters.
+/// The seed transfer function, precomputed for one set of parameters.
 ///
 /// For a surface `h(x, y) = Σ ĥ(k) e^{+i(kx x + ky y)}` (angular wavenumbers, rad m⁻¹) the
 /// dimensionless shear perturbation is `τ̂x'(k) = Tx(k) ĥ(k)`, `τ̂y'(k) = Ty(k) ĥ(k)` with
@@ -310,7 +310,7 @@ impl Kernel {
 }
 
 /// `(Tx, Ty)` of [`Kernel::eval`] for one wavenumber `(kx, ky)` (rad m⁻¹): the transfer
-/// functions (m⁻¹) of the dimensionless perturbations τx', τy' of DESIGN §2.2, including the
+/// functions (m⁻¹) of the dimensionless perturbations τx', τy', including the
 /// long-wave treatment and `kx = 0 → 0`. Solves the layer heights on every call: build a
 /// [`Kernel`] to evaluate many wavenumbers.
 ///

@@ -5,7 +5,7 @@ use ndarray::{Array1, Array2, ArrayRef2};
 use super::Grid;
 use crate::error::{Error, non_negative, positive};
 
-/// All fields of the dune model on one [`Grid`], and the model time (DESIGN §3).
+/// All fields of the dune model on one [`Grid`], and the model time.
 ///
 /// Components read and write these fields; they own only parameters and scratch. The fields are
 /// public so that a hand-written loop can read and set them; their shapes must stay as listed
@@ -15,7 +15,7 @@ use crate::error::{Error, non_negative, positive};
 /// |---|---|---|---|
 /// | `h` | `(ny, nx)` | m | height of the sand surface |
 /// | `ground` | `(ny, nx)` | m | height of the non-erodible ground, `ground ≤ h` |
-/// | `h_sep` | `(ny, nx)` | m | separation envelope `max(h, s)` (DESIGN §2.1) |
+/// | `h_sep` | `(ny, nx)` | m | separation envelope `max(h, s)` |
 /// | `bubble` | `(ny, nx)` | – | `true` in cells inside a separation bubble |
 /// | `tau_x`, `tau_y` | `(ny, nx)` | Pa | wind shear stress on the surface |
 /// | `qx` | `(ny, nx + 1)` | kg m⁻¹ s⁻¹ | sand flux through the x faces; `qx[[j, i]]` is the face at `x = i dx` |

@@ -4,7 +4,7 @@ use std::fmt;
 
 use crate::error::{Error, positive};
 
-/// What happens at the two ends of an axis (DESIGN §2.6).
+/// What happens at the two ends of an axis.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum BoundaryKind {
     /// The axis wraps around: the last cell's downwind neighbour is the first cell. Sand that

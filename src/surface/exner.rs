@@ -1,4 +1,4 @@
-//! The surface update (Exner equation) in flux form — DESIGN §2.4.
+//! The surface update (Exner equation) in flux form.
 //!
 //! ```text
 //! ∂h/∂t = −(1/ρsand) div q
@@ -23,7 +23,7 @@ pub const RHO_SAND: f64 = 1650.0;
 const LIMITER_SWEEPS: usize = 64;
 
 /// The mass-conserving surface update `∂h/∂t = −div q / ρsand` on the face fluxes of a
-/// [`State`] (DESIGN §2.4).
+/// [`State`].
 ///
 /// * **Units**: `q` in kg m⁻¹ s⁻¹, `ρsand` in kg m⁻³, `h` in m, `dt` in s.
 /// * **Boundaries**: on a periodic axis the first and last face are one face; the update reads

@@ -1,5 +1,5 @@
 //! The sand surface: the [`Grid`], the model [`State`], and the mass-conserving surface update
-//! [`Exner`] (DESIGN §2.4, §2.6).
+//! [`Exner`].
 //!
 //! The surface update is `∂h/∂t = −(1/ρsand) div q` in finite-volume form on the cell faces, so
 //! the sand volume changes only by what crosses the open edges — exactly, to round-off.
