@@ -1,0 +1,151 @@
+//! The room of a receiver: how far it can rise before its own `|∇h|` exceeds `tan θr`
+//! (*Rolling on* in the module docs). Sand landing on a receiver at the angle beyond its room
+//! rolls on down the face, so a toppling cell relaxes against such a receiver raised by at
+//! most its room.
+
+use super::Bouchaud;
+use super::topple::Rule;
+
+/// How far a cell of height `c` with neighbours of heights `nbr` (`[W, E, S, N]`, +∞ for a
+/// slot without a cell: it is never below the cell) can rise (m) before its own `|∇h|` exceeds
+/// `tan θr`, its neighbours held at their heights: 0 if it is at or above `tan θr` already,
+/// infinite if no neighbour could ever be below it. Unless `any`, only for a cell at the angle
+/// (`|∇h| ≥ tan θr − tolerance`): infinite if it is below the angle by more than the tolerance.
+fn room_at(rule: &Rule, c: f64, nbr: [f64; 4], any: bool) -> f64 {
+    // Drop to the lowest real neighbour on an axis (−∞ if the axis has none: a ghost
+    // rises with the cell, so its drop stays zero).
+    let lowest = |a: f64, b: f64| -> f64 { c - a.min(b) };
+    let (dx, dy) = (rule.dx.d, rule.dy.d);
+    let (ux, uy) = (lowest(nbr[0], nbr[1]), lowest(nbr[2], nbr[3]));
+    let target = rule.target;
+    let (sx, sy) = (ux.max(0.0) / dx, uy.max(0.0) / dy);
+    if sx * sx + sy * sy >= target * target {
+        return 0.0;
+    }
+    if !any && (sx * sx + sy * sy).sqrt() < target - rule.tolerance {
+        return f64::INFINITY;
+    }
+    // Rise a with one axis active: (u + a)/d = target.
+    let one = |u: f64, d: f64| target * d - u;
+    if ux == f64::NEG_INFINITY && uy == f64::NEG_INFINITY {
+        return f64::INFINITY;
+    }
+    let (a_x, a_y) = (one(ux, dx), one(uy, dy));
+    // The axis that reaches the target first alone, if the other is still inactive there.
+    let a1 = a_x.min(a_y);
+    let other = if a_x <= a_y { uy } else { ux };
+    if other + a1 <= 0.0 {
+        return a1.max(0.0);
+    }
+    // Both active: (ux + a)²/dx² + (uy + a)²/dy² = target².
+    let (ix, iy) = (1.0 / (dx * dx), 1.0 / (dy * dy));
+    let qa = ix + iy;
+    let qb = 2.0 * (ux * ix + uy * iy);
+    let qc = ux * ux * ix + uy * uy * iy - target * target;
+    let disc = (qb * qb - 4.0 * qa * qc).max(0.0);
+    ((-qb + disc.sqrt()) / (2.0 * qa)).max(0.0)
+}
+
+impl Bouchaud {
+    /// The heights of the neighbours of `m` in `h`, +∞ for a slot without a cell.
+    #[inline]
+    fn neighbour_heights(&self, h: &[f64], m: usize) -> [f64; 4] {
+        self.neighbours(m)
+            .map(|q| q.map_or(f64::INFINITY, |q| h[q]))
+    }
+
+    /// The room of receiver `m` for the lookahead of a topple: the rise that brings `m` to
+    /// `tan θr` ([`room_at`] whatever its slope now) if each of its receivers (its lowest
+    /// neighbour on each axis, if below it) is *at the angle* ([`Self::room`] finite: what lands
+    /// there rolls on, so `m` ends exactly raised by its room); otherwise infinite (`m` keeps
+    /// what lands, as in a plain topple). This second level keeps the end state exact where the
+    /// rolling sand comes to rest (the foot of a face, the flanks of a growing pile): there the
+    /// plain rule applies.
+    pub(super) fn pass_through_room(&self, h: &[f64], m: usize) -> f64 {
+        let hm = h[m];
+        let nb = self.neighbours(m);
+        let heights = nb.map(|q| q.map_or(f64::INFINITY, |q| h[q]));
+        for s0 in [0, 2] {
+            // The receivers of m on this axis: its lower neighbour(s) there, if below m.
+            let low = heights[s0].min(heights[s0 + 1]);
+            if low >= hm {
+                continue;
+            }
+            for q in [nb[s0], nb[s0 + 1]].into_iter().flatten() {
+                if h[q] == low && self.room(h, q) == f64::INFINITY {
+                    return f64::INFINITY;
+                }
+            }
+        }
+        room_at(&self.rule, hm, heights, true)
+    }
+
+    /// [`room_at`] of cell `m` at the angle: how far it can rise (m) before its own `|∇h|`
+    /// exceeds `tan θr`, if it is at the angle (`|∇h| ≥ tan θr − tolerance`), else infinite.
+    fn room(&self, h: &[f64], m: usize) -> f64 {
+        room_at(&self.rule, h[m], self.neighbour_heights(h, m), false)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::avalanche::{AvalancheParams, Bouchaud};
+    use crate::surface::BoundaryKind::Open;
+    use crate::surface::Grid;
+
+    /// `room` is the rise that brings a cell at the angle exactly to `tan θr`: checked against
+    /// a bisection on the slope measure itself, for cells whose drops make x alone, y alone
+    /// or both axes active at the root, and 0 / ∞ outside the band of the tolerance.
+    #[test]
+    fn room_is_the_rise_to_the_relaxed_angle() {
+        let grid = Grid::new(3, 3, 1.0, 2.0, Open, Open).unwrap();
+        let b = Bouchaud::new(&grid, AvalancheParams::default()).unwrap();
+        let t = b.rule.target;
+        let tol = b.params.tolerance;
+        let bisect = |h: &[f64]| {
+            let (mut lo, mut hi) = (0.0, 10.0);
+            for _ in 0..200 {
+                let mid = 0.5 * (lo + hi);
+                let mut g = h.to_vec();
+                g[4] += mid;
+                if b.slope(&g, 4) > t {
+                    hi = mid
+                } else {
+                    lo = mid
+                }
+            }
+            0.5 * (lo + hi)
+        };
+        // Centre cell 4 at height c; its W neighbour (3) and S neighbour (1) set the drops.
+        let cases = [
+            // x only (S above the cell), y only (dy = 2; W level with the cell), and both.
+            (t - 0.5 * tol, -5.0),
+            (0.0, 2.0 * t - 0.3 * tol),
+            (0.6, 2.0 * ((t * t - 0.36).sqrt() - 0.3 * tol)),
+        ];
+        for (drop_x, drop_y) in cases {
+            let mut h = vec![1.0 + 100.0; 9];
+            h[4] = 1.0;
+            h[3] = 1.0 - drop_x;
+            h[1] = 1.0 - drop_y;
+            let s0 = b.slope(&h, 4);
+            assert!(
+                s0 < t && s0 >= t - tol,
+                "case ({drop_x}, {drop_y}) not in the band"
+            );
+            let r = b.room(&h, 4);
+            assert!(r > 0.0);
+            let expect = bisect(&h);
+            assert!(
+                (r - expect).abs() < 1e-12,
+                "room {r} vs bisection {expect} ({drop_x}, {drop_y})"
+            );
+        }
+        // Already steeper than the angle: no room. Well below it: unbounded.
+        let mut h = vec![5.0; 9];
+        h[3] = 5.0 - 2.0 * t;
+        assert_eq!(b.room(&h, 4), 0.0);
+        h[3] = 5.0 - 0.5 * t;
+        assert_eq!(b.room(&h, 4), f64::INFINITY);
+    }
+}

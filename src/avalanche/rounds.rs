@@ -1,0 +1,267 @@
+//! The rounds of the relaxation: the synchronous plan, limit and apply of the module docs'
+//! *Rounds*, over a worklist that follows the avalanche, and the validation and restoring of
+//! the surface.
+
+use super::slope::CHUNK;
+use super::{Bouchaud, RelaxInfo};
+use crate::error::Error;
+use crate::surface::finite_fast;
+
+impl Bouchaud {
+    /// [`Bouchaud::relax`] on contiguous slices: the detection sweep, the rounds until no cell
+    /// is listed, and the final largest slope.
+    pub(super) fn relax_slices(&mut self, h: &mut [f64], g: &[f64]) -> Result<RelaxInfo, Error> {
+        let threshold = self.rule.threshold;
+        // Validation: one pass over the contiguous arrays; the first bad cell is reported.
+        // By chunks, each without an early exit, so that the compiler vectorises it.
+        let valid = h.chunks(CHUNK).zip(g.chunks(CHUNK)).all(|(hc, gc)| {
+            hc.iter().zip(gc).fold(true, |ok, (&a, &b)| {
+                ok & finite_fast(a) & finite_fast(b) & (a >= b)
+            })
+        });
+        if !valid {
+            if let Some(err) = self.first_bad(h, g) {
+                return Err(err);
+            }
+        }
+        // Detection sweep: the unstable cells, the largest slope, and its record per block.
+        let max_slope = self.sweep(h, g, threshold, true);
+        // A listed cell that plans no move (none found so far): the final check then sweeps
+        // the whole grid, which lists it again, as before the blocks.
+        let mut stuck = false;
+        let mut info = RelaxInfo {
+            max_slope,
+            ..RelaxInfo::default()
+        };
+        loop {
+            while !self.next.is_empty() {
+                if info.iterations == self.params.max_iterations {
+                    let residual = self
+                        .next
+                        .iter()
+                        .fold(0.0f64, |m, &k| m.max(self.slope(h, k) - self.tan_repose));
+                    self.restore(h);
+                    return Err(Error::NotConverged {
+                        component: "avalanche",
+                        iterations: info.iterations,
+                        residual,
+                    });
+                }
+                info.iterations += 1;
+                // One round. Plan: every over-steep cell's move from the same iterate.
+                std::mem::swap(&mut self.active, &mut self.next);
+                for idx in 0..self.active.len() {
+                    let k = self.active[idx];
+                    self.listed[k] = false;
+                }
+                for idx in 0..self.active.len() {
+                    let k = self.active[idx];
+                    let plan = if self.rule.exact {
+                        self.plan::<true>(h, g, k)
+                    } else {
+                        self.plan::<false>(h, g, k)
+                    };
+                    let Some(flows) = plan else {
+                        stuck = true;
+                        continue;
+                    };
+                    info.topples += 1;
+                    self.out[k] = flows;
+                    self.lowered[k] = h[k] - ((flows[0] + flows[1]) + (flows[2] + flows[3]));
+                    self.touch(k);
+                    let nb = self.neighbours(k);
+                    for s in 0..4 {
+                        if flows[s] > 0.0 {
+                            if let Some(r) = nb[s] {
+                                self.touch(r);
+                            }
+                        }
+                    }
+                }
+                self.active.clear();
+                // Several givers into one receiver: scale its inflows so that it does not
+                // rise above the lowest of them (each plan alone keeps it below its giver).
+                for idx in 0..self.touched.len() {
+                    let k = self.touched[idx];
+                    let (inflow, lowest) = self.inflow(k);
+                    self.scale[k] = if inflow <= 0.0 || h[k] + inflow <= lowest {
+                        1.0
+                    } else {
+                        ((lowest - h[k]) / inflow).clamp(0.0, 1.0)
+                    };
+                }
+                // Apply all moves together (each cell's new height depends only on the plans).
+                for idx in 0..self.touched.len() {
+                    let k = self.touched[idx];
+                    let new = self.settled(h, g, k);
+                    self.remember(h, k);
+                    self.lowered[k] = h[k];
+                    h[k] = new;
+                }
+                // Only the changed cells and their neighbours can have become steeper; and a
+                // neighbour only of cells that rose cannot: its slope takes the lowest
+                // neighbour on each axis, which a rise does not lower. So the neighbours of a
+                // cell are examined only if it fell (or if a listed cell planned no move in
+                // this call: it may be over-steep and not listed, and is listed again as
+                // before, when a neighbour changes).
+                self.epoch += 1;
+                for idx in 0..self.touched.len() {
+                    let k = self.touched[idx];
+                    self.is_touched[k] = false;
+                    self.out[k] = [0.0; 4];
+                    self.scale[k] = 1.0;
+                    self.list(h, g, k, threshold);
+                    if h[k] < self.lowered[k] || stuck {
+                        for m in self.neighbours(k).into_iter().flatten() {
+                            self.list(h, g, m, threshold);
+                        }
+                    }
+                }
+                self.touched.clear();
+            }
+            if self.changed.is_empty() {
+                break;
+            }
+            // Final check: the exact largest slope, and a guard that nothing was missed. Every
+            // cell whose slope a round changed was examined after it (the worklist), so only a
+            // listed cell that planned no move can still be over-steep: then the whole grid is
+            // swept, else only the blocks around the changed cells.
+            info.max_slope = if stuck {
+                self.sweep(h, g, threshold, false)
+            } else {
+                self.final_max_slope(h, g, threshold)
+            };
+            if self.next.is_empty() {
+                break;
+            }
+        }
+        info.cells_changed = self.changed.len();
+        for idx in 0..self.changed.len() {
+            let k = self.changed[idx];
+            self.is_changed[k] = false;
+        }
+        self.changed.clear();
+        Ok(info)
+    }
+
+    /// Puts back the heights saved before the first change of each cell.
+    fn restore(&mut self, h: &mut [f64]) {
+        for &k in &self.changed {
+            h[k] = self.saved[k];
+            self.is_changed[k] = false;
+        }
+        self.changed.clear();
+        for &k in &self.next {
+            self.listed[k] = false;
+        }
+        self.next.clear();
+    }
+
+    /// Lists `k` for the next round if it holds sand and is steeper than `threshold`.
+    #[inline(always)]
+    fn list(&mut self, h: &[f64], g: &[f64], k: usize, threshold: f64) {
+        if self.checked[k] == self.epoch {
+            return;
+        }
+        self.checked[k] = self.epoch;
+        if !self.listed[k] && h[k] > g[k] && self.slope(h, k) > threshold {
+            self.listed[k] = true;
+            self.next.push(k);
+        }
+    }
+
+    /// Marks `k` as changing in this round.
+    #[inline]
+    fn touch(&mut self, k: usize) {
+        if !self.is_touched[k] {
+            self.is_touched[k] = true;
+            self.touched.push(k);
+        }
+    }
+
+    /// Records the height of `k` before its first change in this call.
+    #[inline]
+    fn remember(&mut self, h: &[f64], k: usize) {
+        if !self.is_changed[k] {
+            self.is_changed[k] = true;
+            self.saved[k] = h[k];
+            self.changed.push(k);
+        }
+    }
+
+    /// The planned inflow of `k` from its neighbours' moves (before scaling) and the lowest
+    /// planned height of the givers among them (∞ if none). The sum pairs W with E and S with
+    /// N, so it does not depend on the orientation of the axes.
+    #[inline]
+    fn inflow(&self, k: usize) -> (f64, f64) {
+        let nb = self.neighbours(k);
+        let mut lowest = f64::INFINITY;
+        // The slot of a neighbour that points back to k: W ↔ E, S ↔ N.
+        let mut received = |s: usize| match nb[s] {
+            Some(m) if self.out[m][s ^ 1] > 0.0 => {
+                lowest = lowest.min(self.lowered[m]);
+                self.out[m][s ^ 1]
+            }
+            _ => 0.0,
+        };
+        let (w, e, so, n) = (received(0), received(1), received(2), received(3));
+        ((w + e) + (so + n), lowest)
+    }
+
+    /// The height of `k` after this round's moves: its own planned outflows and the inflows
+    /// from its neighbours, every move into a receiver `r` multiplied by `scale[r]`. Each move
+    /// is the same number on the giver's side and the receiver's, so volume is conserved to
+    /// round-off; the sums pair W with E and S with N, so mirror images give mirror images.
+    #[inline]
+    fn settled(&self, h: &[f64], g: &[f64], k: usize) -> f64 {
+        let nb = self.neighbours(k);
+        let own = &self.out[k];
+        let given = |s: usize| match nb[s] {
+            Some(r) if own[s] > 0.0 => own[s] * self.scale[r],
+            _ => 0.0,
+        };
+        let received = |s: usize| match nb[s] {
+            Some(m) if self.out[m][s ^ 1] > 0.0 => self.out[m][s ^ 1] * self.scale[k],
+            _ => 0.0,
+        };
+        let out = (given(0) + given(1)) + (given(2) + given(3));
+        let gained = (received(0) + received(1)) + (received(2) + received(3));
+        // An emptied giver may land an ulp below the ground: the ground bounds it.
+        ((h[k] - out) + gained).max(g[k])
+    }
+
+    /// The first cell, in index order, with a non-finite height or ground or with sand below
+    /// the ground, as the error [`Bouchaud::relax`] returns for it.
+    fn first_bad(&self, h: &[f64], g: &[f64]) -> Option<Error> {
+        let nx = self.grid.nx();
+        for k in 0..h.len() {
+            let (hk, gk) = (h[k], g[k]);
+            let (j, i) = (k / nx, k % nx);
+            if !hk.is_finite() {
+                return Some(Error::NonFinite {
+                    field: "h",
+                    j,
+                    i,
+                    value: hk,
+                });
+            }
+            if !gk.is_finite() {
+                return Some(Error::NonFinite {
+                    field: "ground",
+                    j,
+                    i,
+                    value: gk,
+                });
+            }
+            if hk < gk {
+                return Some(Error::SandBelowGround {
+                    j,
+                    i,
+                    h: hk,
+                    ground: gk,
+                });
+            }
+        }
+        None
+    }
+}
