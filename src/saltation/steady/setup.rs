@@ -1,0 +1,283 @@
+//! The setup of the march, row by row: the slopes of each row, the coefficients sampled a
+//! fraction of a cell downwind ([`sampling_shift`]), the grain velocity of every cell and its
+//! linear and quadratic rates and kind.
+
+use ndarray::{Array2, ArrayViewMut2, Axis};
+
+use super::{BARE, BLOCKED, Columns, ERODIBLE, Steady2D};
+use crate::parallel;
+use crate::saltation::grain::{Row, ShiftArgs};
+use crate::surface::State;
+
+/// The fields the setup reads (row-major, the whole grid).
+struct SetupInput<'a> {
+    h: &'a Array2<f64>,
+    ground: &'a Array2<f64>,
+    tau_x: &'a Array2<f64>,
+    tau_y: &'a Array2<f64>,
+    bubble: &'a Array2<bool>,
+}
+
+/// What the setup of a block of rows writes: the column-major fields of [`Columns`] (shape
+/// `(nx, rows)`), the grain velocity of the state (shape `(rows, nx)`), and the slope scratch
+/// of the block's leaves.
+struct SetupPart<'a> {
+    kind: ArrayViewMut2<'a, u8>,
+    a: ArrayViewMut2<'a, f64>,
+    b: ArrayViewMut2<'a, f64>,
+    col_ux: ArrayViewMut2<'a, f64>,
+    col_uy: ArrayViewMut2<'a, f64>,
+    ux: ArrayViewMut2<'a, f64>,
+    uy: ArrayViewMut2<'a, f64>,
+    slopes: &'a mut [Vec<f64>],
+}
+
+impl SetupPart<'_> {
+    /// The first `leaves` leaves (the first `rows` rows, at most all) and the rest.
+    fn split(self, leaves: usize, rows: usize) -> (Self, Self) {
+        let rows = rows.min(self.ux.nrows());
+        let leaves = leaves.min(self.slopes.len());
+        fn col(
+            v: ArrayViewMut2<'_, f64>,
+            rows: usize,
+        ) -> (ArrayViewMut2<'_, f64>, ArrayViewMut2<'_, f64>) {
+            v.split_at(Axis(1), rows)
+        }
+        let (kind0, kind1) = self.kind.split_at(Axis(1), rows);
+        let (a0, a1) = col(self.a, rows);
+        let (b0, b1) = col(self.b, rows);
+        let (cux0, cux1) = col(self.col_ux, rows);
+        let (cuy0, cuy1) = col(self.col_uy, rows);
+        let (ux0, ux1) = self.ux.split_at(Axis(0), rows);
+        let (uy0, uy1) = self.uy.split_at(Axis(0), rows);
+        let (s0, s1) = self.slopes.split_at_mut(leaves);
+        (
+            SetupPart {
+                kind: kind0,
+                a: a0,
+                b: b0,
+                col_ux: cux0,
+                col_uy: cuy0,
+                ux: ux0,
+                uy: uy0,
+                slopes: s0,
+            },
+            SetupPart {
+                kind: kind1,
+                a: a1,
+                b: b1,
+                col_ux: cux1,
+                col_uy: cuy1,
+                ux: ux1,
+                uy: uy1,
+                slopes: s1,
+            },
+        )
+    }
+}
+
+impl Steady2D {
+    /// Grain velocity, rates and cell kinds of every cell; writes `ux`, `uy`. Row by row in
+    /// memory order, with the slopes of a row computed once into the leaf's scratch; the leaves
+    /// (blocks of rows) are independent ([`crate::parallel`]).
+    pub(super) fn prepare(&self, state: &mut State, m: &mut Columns, slopes: &mut [Vec<f64>]) {
+        let len = self.rows_per_leaf;
+        let part = SetupPart {
+            kind: m.kind.view_mut(),
+            a: m.a.view_mut(),
+            b: m.b.view_mut(),
+            col_ux: m.ux.view_mut(),
+            col_uy: m.uy.view_mut(),
+            ux: state.ux.view_mut(),
+            uy: state.uy.view_mut(),
+            slopes,
+        };
+        let input = SetupInput {
+            h: &state.h,
+            ground: &state.ground,
+            tau_x: &state.tau_x,
+            tau_y: &state.tau_y,
+            bubble: &state.bubble,
+        };
+        let leaves = parallel::leaf_count(self.grid.ny(), len);
+        let done: Result<(), std::convert::Infallible> = parallel::for_each_leaf(
+            part,
+            0..leaves,
+            &|part: SetupPart<'_>, n| part.split(n, n * len),
+            &|part, k| {
+                self.prepare_rows(&input, part, k * len);
+                Ok(())
+            },
+        );
+        let Ok(()) = done;
+    }
+
+    /// [`Self::prepare`] on the rows `j0..j0 + part.rows()`.
+    fn prepare_rows(&self, input: &SetupInput<'_>, mut part: SetupPart<'_>, j0: usize) {
+        let g = self.grid;
+        let (ny, nx) = g.shape();
+        let (px, py) = (g.x_boundary().is_periodic(), g.y_boundary().is_periodic());
+        let (dx, dy) = (g.dx(), g.dy());
+        let p = &self.params;
+        let rate = p.g * p.gamma / (2.0 * p.alpha * self.tau_t);
+        let friction = p.friction();
+        let slip = p.slip();
+        let shift = ShiftArgs {
+            rate,
+            slip,
+            tau_t: self.tau_t,
+            dx,
+        };
+        let (raw, rest) = part.slopes[0].split_at_mut(2 * nx);
+        let (sx, sy) = raw.split_at_mut(nx);
+        let mut row = Row::new(rest, nx);
+        for jj in 0..part.ux.nrows() {
+            let j = j0 + jj;
+            let h = input.h.row(j);
+            let h = h.as_slice().expect("standard layout");
+            // Central differences; one-sided at an open edge; zero along an axis of one cell.
+            if nx == 1 {
+                sx[0] = 0.0;
+            } else {
+                sx[0] = if px {
+                    (h[1] - h[nx - 1]) / (2.0 * dx)
+                } else {
+                    (h[1] - h[0]) / dx
+                };
+                for i in 1..nx - 1 {
+                    sx[i] = (h[i + 1] - h[i - 1]) / (2.0 * dx);
+                }
+                sx[nx - 1] = if px {
+                    (h[0] - h[nx - 2]) / (2.0 * dx)
+                } else {
+                    (h[nx - 1] - h[nx - 2]) / dx
+                };
+            }
+            if ny == 1 {
+                sy.fill(0.0);
+            } else {
+                let (lo, hi, d) = if j == 0 {
+                    if py {
+                        (ny - 1, 1, 2.0 * dy)
+                    } else {
+                        (0, 1, dy)
+                    }
+                } else if j == ny - 1 {
+                    if py {
+                        (ny - 2, 0, 2.0 * dy)
+                    } else {
+                        (ny - 2, ny - 1, dy)
+                    }
+                } else {
+                    (j - 1, j + 1, 2.0 * dy)
+                };
+                let (below, above) = (input.h.row(lo), input.h.row(hi));
+                for ((s, &a), &b) in sy.iter_mut().zip(above).zip(below) {
+                    *s = (a - b) / d;
+                }
+            }
+            let ground = input.ground.row(j);
+            let (tau_x, tau_y) = (input.tau_x.row(j), input.tau_y.row(j));
+            let bubble = input.bubble.row(j);
+            let bubble = bubble.as_slice().expect("standard layout");
+            // Sample the cell's coefficients a fraction θ of a cell downwind of its centre
+            // (see `sampling_shift`), towards the next cell unless that one is in a bubble or
+            // beyond an open outlet. (Bubble cells get no grain velocity.) First, for every
+            // cell, the argument `dx / ls` of the shift, with the saturation length of the flat
+            // bed at the cell's stress (slope ignored), NaN below the threshold, four cells per
+            // instruction (`GrainBalance::shift_arguments`); `row.speed` is scratch until the
+            // grain balance.
+            let (tx_row, ty_row) = (
+                tau_x.as_slice().expect("standard layout"),
+                tau_y.as_slice().expect("standard layout"),
+            );
+            self.balance
+                .shift_arguments(row.speed, tx_row, ty_row, &shift);
+            for i in 0..nx {
+                let (mut tx, mut ty) = (tau_x[i], tau_y[i]);
+                let (mut sxi, mut syi) = (sx[i], sy[i]);
+                let next = g.x_after(i).filter(|&n| !bubble[i] && !bubble[n]);
+                let r = row.speed[i];
+                if let Some(n) = next.filter(|_| !r.is_nan()) {
+                    let theta = sampling_shift(r);
+                    tx += theta * (tau_x[n] - tx);
+                    ty += theta * (tau_y[n] - ty);
+                    sxi += theta * (sx[n] - sxi);
+                    syi += theta * (sy[n] - syi);
+                }
+                (row.tx[i], row.ty[i], row.sx[i], row.sy[i]) = (tx, ty, sxi, syi);
+            }
+            // The grain velocity with |τ| (of the sampled stress) and |u|, the row in lockstep.
+            self.balance.solve_row(&mut row, bubble);
+            for i in 0..nx {
+                let (u, tau, speed) = ([row.ux[i], row.uy[i]], row.tau[i], row.speed[i]);
+                let moving = u[0] > 0.0 && u[0].is_finite() && u[1].is_finite();
+                let (a, b, kind, u) = if moving {
+                    let common = rate / speed;
+                    let kind = if h[i] > ground[i] { ERODIBLE } else { BARE };
+                    (common * (tau - self.tau_t), common * friction, kind, u)
+                } else {
+                    (0.0, 0.0, BLOCKED, [0.0, 0.0])
+                };
+                part.a[[i, jj]] = a;
+                part.b[[i, jj]] = b;
+                part.kind[[i, jj]] = kind;
+                (part.ux[[jj, i]], part.uy[[jj, i]]) = (u[0], u[1]);
+                (part.col_ux[[i, jj]], part.col_uy[[i, jj]]) = (u[0], u[1]);
+            }
+        }
+    }
+}
+
+/// Where in a cell its uniform coefficients are sampled, as a fraction of a cell downwind of
+/// the centre, for `r = dx / ls`.
+///
+/// The march integrates each cell with uniform coefficients. For the linearised relaxation
+/// `ls dq/dx = qs(x) − q` with `qs` varying linearly across the cell, the exact outflow equals
+/// the uniform-coefficient one if `qs` is sampled at `x* = dx / (1 − e^{−r}) − ls` from the
+/// upwind face, i.e. `θ = 1/(1 − e^{−r}) − 1/r − 1/2` cells downwind of the centre: 0 (the
+/// midpoint) when `ls ≫ dx`, → ½ (the downwind face) when `ls ≪ dx`. Sampling at the centre
+/// instead delays the flux by up to half a cell, a first-order error in the growth rate of
+/// bedforms (`docs/time_stepping.md`).
+pub(crate) fn sampling_shift(r: f64) -> f64 {
+    if r.is_nan() || r <= 0.0 {
+        return 0.0;
+    }
+    if r < 1e-3 {
+        // Series: 1/(1 − e^{−r}) = 1/r + 1/2 + r/12 − r³/720 + …
+        return r / 12.0 - r * r * r / 720.0;
+    }
+    // 1 − e^{−r} from `exp` where it is ≥ 0.39 (within 1.5 ulp; `exp` is cheaper than `expm1`).
+    let one_minus = if r > 0.5 {
+        1.0 - (-r).exp()
+    } else {
+        -(-r).exp_m1()
+    };
+    1.0 / one_minus - 1.0 / r - 0.5
+}
+
+#[cfg(test)]
+mod sampling_tests {
+    use super::sampling_shift;
+
+    /// The shifted sample makes the uniform-coefficient outflow exact for a linear target:
+    /// with `qs(x) = a + b x`, the exact solution of `ls q' = qs − q` from `q0` over `dx` is
+    /// `a + b (dx − ls) + (q0 − a + b ls) e^{−r}`.
+    #[test]
+    fn shifted_sample_is_exact_for_a_linear_target() {
+        let (a, b, q0) = (0.02, 0.003, 0.011);
+        for &(dx, ls) in &[(1.0, 0.3), (1.0, 3.0), (0.25, 0.5), (2.0, 0.05), (1.0, 1e5)] {
+            let r: f64 = dx / ls;
+            let exact = a + b * (dx - ls) + (q0 - a + b * ls) * (-r).exp();
+            let x_star = (0.5 + sampling_shift(r)) * dx;
+            let target = a + b * x_star;
+            let uniform = target + (q0 - target) * (-r).exp();
+            assert!(
+                (uniform - exact).abs() < 1e-10 * exact.abs(),
+                "dx {dx}, ls {ls}: {uniform} vs {exact}"
+            );
+        }
+        assert!(sampling_shift(1e-9).abs() < 1e-9);
+        assert!((sampling_shift(1e6) - 0.5).abs() < 1e-5);
+    }
+}
