@@ -1,9 +1,15 @@
 //! The algebraic grain-velocity balance of one cell.
 
 use super::SaltationParams;
-#[cfg(target_arch = "x86_64")]
-use super::lane::F4Avx;
-use super::lane::{F4, Lane, Quad};
+use super::lane::Lane;
+
+// The grain velocities of a row of cells in lockstep.
+mod row;
+// The sampling-shift arguments of a row of cells.
+mod shift;
+
+pub(super) use row::Row;
+pub(super) use shift::ShiftArgs;
 
 /// `|(x, y)|` without the overflow guard of `hypot` (several times faster; the arguments here
 /// are velocities, slopes and stresses of order one, far from overflow).
@@ -39,11 +45,6 @@ const NEWTON_ITERATIONS: usize = 60;
 /// over.
 const ROTATION_ITERATIONS: usize = 12;
 
-/// Newton corrections of the direction every cell of a row gets in lockstep
-/// ([`GrainBalance::solve_row`]).
-const ROW_CORRECTIONS: usize = 3;
-
-/// Cells per lockstep group of [`GrainBalance::solve_row`].
 const LANES: usize = 4;
 
 /// A direction whose last Newton correction was at most this (rad) has settled.
@@ -93,50 +94,6 @@ fn stops(pn: f64, friction: f64) -> bool {
 #[inline(always)]
 fn admissible(along: f64) -> bool {
     along > 0.0 && along.is_finite()
-}
-
-/// The constants of [`GrainBalance::shift_arguments`]: the entrainment rate factor `rate`
-/// (`g γ / (2 α τt)`), the slip velocity, the threshold stress `τt` (Pa) and the spacing `dx`
-/// (m).
-#[derive(Debug, Clone, Copy)]
-pub(super) struct ShiftArgs {
-    pub rate: f64,
-    pub slip: f64,
-    pub tau_t: f64,
-    pub dx: f64,
-}
-
-/// Row scratch of [`GrainBalance::solve_row`]: inputs and outputs.
-pub(super) struct Row<'a> {
-    pub tx: &'a mut [f64],
-    pub ty: &'a mut [f64],
-    pub sx: &'a mut [f64],
-    pub sy: &'a mut [f64],
-    pub ux: &'a mut [f64],
-    pub uy: &'a mut [f64],
-    pub tau: &'a mut [f64],
-    pub speed: &'a mut [f64],
-}
-
-impl<'a> Row<'a> {
-    /// Slices of a row of `n` cells from `buffer` (at least [`Row::LEN`]` · n` long).
-    pub fn new(buffer: &'a mut [f64], n: usize) -> Self {
-        let mut chunks = buffer.chunks_mut(n.max(1));
-        let mut next = || chunks.next().expect("a buffer of Row::LEN rows");
-        Row {
-            tx: next(),
-            ty: next(),
-            sx: next(),
-            sy: next(),
-            ux: next(),
-            uy: next(),
-            tau: next(),
-            speed: next(),
-        }
-    }
-
-    /// Slices per cell in the buffer of [`Row::new`].
-    pub const LEN: usize = 8;
 }
 
 impl GrainBalance {
@@ -281,185 +238,6 @@ impl GrainBalance {
             None => self.descend(st.v, st.big_g, st.e0, st.along, st.veff),
         };
         (u, tau, norm(u[0], u[1]))
-    }
-
-    /// For a row of cells with shear stress `(tx, ty)` (Pa), the argument `dx / ls` of the
-    /// sampling shift (`steady::sampling_shift`), with the saturation length of the flat bed
-    /// at the cell's stress, `ls = us² / (rate (|τ| − τt))`, `us = max(v_eff(u*) − slip,
-    /// 10⁻³)`; NaN at or below the threshold `τt`. Four cells per instruction (AVX where the
-    /// CPU has it, else SSE2; the same IEEE operations lane by lane as one cell at a time, so
-    /// the same bits — `f64::max` against a positive constant is the select `x > c ? x : c`,
-    /// NaN included).
-    pub(super) fn shift_arguments(&self, out: &mut [f64], tx: &[f64], ty: &[f64], k: &ShiftArgs) {
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx") {
-            // SAFETY: AVX is available (checked just above).
-            unsafe { self.shift_arguments_avx(out, tx, ty, k) };
-            return;
-        }
-        self.shift_arguments_in::<F4>(out, tx, ty, k);
-    }
-
-    /// [`Self::shift_arguments`] in AVX registers.
-    ///
-    /// # Safety
-    /// Only where AVX is available.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx")]
-    unsafe fn shift_arguments_avx(&self, out: &mut [f64], tx: &[f64], ty: &[f64], k: &ShiftArgs) {
-        self.shift_arguments_in::<F4Avx>(out, tx, ty, k);
-    }
-
-    /// [`Self::shift_arguments`] with the lanes of `Q`, the cells past the last group of four
-    /// one at a time.
-    #[inline(always)]
-    fn shift_arguments_in<Q: Quad>(&self, out: &mut [f64], tx: &[f64], ty: &[f64], k: &ShiftArgs) {
-        let n = out.len();
-        let (tx, ty) = (&tx[..n], &ty[..n]);
-        let groups = n / LANES * LANES;
-        for i0 in (0..groups).step_by(LANES) {
-            let at = |v: &[f64]| Q::new(std::array::from_fn(|l| v[i0 + l]));
-            let r = self.shift_argument(at(tx), at(ty), k).lanes();
-            out[i0..i0 + LANES].copy_from_slice(&r);
-        }
-        for i in groups..n {
-            out[i] = self.shift_argument(tx[i], ty[i], k);
-        }
-    }
-
-    /// One cell's (or lane's) [`Self::shift_arguments`].
-    #[inline(always)]
-    fn shift_argument<L: Lane>(&self, tx: L, ty: L, k: &ShiftArgs) -> L {
-        let tn = norm(tx, ty);
-        let floor = L::splat(1e-3);
-        let us = self.v_eff((tn / L::splat(self.rho_air)).sqrt()) - L::splat(k.slip);
-        let us = us.if_gt(floor, us, floor);
-        let tau_t = L::splat(k.tau_t);
-        let ls = us * us / (L::splat(k.rate) * (tn - tau_t));
-        tn.if_gt(tau_t, L::splat(k.dx) / ls, L::splat(f64::NAN))
-    }
-
-    /// Grain velocities of a row of cells, the balance of each solved as by
-    /// [`Self::solve_with_norms`] but [`LANES`] cells in lockstep: [`ROW_CORRECTIONS`] Newton
-    /// corrections of the direction for every cell, with no branch, so that the work
-    /// vectorises and the cells' dependency chains (square roots, divisions) overlap. A cell
-    /// that has not settled by then (its last correction above [`SETTLED`]) continues alone.
-    /// On entry `row.{tx, ty, sx, sy}` hold each cell's stress (Pa) and slope; on return
-    /// `row.{ux, uy, tau, speed}` hold `u`, `|τ|` and `|u|`. Cells where `skip` is set get
-    /// zeros.
-    pub(super) fn solve_row(&self, row: &mut Row<'_>, skip: &[bool]) {
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx") {
-            // SAFETY: AVX is available (checked just above).
-            unsafe { self.solve_row_avx(row, skip) };
-            return;
-        }
-        self.solve_row_in::<F4>(row, skip);
-    }
-
-    /// [`Self::solve_row`] in AVX registers, four lanes per instruction: the same bits.
-    ///
-    /// # Safety
-    /// Only where AVX is available.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx")]
-    unsafe fn solve_row_avx(&self, row: &mut Row<'_>, skip: &[bool]) {
-        self.solve_row_in::<F4Avx>(row, skip);
-    }
-
-    /// [`Self::solve_row`] with the lanes of `Q`.
-    #[inline(always)]
-    fn solve_row_in<Q: Quad>(&self, row: &mut Row<'_>, skip: &[bool]) {
-        let n = row.tx.len();
-        let mut i0 = 0;
-        while i0 < n {
-            let m = LANES.min(n - i0);
-            // The lanes past the end repeat the first cell of the chunk.
-            let at = |l: usize| i0 + if l < m { l } else { 0 };
-            // Along x only (a profile, or a uniform-in-y stretch): the explicit solution, with
-            // no corrections.
-            let along_x = (0..m).all(|l| row.ty[i0 + l] == 0.0 && row.sy[i0 + l] == 0.0);
-            let lanes = self.solve_lanes(
-                Q::new(std::array::from_fn(|l| row.tx[at(l)])),
-                Q::new(std::array::from_fn(|l| row.ty[at(l)])),
-                Q::new(std::array::from_fn(|l| row.sx[at(l)])),
-                Q::new(std::array::from_fn(|l| row.sy[at(l)])),
-                if along_x { 0 } else { ROW_CORRECTIONS },
-            );
-            row.ux[i0..i0 + m].copy_from_slice(&lanes[0][..m]);
-            row.uy[i0..i0 + m].copy_from_slice(&lanes[1][..m]);
-            row.tau[i0..i0 + m].copy_from_slice(&lanes[2][..m]);
-            i0 += LANES;
-        }
-        for (i, &skipped) in skip.iter().enumerate().take(n) {
-            if skipped {
-                (row.ux[i], row.uy[i], row.tau[i], row.speed[i]) = (0.0, 0.0, 0.0, 0.0);
-                continue;
-            }
-            if row.ux[i].is_nan() {
-                // Not settled in lockstep (or not finite): alone, from the start.
-                let (u, _, _) = self.solve_with_norms(row.tx[i], row.ty[i], row.sx[i], row.sy[i]);
-                [row.ux[i], row.uy[i]] = u;
-            }
-            row.speed[i] = norm(row.ux[i], row.uy[i]);
-        }
-    }
-
-    /// [`LANES`] cells' balances in lockstep: `[ux, uy, |τ|]`, with `ux = NaN` where the cell
-    /// has not settled after `corrections` Newton corrections of the direction (0 where every
-    /// lane is along x: those take the explicit solution whatever the corrections).
-    #[inline(always)]
-    fn solve_lanes<Q: Quad>(
-        &self,
-        tx: Q,
-        ty: Q,
-        sx: Q,
-        sy: Q,
-        corrections: usize,
-    ) -> [[f64; LANES]; 3] {
-        let st = if corrections == 0 {
-            let (st, squared) = self.start_along_x(tx, ty, sx, sy);
-            if squared
-                .iter()
-                .all(|x| x.lanes().into_iter().all(exact_square_root))
-            {
-                st
-            } else {
-                self.start(tx, ty, sx, sy)
-            }
-        } else {
-            self.start(tx, ty, sx, sy)
-        };
-        let mut delta = Q::splat(0.0);
-        let (u, along) = if corrections == 0 {
-            (st.along, Q::splat(1.0))
-        } else {
-            let en = norm(st.along[0], st.along[1]);
-            let mut e = [st.along[0] / en, st.along[1] / en];
-            for _ in 0..corrections {
-                (e, delta) = self.turn(e, st.v, st.big_g);
-            }
-            self.at_direction(e, st.v, st.big_g)
-        };
-        let (delta, along, pn) = (delta.lanes(), along.lanes(), st.pn.lanes());
-        let (ux, uy, tau) = (u[0].lanes(), u[1].lanes(), st.tau.lanes());
-        let (ax, ay) = (st.along[0].lanes(), st.along[1].lanes());
-        let (ty, sy) = (ty.lanes(), sy.lanes());
-        let mut out = [[0.0; LANES]; 3];
-        for l in 0..LANES {
-            let ok = delta[l].abs() <= SETTLED && admissible(along[l]);
-            let u = if stops(pn[l], self.friction) {
-                [0.0, 0.0]
-            } else if ty[l] == 0.0 && sy[l] == 0.0 {
-                [ax[l], ay[l]]
-            } else if ok {
-                [ux[l], uy[l]]
-            } else {
-                [f64::NAN, f64::NAN]
-            };
-            (out[0][l], out[1][l], out[2][l]) = (u[0], u[1], tau[l]);
-        }
-        out
     }
 
     /// `R = s e + G`, `|R|²` and `S = sqrt(A |R|)` at the unit direction `e`.
@@ -639,39 +417,15 @@ pub fn grain_velocity(
 #[cfg(test)]
 mod tests {
     use super::*;
+    #[cfg(target_arch = "x86_64")]
+    use crate::saltation::lane::F4Avx;
+    use crate::saltation::lane::{F4, Quad};
     use crate::saltation::uniform;
 
-    /// A deterministic sample of shear stresses (up to 2 Pa, u* ≈ 1.3 m/s, at up to ±1.2 rad
-    /// from x) and slopes (up to ±0.9 along each axis: beyond the angle of repose).
-    /// 4003 random cells (a row with a remainder after chunks of four), every seventh made a
-    /// special case: along x only, stopped grains, a non-finite slope, zero stress, or a slope
-    /// beyond the angle of repose.
-    fn mixed_cells() -> Vec<[f64; 4]> {
-        let mut cells = sample(4003);
-        for (k, c) in cells.iter_mut().enumerate().filter(|(k, _)| k % 7 == 0) {
-            match k % 5 {
-                0 => (c[1], c[3]) = (0.0, 0.0),
-                1 => c[0] = 0.01,
-                2 => c[2] = f64::NAN,
-                3 => (c[0], c[1]) = (0.0, 0.0),
-                _ => c[2] = 0.95,
-            }
-        }
-        cells
-    }
-
-    /// A row of the cells `[tx, ty, sx, sy]`, its scratch in `buffer`.
-    fn row_of<'a>(buffer: &'a mut Vec<f64>, cells: &[[f64; 4]]) -> Row<'a> {
-        let n = cells.len();
-        *buffer = vec![0.0; Row::LEN * n];
-        let row = Row::new(buffer, n);
-        for (i, c) in cells.iter().enumerate() {
-            (row.tx[i], row.ty[i], row.sx[i], row.sy[i]) = (c[0], c[1], c[2], c[3]);
-        }
-        row
-    }
-
-    fn sample(n: usize) -> Vec<[f64; 4]> {
+    /// A deterministic sample of `n` cells `[tx, ty, sx, sy]`: shear stresses (up to 2 Pa,
+    /// u* ≈ 1.3 m/s, at up to ±1.2 rad from x) and slopes (up to ±0.9 along each axis: beyond
+    /// the angle of repose).
+    pub(super) fn sample(n: usize) -> Vec<[f64; 4]> {
         let mut next = uniform(0x2545_f491_4f6c_dd1d);
         (0..n)
             .map(|_| {
@@ -687,7 +441,7 @@ mod tests {
     }
 
     /// The balance residual `|A|w|w − s û − G|` relative to `s + A v_eff²`.
-    fn residual(b: &GrainBalance, [tx, ty, sx, sy]: [f64; 4], u: [f64; 2]) -> f64 {
+    pub(super) fn residual(b: &GrainBalance, [tx, ty, sx, sy]: [f64; 4], u: [f64; 2]) -> f64 {
         let tau = norm(tx, ty);
         let veff = b.v_eff((tau / b.rho_air).sqrt());
         // v_eff along τ, along +x where τ = 0.
@@ -828,190 +582,6 @@ mod tests {
                 assert_eq!(four, single, "{cell:?}");
             }
         }
-    }
-
-    /// The lockstep row solve against the one-cell solve: the same solution to round-off,
-    /// the explicit one-dimensional solution bit for bit, zeros where skipped or stopped, and
-    /// rows of any length (chunks of four with a remainder).
-    #[test]
-    fn the_row_solve_is_the_one_cell_solve() {
-        let b = GrainBalance::new(&SaltationParams::default());
-        let cells = mixed_cells();
-        let n = cells.len();
-        let skip: Vec<bool> = (0..n).map(|i| i % 11 == 3).collect();
-        let mut buffer = Vec::new();
-        let mut row = row_of(&mut buffer, &cells);
-        b.solve_row(&mut row, &skip);
-        let (mut explicit, mut stopped) = (0, 0);
-        for (i, c) in cells.iter().enumerate() {
-            let got = ([row.ux[i], row.uy[i]], row.tau[i], row.speed[i]);
-            if skip[i] {
-                assert_eq!(got, ([0.0, 0.0], 0.0, 0.0));
-                continue;
-            }
-            let (u, tau, speed) = b.solve_with_norms(c[0], c[1], c[2], c[3]);
-            assert_eq!(got.1.to_bits(), tau.to_bits(), "{c:?}");
-            if c[1] == 0.0 && c[3] == 0.0 || speed == 0.0 {
-                assert_eq!(got.0.map(f64::to_bits), u.map(f64::to_bits), "{c:?}");
-                assert_eq!(got.2.to_bits(), speed.to_bits(), "{c:?}");
-                if speed == 0.0 {
-                    stopped += 1;
-                } else {
-                    explicit += 1;
-                }
-                continue;
-            }
-            let veff = b.v_eff((tau / b.rho_air).sqrt());
-            let d = norm(got.0[0] - u[0], got.0[1] - u[1]) / veff;
-            assert!(d <= 1e-14, "{c:?}: {:?} vs {u:?} ({d:e})", got.0);
-            assert_eq!(got.2, norm(got.0[0], got.0[1]));
-            assert!(residual(&b, *c, got.0) <= 1e-13, "{c:?}");
-        }
-        assert!(
-            explicit > 50 && stopped > 50,
-            "{explicit} explicit, {stopped} stopped"
-        );
-    }
-
-    /// On x86-64 with AVX the row solve runs in AVX registers ([`F4Avx`]): every output bit
-    /// equals that of the SSE2 code ([`F4`]), on [`mixed_cells`] with skipped ones among them.
-    #[cfg(target_arch = "x86_64")]
-    #[test]
-    fn the_avx_row_solve_computes_the_bits_of_the_sse2_one() {
-        if !std::arch::is_x86_feature_detected!("avx") {
-            eprintln!("no AVX on this machine: nothing to compare");
-            return;
-        }
-        let b = GrainBalance::new(&SaltationParams::default());
-        let cells = mixed_cells();
-        let n = cells.len();
-        let skip: Vec<bool> = (0..n).map(|i| i % 13 == 5).collect();
-        let solved = |avx: bool| {
-            let mut buffer = Vec::new();
-            let mut row = row_of(&mut buffer, &cells);
-            if avx {
-                // SAFETY: AVX is available (checked above).
-                unsafe { b.solve_row_avx(&mut row, &skip) };
-            } else {
-                b.solve_row_in::<F4>(&mut row, &skip);
-            }
-            buffer.iter().map(|x| x.to_bits()).collect::<Vec<u64>>()
-        };
-        let (sse2, avx) = (solved(false), solved(true));
-        let differ = sse2.iter().zip(&avx).filter(|(a, b)| a != b).count();
-        assert_eq!(differ, 0, "{differ} of {} values differ", sse2.len());
-    }
-
-    /// A row along x only (a profile) takes the explicit solution in lockstep, without
-    /// corrections, from [`GrainBalance::start_along_x`]: the bits of the one-cell solve,
-    /// stopped and non-finite cells, zeros of either sign along y, stresses against x and
-    /// stresses too small for [`exact_square_root`] (those lanes take the full start) included.
-    #[test]
-    fn a_row_along_x_is_the_explicit_solution_bit_for_bit() {
-        let b = GrainBalance::new(&SaltationParams::default());
-        let mut cells = sample(1001);
-        for (k, c) in cells.iter_mut().enumerate() {
-            (c[1], c[3]) = (0.0, 0.0);
-            match k % 13 {
-                1 => c[0] = 0.01,
-                2 => c[2] = f64::NAN,
-                3 => c[0] = 0.0,
-                4 => c[2] = 0.95,
-                5 => c[1] = -0.0,
-                6 => c[3] = -0.0,
-                7 => c[0] = 1e-160,
-                8 => c[0] = -c[0].abs(),
-                9 => (c[1], c[3]) = (-0.0, -0.0),
-                10 => c[0] = -0.0,
-                _ => {}
-            }
-        }
-        let n = cells.len();
-        let mut buffer = Vec::new();
-        let mut row = row_of(&mut buffer, &cells);
-        b.solve_row(&mut row, &vec![false; n]);
-        let mut moving = 0;
-        for (i, c) in cells.iter().enumerate() {
-            let (u, tau, speed) = b.solve_with_norms(c[0], c[1], c[2], c[3]);
-            let got = [row.ux[i], row.uy[i], row.tau[i], row.speed[i]];
-            assert_eq!(
-                got.map(f64::to_bits),
-                [u[0], u[1], tau, speed].map(f64::to_bits),
-                "{c:?}"
-            );
-            moving += usize::from(speed > 0.0);
-        }
-        assert!(moving > n / 2 && moving < n, "{moving} of {n} cells move");
-    }
-
-    /// The sampling-shift arguments of a row, four lanes at a time (SSE2, and AVX where the
-    /// CPU has it), are the bits of the one-cell formula with `f64::max`: stresses below, at and
-    /// above the threshold, zero, against x, with a y component, rows of any length.
-    #[test]
-    fn the_shift_arguments_of_a_row_are_those_of_one_cell() {
-        let p = SaltationParams::default();
-        let b = GrainBalance::new(&p);
-        let tau_t = p.tau_t();
-        let k = ShiftArgs {
-            rate: p.g * p.gamma / (2.0 * p.alpha * tau_t),
-            slip: p.slip(),
-            tau_t,
-            dx: 0.5,
-        };
-        let mut cells: Vec<[f64; 2]> = sample(203).iter().map(|c| [c[0], c[1]]).collect();
-        cells.extend([
-            [0.0, 0.0],
-            [tau_t, 0.0],
-            [-tau_t, 0.0],
-            [0.0, tau_t],
-            [tau_t * 1.000001, 0.0],
-        ]);
-        let one = |tx: f64, ty: f64, k: &ShiftArgs| {
-            let tn = norm(tx, ty);
-            let us = (b.v_eff((tn / p.rho_air).sqrt()) - k.slip).max(1e-3);
-            let ls = us * us / (k.rate * (tn - tau_t));
-            if tn > tau_t { k.dx / ls } else { f64::NAN }
-        };
-        // A slip velocity that puts the floor of `us` in effect above the threshold too.
-        let floored = ShiftArgs {
-            slip: b.v_eff((3.0 * tau_t / p.rho_air).sqrt()),
-            ..k
-        };
-        let floor_used = cells
-            .iter()
-            .filter(|c| {
-                let tn = norm(c[0], c[1]);
-                tn > tau_t && b.v_eff((tn / p.rho_air).sqrt()) - floored.slip < 1e-3
-            })
-            .count();
-        assert!(floor_used > 10, "{floor_used}");
-        let cases = [0, 1, 3, 4, 5, 11, cells.len()].map(|n| [(&k, n), (&floored, n)]);
-        for (k, n) in cases.into_iter().flatten() {
-            let (tx, ty): (Vec<f64>, Vec<f64>) = cells[..n].iter().map(|c| (c[0], c[1])).unzip();
-            let want: Vec<u64> = (0..n).map(|i| one(tx[i], ty[i], k).to_bits()).collect();
-            let mut out = vec![0.0; n];
-            b.shift_arguments_in::<F4>(&mut out, &tx, &ty, k);
-            assert_eq!(
-                out.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
-                want,
-                "SSE2, n {n}"
-            );
-            let mut out = vec![0.0; n];
-            b.shift_arguments(&mut out, &tx, &ty, k);
-            assert_eq!(
-                out.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
-                want,
-                "n {n}"
-            );
-        }
-        let (below, above) = cells.iter().fold((0, 0), |(lo, hi), c| {
-            let moving = norm(c[0], c[1]) > tau_t;
-            (lo + usize::from(!moving), hi + usize::from(moving))
-        });
-        assert!(
-            below > 10 && above > 100,
-            "{below} below, {above} above the threshold"
-        );
     }
 
     /// [`exact_square_root`]'s range: `sqrt(x · x)` is `|x|` bit for bit at its ends, at zero
