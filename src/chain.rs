@@ -365,34 +365,6 @@ impl Chain {
         Ok((total, volume))
     }
 
-    /// As [`Chain::run`]; with `full = false` (the scratch surfaces of an integrator's later
-    /// stages, which never become the state) every field is checked finite and the ledger's
-    /// entries are checked, but not the sand volume or the ground: a later stage's surface
-    /// reaches the state only through its fluxes.
-    pub(crate) fn run_checked(
-        &mut self,
-        state: &mut State,
-        dt: f64,
-        full: bool,
-    ) -> Result<StepInfo, Error> {
-        if full {
-            return self.run(state, dt);
-        }
-        if !self.initialised {
-            return Err(Error::NotInitialised);
-        }
-        let mut total = StepInfo::default();
-        for part in &mut self.parts {
-            let name = part.model.name();
-            let info = part.model.step(state, dt)?;
-            check_ledger(name, part.model.role(), &info.ledger)?;
-            check_all_finite(state, name)?;
-            part.info.absorb(&info);
-            total.absorb(&info);
-        }
-        Ok(total)
-    }
-
     /// Brings every part up to `state.time` without stepping ([`Model::sync`]): runs the
     /// [`Role::Forcing`] parts (checked as in a run) and passes the call on to the others.
     ///
@@ -505,20 +477,11 @@ pub(crate) fn audit(
     ledger: &Ledger,
     before: f64,
 ) -> Result<f64, Error> {
+    check_ledger(name, role, ledger)?;
     let Ledger {
         volume_in,
         volume_out,
     } = *ledger;
-    let valid =
-        volume_in.is_finite() && volume_out.is_finite() && volume_in >= 0.0 && volume_out >= 0.0;
-    if !valid || (!role.has_ledger() && (volume_in != 0.0 || volume_out != 0.0)) {
-        return Err(Error::BadLedger {
-            component: name,
-            role: role.name(),
-            volume_in,
-            volume_out,
-        });
-    }
     check_all_finite(state, name)?;
     let a = Audit::of(state);
     if let Some((j, i, h, ground)) = a.below {

@@ -59,6 +59,12 @@ pub enum Error {
         /// Shape found.
         found: (usize, usize),
     },
+    /// A field of the state is not in row-major (standard) memory layout.
+    #[error("field {field} is not in row-major (standard) layout; use as_standard_layout()")]
+    Layout {
+        /// Name of the field.
+        field: &'static str,
+    },
     /// A field holds NaN or an infinity.
     #[error("field {field} holds the non-finite value {value} at [{j}, {i}]")]
     NonFinite {

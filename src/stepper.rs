@@ -115,6 +115,9 @@ pub struct Stepper {
     boundaries: Vec<Box<dyn Boundary>>,
     observers: Vec<Box<dyn Observer>>,
     initialised: bool,
+    /// The state before the step in progress, to restore it if the step fails (made at
+    /// `init`; copied into, never allocated, in a step).
+    backup: Option<State>,
 }
 
 impl Default for Stepper {
@@ -131,6 +134,7 @@ impl Stepper {
             boundaries: Vec::new(),
             observers: Vec::new(),
             initialised: false,
+            backup: None,
         }
     }
 
@@ -259,6 +263,10 @@ impl Stepper {
         for observer in &mut self.observers {
             observer.init(state)?;
         }
+        match &mut self.backup {
+            Some(b) if b.grid() == state.grid() => b.copy_from(state),
+            _ => self.backup = Some(state.clone()),
+        }
         self.initialised = true;
         Ok(())
     }
@@ -278,12 +286,22 @@ impl Stepper {
         self.chain.sync(state)
     }
 
-    /// Advances `state` by one step of `dt` seconds.
+    /// Advances `state` by one step of `dt` seconds. The step is all or nothing: it either
+    /// succeeds, or returns the error with the **whole** state — every field, the wind, `time`,
+    /// `steps` and `dt_next` — as it was before the step, whatever failed: a boundary plug-in,
+    /// a component (also one after the integrator), a check, or an observer. (A failing
+    /// observer undoes the step it was shown, so a retry does not apply that step twice; what
+    /// the observer had already written outside the state stays written. Components that keep
+    /// memory of their own across steps are not rolled back.)
     ///
     /// # Errors
-    /// [`Error::NotInitialised`] before [`Stepper::init`] (or after a change of the chain),
-    /// [`Error::BadTimeStep`] for a `dt` that is not finite and positive, or the first error of
-    /// a plug-in, a component or a check.
+    /// [`Error::NotInitialised`] before [`Stepper::init`] (or after a change of the chain);
+    /// [`Error::BadTimeStep`] for a `dt` that is not finite and positive or that does not
+    /// advance a finite `time` to a finite, later time; [`Error::BadParameter`] for a `time`
+    /// that is not finite, a `dt_next` that is not finite and positive, or `steps` at its
+    /// largest value; [`Error::SandBelowGround`] if `h < ground` somewhere (e.g. after an edit
+    /// between steps); [`Error::ShapeMismatch`] or [`Error::Layout`]; or the first error of a
+    /// plug-in, a component, a check or an observer.
     pub fn step(&mut self, state: &mut State, dt: f64) -> Result<StepInfo, Error> {
         if !(dt.is_finite() && dt > 0.0) {
             return Err(Error::BadTimeStep { dt });
@@ -291,9 +309,54 @@ impl Stepper {
         if !self.initialised || !self.chain.is_initialised() {
             return Err(Error::NotInitialised);
         }
+        if !state.time.is_finite() {
+            return Err(Error::param("time", state.time, "finite"));
+        }
+        let end = state.time + dt;
+        if !(end.is_finite() && end > state.time) {
+            return Err(Error::BadTimeStep { dt });
+        }
+        if state.steps == u64::MAX {
+            return Err(Error::param(
+                "steps",
+                state.steps as f64,
+                "below the largest u64 (the count would overflow)",
+            ));
+        }
+        if let Some(next) = state.dt_next {
+            crate::error::positive("dt_next", next)?;
+        }
+        state.check_shapes()?;
+        let start = Audit::of(state);
+        if let Some((j, i, h, ground)) = start.below {
+            return Err(Error::SandBelowGround { j, i, h, ground });
+        }
+        let backup = match &mut self.backup {
+            Some(b) if b.grid() == state.grid() => b,
+            other => other.insert(state.clone()),
+        };
+        backup.copy_from(state);
+        match self.advance(state, dt, start.volume) {
+            Ok(total) => Ok(total),
+            Err(e) => {
+                if let Some(b) = &mut self.backup {
+                    state.copy_from(b);
+                    // The components' view of the forcing (an integrator's step estimate) as
+                    // it was before the step: brought to the restored time on the backup,
+                    // which is scratch from here on (a failure here changes nothing of the
+                    // state and is not reported over the step's own error).
+                    let _ = self.chain.sync(b);
+                }
+                Err(e)
+            }
+        }
+    }
+
+    /// The step itself, on a state that [`Stepper::step`] has checked and backed up.
+    fn advance(&mut self, state: &mut State, dt: f64, volume: f64) -> Result<StepInfo, Error> {
         self.chain.clear_reports();
         let mut total = StepInfo::default();
-        let mut volume = Audit::of(state).volume;
+        let mut volume = volume;
         for boundary in &mut self.boundaries {
             let ledger = boundary.before_step(state, dt)?;
             volume = audit(state, boundary.name(), Role::Source, &ledger, volume)?;

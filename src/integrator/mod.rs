@@ -250,7 +250,9 @@ impl Integrator {
     /// ([`Integrator::with_flat_bed`]) the estimate is that of the wind at the last
     /// [`Model::sync`] or `init`.
     pub fn proposed_dt(&self, state: &State) -> Option<f64> {
-        let dt = match (&self.control, self.estimate, state.dt_next) {
+        // A proposal that is not a finite, positive step is no proposal.
+        let next = state.dt_next.filter(|dt| dt.is_finite() && *dt > 0.0);
+        let dt = match (&self.control, self.estimate, next) {
             (Some(_), Some(e), Some(next)) => Some(next.min(e.ceiling_dt)),
             (Some(_), None, next) => next,
             (_, Some(e), _) => Some(e.dt),
@@ -354,7 +356,7 @@ impl Integrator {
         for (s, w) in self.scheme.weights().iter().enumerate() {
             // Evaluate the chain on stage surface s (stage 0 is the state itself).
             let target = if s == 0 { &mut *state } else { &mut self.stage };
-            let i = self.chain.run_checked(target, dt, s == 0)?;
+            let i = self.chain.run(target, dt)?;
             info.iterations += i.iterations;
             info.residual = info.residual.max(i.residual);
             if s == 0 {

@@ -241,7 +241,7 @@ impl Steady2D {
         column: &mut Column,
         profile: &mut [ProfileCell],
     ) -> Result<StepInfo, Error> {
-        self.prepare(state, m, slopes);
+        self.prepare(state, m, slopes)?;
         // A profile without lateral exchange marches its cells from precomputed parts.
         let coupled = self.lateral && m.uy.iter().any(|&u| u != 0.0);
         let mut profile = if profile.is_empty() || coupled {

@@ -84,6 +84,9 @@ impl State {
 
     /// The user's own surface `h` over the user's own ground (e.g. read from `.npy`).
     ///
+    /// Arrays in any memory layout are accepted (a column-major array is copied into the
+    /// row-major layout the components need).
+    ///
     /// # Errors
     /// [`Error::ShapeMismatch`] if a shape is not `(ny, nx)`, [`Error::NonFinite`] for NaN or
     /// infinite values, [`Error::SandBelowGround`] where `h < ground`.
@@ -92,7 +95,14 @@ impl State {
         check_shape("ground", &ground, grid.shape())?;
         check_finite("h", &h)?;
         check_finite("ground", &ground)?;
-        let state = Self::assemble(grid, h, ground);
+        let standard = |a: Array2<f64>| {
+            if a.is_standard_layout() {
+                a
+            } else {
+                a.as_standard_layout().into_owned()
+            }
+        };
+        let state = Self::assemble(grid, standard(h), standard(ground));
         state.check_ground()?;
         Ok(state)
     }
@@ -102,7 +112,9 @@ impl State {
     /// across periodic axes, so a hill near an edge continues on the other side.
     ///
     /// # Errors
-    /// [`Error::BadParameter`] if a value is not finite or `width ≤ 0`.
+    /// [`Error::BadParameter`] if a value is not finite or `width ≤ 0`; [`Error::NonFinite`]
+    /// if the hill's heights are not finite numbers (e.g. a width so small that `r² / width²`
+    /// is not a number).
     pub fn with_hill(mut self, x0: f64, y0: f64, height: f64, width: f64) -> Result<Self, Error> {
         for (name, v) in [("x0", x0), ("y0", y0), ("height", height)] {
             if !v.is_finite() {
@@ -111,6 +123,7 @@ impl State {
         }
         positive("width", width)?;
         self.add_hill(x0, y0, height, width);
+        check_finite("h", &self.h)?;
         self.check_ground()?;
         Ok(self)
     }
@@ -138,6 +151,7 @@ impl State {
             let hh = rng.uniform() * height;
             self.add_hill(x0, y0, hh, width);
         }
+        check_finite("h", &self.h)?;
         Ok(self)
     }
 
@@ -204,12 +218,23 @@ impl State {
         sum * self.grid.cell_area()
     }
 
-    /// Checks every field's shape (cheap, O(1)); components call it before touching the state.
+    /// Checks every field's shape and memory layout (cheap, O(1)); components call it before
+    /// touching the state.
     ///
     /// # Errors
-    /// [`Error::ShapeMismatch`] naming the first field whose shape is wrong.
+    /// [`Error::ShapeMismatch`] naming the first field whose shape is wrong; [`Error::Layout`]
+    /// for a field that is not in row-major (standard) layout, e.g. a column-major array
+    /// assigned to `state.h`.
     pub fn check_shapes(&self) -> Result<(), Error> {
         let cell = self.grid.shape();
+        for (field, a) in self.f64_fields() {
+            if !a.is_standard_layout() {
+                return Err(Error::Layout { field });
+            }
+        }
+        if !self.bubble.is_standard_layout() {
+            return Err(Error::Layout { field: "bubble" });
+        }
         check_shape("h", &self.h, cell)?;
         check_shape("ground", &self.ground, cell)?;
         check_shape("h_sep", &self.h_sep, cell)?;
@@ -266,6 +291,47 @@ impl State {
             crate::error::positive("dt_next", dt)?;
         }
         self.check_ground()
+    }
+
+    /// Makes `self` a copy of `other` (a state on the same grid, shapes checked), reusing
+    /// `self`'s arrays: no allocation.
+    pub(crate) fn copy_from(&mut self, other: &State) {
+        let State {
+            grid,
+            h,
+            ground,
+            h_sep,
+            bubble,
+            tau_x,
+            tau_y,
+            qx,
+            qy,
+            rho,
+            ux,
+            uy,
+            inflow,
+            wind,
+            time,
+            steps,
+            dt_next,
+        } = self;
+        *grid = other.grid;
+        h.assign(&other.h);
+        ground.assign(&other.ground);
+        h_sep.assign(&other.h_sep);
+        bubble.assign(&other.bubble);
+        tau_x.assign(&other.tau_x);
+        tau_y.assign(&other.tau_y);
+        qx.assign(&other.qx);
+        qy.assign(&other.qy);
+        rho.assign(&other.rho);
+        ux.assign(&other.ux);
+        uy.assign(&other.uy);
+        inflow.assign(&other.inflow);
+        *wind = other.wind;
+        *time = other.time;
+        *steps = other.steps;
+        *dt_next = other.dt_next;
     }
 
     /// The `f64` cell and face fields with their names, in a fixed order (`h`, `ground`,

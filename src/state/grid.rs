@@ -4,6 +4,11 @@ use std::fmt;
 
 use crate::error::{Error, positive};
 
+/// The smallest grid spacing accepted, m (1 nm).
+pub const MIN_SPACING: f64 = 1e-9;
+/// The largest grid spacing accepted, m (1000 km).
+pub const MAX_SPACING: f64 = 1e6;
+
 /// What happens at the two ends of an axis.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum BoundaryKind {
@@ -58,7 +63,8 @@ impl Grid {
     ///
     /// # Errors
     /// [`Error::ZeroSize`] if `nx` or `ny` is zero; [`Error::BadSpacing`] if a spacing is not
-    /// finite and positive; [`Error::GridTooLarge`] if the fields of a [`crate::State`] on this
+    /// finite or outside [`MIN_SPACING`]`..=`[`MAX_SPACING`] (so that cell areas, volumes and
+    /// the surface update's factors stay normal, finite numbers); [`Error::GridTooLarge`] if the fields of a [`crate::State`] on this
     /// grid would exceed the machine's memory (or the address space). Nothing is allocated.
     pub fn new(
         nx: usize,
@@ -72,7 +78,7 @@ impl Grid {
             return Err(Error::ZeroSize { nx, ny });
         }
         for (name, value) in [("dx", dx), ("dy", dy)] {
-            if positive(name, value).is_err() {
+            if positive(name, value).is_err() || !(MIN_SPACING..=MAX_SPACING).contains(&value) {
                 return Err(Error::BadSpacing { name, value });
             }
         }

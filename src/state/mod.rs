@@ -7,7 +7,7 @@ mod fields;
 mod grid;
 
 pub use fields::{State, Wind};
-pub use grid::{BoundaryKind, Grid};
+pub use grid::{BoundaryKind, Grid, MAX_SPACING, MIN_SPACING};
 
 #[allow(unused_imports)] // used by the components
 pub(crate) use fields::{all_finite, check_finite, check_shape, finite_fast};

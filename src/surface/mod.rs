@@ -6,7 +6,7 @@
 
 mod exner;
 
-pub use crate::state::{BoundaryKind, Grid, State, Wind};
+pub use crate::state::{BoundaryKind, Grid, MAX_SPACING, MIN_SPACING, State, Wind};
 pub use exner::{Exner, RHO_SAND};
 
 #[allow(unused_imports)] // the components import them from here

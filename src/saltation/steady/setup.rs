@@ -5,17 +5,23 @@
 use ndarray::{Array2, ArrayViewMut2, Axis};
 
 use super::{BARE, BLOCKED, Columns, ERODIBLE, Steady2D};
+use crate::error::Error;
 use crate::parallel;
 use crate::saltation::grain::{Row, ShiftArgs};
 use crate::surface::State;
 
 /// The fields the setup reads (row-major, the whole grid).
 struct SetupInput<'a> {
-    h: &'a Array2<f64>,
-    ground: &'a Array2<f64>,
-    tau_x: &'a Array2<f64>,
-    tau_y: &'a Array2<f64>,
-    bubble: &'a Array2<bool>,
+    h: &'a [f64],
+    ground: &'a [f64],
+    tau_x: &'a [f64],
+    tau_y: &'a [f64],
+    bubble: &'a [bool],
+}
+
+/// The contiguous values of a row-major array, or [`Error::Layout`].
+fn contiguous<'a, T>(field: &'static str, a: &'a Array2<T>) -> Result<&'a [T], Error> {
+    a.as_slice().ok_or(Error::Layout { field })
 }
 
 /// What the setup of a block of rows writes: the column-major fields of [`Columns`] (shape
@@ -80,8 +86,23 @@ impl Steady2D {
     /// Grain velocity, rates and cell kinds of every cell; writes `ux`, `uy`. Row by row in
     /// memory order, with the slopes of a row computed once into the leaf's scratch; the leaves
     /// (blocks of rows) are independent ([`crate::parallel`]).
-    pub(super) fn prepare(&self, state: &mut State, m: &mut Columns, slopes: &mut [Vec<f64>]) {
+    ///
+    /// # Errors
+    /// [`Error::Layout`] for an input field not in row-major layout.
+    pub(super) fn prepare(
+        &self,
+        state: &mut State,
+        m: &mut Columns,
+        slopes: &mut [Vec<f64>],
+    ) -> Result<(), Error> {
         let len = self.rows_per_leaf;
+        let input = SetupInput {
+            h: contiguous("h", &state.h)?,
+            ground: contiguous("ground", &state.ground)?,
+            tau_x: contiguous("tau_x", &state.tau_x)?,
+            tau_y: contiguous("tau_y", &state.tau_y)?,
+            bubble: contiguous("bubble", &state.bubble)?,
+        };
         let part = SetupPart {
             kind: m.kind.view_mut(),
             a: m.a.view_mut(),
@@ -91,13 +112,6 @@ impl Steady2D {
             ux: state.ux.view_mut(),
             uy: state.uy.view_mut(),
             slopes,
-        };
-        let input = SetupInput {
-            h: &state.h,
-            ground: &state.ground,
-            tau_x: &state.tau_x,
-            tau_y: &state.tau_y,
-            bubble: &state.bubble,
         };
         let leaves = parallel::leaf_count(self.grid.ny(), len);
         let done: Result<(), std::convert::Infallible> = parallel::for_each_leaf(
@@ -110,6 +124,7 @@ impl Steady2D {
             },
         );
         let Ok(()) = done;
+        Ok(())
     }
 
     /// [`Self::prepare`] on the rows `j0..j0 + part.rows()`.
@@ -133,8 +148,8 @@ impl Steady2D {
         let mut row = Row::new(rest, nx);
         for jj in 0..part.ux.nrows() {
             let j = j0 + jj;
-            let h = input.h.row(j);
-            let h = h.as_slice().expect("standard layout");
+            let span = |j: usize| j * nx..(j + 1) * nx;
+            let h = &input.h[span(j)];
             // Central differences; one-sided at an open edge; zero along an axis of one cell.
             if nx == 1 {
                 sx[0] = 0.0;
@@ -171,15 +186,14 @@ impl Steady2D {
                 } else {
                     (j - 1, j + 1, 2.0 * dy)
                 };
-                let (below, above) = (input.h.row(lo), input.h.row(hi));
+                let (below, above) = (&input.h[span(lo)], &input.h[span(hi)]);
                 for ((s, &a), &b) in sy.iter_mut().zip(above).zip(below) {
                     *s = (a - b) / d;
                 }
             }
-            let ground = input.ground.row(j);
-            let (tau_x, tau_y) = (input.tau_x.row(j), input.tau_y.row(j));
-            let bubble = input.bubble.row(j);
-            let bubble = bubble.as_slice().expect("standard layout");
+            let ground = &input.ground[span(j)];
+            let (tau_x, tau_y) = (&input.tau_x[span(j)], &input.tau_y[span(j)]);
+            let bubble = &input.bubble[span(j)];
             // Sample the cell's coefficients a fraction θ of a cell downwind of its centre
             // (see `sampling_shift`), towards the next cell unless that one is in a bubble or
             // beyond an open outlet. (Bubble cells get no grain velocity.) First, for every
@@ -187,10 +201,7 @@ impl Steady2D {
             // bed at the cell's stress (slope ignored), NaN below the threshold, four cells per
             // instruction (`GrainBalance::shift_arguments`); `row.speed` is scratch until the
             // grain balance.
-            let (tx_row, ty_row) = (
-                tau_x.as_slice().expect("standard layout"),
-                tau_y.as_slice().expect("standard layout"),
-            );
+            let (tx_row, ty_row) = (tau_x, tau_y);
             self.balance
                 .shift_arguments(row.speed, tx_row, ty_row, &shift);
             for i in 0..nx {
