@@ -73,7 +73,7 @@ use files::*;
 use params::*;
 
 /// Version of the checkpoint format this build writes and reads.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 
 /// Name of the parameter file inside a checkpoint directory.
 pub const PARAMS_FILE: &str = "params.txt";
@@ -211,7 +211,17 @@ pub fn read(dir: impl AsRef<Path>) -> Result<Checkpoint, Error> {
             .map_err(|e| fail(&path, format!("checksum.{name} = {sum:?}: {e}")))?;
         sums.insert(*name, sum);
     }
+    let text_sum = entries.take(TEXT_CHECKSUM)?;
     entries.finish()?;
+    // Last, so that a value that does not parse is named first; a value that parses but was
+    // changed (a flipped bit in a digit) is caught here.
+    verify_text(&text, &text_sum, &path)?;
+    if steps == u64::MAX {
+        return Err(fail(
+            &path,
+            "state.steps = 18446744073709551615: the step count would overflow",
+        ));
+    }
 
     let h: Array2<f64> = read_array(&dir, "h", grid.shape(), sums["h"])?;
     let ground: Array2<f64> = read_array(&dir, "ground", grid.shape(), sums["ground"])?;

@@ -472,22 +472,33 @@ fn fnv1a(a: &Array2<f64>) -> String {
     format!("{hash:016x}")
 }
 
-/// Replaces the array `name` by `a` and its checksum line to match, so that only the check
-/// under test can reject it.
+/// FNV-1a 64 over the bytes of a text: the parameter file's own checksum, its last line
+/// `checksum.text` over every byte before it, as `docs/reliability.md` defines it.
+fn fnv1a_text(text: &str) -> String {
+    let mut hash: u64 = 0xcbf29ce484222325;
+    for b in text.bytes() {
+        hash = (hash ^ b as u64).wrapping_mul(0x100000001b3);
+    }
+    format!("{hash:016x}")
+}
+
+/// Replaces the array `name` by `a` and its checksum line to match (and the file's own
+/// checksum), so that only the check under test can reject it.
 fn replace_array(dir: &Path, name: &str, a: &Array2<f64>) {
     write_npy(dir.join(format!("{name}.npy")), a).unwrap();
     let sum = fnv1a(a);
     edit_params(dir, |t| {
-        t.lines()
-            .map(|l| {
-                if l.starts_with(&format!("checksum.{name} ")) {
-                    format!("checksum.{name} = {sum}")
-                } else {
-                    l.to_string()
-                }
-            })
-            .collect::<Vec<_>>()
-            .join("\n")
+        let mut body = String::new();
+        for l in t.lines().filter(|l| !l.starts_with("checksum.text ")) {
+            if l.starts_with(&format!("checksum.{name} ")) {
+                body.push_str(&format!("checksum.{name} = {sum}\n"));
+            } else {
+                body.push_str(l);
+                body.push('\n');
+            }
+        }
+        let own = fnv1a_text(&body);
+        format!("{body}checksum.text = {own}\n")
     });
 }
 
@@ -497,6 +508,11 @@ fn the_documented_checksum_matches_the_file() {
     let text = fs::read_to_string(dir.join(PARAMS_FILE)).unwrap();
     assert!(text.contains(&format!("checksum.h = {}", fnv1a(&state.h))));
     assert!(text.contains(&format!("checksum.qx = {}", fnv1a(&state.qx))));
+    let at = text.rfind("checksum.text = ").unwrap();
+    assert_eq!(
+        text[at..].trim_end(),
+        format!("checksum.text = {}", fnv1a_text(&text[..at]))
+    );
     fs::remove_dir_all(dir.parent().unwrap()).unwrap();
 }
 
@@ -518,7 +534,10 @@ fn a_wrong_format_version_is_rejected() {
         )
     });
     let r = reason(checkpoint::read(&dir).unwrap_err());
-    assert!(r.contains("format version 2"), "{r}");
+    assert!(
+        r.contains(&format!("format version {}", FORMAT_VERSION + 1)),
+        "{r}"
+    );
     edit_params(&dir, |t| {
         t.replace("format = dunefield-checkpoint", "format = other")
     });
@@ -721,4 +740,56 @@ fn a_failed_write_leaves_the_previous_checkpoint_and_foreign_directories_alone()
         "keep me"
     );
     fs::remove_dir_all(dir.parent().unwrap()).unwrap();
+}
+
+/// Every single-bit change of every file of a small checkpoint is either refused by `read` or
+/// reads back the same state and parameters: nothing reads back silently different.
+#[test]
+fn every_flipped_bit_of_a_checkpoint_is_refused_or_harmless() {
+    let dir = scratch("bitflip").join("ckpt");
+    let grid = Grid::profile(4, 1.0, BoundaryKind::Periodic).unwrap();
+    let params = StandardParams::default();
+    let mut state = State::flat(&grid, 0.5)
+        .unwrap()
+        .with_hill(2.0, 0.0, 0.2, 1.0)
+        .unwrap();
+    state.time = 1234.5;
+    state.steps = 7;
+    checkpoint::write(&dir, &state, &params).unwrap();
+    let original = checkpoint::read(&dir).unwrap();
+    let mut files: Vec<PathBuf> = fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    files.sort();
+    let (mut flips, mut refused) = (0usize, 0usize);
+    for path in &files {
+        let bytes = fs::read(path).unwrap();
+        for byte in 0..bytes.len() {
+            for bit in 0..8 {
+                let mut changed = bytes.clone();
+                changed[byte] ^= 1 << bit;
+                fs::write(path, &changed).unwrap();
+                flips += 1;
+                match checkpoint::read(&dir) {
+                    Err(_) => refused += 1,
+                    Ok(back) => assert!(
+                        back == original,
+                        "{} byte {byte} bit {bit}: read back a different checkpoint",
+                        path.display()
+                    ),
+                }
+            }
+        }
+        fs::write(path, &bytes).unwrap();
+    }
+    assert_eq!(checkpoint::read(&dir).unwrap(), original);
+    eprintln!("{refused} of {flips} single-bit changes refused, the others harmless");
+    // Nearly every flip is refused (the harmless ones are in the padding of array headers).
+    assert!(refused * 100 >= flips * 95, "{refused} of {flips} refused");
+    // The step counter at its largest value is refused, not read into an overflow.
+    let mut s = state.clone();
+    s.steps = u64::MAX;
+    checkpoint::write(&dir, &s, &params).unwrap();
+    assert!(reason(checkpoint::read(&dir).unwrap_err()).contains("overflow"));
 }

@@ -45,13 +45,54 @@ pub(super) fn params_text(state: &State, params: &StandardParams) -> Result<Stri
     ));
     let mut text = String::from(
         "# dunefield checkpoint: grid, model time and step count, the standard model's\n\
-         # parameters, and a checksum (FNV-1a 64) of each array. `key = value`, one a line;\n\
-         # numbers in Rust's shortest round-trip form. See docs/reliability.md.\n",
+         # parameters, and a checksum (FNV-1a 64) of each array and, last, of this text.\n\
+         # `key = value`, one a line; numbers in Rust's shortest round-trip form.\n",
     );
     for (k, v) in lines {
         text.push_str(&format!("{k} = {v}\n"));
     }
+    let sum = text_checksum(&text);
+    text.push_str(&format!("{TEXT_CHECKSUM} = {sum:016x}\n"));
     Ok(text)
+}
+
+/// The key of the last line of the parameter file: the checksum of every byte before it.
+pub(super) const TEXT_CHECKSUM: &str = "checksum.text";
+
+/// FNV-1a (64 bit) over the bytes of `text`.
+pub(super) fn text_checksum(text: &str) -> u64 {
+    let mut hash: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in text.bytes() {
+        hash ^= u64::from(b);
+        hash = hash.wrapping_mul(0x0100_0000_01b3);
+    }
+    hash
+}
+
+/// Checks the parameter file's own checksum (its last line, [`TEXT_CHECKSUM`]) against the
+/// bytes before it, whose value `stored` was read.
+pub(super) fn verify_text(text: &str, stored: &str, path: &Path) -> Result<(), Error> {
+    let key = format!("\n{TEXT_CHECKSUM} =");
+    let Some(at) = text.rfind(&key) else {
+        return Err(fail(path, format!("no {TEXT_CHECKSUM} line")));
+    };
+    let body = &text[..at + 1];
+    let tail = &text[at + 1..];
+    if tail.trim_end().lines().count() != 1 {
+        return Err(fail(path, format!("{TEXT_CHECKSUM} is not the last line")));
+    }
+    let stored = u64::from_str_radix(stored, 16)
+        .map_err(|e| fail(path, format!("{TEXT_CHECKSUM} = {stored:?}: {e}")))?;
+    let found = text_checksum(body);
+    if found != stored {
+        return Err(fail(
+            path,
+            format!(
+                "the parameter file's checksum is {found:016x}, it says {stored:016x}: the file was changed or damaged"
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// Every parameter as `(key, value)`, in file order.
