@@ -298,7 +298,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
         entered += info.ledger.volume_in;
         left += info.ledger.volume_out;
         steps += 1;
-        if steps % 8 == 0 {
+        if steps.is_multiple_of(8) {
             bar.set_position(state.time as u64);
             bar.set_message(format!("t = {:.3} yr", state.time / YEAR));
         }

@@ -220,7 +220,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
         entered += info.ledger.volume_in;
         left += info.ledger.volume_out;
         steps += 1;
-        if steps % 64 == 0 {
+        if steps.is_multiple_of(64) {
             bar.set_position(state.time as u64);
             bar.set_message(format!("t = {:.3} yr", state.time / YEAR));
         }
@@ -376,18 +376,18 @@ fn main() -> Result<(), Box<dyn StdError>> {
         ),
         None => println!("  Bagnold: too few velocities"),
     }
-    if let Some(s) = samples.last() {
-        if let Some(d) = highest(&s.dunes) {
-            println!(
-                "  at {:.2} yr: {} dunes, highest {:.2} m at x = {:.0} m, first {:.2} m at x = {:.0} m",
-                s.t / YEAR,
-                s.dunes.len(),
-                d.height,
-                d.crest_x,
-                s.dunes[0].height,
-                s.dunes[0].crest_x
-            );
-        }
+    if let Some(s) = samples.last()
+        && let Some(d) = highest(&s.dunes)
+    {
+        println!(
+            "  at {:.2} yr: {} dunes, highest {:.2} m at x = {:.0} m, first {:.2} m at x = {:.0} m",
+            s.t / YEAR,
+            s.dunes.len(),
+            d.height,
+            d.crest_x,
+            s.dunes[0].height,
+            s.dunes[0].crest_x
+        );
     }
     println!("wrote profiles.csv/png, timeseries.csv, dunes.csv, velocity.csv, and 4 figures");
     Ok(())

@@ -266,7 +266,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
         model.step(&mut state, step)?;
         stepping += t0.elapsed().as_secs_f64();
         steps += 1;
-        if steps % 256 == 0 {
+        if steps.is_multiple_of(256) {
             bar.set_position(state.time as u64);
             let count = samples.last().map_or(0, |s| s.dunes.len());
             bar.set_message(format!("t = {:.2} yr, {count} dunes", state.time / YEAR));

@@ -530,16 +530,16 @@ fn check_ledger(name: &'static str, role: Role, ledger: &Ledger) -> Result<(), E
 /// `name`.
 pub(crate) fn check_all_finite(state: &State, name: &'static str) -> Result<(), Error> {
     for (field, a) in state.f64_fields() {
-        if !all_finite(a) {
-            if let Some(((j, i), &value)) = a.indexed_iter().find(|(_, v)| !v.is_finite()) {
-                return Err(Error::NonFiniteInStep {
-                    component: name,
-                    field,
-                    j,
-                    i,
-                    value,
-                });
-            }
+        if !all_finite(a)
+            && let Some(((j, i), &value)) = a.indexed_iter().find(|(_, v)| !v.is_finite())
+        {
+            return Err(Error::NonFiniteInStep {
+                component: name,
+                field,
+                j,
+                i,
+                value,
+            });
         }
     }
     if let Some((j, &value)) = state.inflow.indexed_iter().find(|(_, v)| !v.is_finite()) {

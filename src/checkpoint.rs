@@ -349,7 +349,7 @@ impl Checkpointer {
     /// # Errors
     /// As [`write()`].
     pub fn after_step(&mut self, state: &State) -> Result<bool, Error> {
-        if state.steps % self.every != 0 {
+        if !state.steps.is_multiple_of(self.every) {
             return Ok(false);
         }
         self.write(state)?;

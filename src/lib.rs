@@ -82,6 +82,9 @@ pub mod surface;
 #[cfg(feature = "proptest")]
 pub mod testing;
 
+/// The array crate of the API (ndarray 0.17), so that callers use the same version.
+pub use ndarray;
+
 pub use boundary::{Boundary, ConstantInflux};
 pub use chain::{Chain, Place};
 pub use error::Error;

@@ -225,10 +225,10 @@ fn taper(u: f64) -> f64 {
 fn fast_len(target: usize) -> usize {
     let mut n = target.max(2);
     loop {
-        if n % 2 == 0 {
+        if n.is_multiple_of(2) {
             let mut m = n;
             for p in [2, 3, 5] {
-                while m % p == 0 {
+                while m.is_multiple_of(p) {
                     m /= p;
                 }
             }
@@ -309,10 +309,10 @@ impl WengFourier {
         let mut ty = vec![Complex64::new(0.0, 0.0); cells];
         for m in 0..nkx {
             let kx = wavenumber(m, nxp, dx);
-            let x_nyquist = nxp % 2 == 0 && m == nxp / 2;
+            let x_nyquist = nxp.is_multiple_of(2) && m == nxp / 2;
             for n in 0..nyp {
                 let ky = wavenumber(n, nyp, dy);
-                let y_nyquist = nyp % 2 == 0 && n == nyp / 2;
+                let y_nyquist = nyp.is_multiple_of(2) && n == nyp / 2;
                 let xs: &[f64] = if x_nyquist { &[1.0, -1.0] } else { &[1.0] };
                 let ys: &[f64] = if y_nyquist { &[1.0, -1.0] } else { &[1.0] };
                 let (mut sx, mut sy) = (Complex64::new(0.0, 0.0), Complex64::new(0.0, 0.0));

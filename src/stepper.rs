@@ -66,7 +66,7 @@ impl<O: Observer> Observer for Every<O> {
         self.inner.init(state)
     }
     fn observe(&mut self, state: &State, info: &StepInfo) -> Result<(), Error> {
-        if state.steps % self.n == 0 {
+        if state.steps.is_multiple_of(self.n) {
             self.inner.observe(state, info)
         } else {
             Ok(())

@@ -15,6 +15,10 @@
 //! ```
 
 use ndarray::Array2;
+/// The property-testing crate these strategies are written for, so that a user's property
+/// tests use the same version.
+pub use proptest;
+
 use proptest::prelude::*;
 use proptest::test_runner::TestCaseError;
 

@@ -412,7 +412,7 @@ fn spectral_shift(h: &[f64], delta: f64) -> Vec<f64> {
         *c *= num_complex::Complex::from_polar(1.0 / n as f64, phase);
     }
     spec[0].im = 0.0;
-    if n % 2 == 0 {
+    if n.is_multiple_of(2) {
         spec[n / 2].im = 0.0;
     }
     let mut out = inv.make_output_vec();

@@ -285,7 +285,7 @@ fn checkpointer_writes_every_n_steps() {
     for _ in 0..10 {
         model.step(&mut state, dt).unwrap();
         let wrote = ck.after_step(&state).unwrap();
-        assert_eq!(wrote, state.steps % 4 == 0);
+        assert_eq!(wrote, state.steps.is_multiple_of(4));
         if state.steps == 8 {
             at_8 = Some(state.clone());
         }

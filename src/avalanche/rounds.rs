@@ -19,10 +19,8 @@ impl Bouchaud {
                 ok & finite_fast(a) & finite_fast(b) & (a >= b)
             })
         });
-        if !valid {
-            if let Some(err) = self.first_bad(h, g) {
-                return Err(err);
-            }
+        if !valid && let Some(err) = self.first_bad(h, g) {
+            return Err(err);
         }
         // Detection sweep: the unstable cells, the largest slope, and its record per block.
         let max_slope = self.sweep(h, g, threshold, true);
@@ -71,10 +69,10 @@ impl Bouchaud {
                     self.touch(k);
                     let nb = self.neighbours(k);
                     for s in 0..4 {
-                        if flows[s] > 0.0 {
-                            if let Some(r) = nb[s] {
-                                self.touch(r);
-                            }
+                        if flows[s] > 0.0
+                            && let Some(r) = nb[s]
+                        {
+                            self.touch(r);
                         }
                     }
                 }
