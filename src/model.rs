@@ -146,6 +146,11 @@ impl std::ops::AddAssign for Ledger {
 }
 
 /// What one step of a component (or of a whole [`crate::Stepper`]) did.
+///
+/// For a whole step the ledger and `cells_limited` are totals; `iterations`, `residual` and
+/// `max_slope` fold together different components' solvers (saltation passes and avalanche
+/// rounds), so read each component's own report from [`Chain::reports`] or
+/// [`Chain::report`] (e.g. `stepper.chain().report("saltation")`).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct StepInfo {
     /// Sand that crossed the boundaries or was added/removed, m³.
