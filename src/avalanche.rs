@@ -1,4 +1,4 @@
-//! Avalanches: relaxation of the surface to the angle of repose — [`Bouchaud`] (DESIGN §2.5).
+//! Avalanches: relaxation of the surface to the angle of repose — [`Bouchaud`].
 //!
 //! Where the surface is steeper than the angle of repose θ (34° by default) sand slides down the
 //! steepest descent until the surface is stable again. The paper (Schwämmle & Herrmann) uses the
@@ -143,14 +143,14 @@ use slope::{BLOCK, Nbr};
 use topple::Rule;
 
 /// Relaxation of the sand surface to the angle of repose: the steady state of the Bouchaud et
-/// al. avalanche model (DESIGN §2.5). See the [module docs](self) for the slope measure and the
+/// al. avalanche model. See the [module docs](self) for the slope measure and the
 /// scheme.
 ///
 /// * **Equation**: find `h'` with the same sand volume, `ground ≤ h'`, and `|∇h'| ≤ tan θ`
 ///   (+ tolerance) at every cell holding sand, sand having moved only downhill.
 /// * **Units**: heights in m; slopes dimensionless; angles in degrees.
 /// * **Boundaries**: periodic axes wrap; an open edge is a zero-gradient ghost, so no sand
-///   crosses it (DESIGN §2.6) and the ledger of a step is always zero.
+///   crosses it and the ledger of a step is always zero.
 /// * **Limits**: every move takes sand from a cell to a lower neighbour without raising it
 ///   above the giver (with the scaling of several givers into one receiver); returns
 ///   [`Error::NotConverged`] after
@@ -230,7 +230,7 @@ impl Bouchaud {
     pub fn new(grid: &Grid, params: AvalancheParams) -> Result<Self, Error> {
         params.validate()?;
         let n = grid.cells();
-        let tan_repose = params.repose_angle_deg.to_radians().tan();
+        let tan_repose = params.tan_repose();
         let tan_relaxed = params.relaxed_angle_deg.to_radians().tan();
         let rule = Rule::new(
             grid.dx(),

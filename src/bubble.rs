@@ -44,7 +44,7 @@
 //! bump, a few cells apart) the first reattachment is such an arch; on a periodic 2 km profile
 //! (`periodic_field` on its defaults, dx = 1 m) one arch of 1991 m, 128 m high, covered the whole
 //! slice after ≈ 60 years, set the shear to zero everywhere and froze the field for the remaining
-//! 130 years (measured 2026-12-17). With the bound such a brink finds no reattachment and gets no
+//! 130 years. With the bound such a brink finds no reattachment and gets no
 //! bubble (below); the bump downwind has a brink and a bubble of its own.
 //!
 //! **Output.** `h_sep = max(h, s₁, s₂, …)` over all streamlines of the slice, and the mask of the

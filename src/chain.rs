@@ -8,7 +8,7 @@ use std::any::Any;
 
 use crate::error::Error;
 use crate::model::{Field, Ledger, Model, Role, StepInfo};
-use crate::state::{State, all_finite};
+use crate::state::State;
 
 /// Where a chain runs, which decides the roles it accepts.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -451,12 +451,7 @@ impl Audit {
         let sum: f64 = sum.iter().sum();
         let abs: f64 = abs.iter().sum();
         let below = if below {
-            state
-                .h
-                .indexed_iter()
-                .zip(state.ground.iter())
-                .find(|((_, h), g)| **h < **g)
-                .map(|(((j, i), h), g)| (j, i, *h, *g))
+            state.first_below_ground()
         } else {
             None
         };
@@ -529,25 +524,12 @@ fn check_ledger(name: &'static str, role: Role, ledger: &Ledger) -> Result<(), E
 /// else the first offending value as [`Error::NonFiniteInStep`] or [`Error::BadWind`] naming
 /// `name`.
 pub(crate) fn check_all_finite(state: &State, name: &'static str) -> Result<(), Error> {
-    for (field, a) in state.f64_fields() {
-        if !all_finite(a)
-            && let Some(((j, i), &value)) = a.indexed_iter().find(|(_, v)| !v.is_finite())
-        {
-            return Err(Error::NonFiniteInStep {
-                component: name,
-                field,
-                j,
-                i,
-                value,
-            });
-        }
-    }
-    if let Some((j, &value)) = state.inflow.indexed_iter().find(|(_, v)| !v.is_finite()) {
+    if let Some((field, j, i, value)) = state.first_non_finite() {
         return Err(Error::NonFiniteInStep {
             component: name,
-            field: "inflow",
+            field,
             j,
-            i: 0,
+            i,
             value,
         });
     }

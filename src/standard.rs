@@ -212,11 +212,12 @@ pub fn spectral_control(
 /// # Errors
 /// Any component's parameter error.
 pub fn transport_chain(grid: &Grid, params: &StandardParams) -> Result<Vec<Box<dyn Model>>, Error> {
-    positive("u_star", params.u_star)?;
+    // First, so that a bad u* is named as the parameter `u_star`.
+    let shear = shear_params(params)?;
     Ok(vec![
         Box::new(ConstantWind::new(params.u_star)?),
         Box::new(Separation::new(grid, params.separation)?),
-        Box::new(WengFourier::new(grid, shear_params(params)?)?),
+        Box::new(WengFourier::new(grid, shear)?),
         Box::new(Steady2D::new(grid, params.saltation)?),
     ])
 }
@@ -230,18 +231,23 @@ pub fn transport_chain(grid: &Grid, params: &StandardParams) -> Result<Vec<Box<d
 /// Any component's parameter error.
 pub fn integrator(grid: &Grid, params: &StandardParams) -> Result<Integrator, Error> {
     positive("stage_tolerance", params.stage_tolerance)?;
+    params.avalanche.validate()?;
     let exner = Exner::new(grid, params.rho_sand)?;
-    let tan_repose = Bouchaud::new(grid, params.avalanche)?.tan_repose();
+    let bed = StandardFlatBed::new(grid, params)?;
+    let control = match params.control {
+        Some(c) => Some(SpectralControl::new(&bed, grid, params.scheme, c)?),
+        None => None,
+    };
     let mut integrator =
         Integrator::new(grid, transport_chain(grid, params)?, exner, params.scheme)?
-            .with_flat_bed(StandardFlatBed::new(grid, params)?, params.policy.clone())?
+            .with_flat_bed(bed, params.policy.clone())?
             .allow_unstable(params.allow_unstable)
             .with_stage_relaxation(Box::new(Bouchaud::new(grid, stage_avalanche(params))?));
     if let Some(courant) = params.policy.deposit_limit {
-        integrator = integrator.with_deposit_limit(courant, tan_repose)?;
+        integrator = integrator.with_deposit_limit(courant, params.avalanche.tan_repose())?;
     }
-    if let Some(control) = params.control {
-        integrator = integrator.with_control(spectral_control(grid, params, control)?);
+    if let Some(control) = control {
+        integrator = integrator.with_control(control);
     }
     Ok(integrator)
 }

@@ -263,10 +263,8 @@ impl Stepper {
         for observer in &mut self.observers {
             observer.init(state)?;
         }
-        match &mut self.backup {
-            Some(b) if b.grid() == state.grid() => b.copy_from(state),
-            _ => self.backup = Some(state.clone()),
-        }
+        // Made here, so that a step only copies into it.
+        back_up(&mut self.backup, state);
         self.initialised = true;
         Ok(())
     }
@@ -331,11 +329,7 @@ impl Stepper {
         if let Some((j, i, h, ground)) = start.below {
             return Err(Error::SandBelowGround { j, i, h, ground });
         }
-        let backup = match &mut self.backup {
-            Some(b) if b.grid() == state.grid() => b,
-            other => other.insert(state.clone()),
-        };
-        backup.copy_from(state);
+        back_up(&mut self.backup, state);
         match self.advance(state, dt, start.volume) {
             Ok(total) => Ok(total),
             Err(e) => {
@@ -440,6 +434,15 @@ impl Stepper {
     /// The smallest stable-step hint of the chain's components (s), if any has one.
     pub fn stable_dt(&self, state: &State) -> Option<f64> {
         self.chain.stable_dt(state)
+    }
+}
+
+/// Copies `state` into `backup`, reusing its arrays when it is on the same grid (allocating
+/// only the first time, or for a state on another grid).
+fn back_up(backup: &mut Option<State>, state: &State) {
+    match backup {
+        Some(b) if b.grid() == state.grid() => b.copy_from(state),
+        other => *other = Some(state.clone()),
     }
 }
 

@@ -2,7 +2,7 @@
 
 use crate::error::Error;
 
-/// Parameters of [`Bouchaud`](super::Bouchaud). `Default` gives the values of DESIGN §2.5.
+/// Parameters of [`Bouchaud`](super::Bouchaud). `Default` gives the values of the model (Schwämmle & Herrmann).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AvalancheParams {
     /// Angle of repose θ, degrees, in (0°, 90°): sand steeper than `tan θ` slides. Default 34°.
@@ -33,6 +33,11 @@ impl Default for AvalancheParams {
 }
 
 impl AvalancheParams {
+    /// `tan θ` of the angle of repose.
+    pub fn tan_repose(&self) -> f64 {
+        self.repose_angle_deg.to_radians().tan()
+    }
+
     /// Checks every parameter.
     ///
     /// # Errors

@@ -120,6 +120,8 @@ pub struct Integrator {
     relaxation: Option<Box<dyn Model>>,
     reads: Vec<Field>,
     writes: Vec<Field>,
+    /// Whether a stage component writes the ground or the inflow ([`Model::init`]).
+    stages_write_inputs: bool,
     stage: State,
     stage_qx: Vec<Array2<f64>>,
     stage_qy: Vec<Array2<f64>>,
@@ -164,6 +166,7 @@ impl Integrator {
             relaxation: None,
             reads: Vec::new(),
             writes: Vec::new(),
+            stages_write_inputs: true,
             stage_qx: vec![Array2::zeros(grid.x_faces_shape()); n],
             stage_qy: vec![Array2::zeros(grid.y_faces_shape()); n],
             stage,
@@ -369,15 +372,15 @@ impl Integrator {
                 std::mem::swap(&mut self.stage_qy[s], &mut target.qy);
             }
             if s + 1 < stages {
-                // Next stage surface: h − dt div(Σ w q) / ρ, on the scratch state (the ground,
-                // inflow and wind are copied once per step unless a stage component writes
-                // them).
+                // Next stage surface: h − dt div(Σ w q) / ρ, on the scratch state (the ground
+                // and inflow are copied once per step unless a stage component writes them;
+                // the wind, a scalar, every stage).
                 self.stage.h.assign(&state.h);
-                if s == 0 || self.stages_write_inputs() {
+                if s == 0 || self.stages_write_inputs {
                     self.stage.ground.assign(&state.ground);
                     self.stage.inflow.assign(&state.inflow);
-                    self.stage.wind = state.wind;
                 }
+                self.stage.wind = state.wind;
                 self.stage.time = state.time + times[s + 1] * dt;
                 combine(&mut self.stage.qx, &self.stage_qx[..=s], w);
                 combine(&mut self.stage.qy, &self.stage_qy[..=s], w);
@@ -400,16 +403,16 @@ impl Integrator {
         Ok(info)
     }
 
-    /// Whether a component run on the stage surfaces writes the ground, the inflow or the
-    /// wind.
-    fn stages_write_inputs(&self) -> bool {
+    /// Whether a component run on the stage surfaces writes the ground or the inflow (found
+    /// at `init`, after which the chain does not change).
+    fn find_stages_write_inputs(&self) -> bool {
         self.chain
             .models()
             .chain(self.relaxation.as_deref())
             .any(|m| {
                 m.writes()
                     .iter()
-                    .any(|f| matches!(f, Field::Ground | Field::Inflow | Field::Wind))
+                    .any(|f| matches!(f, Field::Ground | Field::Inflow))
             })
     }
 }
@@ -457,6 +460,7 @@ impl Model for Integrator {
         }
         self.reads = reads;
         self.writes = writes;
+        self.stages_write_inputs = self.find_stages_write_inputs();
         // The estimate for the wind the forcing gives at the state's time, found on a copy
         // (init does not change the state).
         if self.flat_bed.is_some() {

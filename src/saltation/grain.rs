@@ -379,7 +379,7 @@ impl GrainBalance {
     }
 }
 
-/// The grain velocity `(ux, uy)` (m s⁻¹) from the algebraic balance of DESIGN §2.3,
+/// The grain velocity `(ux, uy)` (m s⁻¹) from the algebraic balance of the model (module docs of `saltation`),
 ///
 /// ```text
 /// 0 = (3/4) Cd (ρair/ρquartz) d⁻¹ (v_eff − u)|v_eff − u| − (g/2α) u/|u| − g ∇h,

@@ -31,11 +31,11 @@ const BLOCKED: u8 = 0;
 const ERODIBLE: u8 = 1;
 const BARE: u8 = 2;
 
-/// Steady two-dimensional saltation with a saturation length (DESIGN §2.3; Sauermann, Kroy &
+/// Steady two-dimensional saltation with a saturation length (Sauermann, Kroy &
 /// Herrmann 2001; Schwämmle & Herrmann, *Modelling transverse dunes*).
 ///
 /// Solves `div(ρ u) = Γ` with the grain velocity of [`super::grain_velocity`] in every cell and
-/// writes the face fluxes `qx`, `qy` (kg m⁻¹ s⁻¹, DESIGN §2.4), the cell-mean grain density
+/// writes the face fluxes `qx`, `qy` (kg m⁻¹ s⁻¹), the cell-mean grain density
 /// `rho` (kg m⁻²) and the grain velocity `ux`, `uy` (m s⁻¹) into the [`State`]. It reads `h`,
 /// `ground`, `tau_x`, `tau_y` (Pa), `bubble` and, on an open x axis, `inflow`. The equations,
 /// the exact per-cell integration, the lateral coupling and the boundary treatment are in the

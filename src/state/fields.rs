@@ -272,16 +272,8 @@ impl State {
     /// non-finite `time`, or [`Error::SandBelowGround`].
     pub fn validate(&self) -> Result<(), Error> {
         self.check_shapes()?;
-        for (field, a) in self.f64_fields() {
-            check_finite(field, a)?;
-        }
-        if let Some((j, &value)) = self.inflow.indexed_iter().find(|(_, v)| !v.is_finite()) {
-            return Err(Error::NonFinite {
-                field: "inflow",
-                j,
-                i: 0,
-                value,
-            });
+        if let Some((field, j, i, value)) = self.first_non_finite() {
+            return Err(Error::NonFinite { field, j, i, value });
         }
         if !self.time.is_finite() {
             return Err(Error::param("time", self.time, "finite"));
@@ -391,17 +383,36 @@ impl State {
     }
 
     pub(crate) fn check_ground(&self) -> Result<(), Error> {
-        for ((j, i), (&h, &g)) in self
-            .h
+        match self.first_below_ground() {
+            Some((j, i, h, ground)) => Err(Error::SandBelowGround { j, i, h, ground }),
+            None => Ok(()),
+        }
+    }
+
+    /// The first cell (in row-major order) with `h < ground`, as `(j, i, h, ground)`.
+    pub(crate) fn first_below_ground(&self) -> Option<(usize, usize, f64, f64)> {
+        self.h
             .indexed_iter()
             .zip(self.ground.iter())
-            .map(|((ji, h), g)| (ji, (h, g)))
-        {
-            if h < g {
-                return Err(Error::SandBelowGround { j, i, h, ground: g });
+            .find(|((_, h), g)| **h < **g)
+            .map(|(((j, i), h), g)| (j, i, *h, *g))
+    }
+
+    /// The first non-finite value of the `f64` fields (in [`State::f64_fields`] order) or of
+    /// `inflow` (reported at `[j, 0]`), as `(field, j, i, value)`. Each field is first scanned
+    /// without an early exit ([`all_finite`]); the index is looked for only where that fails.
+    pub(crate) fn first_non_finite(&self) -> Option<(&'static str, usize, usize, f64)> {
+        for (field, a) in self.f64_fields() {
+            if !all_finite(a)
+                && let Some(((j, i), &value)) = a.indexed_iter().find(|(_, v)| !v.is_finite())
+            {
+                return Some((field, j, i, value));
             }
         }
-        Ok(())
+        self.inflow
+            .indexed_iter()
+            .find(|(_, v)| !v.is_finite())
+            .map(|(j, &value)| ("inflow", j, 0, value))
     }
 }
 

@@ -64,8 +64,9 @@ impl Grid {
     /// # Errors
     /// [`Error::ZeroSize`] if `nx` or `ny` is zero; [`Error::BadSpacing`] if a spacing is not
     /// finite or outside [`MIN_SPACING`]`..=`[`MAX_SPACING`] (so that cell areas, volumes and
-    /// the surface update's factors stay normal, finite numbers); [`Error::GridTooLarge`] if the fields of a [`crate::State`] on this
-    /// grid would exceed the machine's memory (or the address space). Nothing is allocated.
+    /// the surface update's factors stay normal, finite numbers); [`Error::GridTooLarge`] if
+    /// the fields of a [`crate::State`] on this grid would exceed the machine's memory (or the
+    /// address space). Nothing is allocated.
     pub fn new(
         nx: usize,
         ny: usize,
