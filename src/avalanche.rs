@@ -123,6 +123,7 @@
 use ndarray::ArrayRef2;
 
 use crate::error::Error;
+use crate::memory;
 use crate::model::{Field, Model, Role, StepInfo};
 use crate::surface::{Grid, State, check_shape};
 
@@ -226,7 +227,8 @@ impl Bouchaud {
     /// An avalanche relaxation for `grid` with `params`; all scratch is made here.
     ///
     /// # Errors
-    /// [`Error::BadParameter`] from [`AvalancheParams::validate`].
+    /// [`Error::BadParameter`] from [`AvalancheParams::validate`]; [`Error::OutOfMemory`] if
+    /// the scratch cannot be allocated.
     pub fn new(grid: &Grid, params: AvalancheParams) -> Result<Self, Error> {
         params.validate()?;
         let n = grid.cells();
@@ -239,31 +241,46 @@ impl Bouchaud {
             tan_relaxed,
             params.tolerance,
         );
+        let (what, blocks) = ("avalanche scratch", n.div_ceil(BLOCK));
         Ok(Bouchaud {
             grid: *grid,
             params,
             tan_repose,
             rule,
-            active: Vec::with_capacity(n),
-            next: Vec::with_capacity(n),
-            listed: vec![false; n],
-            checked: vec![0; n],
+            active: memory::with_capacity(what, n)?,
+            next: memory::with_capacity(what, n)?,
+            listed: memory::filled(what, n, false)?,
+            checked: memory::filled(what, n, 0)?,
             epoch: 0,
-            out: vec![[0.0; 4]; n],
-            lowered: vec![0.0; n],
-            scale: vec![1.0; n],
-            touched: Vec::with_capacity(n),
-            is_touched: vec![false; n],
-            changed: Vec::with_capacity(n),
-            saved: vec![0.0; n],
-            is_changed: vec![false; n],
-            h_buf: Vec::with_capacity(n),
-            ground_buf: Vec::with_capacity(n),
-            block_max: vec![0.0; n.div_ceil(BLOCK)],
-            dirty: vec![false; n.div_ceil(BLOCK)],
-            dirty_blocks: Vec::with_capacity(n.div_ceil(BLOCK)),
+            out: memory::filled(what, n, [0.0; 4])?,
+            lowered: memory::filled(what, n, 0.0)?,
+            scale: memory::filled(what, n, 1.0)?,
+            touched: memory::with_capacity(what, n)?,
+            is_touched: memory::filled(what, n, false)?,
+            changed: memory::with_capacity(what, n)?,
+            saved: memory::filled(what, n, 0.0)?,
+            is_changed: memory::filled(what, n, false)?,
+            h_buf: memory::with_capacity(what, n)?,
+            ground_buf: memory::with_capacity(what, n)?,
+            block_max: memory::filled(what, blocks, 0.0)?,
+            dirty: memory::filled(what, blocks, false)?,
+            dirty_blocks: memory::with_capacity(what, blocks)?,
             row_sq: vec![0.0; grid.nx()],
         })
+    }
+
+    /// Bytes of the grid-sized buffers [`Bouchaud::new`] allocates on `grid` (lists, flags,
+    /// outflows and copies of the surface; the lists' room is reserved, not written).
+    pub fn memory_bytes(grid: &Grid) -> u128 {
+        let n = grid.cells();
+        // active, next, touched, changed; listed, is_touched, is_changed; checked; out;
+        // lowered, scale, saved, h_buf, ground_buf.
+        let per_cell = 4 * size_of::<usize>()
+            + 3 * size_of::<bool>()
+            + size_of::<u64>()
+            + size_of::<[f64; 4]>()
+            + 5 * size_of::<f64>();
+        memory::bytes_of::<u8>(n).saturating_mul(per_cell as u128)
     }
 
     /// The parameters.

@@ -83,6 +83,7 @@
 use ndarray::ArrayRef2;
 
 use crate::error::{Error, positive};
+use crate::memory;
 use crate::model::{Field, Model, StepInfo};
 use crate::state::{Grid, State, check_finite, check_shape};
 
@@ -253,11 +254,26 @@ pub struct Separation {
 /// Relative round-off allowance when testing that a streamline lies on or above the surface.
 const HEIGHT_TOLERANCE: f64 = 1e-12;
 
+/// The most bubbles a surface on `grid` can have: two brinks of a row are at least two cells
+/// apart (d(i0 − 1) ≥ −tan θb > d(i0)).
+fn max_bubbles(grid: &Grid) -> usize {
+    grid.ny().saturating_mul(grid.nx() / 2 + 1)
+}
+
 impl Separation {
+    /// Bytes of the buffers [`Separation::new`] allocates on `grid`: room for the most
+    /// bubbles the grid can hold (reserved, written only as bubbles are found) and one row of
+    /// slopes, heights and flags.
+    pub fn memory_bytes(grid: &Grid) -> u128 {
+        let row = memory::bytes_of::<f64>(grid.nx()) * 4 + memory::bytes_of::<bool>(grid.nx());
+        memory::bytes_of::<Bubble>(max_bubbles(grid)).saturating_add(row)
+    }
+
     /// A separation-bubble component for `grid`.
     ///
     /// # Errors
-    /// [`Error::BadParameter`] if `params` is invalid (see [`SeparationParams::validate`]).
+    /// [`Error::BadParameter`] if `params` is invalid (see [`SeparationParams::validate`]);
+    /// [`Error::OutOfMemory`] if the list of bubbles cannot be allocated.
     pub fn new(grid: &Grid, params: SeparationParams) -> Result<Self, Error> {
         params.validate(grid)?;
         let nx = grid.nx();
@@ -275,8 +291,6 @@ impl Separation {
                 raw.into_iter().map(|v| v / sum).collect()
             }
         };
-        // Two brinks of a row are at least two cells apart (d(i0 − 1) ≥ −tan θb > d(i0)).
-        let max_bubbles = grid.ny() * (nx / 2 + 1);
         Ok(Separation {
             grid: *grid,
             params,
@@ -292,7 +306,7 @@ impl Separation {
             env: vec![0.0; nx],
             mask: vec![false; nx],
             slopes: vec![0.0; nx],
-            bubbles: Vec::with_capacity(max_bubbles),
+            bubbles: memory::with_capacity("separation bubbles", max_bubbles(grid))?,
             unattached: 0,
         })
     }

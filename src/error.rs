@@ -17,19 +17,29 @@ pub enum Error {
         /// Requested cells along y.
         ny: usize,
     },
-    /// The fields of a grid this large would not fit in memory.
+    /// A grid this large would not fit in memory: its state alone ([`crate::surface::Grid::new`])
+    /// or the whole model ([`crate::standard::memory_estimate`]).
     #[error(
-        "a {nx} x {ny} grid needs about {bytes} bytes for its fields, more than the limit of {limit} bytes"
+        "a {nx} x {ny} grid needs about {bytes} bytes, more than the {limit} bytes this process may use"
     )]
     GridTooLarge {
         /// Requested cells along x.
         nx: usize,
         /// Requested cells along y.
         ny: usize,
-        /// Estimated bytes of the state's fields (saturated at `u128::MAX`).
+        /// Estimated bytes (saturated at `u128::MAX`).
         bytes: u128,
-        /// The limit the estimate was compared with.
+        /// The limit the estimate was compared with: the least of physical memory, the
+        /// control group's limit and the address space left (where these can be read).
         limit: u128,
+    },
+    /// A buffer could not be allocated: the machine (or the process's limits) refused it.
+    #[error("could not allocate {bytes} bytes for {what}")]
+    OutOfMemory {
+        /// The buffer, e.g. `"shear spectrum"`.
+        what: &'static str,
+        /// Its size in bytes (saturated at `u128::MAX`).
+        bytes: u128,
     },
     /// A grid spacing is zero, negative or not finite.
     #[error("grid spacing {name} must be finite and > 0 m, got {value}")]

@@ -174,7 +174,15 @@ impl WindSeries {
                 Interpolation::Linear => {
                     let (t0, t1) = (self.times[k - 1], self.times[k]);
                     let (u0, u1) = (self.u_star[k - 1], self.u_star[k]);
-                    u0 + (u1 - u0) * ((t - t0) / (t1 - t0))
+                    // t0 ≤ t < t1, so t1 − t0 > 0; halved where it overflows (times of
+                    // opposite signs near f64::MAX).
+                    let width = t1 - t0;
+                    let f = if width.is_finite() {
+                        (t - t0) / width
+                    } else {
+                        (0.5 * t - 0.5 * t0) / (0.5 * t1 - 0.5 * t0)
+                    };
+                    u0 + (u1 - u0) * f.clamp(0.0, 1.0)
                 }
             }
         };
@@ -224,6 +232,16 @@ mod tests {
         assert!((s.at(15.0).u_star - 0.4).abs() < 1e-15);
         assert_eq!(s.at(20.0).u_star, 0.5);
         assert_eq!(s.at(1e9).u_star, 0.5);
+    }
+
+    #[test]
+    fn extreme_times_interpolate_to_finite_winds() {
+        let tiny = WindSeries::new(&[0.0, 5e-324], &[0.3, 0.5], Interpolation::Linear).unwrap();
+        assert_eq!(tiny.at(0.0).u_star, 0.3);
+        let wide =
+            WindSeries::new(&[-f64::MAX, f64::MAX], &[0.3, 0.5], Interpolation::Linear).unwrap();
+        assert!((wide.at(0.0).u_star - 0.4).abs() < 1e-15);
+        assert!((wide.at(f64::MAX / 2.0).u_star - 0.45).abs() < 1e-15);
     }
 
     #[test]

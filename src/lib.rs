@@ -70,6 +70,7 @@ pub mod checkpoint;
 mod error;
 pub mod forcing;
 pub mod integrator;
+mod memory;
 mod model;
 mod parallel;
 pub mod saltation;

@@ -103,6 +103,7 @@ use rustfft::{Fft, FftPlanner};
 pub use kernel::{EULER_GAMMA, Filter, Kernel, LayerHeights, ShearParams, kernel, layer_heights};
 
 use crate::error::{Error, non_negative};
+use crate::memory;
 use crate::model::{Field, Model, StepInfo};
 use crate::parallel;
 use crate::state::{Grid, State, check_shape};
@@ -240,6 +241,15 @@ fn fast_len(target: usize) -> usize {
     }
 }
 
+/// The transforms' lengths along x and y and the number of x wavenumbers kept, `nxp/2 + 1`.
+fn transform_shape(grid: &Grid, padding: f64) -> (usize, usize, usize) {
+    let (ny, nx) = grid.shape();
+    let open_x = !grid.x_boundary().is_periodic();
+    let open_y = !grid.y_boundary().is_periodic() && ny > 1;
+    let nxp = transform_len(nx, open_x, padding);
+    (nxp, transform_len(ny, open_y, padding), nxp / 2 + 1)
+}
+
 /// Transform length along an axis of `n` cells.
 fn transform_len(n: usize, open: bool, padding: f64) -> usize {
     if open {
@@ -265,16 +275,15 @@ impl WengFourier {
     ///
     /// # Errors
     /// [`Error::BadParameter`] for an invalid parameter (see [`ShearParams::validate`]);
-    /// [`Error::GridTooLarge`] if the padded transform would not fit in memory.
+    /// [`Error::GridTooLarge`] if the padded transform would not fit in memory;
+    /// [`Error::OutOfMemory`] if its spectra cannot be allocated.
     pub fn new(grid: &Grid, params: ShearParams) -> Result<Self, Error> {
         params.validate()?;
         let kernel = Kernel::new(&params)?;
         let (ny, nx) = grid.shape();
+        let (nxp, nyp, nkx) = transform_shape(grid, params.padding);
         let open_x = !grid.x_boundary().is_periodic();
         let open_y = !grid.y_boundary().is_periodic() && ny > 1;
-        let nxp = transform_len(nx, open_x, params.padding);
-        let nyp = transform_len(ny, open_y, params.padding);
-        let nkx = nxp / 2 + 1;
         let too_large = || Error::GridTooLarge {
             nx,
             ny,
@@ -305,8 +314,9 @@ impl WengFourier {
         // Transfer functions, averaged over the two signs of a Nyquist wavenumber.
         let (dx, dy) = (grid.dx(), grid.dy());
         let norm = 1.0 / (nxp as f64 * nyp as f64);
-        let mut tx = vec![Complex64::new(0.0, 0.0); cells];
-        let mut ty = vec![Complex64::new(0.0, 0.0); cells];
+        let zero = Complex64::new(0.0, 0.0);
+        let mut tx = memory::filled("shear transfer function", cells, zero)?;
+        let mut ty = memory::filled("shear transfer function", cells, zero)?;
         for m in 0..nkx {
             let kx = wavenumber(m, nxp, dx);
             let x_nyquist = nxp.is_multiple_of(2) && m == nxp / 2;
@@ -377,6 +387,18 @@ impl WengFourier {
         // over the whole spectrum.
         let rows_per_leaf = parallel::leaf_len(ny, 4);
         let cols_per_leaf = parallel::leaf_len(nkx, 8).next_multiple_of(2);
+        // Row leaves transform rows in `row`, `row_c`; column leaves need only the scratch.
+        let row_leaves = parallel::leaf_count(ny, rows_per_leaf);
+        let lanes = (0..row_leaves.max(parallel::leaf_count(nkx, cols_per_leaf)))
+            .map(|k| {
+                let rows = if k < row_leaves { (nxp, nkx) } else { (0, 0) };
+                Ok(Lane {
+                    row: memory::filled("shear rows", rows.0, 0.0)?,
+                    row_c: memory::filled("shear rows", rows.1, zero)?,
+                    scratch: memory::filled("shear scratch", scratch_len, zero)?,
+                })
+            })
+            .collect::<Result<_, Error>>()?;
         Ok(WengFourier {
             grid: *grid,
             params,
@@ -389,22 +411,25 @@ impl WengFourier {
             fft_y,
             tx,
             ty,
-            spec: vec![Complex64::new(0.0, 0.0); cells],
-            spec_y: vec![Complex64::new(0.0, 0.0); cells],
-            lanes: vec![
-                Lane {
-                    row: vec![0.0; nxp],
-                    row_c: vec![Complex64::new(0.0, 0.0); nkx],
-                    scratch: vec![Complex64::new(0.0, 0.0); scratch_len],
-                };
-                parallel::leaf_count(ny, rows_per_leaf)
-                    .max(parallel::leaf_count(nkx, cols_per_leaf))
-            ],
+            spec: memory::filled("shear spectrum", cells, zero)?,
+            spec_y: memory::filled("shear spectrum", cells, zero)?,
+            lanes,
             rows_per_leaf,
             cols_per_leaf,
             x_taper,
             y_weights,
         })
+    }
+
+    /// Bytes of the grid-sized buffers [`WengFourier::new`] allocates on `grid`: two transfer
+    /// functions and two spectra on the padded transform grid (the padding makes them about
+    /// twice as large per open axis).
+    pub fn memory_bytes(grid: &Grid, params: &ShearParams) -> u128 {
+        let (nxp, nyp, nkx) = transform_shape(grid, params.padding);
+        let spectra = memory::bytes_of::<Complex64>(nkx.saturating_mul(nyp)).saturating_mul(4);
+        let row_leaves = parallel::leaf_count(grid.ny(), parallel::leaf_len(grid.ny(), 4));
+        let rows = memory::bytes_of::<f64>(nxp) + memory::bytes_of::<Complex64>(nkx);
+        spectra.saturating_add(rows.saturating_mul(row_leaves as u128))
     }
 
     /// The grid this model was built for.

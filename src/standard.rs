@@ -35,6 +35,7 @@ use crate::forcing::ConstantWind;
 use crate::integrator::{
     FlatBed, Integrator, Scheme, SpectralControl, StepControl, StepEstimate, StepPolicy,
 };
+use crate::memory;
 use crate::model::Model;
 use crate::saltation::{SaltationParams, Steady2D};
 use crate::shear::{Filter, ShearParams, WengFourier};
@@ -252,6 +253,45 @@ pub fn integrator(grid: &Grid, params: &StandardParams) -> Result<Integrator, Er
     Ok(integrator)
 }
 
+/// Bytes the standard model on `grid` takes at its peak, together with one [`State`] of the
+/// caller's: three states (the caller's, the stepper's backup for an all-or-nothing step and
+/// the integrator's stage state), the stage fluxes, the shear's padded spectra, the
+/// saltation's column-major fields, the two avalanche relaxations' scratch and the surface
+/// update's. Every grid-sized buffer is allocated and written when the model is built, so the
+/// peak is reached then and a run does not grow.
+///
+/// Per cell this is about 645 bytes on a periodic 2-D grid, 680 with one open axis and 740
+/// with both (the shear's transform grid doubles along an open axis), and 850–900 on a
+/// profile, where the row buffers count per cell. The resident peak measured on Linux is
+/// within 1.5× of it (`tests/memory.rs`; figures in the reliability guide of the crate's
+/// `docs`).
+///
+/// ```
+/// use dunefield::standard::{StandardParams, memory_estimate};
+/// use dunefield::surface::{BoundaryKind, Grid};
+///
+/// let grid = Grid::new(512, 512, 1.0, 1.0, BoundaryKind::Periodic, BoundaryKind::Periodic)?;
+/// let bytes = memory_estimate(&grid, &StandardParams::default())?;
+/// assert!(bytes < 1 << 30); // under 1 GiB
+/// # Ok::<(), dunefield::Error>(())
+/// ```
+///
+/// # Errors
+/// [`Error::BadParameter`] for a bad shear parameter (the padding sets the transform size).
+pub fn memory_estimate(grid: &Grid, params: &StandardParams) -> Result<u128, Error> {
+    let shear = shear_params(params)?;
+    let parts = [
+        State::memory_bytes(grid).saturating_mul(2),
+        Integrator::memory_bytes(grid, params.scheme),
+        Exner::memory_bytes(grid),
+        Separation::memory_bytes(grid),
+        WengFourier::memory_bytes(grid, &shear),
+        Steady2D::memory_bytes(grid),
+        Bouchaud::memory_bytes(grid).saturating_mul(2),
+    ];
+    Ok(parts.into_iter().fold(0u128, u128::saturating_add))
+}
+
 /// The standard model's relaxation after every step: avalanches with `params.avalanche`.
 ///
 /// # Errors
@@ -287,10 +327,23 @@ pub fn avalanches(grid: &Grid, params: &StandardParams) -> Result<Bouchaud, Erro
 ///
 /// # Errors
 /// Any component's parameter error ([`Error::BadParameter`] naming the field), e.g. a negative
-/// or non-finite `influx` (checked on a periodic x too, where it is unused).
+/// or non-finite `influx` (checked on a periodic x too, where it is unused);
+/// [`Error::GridTooLarge`] if the [`memory_estimate`] exceeds what the process may use (the
+/// least of physical memory, its control group's limit and the address space left under
+/// `ulimit -v`, where these can be read); [`Error::OutOfMemory`] if a buffer cannot be
+/// allocated all the same.
 pub fn standard_model(grid: &Grid, params: &StandardParams) -> Result<Stepper, Error> {
     // Checked on every grid, also where it is unused (periodic x): a NaN is a bug upstream.
     non_negative("influx", params.influx)?;
+    let (bytes, limit) = (memory_estimate(grid, params)?, memory::limit());
+    if bytes > limit {
+        return Err(Error::GridTooLarge {
+            nx: grid.nx(),
+            ny: grid.ny(),
+            bytes,
+            limit,
+        });
+    }
     let mut stepper = Stepper::new()
         .with(integrator(grid, params)?)
         .with(avalanches(grid, params)?);

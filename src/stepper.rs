@@ -264,7 +264,7 @@ impl Stepper {
             observer.init(state)?;
         }
         // Made here, so that a step only copies into it.
-        back_up(&mut self.backup, state);
+        back_up(&mut self.backup, state)?;
         self.initialised = true;
         Ok(())
     }
@@ -329,7 +329,7 @@ impl Stepper {
         if let Some((j, i, h, ground)) = start.below {
             return Err(Error::SandBelowGround { j, i, h, ground });
         }
-        back_up(&mut self.backup, state);
+        back_up(&mut self.backup, state)?;
         match self.advance(state, dt, start.volume) {
             Ok(total) => Ok(total),
             Err(e) => {
@@ -439,11 +439,12 @@ impl Stepper {
 
 /// Copies `state` into `backup`, reusing its arrays when it is on the same grid (allocating
 /// only the first time, or for a state on another grid).
-fn back_up(backup: &mut Option<State>, state: &State) {
+fn back_up(backup: &mut Option<State>, state: &State) -> Result<(), Error> {
     match backup {
         Some(b) if b.grid() == state.grid() => b.copy_from(state),
-        other => *other = Some(state.clone()),
+        other => *other = Some(state.try_clone()?),
     }
+    Ok(())
 }
 
 #[cfg(test)]

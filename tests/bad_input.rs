@@ -5,6 +5,7 @@
 
 use dunefield::avalanche::Bouchaud;
 use dunefield::bubble::{BrinkFilter, Separation};
+use dunefield::forcing::{ConstantWind, Interpolation, WindSeries};
 use dunefield::integrator::Integrator;
 use dunefield::saltation::{SaltationParams, Steady2D};
 use dunefield::shear::{Filter, WengFourier};
@@ -16,7 +17,14 @@ use dunefield::{Error, Field, Model, State, StepInfo, Stepper};
 use ndarray::Array2;
 use proptest::prelude::*;
 
-const CASES: u32 = 256;
+/// Cases per property: 1000 (7 properties, so 7000 bad inputs at CI's fixed seed); set
+/// `DUNEFIELD_BAD_INPUT_CASES` for more, locally.
+fn cases() -> u32 {
+    std::env::var("DUNEFIELD_BAD_INPUT_CASES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(1000)
+}
 
 /// Which component's own constructor validates a parameter.
 #[derive(Debug, Clone, Copy)]
@@ -185,7 +193,7 @@ fn component_error(owner: Owner, grid: &Grid, p: &StandardParams) -> Option<Erro
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(CASES))]
+    #![proptest_config(ProptestConfig::with_cases(cases()))]
 
     /// One parameter outside its range (every scalar of `StandardParams` and of the component
     /// parameter structs, every kind of bad value: zero, negative, NaN, ±∞, an angle at or
@@ -489,7 +497,7 @@ fn dune(grid: &Grid) -> State {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(CASES))]
+    #![proptest_config(ProptestConfig::with_cases(cases()))]
 
     /// A NaN written into the flux (after saltation) or into the shear stress (between shear
     /// and saltation) at any stage of an RK3 step is reported as `NonFiniteInStep` naming the
@@ -566,4 +574,64 @@ fn run_until_refuses_a_non_finite_end() {
         ));
     }
     assert_eq!(s.steps, 0);
+}
+
+/// A number from the ends of the f64 range as often as from its middle.
+fn any_number() -> impl Strategy<Value = f64> {
+    prop_oneof![
+        Just(f64::NAN),
+        Just(f64::INFINITY),
+        Just(f64::NEG_INFINITY),
+        Just(f64::MAX),
+        Just(-f64::MAX),
+        Just(f64::MIN_POSITIVE),
+        Just(5e-324),
+        Just(0.0),
+        Just(-0.0),
+        -10.0f64..10.0,
+        any::<f64>(),
+    ]
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(cases()))]
+
+    /// The wind forcing's constructors refuse what is not a wind, and a wind series built from
+    /// any table the constructors accept gives a finite shear velocity ≥ 0 at any time, and
+    /// the forcing then leaves a finite wind in the state.
+    #[test]
+    fn bad_winds_are_refused_and_good_ones_stay_finite(
+        times in prop::collection::vec(any_number(), 0..5),
+        u in prop::collection::vec(any_number(), 0..5),
+        linear in any::<bool>(),
+        cycles in 0usize..3,
+        at in prop::collection::vec(any_number(), 1..6),
+    ) {
+        let interpolation = if linear { Interpolation::Linear } else { Interpolation::Constant };
+        let mut built = vec![];
+        if let Ok(w) = ConstantWind::new(u.first().copied().unwrap_or(f64::NAN)) {
+            prop_assert!(w.wind().u_star.is_finite() && w.wind().u_star >= 0.0);
+        }
+        if let Ok(s) = WindSeries::new(&times, &u, interpolation) {
+            built.push(s);
+        }
+        if let Ok(s) = WindSeries::periodic(&u, &times, cycles) {
+            built.push(s);
+        }
+        let grid = Grid::profile(4, 1.0, BoundaryKind::Periodic).unwrap();
+        for mut series in built {
+            for &t in &at {
+                let wind = series.at(t);
+                prop_assert!(wind.u_star.is_finite() && wind.u_star >= 0.0, "{wind:?} at {t}");
+                let mean = series.mean_of(t, t + 1.0, 3, |u| u);
+                prop_assert!(!mean.is_nan() || !t.is_finite(), "{mean} at {t}");
+                let mut state = State::flat(&grid, 1.0).unwrap();
+                state.time = t;
+                if t.is_finite() {
+                    series.step(&mut state, 1.0).unwrap();
+                    prop_assert!(state.wind.u_star.is_finite());
+                }
+            }
+        }
+    }
 }

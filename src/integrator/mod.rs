@@ -42,6 +42,7 @@ use ndarray::Array2;
 
 use crate::chain::{Chain, Place};
 use crate::error::{Error, positive};
+use crate::memory;
 use crate::model::{Field, Model, StepInfo};
 use crate::state::{Grid, State, Wind};
 use crate::surface::Exner;
@@ -132,7 +133,8 @@ impl Integrator {
     /// part must write the face fluxes) followed by the surface update `exner`, on `grid`.
     ///
     /// # Errors
-    /// [`Error::BadParameter`] if no part of the chain writes [`Field::Flux`].
+    /// [`Error::BadParameter`] if no part of the chain writes [`Field::Flux`];
+    /// [`Error::OutOfMemory`] if the stage buffers cannot be allocated.
     pub fn new(
         grid: &Grid,
         chain: Vec<Box<dyn Model>>,
@@ -167,10 +169,26 @@ impl Integrator {
             reads: Vec::new(),
             writes: Vec::new(),
             stages_write_inputs: true,
-            stage_qx: vec![Array2::zeros(grid.x_faces_shape()); n],
-            stage_qy: vec![Array2::zeros(grid.y_faces_shape()); n],
+            stage_qx: (0..n)
+                .map(|_| memory::array("stage fluxes", grid.x_faces_shape(), 0.0))
+                .collect::<Result<_, _>>()?,
+            stage_qy: (0..n)
+                .map(|_| memory::array("stage fluxes", grid.y_faces_shape(), 0.0))
+                .collect::<Result<_, _>>()?,
             stage,
         })
+    }
+
+    /// Bytes of the grid-sized buffers [`Integrator::new`] allocates on `grid` for `scheme`:
+    /// the stage state and every stage's face fluxes (its components' own buffers not
+    /// included).
+    pub fn memory_bytes(grid: &Grid, scheme: Scheme) -> u128 {
+        let (ny, nx) = grid.shape();
+        let faces = (nx + 1)
+            .saturating_mul(ny)
+            .saturating_add(nx.saturating_mul(ny + 1));
+        let stages = memory::bytes_of::<f64>(faces).saturating_mul(scheme.stages() as u128);
+        State::memory_bytes(grid).saturating_add(stages)
     }
 
     /// Sets a fixed step-size estimate that [`Model::stable_dt`] reports and that a fixed `dt`
@@ -312,22 +330,22 @@ impl Integrator {
         self.relaxation.as_deref_mut()
     }
 
-    /// Makes the estimate for `state.wind` if it has changed since the last one (with a flat
-    /// bed), else keeps it.
-    fn follow_wind(&mut self, state: &State) -> Result<(), Error> {
+    /// Makes the estimate for `wind` if it has changed since the last one (with a flat bed),
+    /// else keeps it.
+    fn follow_wind(&mut self, wind: Wind) -> Result<(), Error> {
         let Some((flat_bed, policy)) = &mut self.flat_bed else {
             return Ok(());
         };
-        if self.estimate_wind == Some(state.wind) && self.estimate.is_some() {
+        if self.estimate_wind == Some(wind) && self.estimate.is_some() {
             return Ok(());
         }
-        let estimate = if flat_bed.set_wind(&state.wind)? {
+        let estimate = if flat_bed.set_wind(&wind)? {
             StepEstimate::new(flat_bed.as_ref(), &self.grid, self.scheme, policy)?
         } else {
             StepEstimate::at_rest(policy)?
         };
         self.estimate = Some(estimate);
-        self.estimate_wind = Some(state.wind);
+        self.estimate_wind = Some(wind);
         Ok(())
     }
 
@@ -461,13 +479,14 @@ impl Model for Integrator {
         self.reads = reads;
         self.writes = writes;
         self.stages_write_inputs = self.find_stages_write_inputs();
-        // The estimate for the wind the forcing gives at the state's time, found on a copy
-        // (init does not change the state).
+        // The estimate for the wind the forcing gives at the state's time, found on a copy in
+        // the stage state (init does not change the state).
         if self.flat_bed.is_some() {
-            let mut probe = state.clone();
-            self.chain.sync(&mut probe)?;
+            state.check_shapes()?;
+            self.stage.copy_from(state);
+            self.chain.sync(&mut self.stage)?;
             self.estimate_wind = None;
-            self.follow_wind(&probe)?;
+            self.follow_wind(self.stage.wind)?;
         }
         Ok(())
     }
@@ -479,7 +498,7 @@ impl Model for Integrator {
     }
     fn sync(&mut self, state: &mut State) -> Result<(), Error> {
         self.chain.sync(state)?;
-        self.follow_wind(state)
+        self.follow_wind(state.wind)
     }
     fn parts(&self) -> Option<&Chain> {
         Some(&self.chain)

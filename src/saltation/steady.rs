@@ -5,6 +5,7 @@ use ndarray::Array2;
 use super::SaltationParams;
 use super::grain::{GrainBalance, Row};
 use crate::error::Error;
+use crate::memory;
 use crate::model::{Field, Model, StepInfo};
 use crate::parallel;
 use crate::surface::{Grid, State, all_finite};
@@ -122,18 +123,32 @@ struct Columns {
 }
 
 impl Columns {
-    fn new(grid: &Grid) -> Self {
+    fn new(grid: &Grid) -> Result<Self, Error> {
         let (ny, nx) = grid.shape();
-        Columns {
-            kind: Array2::from_elem((nx, ny), BLOCKED),
-            a: Array2::zeros((nx, ny)),
-            b: Array2::zeros((nx, ny)),
-            ux: Array2::zeros((nx, ny)),
-            uy: Array2::zeros((nx, ny)),
-            qx: Array2::zeros((nx + 1, ny)),
-            qy: Array2::zeros((nx, ny + 1)),
-            rho: Array2::zeros((nx, ny)),
-        }
+        let what = "saltation columns";
+        let cell = || memory::array(what, (nx, ny), 0.0);
+        Ok(Columns {
+            kind: memory::array(what, (nx, ny), BLOCKED)?,
+            a: cell()?,
+            b: cell()?,
+            ux: cell()?,
+            uy: cell()?,
+            qx: memory::array(what, (nx + 1, ny), 0.0)?,
+            qy: memory::array(what, (nx, ny + 1), 0.0)?,
+            rho: cell()?,
+        })
+    }
+
+    /// Bytes of the columns on `grid`.
+    fn memory_bytes(grid: &Grid) -> u128 {
+        let (ny, nx) = grid.shape();
+        let cells = nx.saturating_mul(ny);
+        let faces = (nx + 1)
+            .saturating_mul(ny)
+            .saturating_add(nx.saturating_mul(ny + 1));
+        memory::bytes_of::<u8>(cells)
+            .saturating_add(memory::bytes_of::<f64>(cells).saturating_mul(5))
+            .saturating_add(memory::bytes_of::<f64>(faces))
     }
 
     /// Copies the march's fluxes and means into `state` (row-major).
@@ -167,30 +182,51 @@ fn check_finite(state: &State) -> Result<(), Error> {
     Ok(())
 }
 
+/// Cells of the profile march's record: one per cell on a profile, none in 2-D.
+fn profile_len(grid: &Grid) -> usize {
+    if grid.ny() == 1 { grid.nx() } else { 0 }
+}
+
 impl Steady2D {
     /// A saltation component for `grid` with `params`.
     ///
     /// # Errors
-    /// [`Error::BadParameter`] if a parameter is invalid ([`SaltationParams::validate`]).
+    /// [`Error::BadParameter`] if a parameter is invalid ([`SaltationParams::validate`]);
+    /// [`Error::OutOfMemory`] if its buffers cannot be allocated.
     pub fn new(grid: &Grid, params: SaltationParams) -> Result<Self, Error> {
         params.validate()?;
         // Leaves of whole cache lines of the column-major fields (8 f64).
         let rows_per_leaf = parallel::leaf_len(grid.ny(), 8);
+        let slopes = (0..parallel::leaf_count(grid.ny(), rows_per_leaf))
+            .map(|_| memory::filled("saltation rows", (2 + Row::LEN) * grid.nx(), 0.0))
+            .collect::<Result<_, _>>()?;
         Ok(Steady2D {
             grid: *grid,
             params,
             balance: GrainBalance::new(&params),
             tau_t: params.tau_t(),
-            cols: Columns::new(grid),
+            cols: Columns::new(grid)?,
             lateral: !(grid.ny() == 1 && grid.y_boundary().is_periodic()),
             column: Column::new(grid.ny()),
             rows_per_leaf,
-            slopes: vec![
-                vec![0.0; (2 + Row::LEN) * grid.nx()];
-                parallel::leaf_count(grid.ny(), rows_per_leaf)
-            ],
-            profile: vec![ProfileCell::default(); if grid.ny() == 1 { grid.nx() } else { 0 }],
+            slopes,
+            profile: memory::filled(
+                "saltation profile",
+                profile_len(grid),
+                ProfileCell::default(),
+            )?,
         })
+    }
+
+    /// Bytes of the grid-sized buffers [`Steady2D::new`] allocates on `grid`: the fields of the
+    /// downwind march, stored column-major, and the rows its leaves work in.
+    pub fn memory_bytes(grid: &Grid) -> u128 {
+        let rows_per_leaf = parallel::leaf_len(grid.ny(), 8);
+        let rows = memory::bytes_of::<f64>((2 + Row::LEN) * grid.nx())
+            .saturating_mul(parallel::leaf_count(grid.ny(), rows_per_leaf) as u128);
+        Columns::memory_bytes(grid)
+            .saturating_add(rows)
+            .saturating_add(memory::bytes_of::<ProfileCell>(profile_len(grid)))
     }
 
     /// The parameters.

@@ -4,6 +4,22 @@ use ndarray::{Array1, Array2, ArrayRef2};
 
 use super::Grid;
 use crate::error::{Error, non_negative, positive};
+use crate::memory;
+
+/// Bytes of the fields of a [`State`] on an `nx × ny` grid (cells, faces and the inlet row),
+/// saturating instead of overflowing.
+pub(crate) fn state_bytes(nx: usize, ny: usize) -> u128 {
+    let (nx, ny) = (nx as u128, ny as u128);
+    let cells = nx.saturating_mul(ny);
+    let faces = (nx + 1)
+        .saturating_mul(ny)
+        .saturating_add((ny + 1).saturating_mul(nx));
+    // h, ground, h_sep, τx, τy, ρ, ux, uy; the bubble mask; qx, qy; the inflow.
+    cells
+        .saturating_mul(8 * 8 + 1)
+        .saturating_add(faces.saturating_mul(8))
+        .saturating_add(ny * 8)
+}
 
 /// All fields of the dune model on one [`Grid`], and the model time.
 ///
@@ -71,15 +87,13 @@ impl State {
     /// A flat sand bed `depth` metres thick over flat non-erodible ground at height 0.
     ///
     /// # Errors
-    /// [`Error::BadParameter`] if `depth` is negative or not finite.
+    /// [`Error::BadParameter`] if `depth` is negative or not finite; [`Error::OutOfMemory`] if
+    /// the fields cannot be allocated.
     pub fn flat(grid: &Grid, depth: f64) -> Result<Self, Error> {
         non_negative("depth", depth)?;
-        let (ny, nx) = grid.shape();
-        Ok(Self::assemble(
-            grid,
-            Array2::from_elem((ny, nx), depth),
-            Array2::zeros((ny, nx)),
-        ))
+        let h = memory::array("State::h", grid.shape(), depth)?;
+        let ground = memory::array("State::ground", grid.shape(), 0.0)?;
+        Self::assemble(grid, h, ground)
     }
 
     /// The user's own surface `h` over the user's own ground (e.g. read from `.npy`).
@@ -89,20 +103,22 @@ impl State {
     ///
     /// # Errors
     /// [`Error::ShapeMismatch`] if a shape is not `(ny, nx)`, [`Error::NonFinite`] for NaN or
-    /// infinite values, [`Error::SandBelowGround`] where `h < ground`.
+    /// infinite values, [`Error::SandBelowGround`] where `h < ground`; [`Error::OutOfMemory`]
+    /// if the other fields cannot be allocated.
     pub fn from_arrays(grid: &Grid, h: Array2<f64>, ground: Array2<f64>) -> Result<Self, Error> {
         check_shape("h", &h, grid.shape())?;
         check_shape("ground", &ground, grid.shape())?;
         check_finite("h", &h)?;
         check_finite("ground", &ground)?;
-        let standard = |a: Array2<f64>| {
+        let standard = |what, a: Array2<f64>| {
             if a.is_standard_layout() {
-                a
+                Ok(a)
             } else {
-                a.as_standard_layout().into_owned()
+                memory::copy(what, &a)
             }
         };
-        let state = Self::assemble(grid, standard(h), standard(ground));
+        let (h, ground) = (standard("State::h", h)?, standard("State::ground", ground)?);
+        let state = Self::assemble(grid, h, ground)?;
         state.check_ground()?;
         Ok(state)
     }
@@ -178,27 +194,47 @@ impl State {
         self.h_sep.assign(&self.h);
     }
 
-    fn assemble(grid: &Grid, h: Array2<f64>, ground: Array2<f64>) -> Self {
-        let (ny, nx) = grid.shape();
-        State {
+    fn assemble(grid: &Grid, h: Array2<f64>, ground: Array2<f64>) -> Result<Self, Error> {
+        let shape = grid.shape();
+        let cell = |what| memory::array(what, shape, 0.0);
+        Ok(State {
             grid: *grid,
-            h_sep: h.clone(),
+            h_sep: memory::copy("State::h_sep", &h)?,
             h,
             ground,
-            bubble: Array2::from_elem((ny, nx), false),
-            tau_x: Array2::zeros((ny, nx)),
-            tau_y: Array2::zeros((ny, nx)),
-            qx: Array2::zeros(grid.x_faces_shape()),
-            qy: Array2::zeros(grid.y_faces_shape()),
-            rho: Array2::zeros((ny, nx)),
-            ux: Array2::zeros((ny, nx)),
-            uy: Array2::zeros((ny, nx)),
-            inflow: Array1::zeros(ny),
+            bubble: memory::array("State::bubble", shape, false)?,
+            tau_x: cell("State::tau_x")?,
+            tau_y: cell("State::tau_y")?,
+            qx: memory::array("State::qx", grid.x_faces_shape(), 0.0)?,
+            qy: memory::array("State::qy", grid.y_faces_shape(), 0.0)?,
+            rho: cell("State::rho")?,
+            ux: cell("State::ux")?,
+            uy: cell("State::uy")?,
+            inflow: Array1::from(memory::filled("State::inflow", shape.0, 0.0)?),
             wind: Wind::default(),
             time: 0.0,
             steps: 0,
             dt_next: None,
-        }
+        })
+    }
+
+    /// Bytes of the fields of a state on `grid` (what [`State::flat`] allocates).
+    pub fn memory_bytes(grid: &Grid) -> u128 {
+        state_bytes(grid.nx(), grid.ny())
+    }
+
+    /// A copy of this state, or [`Error::OutOfMemory`] where `clone` would abort the process.
+    ///
+    /// # Errors
+    /// [`Error::OutOfMemory`] if the copy's fields cannot be allocated.
+    pub fn try_clone(&self) -> Result<State, Error> {
+        let mut copy = Self::assemble(
+            &self.grid,
+            memory::copy("State::h", &self.h)?,
+            memory::copy("State::ground", &self.ground)?,
+        )?;
+        copy.copy_from(self);
+        Ok(copy)
     }
 
     /// The grid this state lives on.
@@ -409,10 +445,19 @@ impl State {
                 return Some((field, j, i, value));
             }
         }
+        let wind = [
+            ("wind.u_star", self.wind.u_star),
+            ("wind.direction", self.wind.direction),
+        ];
         self.inflow
             .indexed_iter()
             .find(|(_, v)| !v.is_finite())
             .map(|(j, &value)| ("inflow", j, 0, value))
+            .or_else(|| {
+                wind.into_iter()
+                    .find(|(_, v)| !v.is_finite())
+                    .map(|(field, value)| (field, 0, 0, value))
+            })
     }
 }
 

@@ -54,10 +54,6 @@ pub struct Grid {
     y_boundary: BoundaryKind,
 }
 
-/// Number of `f64` cell fields a [`crate::State`] holds (h, ground, envelope, τx, τy, qx, qy,
-/// ρ, ux, uy) plus one byte for the bubble mask; used for the memory estimate.
-const STATE_F64_FIELDS: u128 = 10;
-
 impl Grid {
     /// A grid of `nx × ny` cells of `dx × dy` metres with the given boundary kinds along x and y.
     ///
@@ -83,8 +79,8 @@ impl Grid {
                 return Err(Error::BadSpacing { name, value });
             }
         }
-        let bytes = state_bytes(nx, ny);
-        let limit = memory_limit();
+        let bytes = super::fields::state_bytes(nx, ny);
+        let limit = crate::memory::limit();
         if bytes > limit {
             return Err(Error::GridTooLarge {
                 nx,
@@ -234,33 +230,6 @@ fn neighbour_after(k: usize, n: usize, kind: BoundaryKind) -> Option<usize> {
     } else {
         None
     }
-}
-
-/// Estimated bytes of a [`crate::State`] on an `nx × ny` grid (face fields counted as cell
-/// fields plus one row/column), saturating instead of overflowing.
-fn state_bytes(nx: usize, ny: usize) -> u128 {
-    let (nx, ny) = (nx as u128, ny as u128);
-    let cells = nx.saturating_mul(ny);
-    let faces = (nx + 1)
-        .saturating_mul(ny)
-        .saturating_add((ny + 1).saturating_mul(nx));
-    cells
-        .saturating_mul(STATE_F64_FIELDS * 8 + 1)
-        .saturating_add(faces.saturating_mul(8))
-}
-
-/// The memory a grid may use: the machine's physical memory where it can be read
-/// (`/proc/meminfo` on Linux), otherwise the address space (`isize::MAX` bytes).
-fn memory_limit() -> u128 {
-    let address_space = isize::MAX as u128;
-    physical_memory().map_or(address_space, |m| m.min(address_space))
-}
-
-fn physical_memory() -> Option<u128> {
-    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
-    let line = text.lines().find(|l| l.starts_with("MemTotal:"))?;
-    let kib: u128 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kib * 1024)
 }
 
 #[cfg(test)]

@@ -12,6 +12,7 @@
 use ndarray::{Array2, Zip, s};
 
 use crate::error::{Error, positive};
+use crate::memory;
 use crate::model::{Field, Ledger, Model, StepInfo};
 use crate::state::{Grid, State, check_finite};
 
@@ -51,15 +52,22 @@ impl Exner {
     /// A surface update for `grid` with bulk sand density `rho_sand` (kg m⁻³, e.g. [`RHO_SAND`]).
     ///
     /// # Errors
-    /// [`Error::BadParameter`] if `rho_sand` is not finite and positive.
+    /// [`Error::BadParameter`] if `rho_sand` is not finite and positive;
+    /// [`Error::OutOfMemory`] if its buffers cannot be allocated.
     pub fn new(grid: &Grid, rho_sand: f64) -> Result<Self, Error> {
         positive("rho_sand", rho_sand)?;
         Ok(Exner {
             grid: *grid,
             rho_sand,
-            factor: Array2::ones(grid.shape()),
-            candidates: Vec::with_capacity(grid.cells()),
+            factor: memory::array("Exner factors", grid.shape(), 1.0)?,
+            candidates: memory::with_capacity("Exner candidates", grid.cells())?,
         })
+    }
+
+    /// Bytes of the grid-sized buffers [`Exner::new`] allocates on `grid`: the limiter's
+    /// factors and room for its list of cells.
+    pub fn memory_bytes(grid: &Grid) -> u128 {
+        memory::bytes_of::<f64>(grid.cells()) + memory::bytes_of::<usize>(grid.cells())
     }
 
     /// Bulk sand density, kg m⁻³.
