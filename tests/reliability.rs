@@ -6,7 +6,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use dunefield::avalanche::{AvalancheParams, Bouchaud};
 use dunefield::standard::{AFTER_RELAXATION, AFTER_TRANSPORT, StandardParams, standard_model};
-use dunefield::surface::{BoundaryKind, Grid};
+use dunefield::surface::{BoundaryKind, Exner, Grid, RHO_SAND};
 use dunefield::{Boundary, Error, Field, Ledger, Model, Observer, Role, State, StepInfo, Stepper};
 use ndarray::{Array2, ShapeBuilder};
 use proptest::prelude::*;
@@ -485,4 +485,61 @@ proptest! {
         prop_assert!(failed <= 1);
         prop_assert_eq!(&state, &reference);
     }
+}
+
+#[test]
+fn densities_that_break_the_arithmetic_are_refused() {
+    let (kind, small) = (BoundaryKind::Periodic, 1e-9);
+    let fine = Grid::new(5, 3, small, small, kind, kind).unwrap();
+    let coarse = Grid::new(5, 3, 1e6, 1e6, kind, kind).unwrap();
+    // Cell masses ρ·dx·dy of 0 (underflow), 1e-318 (subnormal), 1e312 and 1.8e320 (overflow).
+    for (grid, rho_sand) in [
+        (fine, 5e-324),
+        (fine, 1e-300),
+        (coarse, 1e300),
+        (coarse, f64::MAX),
+    ] {
+        assert!(
+            matches!(
+                Exner::new(&grid, rho_sand),
+                Err(Error::BadParameter {
+                    name: "rho_sand",
+                    ..
+                })
+            ),
+            "rho_sand = {rho_sand}, dx = {}",
+            grid.dx()
+        );
+    }
+    let grid = fine;
+    let params = StandardParams {
+        rho_sand: 1e-300,
+        ..StandardParams::default()
+    };
+    assert!(matches!(
+        standard_model(&grid, &params),
+        Err(Error::BadParameter {
+            name: "rho_sand",
+            ..
+        })
+    ));
+    assert!(Exner::new(&grid, RHO_SAND).is_ok());
+}
+
+#[test]
+fn a_step_too_long_for_its_fluxes_leaves_h_as_it_was() {
+    let grid = Grid::profile(8, 1.0, BoundaryKind::Periodic).unwrap();
+    let mut state = State::flat(&grid, 1.0).unwrap();
+    state.qx.fill(1e300);
+    state.qx[[0, 3]] = -1e300;
+    let before = state.h.clone();
+    let mut exner = Exner::new(&grid, RHO_SAND).unwrap();
+    // c · |div| = 1e13 s / 1650 kg m⁻³ · 4e300 kg m⁻¹ s⁻¹ overflows.
+    let err = exner.update(&mut state, 1e13).unwrap_err();
+    assert_eq!(err, Error::BadTimeStep { dt: 1e13 });
+    assert_eq!(state.h, before);
+    // A step the fluxes allow is taken.
+    state.qx.fill(1e-3);
+    exner.update(&mut state, 10.0).unwrap();
+    assert!(state.h.iter().all(|h| h.is_finite()));
 }

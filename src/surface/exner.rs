@@ -52,10 +52,20 @@ impl Exner {
     /// A surface update for `grid` with bulk sand density `rho_sand` (kg m⁻³, e.g. [`RHO_SAND`]).
     ///
     /// # Errors
-    /// [`Error::BadParameter`] if `rho_sand` is not finite and positive;
-    /// [`Error::OutOfMemory`] if its buffers cannot be allocated.
+    /// [`Error::BadParameter`] if `rho_sand` is not finite and positive, or so small or large
+    /// that the mass of a cell's sand column, `rho_sand · dx · dy` per metre, or its
+    /// reciprocal is not a normal, finite number; [`Error::OutOfMemory`] if its buffers cannot
+    /// be allocated.
     pub fn new(grid: &Grid, rho_sand: f64) -> Result<Self, Error> {
         positive("rho_sand", rho_sand)?;
+        let mass = rho_sand * grid.cell_area();
+        if !(mass.is_normal() && mass.recip().is_normal()) {
+            return Err(Error::param(
+                "rho_sand",
+                rho_sand,
+                "a density whose product with the cell area and its reciprocal are normal numbers",
+            ));
+        }
         Ok(Exner {
             grid: *grid,
             rho_sand,
@@ -80,8 +90,10 @@ impl Exner {
     /// Returns the ledger of the open edges and the number of limited cells.
     ///
     /// # Errors
-    /// [`Error::BadTimeStep`], [`Error::GridMismatch`], [`Error::ShapeMismatch`], or
-    /// [`Error::NonFiniteInStep`] for a non-finite face flux (then `h` is unchanged).
+    /// [`Error::BadTimeStep`] for a `dt` that is not finite and > 0 or so long that a height
+    /// would change by more than a finite number; [`Error::GridMismatch`],
+    /// [`Error::ShapeMismatch`], or [`Error::NonFiniteInStep`] for a non-finite face flux (in
+    /// each case `h` is unchanged).
     pub fn update(&mut self, state: &mut State, dt: f64) -> Result<StepInfo, Error> {
         if !(dt.is_finite() && dt > 0.0) {
             return Err(Error::BadTimeStep { dt });
@@ -100,6 +112,7 @@ impl Exner {
                 state.qy[[ny, i]] = state.qy[[0, i]];
             }
         }
+        let mut q_max = 0.0f64;
         for (name, q) in [("qx", &state.qx), ("qy", &state.qy)] {
             if let Err(Error::NonFinite { j, i, value, .. }) = check_finite(name, q) {
                 return Err(Error::NonFiniteInStep {
@@ -110,10 +123,16 @@ impl Exner {
                     value,
                 });
             }
+            q_max = q.iter().fold(q_max, |m, v| m.max(v.abs()));
+        }
+        // The largest change of a height, c · |div|, must be a finite number: else the step
+        // is too long for these fluxes (and h is left as it was).
+        let c = dt / (self.rho_sand * g.cell_area());
+        if !(c * 2.0 * (g.dx() + g.dy()) * q_max).is_finite() {
+            return Err(Error::BadTimeStep { dt });
         }
         let cells_limited = self.limit(state, dt);
         let ledger = self.ledger(state, dt);
-        let c = dt / (self.rho_sand * g.cell_area());
         let (dx, dy) = (g.dx(), g.dy());
         let (qx, qy) = (&state.qx, &state.qy);
         for j in 0..ny {
