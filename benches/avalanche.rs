@@ -8,8 +8,8 @@
 //! * `standard-step`: the surface the standard model's final avalanche relaxation receives
 //!   (the integrator's step of `standard::standard_model`'s chain at dt = min(stable, 2 h),
 //!   after one warm-up step) at 512×64 and 1024×128, and at 200×200 with dx = 2 m (the
-//!   400 m × 400 m field of issue 10);
-//! * `mature`: the three surfaces the relaxations of one step receive on issue 10's field after
+//!   400 m × 400 m field of `field_3d`);
+//! * `mature`: the three surfaces the relaxations of one step receive on `field_3d`'s field after
 //!   8 years (`benches/common`: 200×200, dx = 2 m, u* = 0.4 m/s, dt = 7.41 h, after one warm-up
 //!   step): the two stage surfaces of the integrator (`200x200-stage1`, `-stage2`) and the
 //!   one the final relaxation gets (`200x200-final`), each relaxed with the parameters of the
@@ -252,7 +252,7 @@ fn avalanche(c: &mut Criterion) {
             dune_field(nx, ny, params, 0.0, 0),
         );
     }
-    // 200×200 at dx = 2 m: the 400 m × 400 m field of issue 10.
+    // 200×200 at dx = 2 m: the 400 m × 400 m field of `field_3d`.
     for (nx, ny, dx) in [(512usize, 64usize, 1.0), (1024, 128, 1.0), (200, 200, 2.0)] {
         bench_relax(
             &mut group,
@@ -262,7 +262,7 @@ fn avalanche(c: &mut Criterion) {
             standard_step(nx, ny, dx),
         );
     }
-    // Issue 10's mature field: the surfaces of one standard step (stage 1, stage 2, final).
+    // The mature field of `field_3d`: the surfaces of one standard step (stage 1, stage 2, final).
     let (state, params, dt) = common::mature_field();
     let (grid, surfaces, ground) = relaxed_surfaces(state, &params, Some(dt));
     // Each surface with the parameters of the relaxation that receives it.
@@ -278,7 +278,7 @@ fn avalanche(c: &mut Criterion) {
             (grid, h0, ground.clone()),
         );
     }
-    // The same unit on issue 10's field: its final surface, relaxed, relaxed again.
+    // The same unit on `field_3d`'s field: its final surface, relaxed, relaxed again.
     let mut h = surfaces_final;
     Bouchaud::new(&grid, last)
         .expect("valid params")

@@ -1,7 +1,7 @@
 //! Criterion group `saltation`: `Steady2D::flux_into` over a field of smooth hills with a
 //! lateral shear component and a few bubbles, periodic in x (the converged-inlet iteration
 //! included) and in y; and over the developed dune field of `testing::developed_field` at the
-//! 200×200 cells (dx = 2 m, u* = 0.4 m/s) of issue 10, with its bubbles and shear stress from
+//! 200×200 cells (dx = 2 m, u* = 0.4 m/s) of `field_3d`, with its bubbles and shear stress from
 //! one pass of the standard chain's `Separation` and `WengFourier`.
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
@@ -47,7 +47,7 @@ fn saltation(c: &mut Criterion) {
             b.iter(|| salt.flux_into(&mut state).expect("converges"))
         });
     }
-    // The developed field of issue 10: 400 m × 400 m at dx = 2 m, u* = 0.4 m/s.
+    // The developed field of `field_3d`: 400 m × 400 m at dx = 2 m, u* = 0.4 m/s.
     let params = StandardParams {
         u_star: 0.4,
         ..StandardParams::default()

@@ -13,7 +13,7 @@
 //!
 //! `dt = min(standard::step_estimate(..).dt, 2 h)`, fixed over the run.
 //!
-//! * `step-field-3d`: the `step` chain on the grid of issue 10's periodic 3-D field (200 × 200
+//! * `step-field-3d`: the `step` chain on the grid of `field_3d`'s periodic 3-D field (200 × 200
 //!   cells, dx = 2 m, u* = 0.4 m/s) at the step that run takes (the standard estimate, 7.41 h),
 //!   on the developed field of [`developed_field`] at that spacing (`200x200`), and on the
 //!   field of that run itself after 8.0 years (`mature-200x200`: `field_3d --setup periodic
@@ -47,7 +47,7 @@ use dunefield::surface::Exner;
 use dunefield::testing::developed_field;
 use dunefield::{Model, State};
 
-/// The grids of the issue's comparison, then the 1-D field and the large 2-D one.
+/// The grids of the comparison with the C++ Coastal Dune Model, then the 1-D field and the large 2-D one.
 const SIZES: [(usize, usize); 5] = [(256, 8), (512, 64), (1024, 128), (4096, 1), (1024, 1024)];
 
 /// The developed field at `nx × ny`, the step used and the label.

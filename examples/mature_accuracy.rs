@@ -6,7 +6,7 @@
 //! (−) or ahead of it (the least-squares shift of the profiles within ±60 m of the crest) and
 //! how much its height differs; as the scale, how far the reference's dune travelled (followed
 //! back ten days at a time). `output/mature_accuracy/dunes.csv` has the numbers per dune;
-//! `docs/time_stepping.md` §9 the results.
+//! `docs/notes/2026-12-time-stepping-log.md` §9 the results.
 //!
 //! ```sh
 //! cargo run --release --example mature_accuracy                    # u* 0.5, dx 1 m, one year

@@ -1,6 +1,7 @@
 //! One dune in a periodic profile, migrating with a steady shape, at several steps: how its
 //! speed depends on the step. The smallest case of the mature-field lag of
-//! `docs/time_stepping.md` §9 — a few seconds per run instead of the hours of `mature_accuracy`.
+//! `docs/notes/2026-12-time-stepping-log.md` §9 — a few seconds per run instead of the hours of
+//! `mature_accuracy`.
 //!
 //! A 6 m dune (`testing::dune_field`) on a 2 m sand bed is spun up at `--spin-up-step` for
 //! `--spin-up` days; from that state each step of `--steps` runs `--days` more. The dune's
@@ -9,8 +10,8 @@
 //! Also per run, averaged over the daily samples: the highest cell, the largest face flux, and
 //! the coefficient of variation of the shear stress outside the bubbles (how strong the
 //! superimposed bedforms on the windward side are); and the run's deposit number
-//! `r = |q|max dt / (ρsand tan θ dx²)` (`docs/time_stepping.md` §7) with the first run's largest
-//! flux and the run's mean step. Writes `speeds.csv` into `--out`.
+//! `r = |q|max dt / (ρsand tan θ dx²)` (`docs/notes/2026-12-time-stepping-log.md` §7) with the
+//! first run's largest flux and the run's mean step. Writes `speeds.csv` into `--out`.
 //!
 //! ```sh
 //! cargo run --release --example single_dune_step                   # u* 0.5, dx 1 m
@@ -197,8 +198,8 @@ fn main() -> Result<(), Box<dyn StdError>> {
     println!(
         "step (h) | mean (h) | steps | travel (m) | speed (m/yr) | against the first | crest (m) | largest flux | shear cv | deposit number"
     );
-    // The deposit number r = |q|max dt / (ρsand tan θ dx²) of `docs/time_stepping.md` §7, with
-    // the first run's largest flux.
+    // The deposit number r = |q|max dt / (ρsand tan θ dx²) of
+    // `docs/notes/2026-12-time-stepping-log.md` §7, with the first run's largest flux.
     let capacity = params.rho_sand
         * params.avalanche.repose_angle_deg.to_radians().tan()
         * args.wind.dx

@@ -1,6 +1,6 @@
-//! The tables of `docs/time_stepping.md`: the step estimate, the amplification per step mode
-//! by mode (scheme against the exact `e^{σ dt}`), and the accuracy of the estimated step
-//! through the full model against a run at a ten times smaller step.
+//! The tables of `docs/notes/2026-12-time-stepping-log.md` §4: the step estimate, the
+//! amplification per step mode by mode (scheme against the exact `e^{σ dt}`), and the accuracy
+//! of the estimated step through the full model against a run at a ten times smaller step.
 //!
 //! ```sh
 //! cargo run --release --example step_accuracy                 # SSP-RK3, the default
@@ -17,7 +17,7 @@ use num_complex::Complex64;
 
 mod common;
 
-/// The tables of `docs/time_stepping.md` for one time integrator.
+/// The tables of `docs/notes/2026-12-time-stepping-log.md` §4 for one time integrator.
 #[derive(Parser, Debug)]
 #[command(about)]
 struct Args {

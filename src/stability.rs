@@ -3,7 +3,7 @@
 //!
 //! A small bedform `h = ε e^{ikx}` on a flat bed in saturated transport at shear velocity `u*`
 //! evolves as `e^{σ(k) t}`. Linearising the model about that bed
-//! (profile, `ky = 0`; derivation in `docs/time_stepping.md`):
+//! (profile, `ky = 0`; derivation in `docs/notes/2026-12-time-stepping-log.md` §1):
 //!
 //! ```text
 //! shear       τ1 = τ0 A(k) ε                       A(k): the Weng/Kroy kernel (shear::kernel)

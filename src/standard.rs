@@ -63,7 +63,8 @@ pub struct StandardParams {
     /// ([`AvalancheParams::tolerance`] of the stage relaxation; everything else as
     /// `avalanche`). The stage surfaces only feed the next stage's fluxes, and the surface a
     /// step ends with is relaxed to `avalanche.tolerance` whatever this is. Default
-    /// [`STAGE_TOLERANCE`] (1e-2; measured against 1e-4 in `docs/time_stepping.md` §2).
+    /// [`STAGE_TOLERANCE`] (1e-2; measured against 1e-4 in
+    /// `docs/notes/2026-12-time-stepping-log.md` §2).
     pub stage_tolerance: f64,
     /// Bulk density of the sand bed, kg m⁻³.
     pub rho_sand: f64,
@@ -75,7 +76,7 @@ pub struct StandardParams {
     /// Adaptive step ([`SpectralControl`] with these parameters): each step is chosen from the
     /// modes the present surface holds, below the policy's stability ceiling. Default `None`:
     /// the fixed, state-independent estimate of `policy` (on the surfaces measured so far the
-    /// adaptive step was no longer, `docs/time_stepping.md` §6).
+    /// adaptive step was no longer, `docs/notes/2026-12-time-stepping-log.md` §6).
     pub control: Option<StepControl>,
     /// Sand influx through an open x inlet, kg m⁻¹ s⁻¹ (ignored on a periodic x).
     pub influx: f64,

@@ -1,8 +1,8 @@
-//! The deposit condition of the step (`StepPolicy::deposit_limit`, `docs/time_stepping.md` §7):
-//! the step the standard model proposes is the flat-bed estimate shortened to
-//! `c · tan θ · ρsand · d² / max |q|`, and on a fine grid (dx = 0.5 m) it keeps a dune's
-//! migration within 2 % of a run at a much smaller step, which the flat-bed estimate alone
-//! does not.
+//! The deposit condition of the step (`StepPolicy::deposit_limit`,
+//! `docs/notes/2026-12-time-stepping-log.md` §7): the step the standard model proposes is the
+//! flat-bed estimate shortened to `c · tan θ · ρsand · d² / max |q|`, and on a fine grid (dx = 0.5
+//! m) it keeps a dune's migration within 2 % of a run at a much smaller step, which the flat-bed
+//! estimate alone does not.
 
 use std::f64::consts::PI;
 

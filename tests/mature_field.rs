@@ -1,9 +1,9 @@
-//! A mature dune field at u* = 0.5 m/s against a run at a small step (`docs/time_stepping.md`
-//! §9, the CI-sized version of `examples/mature_accuracy.rs`): how far each dune ends behind the
-//! reference's, as a fraction of how far the reference's dune travelled, after 45 days: within
-//! the 2 % of issue 7 at dx = 1 m with the standard model's own step (measured 0.4–0.7 %) and at
-//! dx = 2 m with steps of 3 h (1.4 %). Over a year the example measures 1.4 % and, on average
-//! over eight dunes, 0.3 %; a dune's shift scatters by a few metres at dx = 2 m. Steps of 3 h
+//! A mature dune field at u* = 0.5 m/s against a run at a small step
+//! (`docs/notes/2026-12-time-stepping-log.md` §9, the CI-sized version of
+//! `examples/mature_accuracy.rs`): how far each dune ends behind the reference's, as a fraction of
+//! how far the reference's dune travelled, after 45 days: within the 2 % of issue 7 at dx = 1 m
+//! with the standard model's own step (measured 0.4–0.7 %) and at dx = 2 m with steps of 3 h (1.4
+//! %). Over a year the example measures 1.4 % and, on average over eight dunes, 0.3 %; a dune's shift scatters by a few metres at dx = 2 m. Steps of 3 h
 //! at dx = 1 m fail the first test (one dune 0.64 m, 2.4 %, behind; tried by hand).
 
 use dunefield::analysis::profile_shift;

@@ -275,9 +275,9 @@ fn dune_after(params: &StandardParams, years: f64) -> (f64, f64) {
 }
 
 /// The stage surfaces are relaxed to `stage_tolerance` (default 1e-2) instead of the former
-/// 1e-4 (`docs/time_stepping.md` §2): a dune's migration after a year stays within 1 % and its
-/// height within 2 % of those with the stage surfaces relaxed to 1e-4 (the height of the
-/// highest cell alone jumps by ±2 %, see above).
+/// 1e-4 (`docs/notes/2026-12-time-stepping-log.md` §2): a dune's migration after a year stays
+/// within 1 % and its height within 2 % of those with the stage surfaces relaxed to 1e-4 (the
+/// height of the highest cell alone jumps by ±2 %, see above).
 #[test]
 fn a_loose_stage_tolerance_changes_a_dune_by_less_than_two_percent() {
     let tight = StandardParams {

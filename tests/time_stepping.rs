@@ -7,8 +7,8 @@ use dunefield::surface::{BoundaryKind, Grid};
 use dunefield::{DAY, HOUR, State};
 
 /// Growth rate and migration speed of linear bedforms at 2 and 10 neutral wavelengths, at the
-/// estimated step, agree with a run at a ten times smaller step within 5 % (the issue's
-/// criterion; the measured errors are ≤ 1.5 %, `docs/time_stepping.md`).
+/// estimated step, agree with a run at a ten times smaller step within 5 % (the measured
+/// errors are ≤ 1.5 %, `docs/notes/2026-12-time-stepping-log.md` §4).
 #[test]
 fn estimated_step_is_accurate_for_linear_bedforms() {
     let (u, dx) = (0.45, 1.0);

@@ -1,11 +1,11 @@
-//! What the bench targets share: issue 10's mature 3-D field, read from `benches/data/`.
+//! What the bench targets share: the mature periodic 3-D field of `field_3d`, read from `benches/data/`.
 
 use dunefield::State;
 use dunefield::standard::{StandardParams, step_estimate};
 use dunefield::surface::{BoundaryKind, Grid};
 use ndarray::Array2;
 
-/// The field of issue 10's run itself after 8.0 years (`field_3d --setup periodic --years 8`,
+/// The field of the `field_3d` periodic run itself after 8.0 years (`field_3d --setup periodic --years 8`,
 /// its `snapshot_4_h.npy`, stored as `benches/data/field_3d_periodic_8yr_h.npy`: three
 /// full-width slip faces and small dunes between them, over flat ground at 0), on that run's
 /// grid (200 × 200 cells, dx = 2 m, periodic), with its parameters (u* = 0.4 m/s) and its step

@@ -13,7 +13,7 @@ pub enum SchemeArg {
     /// SSP-RK3, three chain evaluations per step (the standard model's default).
     SspRk3,
     /// Classical RK4, four evaluations per step, about twice as long steps
-    /// (`docs/time_stepping.md` §8).
+    /// (`docs/notes/2026-12-time-stepping-log.md` §8).
     Rk4,
 }
 

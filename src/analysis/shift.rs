@@ -22,9 +22,9 @@ use crate::surface::check_finite;
 /// to a few hundredths of a cell (`tests/analysis.rs`). A profile that changes its shape as it
 /// moves is no shifted copy of itself, and the fraction of a cell is then biased: a model dune
 /// whose slip face advances by filling cells, followed day by day (0.4–0.5 cells a day), gave
-/// twice its travel at one shear velocity and 0.6 of it at another (`docs/time_stepping.md` §9);
-/// compare snapshots several cells of travel apart. It does not tell dunes apart: keep
-/// `max_shift` below half their spacing.
+/// twice its travel at one shear velocity and 0.6 of it at another
+/// (`docs/notes/2026-12-time-stepping-log.md` §9); compare snapshots several cells of travel
+/// apart. It does not tell dunes apart: keep `max_shift` below half their spacing.
 ///
 /// ```
 /// use dunefield::analysis::profile_shift;

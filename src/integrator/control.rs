@@ -49,8 +49,9 @@ impl StepControl {
     }
 }
 
-/// The adaptive, state-dependent step (`docs/time_stepping.md` §5): the accuracy criterion of
-/// [`StepEstimate`](super::StepEstimate) applied to the modes the present surface actually holds.
+/// The adaptive, state-dependent step (`docs/notes/2026-12-time-stepping-log.md` §6): the accuracy
+/// criterion of [`StepEstimate`](super::StepEstimate) applied to the modes the present surface
+/// actually holds.
 ///
 /// The flat-bed estimate holds every surface to the accuracy its fastest resolved unstable
 /// modes need. A surface that holds little relief at those wavelengths (a field of mature

@@ -51,20 +51,22 @@ pub struct StepPolicy {
     pub safety: f64,
     /// The growth rate is also held from this multiple of the neutral wavelength up to the band
     /// (default 1.2), to three times the tolerance and relative to the growth rate at the band's
-    /// short end: this keeps the neutral wavelength in place (`docs/time_stepping.md` §4).
+    /// short end: this keeps the neutral wavelength in place
+    /// (`docs/notes/2026-12-time-stepping-log.md` §4).
     pub growth_from: f64,
-    /// The deposit condition (`docs/time_stepping.md` §7), `Some(c)`: the sand a step carries
-    /// into one cell across a face, `|q| dt / (ρsand d)` (m, `d` = dx or dy), is at most `c`
-    /// times the drop of one cell of a slip face at the angle of repose, `tan θ · d`:
+    /// The deposit condition (`docs/notes/2026-12-time-stepping-log.md` §7), `Some(c)`: the sand a
+    /// step carries into one cell across a face, `|q| dt / (ρsand d)` (m, `d` = dx or dy), is at
+    /// most `c` times the drop of one cell of a slip face at the angle of repose, `tan θ · d`:
     /// `dt ≤ c · tan θ · ρsand · d² / max |q|` on each axis. Where a brink feeds a separation
     /// bubble all of that sand lands in the first cell of the bubble, and a dune lags behind the
     /// converged solution by about 1 % of its migration per unit of `q dt / (ρsand tan θ d²)`
     /// (a single dune at u* = 0.4 m/s; a mature field at u* = 0.5 m/s and dx = 1 m loses 1.4 %
-    /// of a year's migration with the default, 0.4 % with 0.4, `docs/time_stepping.md` §9).
-    /// The condition depends on the fluxes of the present surface, so the integrator applies it
-    /// ([`Integrator::proposed_dt`](super::Integrator::proposed_dt)), not [`StepEstimate`]; it shortens the step as `d²`, so it
-    /// binds on fine grids (measured: dx ≤ 1 m at u* = 0.4–0.45 m/s, not at dx = 2 m).
-    /// Default `Some(1.0)`; `None` switches it off.
+    /// of a year's migration with the default, 0.4 % with 0.4,
+    /// `docs/notes/2026-12-time-stepping-log.md` §9). The condition depends on the fluxes of the
+    /// present surface, so the integrator applies it
+    /// ([`Integrator::proposed_dt`](super::Integrator::proposed_dt)), not [`StepEstimate`]; it
+    /// shortens the step as `d²`, so it binds on fine grids (measured: dx ≤ 1 m at u* = 0.4–0.45
+    /// m/s, not at dx = 2 m). Default `Some(1.0)`; `None` switches it off.
     pub deposit_limit: Option<f64>,
 }
 

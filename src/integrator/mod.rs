@@ -24,7 +24,7 @@
 //! The standard model uses SSP-RK3. RK4's steps are about twice as long for the same accuracy
 //! criterion (about 1.5× fewer chain evaluations per simulated day), but on a dune at dx = 1 m
 //! it is the less accurate of the two; at dx = 2 m and u* = 0.4 m/s it is the cheaper choice
-//! (`docs/time_stepping.md` §8).
+//! (`docs/notes/2026-12-time-stepping-log.md` §8).
 //!
 //! The stage surfaces are limited like the final one (never below the ground). Avalanches are
 //! an instantaneous relaxation and run after the step, outside the integrator.

@@ -21,9 +21,10 @@ pub enum Scheme {
     SspRk3,
     /// The classical fourth-order Runge–Kutta method, four evaluations. Stable for travelling
     /// modes up to `|σ dt| = 2√2`; its error per step is `O(|σ dt|⁵)` against SSP-RK3's
-    /// `O(|σ dt|⁴)`, so the accuracy criterion allows longer steps (`docs/time_stepping.md`
-    /// §8). Not strong-stability-preserving; its stage weights are all non-negative, so stage
-    /// surfaces are formed and limited as for the other schemes.
+    /// `O(|σ dt|⁴)`, so the accuracy criterion allows longer steps
+    /// (`docs/notes/2026-12-time-stepping-log.md` §8). Not strong-stability-preserving; its stage
+    /// weights are all non-negative, so stage surfaces are formed and limited as for the other
+    /// schemes.
     Rk4,
 }
 
