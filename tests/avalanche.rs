@@ -1,6 +1,6 @@
-//! `avalanche::Bouchaud` (DESIGN §2.5): the relaxed surface obeys the slope limit, keeps its
-//! volume to round-off, never cuts the non-erodible ground, wraps across periodic edges and
-//! never crosses open ones; a stable surface is returned bit-identical.
+//! `avalanche::Bouchaud` (`docs/model.md`, "Avalanches"): the relaxed surface obeys the slope
+//! limit, keeps its volume to round-off, never cuts the non-erodible ground, wraps across periodic
+//! edges and never crosses open ones; a stable surface is returned bit-identical.
 //!
 //! Slopes here are evaluated by `slope`, an independent implementation of the measure
 //! documented in `src/avalanche.rs`: `|∇h| = sqrt((Dx/dx)² + (Dy/dy)²)` with

@@ -1,4 +1,5 @@
-//! The separation bubble (DESIGN §2.1) against hand-derived and independently computed results.
+//! The separation bubble (`docs/model.md`, "Separation bubble") against hand-derived and
+//! independently computed results.
 
 use dunefield::bubble::{BrinkFilter, Separation, SeparationParams};
 use dunefield::surface::{BoundaryKind, Grid};
@@ -30,9 +31,9 @@ fn run(sep: &mut Separation, state: &mut State) -> usize {
         .unwrap()
 }
 
-/// Reference: DESIGN's reattachment rule evaluated directly and slowly, independent of the
-/// crate's code: for each candidate cell, the Hermite cubic's slope is sampled at 4001 points
-/// from its textbook derivative and its height compared with every interior cell.
+/// Reference: the reattachment rule of `docs/model.md` evaluated directly and slowly, independent
+/// of the crate's code: for each candidate cell, the Hermite cubic's slope is sampled at 4001
+/// points from its textbook derivative and its height compared with every interior cell.
 fn reference_reattachment(h: &[f64], i0: usize, dx: f64, limit: f64) -> usize {
     let n = h.len();
     let at = |k: usize| h[k.min(n - 1)];
@@ -66,7 +67,7 @@ fn reference_reattachment(h: &[f64], i0: usize, dx: f64, limit: f64) -> usize {
     panic!("reference found no reattachment");
 }
 
-/// DESIGN §2.1 by hand for a triangle (windward tan α = m0, lee 34°) on a flat bed: the
+/// The bubble rule by hand for a triangle (windward tan α = m0, lee 34°) on a flat bed: the
 /// streamline runs from the crest (height H, slope m0) to the bed (height 0, slope 0). Its slope
 /// is s'(t) = (6r + 3m0) t² − (6r + 4m0) t + m0 with r = H/L; the minimum over t is
 /// m0 − (6r + 4m0)² / (4(6r + 3m0)), and it is ≥ −T exactly when
@@ -229,8 +230,8 @@ fn an_impossible_streamline_is_an_error_naming_the_brink() {
 
 /// A jagged crest (the crest cells of `periodic_field`'s 2 km profile at 190 years, dx = 1 m): a
 /// brink at 30.17 m with a higher bump (30.47 m) two cells downwind. Without a bound on the
-/// length, DESIGN's two conditions first hold for that brink 1991 m downwind, for an arch that
-/// rises to 128 m above the ground and covers the whole periodic slice (the shear is then zero
+/// length, the two conditions of the rule first hold for that brink 1991 m downwind, for an arch
+/// that rises to 128 m above the ground and covers the whole periodic slice (the shear is then zero
 /// everywhere and the field froze). The bubbles now stay in the lee: none is longer than
 /// `MAX_LENGTH_FACTOR (h0 − min h)/tan θs`, the envelope nowhere rises above the crest by more
 /// than the windward rise of a streamline (here < 1 m), and the bare bed between the lee and the
@@ -490,7 +491,7 @@ fn col(nx: usize, periodic: bool, i: usize, k: isize) -> Option<usize> {
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(96))]
 
-    /// Invariants of DESIGN §2.1 on random dune fields, 1-D and 2-D, periodic and open:
+    /// Invariants of the bubble rule on random dune fields, 1-D and 2-D, periodic and open:
     /// envelope ≥ h everywhere and = h outside bubbles; inside each bubble (including its two
     /// ends) the envelope never descends more steeply than tan 14°; and the envelope is C¹ at
     /// both ends of every bubble to grid accuracy — the slope just inside differs from the

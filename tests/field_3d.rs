@@ -188,7 +188,7 @@ fn an_open_y_axis_sees_a_y_independent_surface_as_its_profile() {
 /// Open lateral edges: over each step the sand volume changes by exactly minus the volume that
 /// crossed the two open y edges, summed here from the applied edge-face fluxes
 /// (`Σ_i (qy[ny, i] − qy[0, i]) dx dt / ρsand`), with x periodic so nothing else crosses a
-/// boundary; nothing enters through an open y edge (DESIGN §2.6), and avalanches do not cross
+/// boundary; nothing enters through an open y edge, and avalanches do not cross
 /// it. The field's two dunes have sinuous crests that run into both edges, so their flanks
 /// steer sand out laterally: the test asserts that sand does leave.
 #[test]

@@ -1,4 +1,4 @@
-//! Saltation (`saltation::Steady2D`, DESIGN §2.3) against results derived independently: the
+//! Saltation (`saltation::Steady2D`, `docs/model.md`) against results derived independently: the
 //! closed-form flat-bed algebra, the exact logistic relaxation, and invariants (symmetry,
 //! uniformity, zero flux out of bubbles, nothing entering through open y edges).
 
@@ -6,7 +6,8 @@ use dunefield::saltation::{SaltationParams, Steady2D, grain_velocity, saturated}
 use dunefield::surface::{BoundaryKind, BoundaryKind::*, Grid};
 use dunefield::{Error, Field, Model, State};
 
-/// The seed constants of DESIGN §2.3, written out here independently of the crate's defaults.
+/// The seed constants of the saltation model, written out here independently of the crate's
+/// defaults.
 const G: f64 = 9.81;
 const KAPPA: f64 = 0.4;
 const RHO_AIR: f64 = 1.225;
@@ -20,8 +21,8 @@ const UT: f64 = 0.28;
 const GAMMA: f64 = 0.4;
 const ALPHA: f64 = 0.35;
 
-/// Closed-form flat-bed state `(v_eff, u_s, ρs, q_s, Ts, ls)` from the DESIGN formulas, with
-/// the signed ρs and Ts (negative below threshold, where the logistic law describes decay).
+/// Closed-form flat-bed state `(v_eff, u_s, ρs, q_s, Ts, ls)` from the formulas of `docs/model.md`,
+/// with the signed ρs and Ts (negative below threshold, where the logistic law describes decay).
 fn closed_form(u_star: f64) -> (f64, f64, f64, f64, f64, f64) {
     let v_eff = 2.0 / KAPPA * ((Z1 / ZM) * u_star * u_star + (1.0 - Z1 / ZM) * UT * UT).sqrt()
         + UT / KAPPA * ((Z1 / Z0).ln() - 2.0);

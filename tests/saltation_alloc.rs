@@ -1,4 +1,4 @@
-//! `Steady2D::flux_into` allocates nothing after construction (DESIGN §3): counted with a
+//! `Steady2D::flux_into` allocates nothing after construction: counted with a
 //! global allocator wrapper. This file holds a single test so no other thread allocates while
 //! it counts. With the `rayon` feature the calls run in a pool of one thread (the serial code)
 //! and of two (the parallel loops), counted on every thread of the pool ([`CountedThreads`]).

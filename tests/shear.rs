@@ -1,6 +1,6 @@
-//! Tests of `shear::WengFourier` (DESIGN §2.2). Every expected value is derived independently
-//! of the FFT code: the layer heights by bisection, the stress by the closed form of the seed
-//! formula or by a direct (slow) discrete Fourier transform.
+//! Tests of `shear::WengFourier` (`docs/model.md`, "Shear stress"). Every expected value is derived
+//! independently of the FFT code: the layer heights by bisection, the stress by the closed form of
+//! the seed formula or by a direct (slow) discrete Fourier transform.
 
 use std::f64::consts::PI;
 
@@ -28,7 +28,7 @@ fn bisect(f: impl Fn(f64) -> f64, mut lo: f64, mut hi: f64) -> f64 {
     0.5 * (lo + hi)
 }
 
-/// The seed formula of DESIGN §2.2, written out here from the design text, with the long-wave
+/// The seed formula of the shear stress, written out here from `docs/model.md`, with the long-wave
 /// rule (in-phase factor held at zero) and kx = 0 → 0. Layer heights by bisection.
 struct Seed {
     l_char: f64,
@@ -248,7 +248,7 @@ fn kernel_is_the_seed_formula_with_zero_at_kx_zero_and_a_long_wave_floor() {
         assert_eq!((a.norm(), b.norm()), (0.0, 0.0));
     }
     // The in-phase factor vanishes at kc = exp(−(ln(l/z0) + 4γE + 1)/2)/L and is held at zero
-    // below; λc ≈ 5 km with the defaults (DESIGN).
+    // below; λc ≈ 5 km with the defaults (`docs/model.md`).
     let kc = (-(seed.ln_l + 4.0 * GAMMA_E + 1.0) / 2.0).exp() / p.l_char;
     assert!(((k.long_wave_cutoff() - kc) / kc).abs() < 1e-13);
     assert!(

@@ -1,4 +1,4 @@
-//! Open axes of `shear::WengFourier`: padding and continuation (DESIGN §2.2).
+//! Open axes of `shear::WengFourier`: padding and continuation (`docs/model.md`, "Shear stress").
 
 use dunefield::shear::{ShearParams, WengFourier};
 use dunefield::surface::{BoundaryKind::Open, BoundaryKind::Periodic, Grid};

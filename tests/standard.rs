@@ -223,11 +223,11 @@ fn steady_dune_migrates_with_the_flux_over_its_brink() {
     );
 }
 
-/// The entrainment floor (DESIGN §2.3) only restarts transport where no sand arrives; a dune's
-/// migration and height after a few months change by less than 2 % when it changes tenfold.
-/// The height is the mean over the last 30 days of the highest cell after each step: the
-/// highest cell of the flat-topped crest alone jumps by ±2 % (σ ≈ 0.1 m of 4.2 m between
-/// snapshots 5 days apart in the 1-year `transverse_dune` run), more than the effect measured.
+/// The entrainment floor (`docs/model.md`, "Saltation") only restarts transport where no sand
+/// arrives; a dune's migration and height after a few months change by less than 2 % when it
+/// changes tenfold. The height is the mean over the last 30 days of the highest cell after each
+/// step: the highest cell of the flat-topped crest alone jumps by ±2 % (σ ≈ 0.1 m of 4.2 m
+/// between snapshots 5 days apart in the 1-year `transverse_dune` run), more than the effect measured.
 #[test]
 fn entrainment_floor_changes_a_dune_by_less_than_two_percent_per_decade() {
     let run = |floor: f64| {

@@ -1,4 +1,4 @@
-//! A step of the standard model allocates nothing after the first (DESIGN §3): counted with a
+//! A step of the standard model allocates nothing after the first: counted with a
 //! global allocator wrapper, for periodic and open (with influx) grids, 1-D and 2-D. This file
 //! holds a single test so no other thread allocates while it counts. With the `rayon` feature
 //! the steps run in a pool of one thread (the serial code) and of two (the parallel loops),
