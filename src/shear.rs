@@ -250,6 +250,11 @@ fn transform_shape(grid: &Grid, padding: f64) -> (usize, usize, usize) {
     (nxp, transform_len(ny, open_y, padding), nxp / 2 + 1)
 }
 
+/// Rows per leaf of the row transforms (at least four) on a grid of `ny` rows.
+fn rows_per_leaf(ny: usize) -> usize {
+    parallel::leaf_len(ny, 4)
+}
+
 /// Transform length along an axis of `n` cells.
 fn transform_len(n: usize, open: bool, padding: f64) -> usize {
     if open {
@@ -385,7 +390,7 @@ impl WengFourier {
         // Leaves of the column transforms hold an even number of columns, so that a transform
         // algorithm that processes two columns at once pairs the same columns as in one call
         // over the whole spectrum.
-        let rows_per_leaf = parallel::leaf_len(ny, 4);
+        let rows_per_leaf = rows_per_leaf(ny);
         let cols_per_leaf = parallel::leaf_len(nkx, 8).next_multiple_of(2);
         // Row leaves transform rows in `row`, `row_c`; column leaves need only the scratch.
         let row_leaves = parallel::leaf_count(ny, rows_per_leaf);
@@ -427,7 +432,7 @@ impl WengFourier {
     pub fn memory_bytes(grid: &Grid, params: &ShearParams) -> u128 {
         let (nxp, nyp, nkx) = transform_shape(grid, params.padding);
         let spectra = memory::bytes_of::<Complex64>(nkx.saturating_mul(nyp)).saturating_mul(4);
-        let row_leaves = parallel::leaf_count(grid.ny(), parallel::leaf_len(grid.ny(), 4));
+        let row_leaves = parallel::leaf_count(grid.ny(), rows_per_leaf(grid.ny()));
         let rows = memory::bytes_of::<f64>(nxp) + memory::bytes_of::<Complex64>(nkx);
         spectra.saturating_add(rows.saturating_mul(row_leaves as u128))
     }

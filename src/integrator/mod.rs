@@ -183,10 +183,7 @@ impl Integrator {
     /// the stage state and every stage's face fluxes (its components' own buffers not
     /// included).
     pub fn memory_bytes(grid: &Grid, scheme: Scheme) -> u128 {
-        let (ny, nx) = grid.shape();
-        let faces = (nx + 1)
-            .saturating_mul(ny)
-            .saturating_add(nx.saturating_mul(ny + 1));
+        let faces = crate::state::faces(grid.nx(), grid.ny());
         let stages = memory::bytes_of::<f64>(faces).saturating_mul(scheme.stages() as u128);
         State::memory_bytes(grid).saturating_add(stages)
     }

@@ -143,9 +143,7 @@ impl Columns {
     fn memory_bytes(grid: &Grid) -> u128 {
         let (ny, nx) = grid.shape();
         let cells = nx.saturating_mul(ny);
-        let faces = (nx + 1)
-            .saturating_mul(ny)
-            .saturating_add(nx.saturating_mul(ny + 1));
+        let faces = crate::state::faces(nx, ny);
         memory::bytes_of::<u8>(cells)
             .saturating_add(memory::bytes_of::<f64>(cells).saturating_mul(5))
             .saturating_add(memory::bytes_of::<f64>(faces))
@@ -182,6 +180,11 @@ fn check_finite(state: &State) -> Result<(), Error> {
     Ok(())
 }
 
+/// Rows per leaf: whole cache lines of the column-major fields (8 f64).
+fn rows_per_leaf(grid: &Grid) -> usize {
+    parallel::leaf_len(grid.ny(), 8)
+}
+
 /// Cells of the profile march's record: one per cell on a profile, none in 2-D.
 fn profile_len(grid: &Grid) -> usize {
     if grid.ny() == 1 { grid.nx() } else { 0 }
@@ -195,8 +198,7 @@ impl Steady2D {
     /// [`Error::OutOfMemory`] if its buffers cannot be allocated.
     pub fn new(grid: &Grid, params: SaltationParams) -> Result<Self, Error> {
         params.validate()?;
-        // Leaves of whole cache lines of the column-major fields (8 f64).
-        let rows_per_leaf = parallel::leaf_len(grid.ny(), 8);
+        let rows_per_leaf = rows_per_leaf(grid);
         let slopes = (0..parallel::leaf_count(grid.ny(), rows_per_leaf))
             .map(|_| memory::filled("saltation rows", (2 + Row::LEN) * grid.nx(), 0.0))
             .collect::<Result<_, _>>()?;
@@ -221,7 +223,7 @@ impl Steady2D {
     /// Bytes of the grid-sized buffers [`Steady2D::new`] allocates on `grid`: the fields of the
     /// downwind march, stored column-major, and the rows its leaves work in.
     pub fn memory_bytes(grid: &Grid) -> u128 {
-        let rows_per_leaf = parallel::leaf_len(grid.ny(), 8);
+        let rows_per_leaf = rows_per_leaf(grid);
         let rows = memory::bytes_of::<f64>((2 + Row::LEN) * grid.nx())
             .saturating_mul(parallel::leaf_count(grid.ny(), rows_per_leaf) as u128);
         Columns::memory_bytes(grid)

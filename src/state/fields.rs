@@ -9,16 +9,12 @@ use crate::memory;
 /// Bytes of the fields of a [`State`] on an `nx × ny` grid (cells, faces and the inlet row),
 /// saturating instead of overflowing.
 pub(crate) fn state_bytes(nx: usize, ny: usize) -> u128 {
-    let (nx, ny) = (nx as u128, ny as u128);
-    let cells = nx.saturating_mul(ny);
-    let faces = (nx + 1)
-        .saturating_mul(ny)
-        .saturating_add((ny + 1).saturating_mul(nx));
     // h, ground, h_sep, τx, τy, ρ, ux, uy; the bubble mask; qx, qy; the inflow.
+    let cells = (nx as u128).saturating_mul(ny as u128);
     cells
         .saturating_mul(8 * 8 + 1)
-        .saturating_add(faces.saturating_mul(8))
-        .saturating_add(ny * 8)
+        .saturating_add(memory::bytes_of::<f64>(super::faces(nx, ny)))
+        .saturating_add(memory::bytes_of::<f64>(ny))
 }
 
 /// All fields of the dune model on one [`Grid`], and the model time.

@@ -222,6 +222,14 @@ fn neighbour_before(k: usize, n: usize, kind: BoundaryKind) -> Option<usize> {
     }
 }
 
+/// Number of faces of an `nx × ny` grid, x faces `(nx + 1) · ny` and y faces `nx · (ny + 1)`
+/// (saturating), for the memory estimates of the face fields.
+pub(crate) fn faces(nx: usize, ny: usize) -> usize {
+    (nx.saturating_add(1))
+        .saturating_mul(ny)
+        .saturating_add(nx.saturating_mul(ny.saturating_add(1)))
+}
+
 fn neighbour_after(k: usize, n: usize, kind: BoundaryKind) -> Option<usize> {
     if k + 1 < n {
         Some(k + 1)

@@ -7,6 +7,7 @@ mod fields;
 mod grid;
 
 pub use fields::{State, Wind};
+pub(crate) use grid::faces;
 pub use grid::{BoundaryKind, Grid, MAX_SPACING, MIN_SPACING};
 
 #[allow(unused_imports)] // used by the components
