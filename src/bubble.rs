@@ -91,6 +91,11 @@ use crate::state::{Grid, State, check_finite, check_shape};
 /// paper's remedy for grid noise at the brink). The streamline is always anchored on the
 /// unfiltered surface.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)
+)]
 pub enum BrinkFilter {
     /// No filter: brinks are searched on `h` itself.
     Off,
@@ -105,6 +110,11 @@ pub enum BrinkFilter {
 
 /// Parameters of [`Separation`]. `Default` gives the seed values of the model.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(default, deny_unknown_fields)
+)]
 pub struct SeparationParams {
     /// Brink angle θb, degrees: a brink is where the downwind slope first drops below `−tan θb`.
     /// Default 14° (the streamline limit). Valid: finite, in (0, 90).

@@ -239,6 +239,16 @@ pub enum Error {
         /// Its message.
         message: String,
     },
+    /// A user's component, plug-in or observer failed with an error of its own, kept as the
+    /// [`std::error::Error::source`] of this one.
+    #[error("{name} failed: {source}")]
+    User {
+        /// Name of the component or plug-in.
+        name: String,
+        /// The user's error.
+        #[source]
+        source: UserError,
+    },
     /// An internal invariant of the crate was broken. This is a bug: please report it.
     #[error("internal error (a bug in dunefield, please report it): {0}")]
     Internal(String),
@@ -267,9 +277,39 @@ pub enum Error {
         /// What went wrong, with the values involved.
         reason: String,
     },
+    /// An output file (snapshots, series, case copy) could not be written or reopened.
+    #[error("output {path}: {reason}")]
+    Output {
+        /// The file.
+        path: String,
+        /// What went wrong.
+        reason: String,
+    },
+    /// A case file could not be read, or a value in it is unknown, of the wrong type or unit,
+    /// or out of range; `key` is the value's dotted path in the file (e.g. `grid.dx`).
+    #[error("case {path}: {key}: {reason}")]
+    Case {
+        /// The case file (or `--set` for an override).
+        path: String,
+        /// The dotted key, or `-` when the error concerns the whole file.
+        key: String,
+        /// What is wrong, with the value found.
+        reason: String,
+    },
 }
 
 impl Error {
+    /// An [`Error::User`] carrying `source`, the error of a user's component named `name`.
+    pub fn user(
+        name: impl Into<String>,
+        source: impl std::error::Error + Send + Sync + 'static,
+    ) -> Self {
+        Error::User {
+            name: name.into(),
+            source: UserError(std::sync::Arc::new(source)),
+        }
+    }
+
     /// Shorthand for a [`Error::BadParameter`].
     pub(crate) fn param(name: &'static str, value: f64, expected: &'static str) -> Self {
         Error::BadParameter {
@@ -295,5 +335,44 @@ pub(crate) fn non_negative(name: &'static str, value: f64) -> Result<f64, Error>
         Ok(value)
     } else {
         Err(Error::param(name, value, "finite and >= 0"))
+    }
+}
+
+/// A user's error inside an [`Error::User`]: shared, so that [`enum@Error`] stays `Clone`; two are
+/// equal when they are the same error (the same allocation).
+#[derive(Debug, Clone)]
+pub struct UserError(pub std::sync::Arc<dyn std::error::Error + Send + Sync>);
+
+impl PartialEq for UserError {
+    fn eq(&self, other: &Self) -> bool {
+        std::sync::Arc::ptr_eq(&self.0, &other.0)
+    }
+}
+
+impl std::fmt::Display for UserError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        self.0.fmt(f)
+    }
+}
+
+impl std::error::Error for UserError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        self.0.source()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_user_error_is_the_source() {
+        let io = std::io::Error::other("sensor offline");
+        let e = Error::user("vegetation", io);
+        assert_eq!(e.to_string(), "vegetation failed: sensor offline");
+        let source = std::error::Error::source(&e).expect("a source");
+        assert_eq!(source.to_string(), "sensor offline");
+        assert_eq!(e.clone(), e);
+        assert_ne!(Error::user("a", std::io::Error::other("x")), e);
     }
 }

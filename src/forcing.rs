@@ -84,6 +84,11 @@ impl Model for ConstantWind {
 
 /// How a [`WindSeries`] gives the wind between its times.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "lowercase")
+)]
 pub enum Interpolation {
     /// The value of the last time at or before `t` (piecewise constant).
     Constant,

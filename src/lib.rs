@@ -64,6 +64,8 @@ pub mod analysis;
 pub mod avalanche;
 pub mod boundary;
 pub mod bubble;
+#[cfg(feature = "case")]
+pub mod case;
 mod chain;
 #[cfg(feature = "checkpoint")]
 pub mod checkpoint;
@@ -72,6 +74,10 @@ pub mod forcing;
 pub mod integrator;
 mod memory;
 mod model;
+#[cfg(feature = "case")]
+pub mod netcdf;
+#[cfg(feature = "serde")]
+mod off;
 mod parallel;
 pub mod saltation;
 pub mod shear;
@@ -88,7 +94,7 @@ pub use ndarray;
 
 pub use boundary::{Boundary, ConstantInflux};
 pub use chain::{Chain, Place};
-pub use error::Error;
+pub use error::{Error, UserError};
 pub use model::{Field, Ledger, Model, Role, StepInfo};
 pub use stepper::{Every, Observer, Stepper};
 pub use surface::{State, Wind};
@@ -109,3 +115,8 @@ struct ReadmeDoctests;
 #[cfg(doctest)]
 #[doc = include_str!("../docs/writing_a_component.md")]
 struct WritingAComponentDoctests;
+
+/// The example of `docs/getting_started.md`, compiled and run as a doctest.
+#[cfg(doctest)]
+#[doc = include_str!("../docs/getting_started.md")]
+struct GettingStartedDoctests;

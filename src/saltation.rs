@@ -115,6 +115,11 @@ use crate::error::{Error, non_negative, positive};
 /// The bulk sand density of the bed (1650 kg m⁻³) is not here: it belongs to the surface
 /// update, [`crate::surface::RHO_SAND`].
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(default, deny_unknown_fields)
+)]
 pub struct SaltationParams {
     /// Gravitational acceleration g, m s⁻². Default 9.81.
     pub g: f64,

@@ -46,6 +46,11 @@ use crate::surface::{Exner, RHO_SAND};
 
 /// Parameters of the standard model; `Default` gives the paper's set-up at u* = 0.45 m s⁻¹.
 #[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(default, deny_unknown_fields)
+)]
 pub struct StandardParams {
     /// Shear velocity of the undisturbed wind, m s⁻¹: the standard model's constant wind
     /// (its part `"wind"`, a [`ConstantWind`]), and the wind the shear filter's cutoff is
@@ -77,6 +82,7 @@ pub struct StandardParams {
     /// modes the present surface holds, below the policy's stability ceiling. Default `None`:
     /// the fixed, state-independent estimate of `policy` (on the surfaces measured so far the
     /// adaptive step was no longer, `docs/notes/2026-12-time-stepping-log.md` §6).
+    #[cfg_attr(feature = "serde", serde(with = "crate::off"))]
     pub control: Option<StepControl>,
     /// Sand influx through an open x inlet, kg m⁻¹ s⁻¹ (ignored on a periodic x).
     pub influx: f64,
@@ -85,6 +91,7 @@ pub struct StandardParams {
     /// `shear.filter`; `None` keeps `shear.filter` as given. Default `Some(0.75)`: the factor is
     /// 0.993 at the neutral wavelength, so the unstable band is untouched, while the decaying
     /// modes shorter than 0.75 λc no longer limit the step (`docs/time_stepping.md`).
+    #[cfg_attr(feature = "serde", serde(with = "crate::off"))]
     pub filter_fraction: Option<f64>,
     /// Allows fixed steps above the stable estimate (tests and experiments only).
     pub allow_unstable: bool,

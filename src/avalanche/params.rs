@@ -4,6 +4,11 @@ use crate::error::Error;
 
 /// Parameters of [`Bouchaud`](super::Bouchaud). `Default` gives the values of the model (Schwämmle & Herrmann).
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(default, deny_unknown_fields)
+)]
 pub struct AvalancheParams {
     /// Angle of repose θ, degrees, in (0°, 90°): sand steeper than `tan θ` slides. Default 34°.
     pub repose_angle_deg: f64,

@@ -12,6 +12,11 @@ use crate::state::Grid;
 
 /// Parameters of the adaptive step ([`SpectralControl`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(default, deny_unknown_fields)
+)]
 pub struct StepControl {
     /// Relative error per step allowed in the linearised change of the present surface
     /// (dimensionless, > 0). Default 0.005: for a single travelling mode it allows

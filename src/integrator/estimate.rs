@@ -39,6 +39,11 @@ const BAND_SAMPLES: usize = 150;
 /// How the step size is chosen: the accuracy and stability criteria of
 /// `docs/time_stepping.md`, evaluated on the dispersion relation of the flat bed.
 #[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(default, deny_unknown_fields)
+)]
 pub struct StepPolicy {
     /// Largest step, s.
     pub max_dt: f64,
@@ -67,6 +72,7 @@ pub struct StepPolicy {
     /// ([`Integrator::proposed_dt`](super::Integrator::proposed_dt)), not [`StepEstimate`]; it
     /// shortens the step as `d²`, so it binds on fine grids (measured: dx ≤ 1 m at u* = 0.4–0.45
     /// m/s, not at dx = 2 m). Default `Some(1.0)`; `None` switches it off.
+    #[cfg_attr(feature = "serde", serde(with = "crate::off"))]
     pub deposit_limit: Option<f64>,
 }
 

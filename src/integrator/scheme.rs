@@ -5,6 +5,11 @@ use num_complex::Complex64;
 
 /// An explicit Runge–Kutta scheme for the transport chain.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "snake_case")
+)]
 pub enum Scheme {
     /// Forward Euler: one chain evaluation per step, first order — what calling the components
     /// one after the other amounts to. Amplifies every travelling mode that grows

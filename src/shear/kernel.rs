@@ -15,6 +15,11 @@ const MAX_NEWTON: usize = 200;
 ///
 /// `Default` gives the seed values.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(default, deny_unknown_fields)
+)]
 pub struct ShearParams {
     /// Aerodynamic roughness of the *shear* model `z0`, m (default 0.0025 m; distinct from the
     /// grain roughness of saltation).
@@ -70,6 +75,11 @@ impl ShearParams {
 /// Optional spectral low-pass filter of the shear perturbation, applied as a factor on the
 /// transfer function (it never touches the surface itself).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)
+)]
 pub enum Filter {
     /// No filter (the default).
     #[default]

@@ -464,6 +464,11 @@ impl State {
 /// crate support the paper's wind along +x (`direction = 0`) and report an error for any
 /// other.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(default, deny_unknown_fields)
+)]
 pub struct Wind {
     /// Shear velocity, m s⁻¹ (≥ 0; 0 is calm).
     pub u_star: f64,

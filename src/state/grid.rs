@@ -11,6 +11,11 @@ pub const MAX_SPACING: f64 = 1e6;
 
 /// What happens at the two ends of an axis.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "lowercase")
+)]
 pub enum BoundaryKind {
     /// The axis wraps around: the last cell's downwind neighbour is the first cell. Sand that
     /// leaves one end enters the other; the first and last face are the same face.
