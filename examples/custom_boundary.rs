@@ -14,6 +14,7 @@
 //!
 //! Run with `cargo run --release --example custom_boundary`.
 
+use clap::Parser;
 use dunefield::standard::{StandardParams, standard_model};
 use dunefield::surface::{BoundaryKind, Grid};
 use dunefield::{Boundary, DAY, Error, Ledger, State, YEAR};
@@ -62,7 +63,13 @@ impl Boundary for SandTrap {
     }
 }
 
+/// Your own boundary conditions: a seasonal inlet flux and a sand trap at the outlet.
+#[derive(Parser, Debug)]
+#[command(version)]
+struct Args {}
+
 fn main() -> Result<(), Box<dyn std::error::Error>> {
+    Args::parse();
     let grid = Grid::profile(200, 1.0, BoundaryKind::Open)?;
     let mut state = State::flat(&grid, 0.1)?.with_hill(60.0, 0.0, 2.0, 10.0)?;
     let mut model = standard_model(&grid, &StandardParams::default())?;

@@ -19,7 +19,7 @@
 //!   separation bubbles tinted blue, slip faces (lee slope steeper than 30°) red;
 //! - `snapshot_<k>_{h,tau_x,tau_y,qx,qy,bubble}.npy` at each snapshot (`numpy.load`; shapes
 //!   `(ny, nx)`, `qx` `(ny, nx + 1)`, `qy` `(ny + 1, nx)`; units m, Pa, kg m⁻¹ s⁻¹; bubble 0/1),
-//!   listed with their times in `snapshots.csv`;
+//!   listed with their times in `snapshots.csv` (`snapshot_index` is the `k`);
 //! - `timeseries.csv`: the measures below against time;
 //! - `invariance.png`: the lateral share of the height variance and the lateral scatter of the
 //!   crest positions against time, with the mergers marked; `dune_count.png`: the number of
@@ -43,7 +43,6 @@
 
 use std::error::Error as StdError;
 use std::fs;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -72,7 +71,7 @@ enum Setup {
 
 /// Three-dimensional transverse dune field from many low Gaussian hills.
 #[derive(Parser, Debug)]
-#[command(version, about)]
+#[command(version)]
 struct Args {
     /// Set-up: `open` (the paper's 400 × 200 m field, open lateral edges) or `periodic` (400 ×
     /// 400 m, periodic in both directions).
@@ -298,8 +297,9 @@ fn main() -> Result<(), Box<dyn StdError>> {
         entered += info.ledger.volume_in;
         left += info.ledger.volume_out;
         steps += 1;
-        if steps.is_multiple_of(8) {
+        if steps.is_multiple_of(8) || common::reached(state.time, t_end) {
             bar.set_position(state.time as u64);
+            bar.set_steps(steps);
             bar.set_message(format!("t = {:.3} yr", state.time / YEAR));
         }
     }
@@ -313,11 +313,12 @@ fn main() -> Result<(), Box<dyn StdError>> {
     );
 
     write_timeseries(&cfg.out.join("timeseries.csv"), &samples)?;
-    let mut f = fs::File::create(cfg.out.join("snapshots.csv"))?;
-    writeln!(f, "k,time_yr")?;
+    let mut f = csv::Writer::from_path(cfg.out.join("snapshots.csv"))?;
+    f.write_record(["snapshot_index", "time_yr"])?;
     for (k, t) in &snapshots {
-        writeln!(f, "{k},{:.6}", t / YEAR)?;
+        f.write_record([k.to_string(), format!("{:.6}", t / YEAR)])?;
     }
+    f.flush()?;
     let mergers = merger_times(&samples);
     plot_invariance(&cfg.out.join("invariance.png"), &samples, &mergers, &cfg)?;
     plot_counts(&cfg.out.join("dune_count.png"), &samples, &mergers, &cfg)?;
@@ -520,32 +521,43 @@ fn write_snapshot(out: &Path, k: usize, state: &State) -> Result<(), Box<dyn Std
 }
 
 fn write_timeseries(path: &Path, samples: &[Sample]) -> Result<(), Box<dyn StdError>> {
-    let mut f = fs::File::create(path)?;
-    writeln!(
-        f,
-        "time_yr,lateral_variance_share,lateral_variance_share_central_half,crest_scatter_m,crest_coverage,dunes_per_row,median_dunes_per_row,mean_profile_dunes,mean_height_m,max_height_m,slip_faces,widest_slip_face_share,full_width_slip_faces,outflux_m3"
-    )?;
+    let mut f = csv::Writer::from_path(path)?;
+    f.write_record([
+        "time_yr",
+        "lateral_variance_share_frac",
+        "lateral_variance_share_central_half_frac",
+        "crest_scatter_m",
+        "crest_coverage_frac",
+        "dunes_per_row_mean_count",
+        "dunes_per_row_median_count",
+        "mean_profile_dunes_count",
+        "mean_height_m",
+        "max_height_m",
+        "slip_faces_count",
+        "widest_slip_face_share_frac",
+        "full_width_slip_faces_count",
+        "outflux_m3",
+    ])?;
     let opt = common::opt4;
     for s in samples {
-        writeln!(
-            f,
-            "{:.6},{:.6e},{:.6e},{},{:.4},{:.4},{},{},{},{},{},{:.4},{},{:.6e}",
-            s.t / YEAR,
-            s.lateral_share,
-            s.core_share,
+        f.write_record([
+            format!("{:.6}", s.t / YEAR),
+            format!("{:.6e}", s.lateral_share),
+            format!("{:.6e}", s.core_share),
             opt(s.crest_scatter),
-            s.coverage,
-            s.dunes_per_row,
-            s.median_dunes_per_row,
-            s.mean_profile_dunes,
+            format!("{:.4}", s.coverage),
+            format!("{:.4}", s.dunes_per_row),
+            s.median_dunes_per_row.to_string(),
+            s.mean_profile_dunes.to_string(),
             opt(s.mean_height),
             opt(s.max_height),
-            s.slip_faces,
-            s.widest_slip_face,
-            s.full_width_slip_faces,
-            s.outflux
-        )?;
+            s.slip_faces.to_string(),
+            format!("{:.4}", s.widest_slip_face),
+            s.full_width_slip_faces.to_string(),
+            format!("{:.6e}", s.outflux),
+        ])?;
     }
+    f.flush()?;
     Ok(())
 }
 
@@ -565,13 +577,15 @@ fn setup_label(cfg: &Config) -> String {
 
 /// Shaded relief: light from upwind (−x) and from +y, 40° above the horizon, vertical
 /// exaggeration 3; colour from the sand height; bubble cells tinted blue, slip faces (the lee
-/// slope to the next cell downwind steeper than 30°) red.
+/// slope to the next cell downwind steeper than 30°) red. The colour bar on the right gives the
+/// colour of a level surface at each height.
 fn plot_relief(path: &Path, state: &State, cfg: &Config) -> Result<(), Box<dyn StdError>> {
     let grid = *state.grid();
     let (ny, nx) = grid.shape();
     let px = (900 / nx).clamp(2, 10) as u32;
     let (w, hgt) = (nx as u32 * px, ny as u32 * px);
-    let root = BitMapBackend::new(path, (w + 70, hgt + 110)).into_drawing_area();
+    // The map on the left w + 70 px, the colour bar in the 110 px to its right.
+    let root = BitMapBackend::new(path, (w + 70 + 110, hgt + 110)).into_drawing_area();
     root.fill(&WHITE)?;
     let root = root.titled(
         &format!(
@@ -587,7 +601,8 @@ fn plot_relief(path: &Path, state: &State, cfg: &Config) -> Result<(), Box<dyn S
             (a.min(v), b.max(v))
         });
     let span = (hi - lo).max(1e-6);
-    let mut c = ChartBuilder::on(&root)
+    let (map, bar) = root.split_horizontally(w + 70);
+    let mut c = ChartBuilder::on(&map)
         .caption(
             format!(
                 "t = {:.2} yr, h from {:.2} to {:.2} m",
@@ -612,6 +627,14 @@ fn plot_relief(path: &Path, state: &State, cfg: &Config) -> Result<(), Box<dyn S
         (el.cos() * az.cos(), el.cos() * az.sin(), el.sin())
     };
     let exaggeration = 3.0;
+    // The sand colour at height `v`, before the shading.
+    let sand = |v: f64| {
+        let u = (v - lo) / span;
+        [170.0 + 80.0 * u, 135.0 + 90.0 * u, 90.0 + 90.0 * u]
+    };
+    // The shading factor of a surface lit at `shade` (the cosine of the light's incidence).
+    let lighting = |shade: f64| 0.25 + 0.75 * shade;
+    let to_colour = |c: [f64; 3]| RGBColor(c[0] as u8, c[1] as u8, c[2] as u8);
     let slip = 30f64.to_radians().tan();
     // Central differences; one-sided at an open edge.
     let gradient =
@@ -633,10 +656,8 @@ fn plot_relief(path: &Path, state: &State, cfg: &Config) -> Result<(), Box<dyn S
                 let (nxv, nyv, nzv) = (-exaggeration * hx, -exaggeration * hy, 1.0);
                 let norm = (nxv * nxv + nyv * nyv + nzv * nzv).sqrt();
                 let shade = ((nxv * light.0 + nyv * light.1 + nzv * light.2) / norm).max(0.0);
-                let u = (h[[j, i]] - lo) / span;
-                let base = [170.0 + 80.0 * u, 135.0 + 90.0 * u, 90.0 + 90.0 * u];
-                let lit = 0.25 + 0.75 * shade;
-                let mut rgb = base.map(|b| b * lit);
+                let lit = lighting(shade);
+                let mut rgb = sand(h[[j, i]]).map(|b| b * lit);
                 let tint = |rgb: &mut [f64; 3], t: [f64; 3], a: f64| {
                     for k in 0..3 {
                         rgb[k] = (1.0 - a) * rgb[k] + a * t[k];
@@ -651,11 +672,16 @@ fn plot_relief(path: &Path, state: &State, cfg: &Config) -> Result<(), Box<dyn S
                 if lee > slip {
                     tint(&mut rgb, [210.0, 40.0, 30.0], 0.6);
                 }
-                let colour = RGBColor(rgb[0] as u8, rgb[1] as u8, rgb[2] as u8);
                 let (x0, y0) = (i as f64 * dx, j as f64 * dy);
-                Rectangle::new([(x0, y0), (x0 + dx, y0 + dy)], colour.filled())
+                Rectangle::new([(x0, y0), (x0 + dx, y0 + dy)], to_colour(rgb).filled())
             }),
     )?;
+    // A level surface: the normal is vertical, the shade the sine of the light's elevation.
+    let level = lighting(light.2);
+    let rows = c.plotting_area().get_pixel_range().1;
+    common::colour_bar(&bar, lo..hi, rows, "sand surface h (m)", |v| {
+        to_colour(sand(v).map(|b| b * level))
+    })?;
     root.present()?;
     Ok(())
 }

@@ -9,6 +9,7 @@
 //! cargo run --release --example fingerprint
 //! ```
 
+use clap::Parser;
 use dunefield::standard::{StandardParams, standard_model};
 use dunefield::surface::{BoundaryKind, Grid};
 use dunefield::{Error, State};
@@ -81,7 +82,13 @@ fn cases() -> Result<Vec<Case>, Error> {
     Ok(out)
 }
 
+/// Bit-level fingerprints of the standard model on a fixed set of small runs.
+#[derive(Parser, Debug)]
+#[command(version)]
+struct Args {}
+
 fn main() -> Result<(), Error> {
+    Args::parse();
     for mut case in cases()? {
         let mut model = standard_model(&case.grid, &case.params)?;
         model.init(&case.state)?;

@@ -17,7 +17,8 @@
 //! - `profiles.csv`, `profiles.png`: h(x) at the four snapshot times;
 //! - `timeseries.csv`: height of the first three dunes (most upwind first), dune count, mean
 //!   crest spacing, first spacing, largest height, against time (log-spaced samples);
-//! - `dunes.csv`: every dune of every sample (height, crest, spacing to the next dune downwind);
+//! - `dunes.csv`: every dune of every sample (rank from the inlet, 0 the most upwind; crest,
+//!   height, spacing to the next dune downwind, slip-face length);
 //! - `velocity.csv`: crest velocities tracked between each sample and a partner snapshot shortly
 //!   after it (`analysis::track`), with the dune height;
 //! - `height_vs_time.png` (log–log, fitted exponent), `spacing_vs_time.png`,
@@ -28,7 +29,6 @@
 
 use std::error::Error as StdError;
 use std::fs;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -53,7 +53,7 @@ const PAPER_SNAPSHOTS: [f64; 4] = [0.23, 1.14, 4.56, 45.58];
 
 /// Open 2-D dune field fed by a constant sand influx.
 #[derive(Parser, Debug)]
-#[command(version, about)]
+#[command(version)]
 struct Args {
     /// Shear velocity, m/s (the paper: 0.5, and 0.4 for the laws at the lower wind).
     #[arg(long, default_value_t = 0.5)]
@@ -220,8 +220,9 @@ fn main() -> Result<(), Box<dyn StdError>> {
         entered += info.ledger.volume_in;
         left += info.ledger.volume_out;
         steps += 1;
-        if steps.is_multiple_of(64) {
+        if steps.is_multiple_of(64) || common::reached(state.time, t_end) {
             bar.set_position(state.time as u64);
+            bar.set_steps(steps);
             bar.set_message(format!("t = {:.3} yr", state.time / YEAR));
         }
     }
@@ -466,37 +467,47 @@ fn first_spacing(dunes: &[Dune]) -> Option<f64> {
 }
 
 fn write_timeseries(path: &Path, samples: &[Sample]) -> Result<(), Box<dyn StdError>> {
-    let mut f = fs::File::create(path)?;
-    writeln!(
-        f,
-        "time_yr,h1_m,h2_m,h3_m,x1_m,count,mean_spacing_m,first_spacing_m,max_height_m"
-    )?;
+    let mut f = csv::Writer::from_path(path)?;
+    f.write_record([
+        "time_yr",
+        "h1_m",
+        "h2_m",
+        "h3_m",
+        "x1_m",
+        "dunes_count",
+        "mean_spacing_m",
+        "first_spacing_m",
+        "max_height_m",
+    ])?;
     let opt = common::opt4;
     for s in samples {
         let h = |k: usize| opt(s.dunes.get(k).map(|d| d.height));
-        writeln!(
-            f,
-            "{:.6},{},{},{},{},{},{},{},{}",
-            s.t / YEAR,
+        f.write_record([
+            format!("{:.6}", s.t / YEAR),
             h(0),
             h(1),
             h(2),
             opt(s.dunes.first().map(|d| d.crest_x)),
-            s.dunes.len(),
+            s.dunes.len().to_string(),
             opt(mean_spacing(&s.dunes)),
             opt(first_spacing(&s.dunes)),
             opt(s.dunes.iter().map(|d| d.height).reduce(f64::max)),
-        )?;
+        ])?;
     }
+    f.flush()?;
     Ok(())
 }
 
 fn write_dunes(path: &Path, samples: &[Sample]) -> Result<(), Box<dyn StdError>> {
-    let mut f = fs::File::create(path)?;
-    writeln!(
-        f,
-        "time_yr,rank,crest_x_m,height_m,spacing_to_next_m,slip_face_m"
-    )?;
+    let mut f = csv::Writer::from_path(path)?;
+    f.write_record([
+        "time_yr",
+        "rank_index",
+        "crest_x_m",
+        "height_m",
+        "spacing_to_next_m",
+        "slip_face_m",
+    ])?;
     for s in samples {
         for (k, d) in s.dunes.iter().enumerate() {
             let next = s
@@ -507,27 +518,31 @@ fn write_dunes(path: &Path, samples: &[Sample]) -> Result<(), Box<dyn StdError>>
                 .slip_face
                 .map_or(0.0, |sf| sf.foot_x - sf.brink_x)
                 .max(0.0);
-            writeln!(
-                f,
-                "{:.6},{},{:.3},{:.4},{},{:.3}",
-                s.t / YEAR,
-                k,
-                d.crest_x,
-                d.height,
+            f.write_record([
+                format!("{:.6}", s.t / YEAR),
+                k.to_string(),
+                format!("{:.3}", d.crest_x),
+                format!("{:.4}", d.height),
                 next,
-                slip
-            )?;
+                format!("{slip:.3}"),
+            ])?;
         }
     }
+    f.flush()?;
     Ok(())
 }
 
 fn write_velocities(path: &Path, v: &[Velocity]) -> Result<(), Box<dyn StdError>> {
-    let mut f = fs::File::create(path)?;
-    writeln!(f, "time_yr,height_m,velocity_m_per_yr")?;
+    let mut f = csv::Writer::from_path(path)?;
+    f.write_record(["time_yr", "height_m", "velocity_m_per_yr"])?;
     for v in v {
-        writeln!(f, "{:.6},{:.4},{:.4}", v.t / YEAR, v.height, v.v * YEAR)?;
+        f.write_record([
+            format!("{:.6}", v.t / YEAR),
+            format!("{:.4}", v.height),
+            format!("{:.4}", v.v * YEAR),
+        ])?;
     }
+    f.flush()?;
     Ok(())
 }
 

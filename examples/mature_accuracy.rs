@@ -16,7 +16,6 @@
 
 use std::error::Error as StdError;
 use std::fs;
-use std::io::Write;
 use std::path::PathBuf;
 
 use clap::Parser;
@@ -29,7 +28,7 @@ mod common;
 
 /// A year of a mature field at several steps against a small reference step.
 #[derive(Parser, Debug)]
-#[command(about)]
+#[command(version)]
 struct Args {
     #[command(flatten)]
     wind: common::WindAndGrid,
@@ -221,11 +220,16 @@ fn main() -> Result<(), Box<dyn StdError>> {
             .collect::<Vec<_>>()
             .join(", ")
     );
-    let mut csv = fs::File::create(args.out.join("dunes.csv"))?;
-    writeln!(
-        csv,
-        "run,steps,mean_step_h,dune_crest_m,shift_m,reference_travel_m,height_change_pct"
-    )?;
+    let mut csv = csv::Writer::from_path(args.out.join("dunes.csv"))?;
+    csv.write_record([
+        "run_label",
+        "steps_count",
+        "mean_step_h",
+        "dune_crest_m",
+        "shift_m",
+        "reference_travel_m",
+        "height_change_pct",
+    ])?;
     println!(
         "\n| step | steps | mean step (h) | shift of each dune (m) | mean shift | shift / travel | heights |"
     );
@@ -245,15 +249,15 @@ fn main() -> Result<(), Box<dyn StdError>> {
             let s =
                 args.wind.dx * shift(reference.h(), r.h(), c as i64 - half, c as i64 + half, max)?;
             let dh = 100.0 * (height(r.h(), c) / height(reference.h(), c) - 1.0);
-            writeln!(
-                csv,
-                "{},{},{:.4},{:.1},{s:.4},{:.4},{dh:.4}",
-                r.label,
-                r.steps,
-                r.mean_step_h,
-                c as f64 * args.wind.dx,
-                d
-            )?;
+            csv.write_record([
+                r.label.clone(),
+                r.steps.to_string(),
+                format!("{:.4}", r.mean_step_h),
+                format!("{:.1}", c as f64 * args.wind.dx),
+                format!("{s:.4}"),
+                format!("{d:.4}"),
+                format!("{dh:.4}"),
+            ])?;
             shifts.push(s);
             relative.push(100.0 * s / d);
             heights.push(dh);
@@ -281,5 +285,6 @@ fn main() -> Result<(), Box<dyn StdError>> {
             hhi
         );
     }
+    csv.flush()?;
     Ok(())
 }

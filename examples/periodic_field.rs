@@ -59,7 +59,6 @@
 
 use std::error::Error as StdError;
 use std::fs;
-use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -81,7 +80,7 @@ const PAPER_SNAPSHOTS: [f64; 3] = [31.7, 95.1, 190.2];
 
 /// Periodic 2-D dune field from a flat bed with small Gaussian hills.
 #[derive(Parser, Debug)]
-#[command(version, about)]
+#[command(version)]
 struct Args {
     /// Shear velocity, m/s (the paper: 0.45; 0.5 for its space–time figure of the hand-over).
     #[arg(long, default_value_t = 0.45)]
@@ -266,8 +265,9 @@ fn main() -> Result<(), Box<dyn StdError>> {
         model.step(&mut state, step)?;
         stepping += t0.elapsed().as_secs_f64();
         steps += 1;
-        if steps.is_multiple_of(256) {
+        if steps.is_multiple_of(256) || common::reached(state.time, t_end) {
             bar.set_position(state.time as u64);
+            bar.set_steps(steps);
             let count = samples.last().map_or(0, |s| s.dunes.len());
             bar.set_message(format!("t = {:.2} yr, {count} dunes", state.time / YEAR));
         }
@@ -626,91 +626,115 @@ fn setup(args: &Args) -> String {
 }
 
 fn write_timeseries(path: &Path, samples: &[Sample], length: f64) -> Result<(), Box<dyn StdError>> {
-    let mut f = BufWriter::new(fs::File::create(path)?);
-    writeln!(f, "time_yr,count,mean_height_m,max_height_m,mean_spacing_m")?;
+    let mut f = csv::Writer::from_path(path)?;
+    f.write_record([
+        "time_yr",
+        "dunes_count",
+        "mean_height_m",
+        "max_height_m",
+        "mean_spacing_m",
+    ])?;
     let opt = common::opt4;
     for s in samples {
         let n = s.dunes.len();
         let mean = (n > 0).then(|| s.dunes.iter().map(|d| d.height).sum::<f64>() / n as f64);
         let max = s.dunes.iter().map(|d| d.height).reduce(f64::max);
-        writeln!(
-            f,
-            "{:.6},{n},{},{},{}",
-            s.t / YEAR,
+        f.write_record([
+            format!("{:.6}", s.t / YEAR),
+            n.to_string(),
             opt(mean),
             opt(max),
             // On the ring, the mean crest spacing is the length over the count.
             opt((n > 0).then(|| length / n as f64)),
-        )?;
+        ])?;
     }
+    f.flush()?;
     Ok(())
 }
 
 fn write_events(path: &Path, events: &[Event], min_age: f64) -> Result<(), Box<dyn StdError>> {
-    let mut f = BufWriter::new(fs::File::create(path)?);
-    writeln!(
-        f,
-        "time_yr,lost_age_yr,lost_height_m,lost_crest_m,merger,climb,small_height_m,big_height_m,small_lost,survivor_id,birth_delay_yr,born_height_m"
-    )?;
+    let mut f = csv::Writer::from_path(path)?;
+    f.write_record([
+        "time_yr",
+        "lost_age_yr",
+        "lost_height_m",
+        "lost_crest_m",
+        "merger_flag",
+        "climb_flag",
+        "small_height_m",
+        "big_height_m",
+        "small_lost_flag",
+        "survivor_id",
+        "birth_delay_yr",
+        "born_height_m",
+    ])?;
     let opt = common::opt4;
     for e in events {
         let c = e.climb.as_ref();
-        writeln!(
-            f,
-            "{:.6},{:.4},{:.4},{:.3},{},{},{},{},{},{},{},{}",
-            e.t / YEAR,
-            e.age / YEAR,
-            e.lost_h,
-            e.lost_x,
-            c.is_some(),
-            e.climb(min_age).is_some(),
+        f.write_record([
+            format!("{:.6}", e.t / YEAR),
+            format!("{:.4}", e.age / YEAR),
+            format!("{:.4}", e.lost_h),
+            format!("{:.3}", e.lost_x),
+            c.is_some().to_string(),
+            e.climb(min_age).is_some().to_string(),
             opt(c.map(|c| c.small_h)),
             opt(c.map(|c| c.big_h)),
             c.map_or(String::new(), |c| c.small_lost.to_string()),
             c.map_or(String::new(), |c| c.survivor.to_string()),
             opt(c.and_then(|c| c.birth).map(|b| b.0 / YEAR)),
             opt(c.and_then(|c| c.birth).map(|b| b.1)),
-        )?;
+        ])?;
     }
+    f.flush()?;
     Ok(())
 }
 
 fn write_dunes(path: &Path, samples: &[Sample]) -> Result<(), Box<dyn StdError>> {
-    let mut f = BufWriter::new(fs::File::create(path)?);
-    writeln!(f, "time_yr,id,crest_x_m,height_m,slip_face")?;
+    let mut f = csv::Writer::from_path(path)?;
+    f.write_record([
+        "time_yr",
+        "dune_id",
+        "crest_x_m",
+        "height_m",
+        "slip_face_flag",
+    ])?;
     for s in samples {
         for (id, d) in s.ids.iter().zip(&s.dunes) {
-            writeln!(
-                f,
-                "{:.6},{id},{:.3},{:.4},{}",
-                s.t / YEAR,
-                d.crest_x,
-                d.height,
-                d.slip_face.is_some()
-            )?;
+            f.write_record([
+                format!("{:.6}", s.t / YEAR),
+                id.to_string(),
+                format!("{:.3}", d.crest_x),
+                format!("{:.4}", d.height),
+                d.slip_face.is_some().to_string(),
+            ])?;
         }
     }
+    f.flush()?;
     Ok(())
 }
 
 fn write_swaps(path: &Path, swaps: &[Swap]) -> Result<(), Box<dyn StdError>> {
-    let mut f = BufWriter::new(fs::File::create(path)?);
-    writeln!(
-        f,
-        "time_yr,up_id,down_id,up_height_m,down_height_m,down_lives_yr"
-    )?;
+    let mut f = csv::Writer::from_path(path)?;
+    f.write_record([
+        "time_yr",
+        "up_id",
+        "down_id",
+        "up_height_m",
+        "down_height_m",
+        "down_lives_yr",
+    ])?;
     for w in swaps {
-        writeln!(
-            f,
-            "{:.6},{},{},{:.4},{:.4},{}",
-            w.t / YEAR,
-            w.up,
-            w.down,
-            w.up_h,
-            w.down_h,
-            common::opt4(w.down_lives.map(|d| d / YEAR))
-        )?;
+        f.write_record([
+            format!("{:.6}", w.t / YEAR),
+            w.up.to_string(),
+            w.down.to_string(),
+            format!("{:.4}", w.up_h),
+            format!("{:.4}", w.down_h),
+            common::opt4(w.down_lives.map(|d| d / YEAR)),
+        ])?;
     }
+    f.flush()?;
     Ok(())
 }
 
@@ -720,19 +744,20 @@ fn write_spacetime(
     rows: &[(f64, Vec<f64>)],
 ) -> Result<(), Box<dyn StdError>> {
     let stride = xs.len().div_ceil(500).max(1);
-    let mut f = BufWriter::new(fs::File::create(path)?);
-    write!(f, "time_yr")?;
-    for x in xs.iter().step_by(stride) {
-        write!(f, ",x_{x:.1}")?;
-    }
-    writeln!(f)?;
+    let mut f = csv::Writer::from_path(path)?;
+    let mut header = vec!["time_yr".to_string()];
+    header.extend(
+        xs.iter()
+            .step_by(stride)
+            .map(|x| format!("h_m_at_x_{x:.1}_m")),
+    );
+    f.write_record(&header)?;
     for (t, h) in rows {
-        write!(f, "{:.6}", t / YEAR)?;
-        for v in h.iter().step_by(stride) {
-            write!(f, ",{v:.3}")?;
-        }
-        writeln!(f)?;
+        let mut row = vec![format!("{:.6}", t / YEAR)];
+        row.extend(h.iter().step_by(stride).map(|v| format!("{v:.3}")));
+        f.write_record(&row)?;
     }
+    f.flush()?;
     Ok(())
 }
 
@@ -794,16 +819,18 @@ fn plot_spacetime(
         .copied()
         .fold(f64::NEG_INFINITY, f64::max);
     let (t0, t1) = (first.0 / YEAR, last.0 / YEAR);
-    let root = BitMapBackend::new(path, (1000, 800)).into_drawing_area();
+    // 48 colour levels: enough to read, and a small PNG.
+    let colour = |v: f64| {
+        let level = ((v - lo) / (hi - lo).max(1e-9) * 47.0).round() / 47.0;
+        ViridisRGB.get_color(level)
+    };
+    // The map as before on the left 1000 px, the colour bar to its right.
+    let root = BitMapBackend::new(path, (1110, 800)).into_drawing_area();
     root.fill(&WHITE)?;
-    let mut c = ChartBuilder::on(&root)
+    let (map, bar) = root.split_horizontally(1000);
+    let mut c = ChartBuilder::on(&map)
         .caption(
-            format!(
-                "h(x, t), {:.1} m (dark) to {:.1} m (bright); {}",
-                lo,
-                hi,
-                setup(args)
-            ),
+            format!("h(x, t), {:.1} m to {:.1} m; {}", lo, hi, setup(args)),
             ("sans-serif", 20),
         )
         .margin(12)
@@ -821,18 +848,17 @@ fn plot_spacetime(
         let ta = t / YEAR;
         let tb = thinned.get(k + 1).map_or(t1, |r| r.0 / YEAR);
         c.draw_series((0..nx).step_by(xstride).map(|i| {
-            // 48 colour levels: enough to read, and a small PNG.
-            let level = ((h[i] - lo) / (hi - lo).max(1e-9) * 47.0).round() / 47.0;
-            let colour = ViridisRGB.get_color(level);
             Rectangle::new(
                 [
                     (i as f64 * dx, ta),
                     (((i + xstride) as f64 * dx).min(length), tb),
                 ],
-                colour.filled(),
+                colour(h[i]).filled(),
             )
         }))?;
     }
+    let rows_px = c.plotting_area().get_pixel_range().1;
+    common::colour_bar(&bar, lo..hi, rows_px, "surface height h (m)", colour)?;
     root.present()?;
     Ok(())
 }

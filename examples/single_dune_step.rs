@@ -20,7 +20,6 @@
 
 use std::error::Error as StdError;
 use std::fs;
-use std::io::Write;
 use std::path::PathBuf;
 
 use clap::Parser;
@@ -34,7 +33,7 @@ mod common;
 
 /// One dune's steady migration speed at several steps.
 #[derive(Parser, Debug)]
-#[command(about)]
+#[command(version)]
 struct Args {
     #[command(flatten)]
     wind: common::WindAndGrid,
@@ -190,11 +189,19 @@ fn main() -> Result<(), Box<dyn StdError>> {
         "u* = {} m/s, dx = {} m, {} m periodic, {:?}; spun up {} days at {} h",
         args.wind.u_star, args.wind.dx, args.length, args.scheme, args.spin_up, args.spin_up_step
     );
-    let mut csv = fs::File::create(args.out.join("speeds.csv"))?;
-    writeln!(
-        csv,
-        "step_h,mean_step_h,steps,travel_m,speed_m_per_yr,lag,crest_m,q_max,shear_cv,deposit_number"
-    )?;
+    let mut csv = csv::Writer::from_path(args.out.join("speeds.csv"))?;
+    csv.write_record([
+        "step_h",
+        "mean_step_h",
+        "steps_count",
+        "travel_m",
+        "speed_m_per_yr",
+        "lag_frac",
+        "crest_m",
+        "q_max_kg_per_m_s",
+        "shear_cv_ratio",
+        "deposit_number_ratio",
+    ])?;
     println!(
         "step (h) | mean (h) | steps | travel (m) | speed (m/yr) | against the first | crest (m) | largest flux | shear cv | deposit number"
     );
@@ -234,11 +241,19 @@ fn main() -> Result<(), Box<dyn StdError>> {
             m.shear_cv,
             deposit
         );
-        writeln!(
-            csv,
-            "{step},{},{},{},{speed},{lag},{},{},{},{deposit}",
-            m.step_h, m.steps, m.travel, m.crest, m.q_max, m.shear_cv
-        )?;
+        csv.write_record([
+            step.to_string(),
+            m.step_h.to_string(),
+            m.steps.to_string(),
+            m.travel.to_string(),
+            speed.to_string(),
+            lag.to_string(),
+            m.crest.to_string(),
+            m.q_max.to_string(),
+            m.shear_cv.to_string(),
+            deposit.to_string(),
+        ])?;
     }
+    csv.flush()?;
     Ok(())
 }

@@ -17,9 +17,12 @@ use num_complex::Complex64;
 
 mod common;
 
-/// The tables of `docs/notes/2026-12-time-stepping-log.md` §4 for one time integrator.
+/// Step-size tables of one time integrator: step estimate, amplification, accuracy.
+///
+/// The tables of docs/notes/2026-12-time-stepping-log.md §4: the step estimate, the
+/// amplification per step mode by mode, and the full model against a ten times smaller step.
 #[derive(Parser, Debug)]
-#[command(about)]
+#[command(version)]
 struct Args {
     /// Time integrator.
     #[arg(long, value_enum, default_value_t = common::SchemeArg::SspRk3)]

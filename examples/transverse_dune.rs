@@ -9,12 +9,11 @@
 //! cargo run --release --example transverse_dune -- --resume output/transverse_dune/checkpoint --years 2
 //! ```
 //!
-//! Writes `profile.csv` (x, h, s = envelope, q, bubble), `history.csv` (time, height, crest,
-//! brink, velocity) and `transverse_dune.png` into the output folder it names on start.
+//! Writes `profile.csv` (x, h, s = envelope, q, bubble flag), `history.csv` (time, height, crest,
+//! brink, slip-face length) and `transverse_dune.png` into the output folder it names on start.
 
 use std::error::Error as StdError;
 use std::fs;
-use std::io::Write;
 use std::path::PathBuf;
 
 use clap::Parser;
@@ -31,7 +30,7 @@ mod common;
 
 /// A Gaussian hill in a periodic box becomes a transverse dune.
 #[derive(Parser, Debug)]
-#[command(version, about)]
+#[command(version)]
 struct Args {
     /// Box length, m.
     #[arg(long, default_value_t = 300.0)]
@@ -97,11 +96,14 @@ fn main() -> Result<(), Box<dyn StdError>> {
     let bar = common::time_bar(t_end)?;
     let volume0 = state.sand_volume();
     let dune_params = DuneParams::new(0.2, 20.0)?.with_crest_fit(CrestFit::Lines);
-    let mut history = fs::File::create(args.out.join("history.csv"))?;
-    writeln!(
-        history,
-        "time_days,height_m,crest_x_m,brink_x_m,slip_face_length_m"
-    )?;
+    let mut history = csv::Writer::from_path(args.out.join("history.csv"))?;
+    history.write_record([
+        "time_days",
+        "height_m",
+        "crest_x_m",
+        "brink_x_m",
+        "slip_face_length_m",
+    ])?;
     let sample = 5.0 * DAY;
     let mut next_sample = state.time;
     let mut steps = 0usize;
@@ -115,9 +117,11 @@ fn main() -> Result<(), Box<dyn StdError>> {
         model.step(&mut state, step)?;
         steps += 1;
         bar.set_position(state.time as u64);
+        bar.set_steps(steps);
         bar.set_message(format!("t = {:.0} d", state.time / DAY));
     }
     record(&mut history, &state, &grid, &dune_params)?;
+    history.flush()?;
     bar.finish();
     model.finish(&state)?;
 
@@ -147,7 +151,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
 
 /// Appends the dune's height, crest and brink to the history.
 fn record(
-    out: &mut fs::File,
+    out: &mut csv::Writer<fs::File>,
     state: &State,
     grid: &Grid,
     params: &DuneParams,
@@ -157,15 +161,13 @@ fn record(
         let (brink, slip) = d
             .slip_face
             .map_or((f64::NAN, 0.0), |s| (s.brink_x, s.length(grid.length_x())));
-        writeln!(
-            out,
-            "{:.3},{:.4},{:.3},{:.3},{:.3}",
-            state.time / DAY,
-            d.height,
-            d.crest_x,
-            brink,
-            slip
-        )?;
+        out.write_record([
+            format!("{:.3}", state.time / DAY),
+            format!("{:.4}", d.height),
+            format!("{:.3}", d.crest_x),
+            format!("{brink:.3}"),
+            format!("{slip:.3}"),
+        ])?;
     }
     Ok(())
 }
@@ -176,19 +178,18 @@ fn q_centre(state: &State, i: usize) -> f64 {
 }
 
 fn write_profile(path: &PathBuf, state: &State, grid: &Grid) -> Result<(), Box<dyn StdError>> {
-    let mut f = fs::File::create(path)?;
-    writeln!(f, "x_m,h_m,s_m,q_kg_per_m_s,bubble")?;
+    let mut f = csv::Writer::from_path(path)?;
+    f.write_record(["x_m", "h_m", "s_m", "q_kg_per_m_s", "bubble_flag"])?;
     for i in 0..grid.nx() {
-        writeln!(
-            f,
-            "{:.3},{:.5},{:.5},{:.6e},{}",
-            grid.x(i),
-            state.h[[0, i]],
-            state.h_sep[[0, i]],
-            q_centre(state, i),
-            u8::from(state.bubble[[0, i]])
-        )?;
+        f.write_record([
+            format!("{:.3}", grid.x(i)),
+            format!("{:.5}", state.h[[0, i]]),
+            format!("{:.5}", state.h_sep[[0, i]]),
+            format!("{:.6e}", q_centre(state, i)),
+            u8::from(state.bubble[[0, i]]).to_string(),
+        ])?;
     }
+    f.flush()?;
     Ok(())
 }
 

@@ -9,8 +9,7 @@
 //!
 //! Run with `cargo run --release --example wind_series`.
 
-use std::io::Write;
-
+use clap::Parser;
 use dunefield::forcing::{Interpolation, WindSeries};
 use dunefield::standard::{AFTER_TRANSPORT, StandardParams, standard_model};
 use dunefield::surface::{BoundaryKind, Grid};
@@ -42,7 +41,13 @@ impl Model for Vegetation {
     }
 }
 
+/// A hill under a wind that rises and falls, with a vegetation patch in the transport chain.
+#[derive(Parser, Debug)]
+#[command(version)]
+struct Args {}
+
 fn main() -> Result<(), Box<dyn std::error::Error>> {
+    Args::parse();
     let grid = Grid::profile(200, 1.0, BoundaryKind::Periodic)?;
     let mut state = State::flat(&grid, 0.5)?.with_hill(60.0, 0.0, 3.0, 12.0)?;
 
@@ -62,15 +67,19 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     model.init(&state)?;
 
     std::fs::create_dir_all("output/wind_series")?;
-    let mut csv = std::io::BufWriter::new(std::fs::File::create("output/wind_series/steps.csv")?);
-    writeln!(csv, "time_d,u_star_m_per_s,dt_s")?;
+    let mut csv = csv::Writer::from_path("output/wind_series/steps.csv")?;
+    csv.write_record(["time_d", "u_star_m_per_s", "dt_s"])?;
     let volume = state.sand_volume();
     let mut next_print = 0.0;
     println!("{:>6} {:>8} {:>9}", "day", "u* m/s", "dt s");
     while state.time < 20.0 * DAY {
         model.sync(&mut state)?;
         let dt = model.stable_dt(&state).ok_or("no step estimate")?;
-        writeln!(csv, "{},{},{}", state.time / DAY, state.wind.u_star, dt)?;
+        csv.write_record([
+            (state.time / DAY).to_string(),
+            state.wind.u_star.to_string(),
+            dt.to_string(),
+        ])?;
         if state.time >= next_print {
             println!(
                 "{:6.1} {:8.3} {:9.0}",

@@ -129,13 +129,19 @@ fn periodic() -> BoundaryKind {
 pub struct SurfaceSpec {
     /// Depth of the flat sand bed over flat ground at height 0, m.
     pub depth: f64,
-    /// The surface h from a `.npy` file of shape (ny, nx), m (relative to the case file);
-    /// replaces the flat bed. Its ground is `ground_file`, or 0.
+    /// The surface h, m, from a file (relative to the case file), replacing the flat bed: a
+    /// `.npy` of shape (ny, nx), or a NetCDF-3 file (`.nc`, e.g. a previous run's
+    /// `snapshots.nc`) with a variable `h` of (y, x) or (time, y, x). Its ground is
+    /// `ground_file`; else, from a `.nc`, its variable `ground` if it has one; else 0.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub file: Option<PathBuf>,
-    /// The non-erodible ground from a `.npy` file of shape (ny, nx), m (with `file` only).
+    /// The non-erodible ground, m (with `file` only): a `.npy`, or a `.nc` with a variable
+    /// `ground`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub ground_file: Option<PathBuf>,
+    /// The record of a `.nc` file's (time, y, x) variables to read; default the last.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub record: Option<u64>,
     /// Gaussian hills added to the sand ([`State::with_hill`]).
     pub hills: Vec<Hill>,
     /// Seeded random Gaussian hills added after them ([`State::with_random_hills`]).
@@ -221,10 +227,23 @@ pub struct OutputSpec {
     /// Output folder (relative to the working directory); default `output/<name>`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub dir: Option<PathBuf>,
-    /// Interval of the snapshots in model time: the first step that reaches each multiple is
-    /// recorded, and the initial and final states always are. `"off"`: those two only.
+    /// A snapshot at every multiple of this interval of model time (`"off"`: none). The
+    /// initial and final states are always recorded.
     #[serde(with = "crate::off")]
     pub every: Option<Seconds>,
+    /// A snapshot at each of `count` equal divisions of `run.duration` (times
+    /// `duration · k / count`, as the examples sample), `"off"`: none.
+    #[serde(with = "crate::off")]
+    pub count: Option<usize>,
+    /// Snapshots at these model times as well.
+    pub times: Vec<Seconds>,
+    /// Snapshots at log-spaced times, as the `influx_field` example samples.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub log: Option<LogTimes>,
+    /// Steps land on the output times (the step before one is shortened, or stretched by up
+    /// to 1 %); `false`: a snapshot is the first step at or after its time, and the steps are
+    /// those of a run without outputs.
+    pub land: bool,
     /// Write the snapshots to `snapshots.nc` (CF NetCDF).
     pub netcdf: bool,
     /// Also write each snapshot's h as `h_<record>.npy`.
@@ -239,11 +258,31 @@ impl Default for OutputSpec {
         OutputSpec {
             dir: None,
             every: None,
+            count: None,
+            times: Vec::new(),
+            log: None,
+            land: true,
             netcdf: true,
             npy: false,
             checkpoint_every: None,
         }
     }
+}
+
+/// Log-spaced output times: `count` times from `from · duration` to `duration`,
+/// `duration · from^(1 − k/(count − 1))`, and with `pairs` a partner after each but the last, a
+/// third of the way to the next (at least one first step later), for velocities measured
+/// between the two.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LogTimes {
+    /// Number of times, ≥ 2.
+    pub count: usize,
+    /// The first time as a fraction of the duration, in (0, 1).
+    pub from: f64,
+    /// A partner time after each.
+    #[serde(default)]
+    pub pairs: bool,
 }
 
 /// The error for `key` of the case at `path`.
@@ -454,6 +493,26 @@ impl Case {
         {
             return Err(err("output.every", e.0, "finite and > 0 s"));
         }
+        if let Some(log) = &self.output.log {
+            if log.count < 2 {
+                return Err(err("output.log.count", log.count as f64, "at least 2"));
+            }
+            if !(log.from > 0.0 && log.from < 1.0) {
+                return Err(err("output.log.from", log.from, "in (0, 1)"));
+            }
+        }
+        if self.output.count == Some(0) {
+            return Err(err("output.count", 0.0, "at least 1"));
+        }
+        if let Some((i, t)) = self
+            .output
+            .times
+            .iter()
+            .enumerate()
+            .find(|(_, t)| !(t.0.is_finite() && t.0 >= 0.0))
+        {
+            return Err(err(&format!("output.times[{i}]"), t.0, "finite and >= 0 s"));
+        }
         if self.output.checkpoint_every == Some(0) {
             return Err(err("output.checkpoint_every", 0.0, "at least 1 step"));
         }
@@ -467,6 +526,41 @@ impl Case {
     pub fn grid(&self) -> Result<Grid, Error> {
         let g = &self.grid;
         Grid::new(g.nx, g.ny, g.dx, g.dy.unwrap_or(g.dx), g.x, g.y)
+    }
+
+    /// The output times, s: 0, those of `output.every`, `output.count`, `output.times` and
+    /// `output.log` up to `run.duration`, and `run.duration` itself, ascending; `first_step`
+    /// (s, the run's first step) is the least gap of a log time's partner.
+    pub fn output_times(&self, first_step: f64) -> Vec<f64> {
+        let end = self.run.duration.0;
+        let o = &self.output;
+        let mut times = vec![0.0, end];
+        if let Some(every) = o.every {
+            let n = (end / every.0 * (1.0 + 1e-9)).floor() as u64;
+            times.extend((1..=n).map(|k| k as f64 * every.0));
+        }
+        if let Some(n) = o.count {
+            times.extend((0..=n).map(|k| end * k as f64 / n as f64));
+        }
+        if let Some(log) = &o.log {
+            let n = log.count;
+            let at: Vec<f64> = (0..n)
+                .map(|k| end * log.from.powf(1.0 - k as f64 / (n - 1) as f64))
+                .collect();
+            if log.pairs {
+                let partners: Vec<f64> = at
+                    .windows(2)
+                    .map(|w| w[0] + ((w[1] - w[0]) / 3.0).max(first_step))
+                    .collect();
+                times.extend(partners);
+            }
+            times.extend(at);
+        }
+        times.extend(o.times.iter().map(|t| t.0));
+        times.retain(|&t| t <= end);
+        times.sort_by(f64::total_cmp);
+        times.dedup();
+        times
     }
 
     /// The output folder: `output.dir`, or `output/<name>`.
@@ -487,9 +581,13 @@ impl Case {
         let mut state = match &s.file {
             None => State::flat(grid, s.depth)?,
             Some(file) => {
-                let h = read_npy(file, "surface.file")?;
+                let h = read_surface(file, "h", s.record, "surface.file")?;
                 let ground = match &s.ground_file {
-                    Some(g) => read_npy(g, "surface.ground_file")?,
+                    Some(g) => read_surface(g, "ground", s.record, "surface.ground_file")?,
+                    None if is_netcdf(file) => {
+                        read_surface(file, "ground", s.record, "surface.file")
+                            .unwrap_or_else(|_| ndarray::Array2::zeros(h.raw_dim()))
+                    }
                     None => ndarray::Array2::zeros(h.raw_dim()),
                 };
                 State::from_arrays(grid, h, ground).map_err(|e| at("-", "surface", e))?
@@ -531,7 +629,21 @@ impl Case {
     }
 }
 
-fn read_npy(path: &Path, key: &str) -> Result<ndarray::Array2<f64>, Error> {
+fn is_netcdf(path: &Path) -> bool {
+    path.extension().is_some_and(|e| e == "nc")
+}
+
+/// A surface field from a `.npy` file, or the variable `variable` of a NetCDF-3 file.
+fn read_surface(
+    path: &Path,
+    variable: &str,
+    record: Option<u64>,
+    key: &str,
+) -> Result<ndarray::Array2<f64>, Error> {
+    if is_netcdf(path) {
+        return crate::netcdf::read_field(path, variable, record)
+            .map_err(|e| case_error("-", key, e.to_string()));
+    }
     ndarray_npy::read_npy(path).map_err(|e| {
         case_error(
             "-",

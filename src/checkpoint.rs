@@ -2,12 +2,12 @@
 //!
 //! A checkpoint is a directory holding the complete [`State`] — one `.npy` array per field
 //! (`h.npy`, `ground.npy`, `h_sep.npy`, `bubble.npy`, `tau_x.npy`, `tau_y.npy`, `qx.npy`,
-//! `qy.npy`, `rho.npy`, `ux.npy`, `uy.npy`, `inflow.npy`) — and a plain-text parameter file
-//! [`PARAMS_FILE`] with the format version, the [`Grid`], the state's `time`, `steps` and
-//! `dt_next`, every field of [`StandardParams`] (nested parameter structs and enums included)
-//! and a checksum of each array. Floating-point values are written in Rust's shortest round-trip form, so a value
-//! read back is the value written, bit for bit. The format is described key by key in
-//! `docs/reliability.md`.
+//! `qy.npy`, `rho.npy`, `ux.npy`, `uy.npy`, `inflow.npy`) — and a TOML parameter file
+//! [`PARAMS_FILE`] with the format version, the [`Grid`], the state's `time`, `steps`, wind and
+//! `dt_next`, every field of [`StandardParams`] in the serde representation a case file's
+//! `[model]` uses, a checksum of each array and, last, of the file itself. Floating-point
+//! values are written in Rust's shortest round-trip form, so a value read back is the value
+//! written, bit for bit. The format is described key by key in `docs/reliability.md`.
 //!
 //! A run continued from a checkpoint is **bit-identical** to the uninterrupted run: the
 //! standard model's components keep no state across steps other than what is in [`State`]
@@ -53,15 +53,10 @@ use std::path::{Path, PathBuf};
 use ndarray::{Array1, Array2};
 use ndarray_npy::{ReadNpyExt, WriteNpyExt};
 
-use crate::avalanche::AvalancheParams;
-use crate::bubble::{BrinkFilter, SeparationParams};
 use crate::error::Error;
-use crate::integrator::{Scheme, StepControl, StepPolicy};
 use crate::model::StepInfo;
-use crate::saltation::SaltationParams;
-use crate::shear::{Filter, ShearParams};
 use crate::standard::StandardParams;
-use crate::state::{BoundaryKind, Grid, State};
+use crate::state::{BoundaryKind, Grid, State, Wind};
 use crate::stepper::Observer;
 
 mod arrays;
@@ -72,8 +67,11 @@ use arrays::*;
 use files::*;
 use params::*;
 
+/// Every leaf of a TOML value under its dotted key (also the case files' NetCDF attributes).
+pub(crate) use params::flat;
+
 /// Version of the checkpoint format this build writes and reads.
-pub const FORMAT_VERSION: u32 = 2;
+pub const FORMAT_VERSION: u32 = 3;
 
 /// Name of the parameter file inside a checkpoint directory.
 pub const PARAMS_FILE: &str = "params.txt";
@@ -175,47 +173,15 @@ pub fn read(dir: impl AsRef<Path>) -> Result<Checkpoint, Error> {
     }
     let path = dir.join(PARAMS_FILE);
     let text = fs::read_to_string(&path).map_err(|e| io(&path, e))?;
-    let mut entries = Entries::new(&text, &path)?;
-    let format = entries.take("format")?;
-    if format != FORMAT_NAME {
-        return Err(fail(
-            &path,
-            format!("format = {format:?}, expected {FORMAT_NAME:?}"),
-        ));
-    }
-    let version: u32 = entries.parse("version")?;
-    if version != FORMAT_VERSION {
-        return Err(fail(
-            &path,
-            format!("format version {version}; this build reads version {FORMAT_VERSION}"),
-        ));
-    }
-    let grid = read_grid(&mut entries)?;
-    let time: f64 = entries.parse("state.time")?;
-    let steps: u64 = entries.parse("state.steps")?;
-    let wind_u: f64 = entries.parse("state.wind.u_star")?;
-    let wind_dir: f64 = entries.parse("state.wind.direction")?;
-    let dt_next = match entries.take("state.dt_next")?.as_str() {
-        "none" => None,
-        text => Some(
-            text.parse::<f64>()
-                .map_err(|e| fail(&path, format!("state.dt_next = {text:?}: {e}")))?,
-        ),
-    };
-    let mut params = StandardParams::default();
-    visit_params(&mut Reader(&mut entries), &mut params)?;
-    let mut sums = BTreeMap::new();
-    for name in F64_FIELDS.iter().chain(&["bubble", "inflow"]) {
-        let sum = entries.take(&format!("checksum.{name}"))?;
-        let sum = u64::from_str_radix(&sum, 16)
-            .map_err(|e| fail(&path, format!("checksum.{name} = {sum:?}: {e}")))?;
-        sums.insert(*name, sum);
-    }
-    let text_sum = entries.take(TEXT_CHECKSUM)?;
-    entries.finish()?;
-    // Last, so that a value that does not parse is named first; a value that parses but was
-    // changed (a flipped bit in a digit) is caught here.
-    verify_text(&text, &text_sum, &path)?;
+    let Parsed {
+        grid,
+        time,
+        steps,
+        dt_next,
+        wind,
+        params,
+        sums,
+    } = parse_params(&text, &path)?;
     if steps == u64::MAX {
         return Err(fail(
             &path,
@@ -234,10 +200,7 @@ pub fn read(dir: impl AsRef<Path>) -> Result<Checkpoint, Error> {
     state.inflow = read_array(&dir, "inflow", grid.ny(), sums["inflow"])?;
     state.time = time;
     state.steps = steps;
-    state.wind = crate::surface::Wind {
-        u_star: wind_u,
-        direction: wind_dir,
-    };
+    state.wind = wind;
     state
         .wind
         .validate()

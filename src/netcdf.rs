@@ -19,7 +19,8 @@
 //! Values are stored as the state holds them (`f64`, bit for bit). The header is rewritten after
 //! every record, so the file is complete after each snapshot; a run that is resumed from a
 //! checkpoint reopens it with [`Snapshots::resume`], which drops the records written after the
-//! checkpoint. xarray opens it with `xarray.open_dataset(path)`.
+//! checkpoint. xarray opens it with `xarray.open_dataset(path)`. [`read_field`] reads a field
+//! back (a case's initial surface from a previous run's snapshot).
 //!
 //! ```no_run
 //! use dunefield::netcdf::{Attribute, Snapshots};
@@ -33,6 +34,10 @@
 //! out.write(&state)?;
 //! # Ok::<(), dunefield::Error>(())
 //! ```
+
+mod read;
+
+pub use read::read_field;
 
 use std::fs::{File, OpenOptions};
 use std::io::{BufWriter, Read, Seek, SeekFrom, Write};

@@ -419,13 +419,7 @@ impl Stepper {
                     "given by a component of the chain (add an integrator with an estimate)",
                 ));
             };
-            let remaining = t_end - state.time;
-            // Avoid a sliver of a last step: stretch the step to the end within 1 %.
-            let dt = if remaining <= dt * 1.01 {
-                remaining
-            } else {
-                dt
-            };
+            let dt = step_towards(t_end - state.time, dt);
             total.absorb(&self.step(state, dt)?);
         }
         Ok(total)
@@ -445,6 +439,16 @@ fn back_up(backup: &mut Option<State>, state: &State) -> Result<(), Error> {
         other => *other = Some(state.try_clone()?),
     }
     Ok(())
+}
+
+/// The step to take with `remaining` seconds to a target time and a regular step `dt`: land on
+/// the target, stretching the step by up to 1 % rather than leave a sliver of a step.
+pub(crate) fn step_towards(remaining: f64, dt: f64) -> f64 {
+    if remaining <= dt * 1.01 {
+        remaining
+    } else {
+        dt
+    }
 }
 
 #[cfg(test)]

@@ -177,30 +177,72 @@ fn shipped_cases_build() {
     assert!(n >= 6, "{n} cases");
 }
 
-/// The runner takes the examples' steps (the estimate, the last one shortened to the end):
-/// the same surface bit for bit as their loop, written by hand here.
+/// The runner takes the examples' steps: the estimate, landing on each output time (the step
+/// before it shortened, or stretched by up to 1 %) — the same surface bit for bit as their
+/// loop, written out here; and with `output.land = false` the steps of a run without outputs.
 #[test]
 fn runner_equals_the_examples_loop() {
     let dir = scratch("loop");
-    let case = small(&dir, &[("output.checkpoint_every", "\"off\"")]);
-    let mut run = Run::new(case.clone()).unwrap();
-    run.run(|_| {}).unwrap();
+    for land in [true, false] {
+        let land_value = land.to_string();
+        let case = small(
+            &dir,
+            &[
+                ("output.checkpoint_every", "\"off\""),
+                ("output.land", land_value.as_str()),
+            ],
+        );
+        let mut run = Run::new(case.clone()).unwrap();
+        run.run(|_| {}).unwrap();
 
-    let grid = case.grid().unwrap();
-    let mut state = State::flat(&grid, 0.0)
-        .unwrap()
-        .with_hill(40.0, 0.0, 2.0, 8.0)
-        .unwrap();
-    let mut model = standard_model(&grid, &case.model).unwrap();
-    model.init(&state).unwrap();
-    let t_end = 20.0 * DAY;
-    while state.time < t_end {
-        let dt = model.stable_dt(&state).unwrap().min(t_end - state.time);
-        model.step(&mut state, dt).unwrap();
+        let grid = case.grid().unwrap();
+        let mut state = State::flat(&grid, 0.0)
+            .unwrap()
+            .with_hill(40.0, 0.0, 2.0, 8.0)
+            .unwrap();
+        let mut model = standard_model(&grid, &case.model).unwrap();
+        model.init(&state).unwrap();
+        let t_end = 20.0 * DAY;
+        let times: Vec<f64> = (0..=10).map(|k| k as f64 * 2.0 * DAY).collect();
+        let mut steps_at_outputs = Vec::new();
+        while state.time < t_end * (1.0 - 1e-12) {
+            let next = if land {
+                *times
+                    .iter()
+                    .find(|&&t| state.time < t * (1.0 - 1e-9))
+                    .unwrap()
+            } else {
+                t_end
+            };
+            let dt = model.stable_dt(&state).unwrap();
+            let remaining = next - state.time;
+            let step = if remaining <= dt * 1.01 {
+                remaining
+            } else {
+                dt
+            };
+            model.step(&mut state, step).unwrap();
+            if times.iter().any(|&t| (state.time - t).abs() <= 1e-9 * t) {
+                steps_at_outputs.push(state.steps);
+            }
+        }
+        assert_eq!(run.state().steps, state.steps, "land = {land}");
+        assert_eq!(run.state().h, state.h, "land = {land}");
+        assert_eq!(run.state().qx, state.qx, "land = {land}");
+        if land {
+            // Every output time was landed on, and recorded: 11 records.
+            assert_eq!(steps_at_outputs.len(), 10);
+            let nc = NcFile::open(&dir.join("snapshots.nc")).unwrap();
+            assert_eq!(nc.numrecs, 11);
+            for r in 0..nc.numrecs {
+                let t = nc.doubles("time", Some(r))[0];
+                assert!(
+                    (t - times[r as usize]).abs() <= 1e-9 * times[r as usize],
+                    "{t}"
+                );
+            }
+        }
     }
-    assert_eq!(run.state().steps, state.steps);
-    assert_eq!(run.state().h, state.h);
-    assert_eq!(run.state().qx, state.qx);
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -342,4 +384,92 @@ fn wind_series_drives_the_run() {
     }
     assert!(seen.contains(&0.5) && seen.contains(&0.35), "{seen:?}");
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A previous run's snapshots as the initial surface: the last record by default, or any.
+#[test]
+fn a_netcdf_snapshot_is_an_initial_surface() {
+    let (a, b) = (scratch("from-nc-a"), scratch("from-nc-b"));
+    let mut first = Run::new(small(
+        &a,
+        &[
+            ("output.checkpoint_every", "\"off\""),
+            ("surface.depth", "0.3"),
+        ],
+    ))
+    .unwrap();
+    first.run(|_| {}).unwrap();
+    let nc = toml_string(&a.join("snapshots.nc").to_string_lossy());
+    let next = small(
+        &b,
+        &[("surface.file", nc.as_str()), ("surface.hills", "[]")],
+    );
+    let grid = next.grid().unwrap();
+    let state = next.initial_state(&grid).unwrap();
+    assert_eq!(state.h, first.state().h);
+    assert_eq!(state.ground, first.state().ground);
+    let start = small(
+        &b,
+        &[
+            ("surface.file", nc.as_str()),
+            ("surface.record", "0"),
+            ("surface.hills", "[]"),
+        ],
+    );
+    let s0 = start.initial_state(&grid).unwrap();
+    let fresh = State::flat(&grid, 0.3)
+        .unwrap()
+        .with_hill(40.0, 0.0, 2.0, 8.0)
+        .unwrap();
+    assert_eq!(s0.h, fresh.h);
+    let bad = small(
+        &b,
+        &[
+            ("surface.file", nc.as_str()),
+            ("surface.record", "99"),
+            ("surface.hills", "[]"),
+        ],
+    );
+    let e = bad.initial_state(&grid).unwrap_err().to_string();
+    assert!(e.contains("surface.file") && e.contains("record 99"), "{e}");
+    let _ = std::fs::remove_dir_all(&a);
+    let _ = std::fs::remove_dir_all(&b);
+}
+
+/// The output schedule: 0, the multiples of `every`, the divisions of `count`, the listed
+/// times, the log-spaced times with their partners, and the end — ascending, each once.
+#[test]
+fn output_times_follow_the_schedule() {
+    let c = Case::parse_with(
+        SMALL,
+        "s",
+        &[
+            ("output.every", "\"8 d\""),
+            ("output.count", "4"),
+            ("output.times", "[\"3 d\", \"30 d\"]"),
+            ("output.log", "{ count = 3, from = 0.01, pairs = true }"),
+        ],
+    )
+    .unwrap();
+    let end = 20.0 * DAY;
+    let first = 0.5 * DAY;
+    let log = [0.01 * end, 0.1 * end, end];
+    let mut want = vec![0.0, 8.0 * DAY, 16.0 * DAY, 3.0 * DAY, end];
+    want.extend((0..=4).map(|k| end * k as f64 / 4.0));
+    want.extend(log);
+    want.push(log[0] + ((log[1] - log[0]) / 3.0).max(first));
+    want.push(log[1] + ((log[2] - log[1]) / 3.0).max(first));
+    want.sort_by(f64::total_cmp);
+    let got = c.output_times(first);
+    assert!(got.windows(2).all(|w| w[0] < w[1]), "{got:?}");
+    for t in &want {
+        assert!(
+            got.iter().any(|g| (g - t).abs() <= 1e-12 * end),
+            "{t} missing in {got:?}"
+        );
+    }
+    assert_eq!(got.last(), Some(&end));
+    assert!(got.iter().all(|&t| t <= end));
+    let e = Case::parse_with(SMALL, "s", &[("output.log", "{ count = 1, from = 0.1 }")]);
+    assert!(e.unwrap_err().to_string().contains("output.log.count"));
 }

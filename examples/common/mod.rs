@@ -1,8 +1,17 @@
-//! Helpers shared by the examples (`mod common;` in each): the progress bar, the step that lands
-//! on the next output time, a CSV cell and a plotting range.
+//! Helpers shared by the examples (`mod common;` in each): the progress display, the step that
+//! lands on the next output time, CSV cells, a plotting range and a colour bar.
+//!
+//! CSV headers carry the unit of their column (`time_yr`, `height_m`, `q_kg_per_m_s`, ...) or
+//! say what kind of number it is: `_count` a count, `_flag` a yes/no (0/1 or true/false),
+//! `_id`/`_index` a label, `_frac` a dimensionless share or relative change, `_ratio` another
+//! dimensionless number.
 //!
 //! Not every example uses every helper, hence the `dead_code` allowance.
 #![allow(dead_code)]
+
+use std::borrow::Cow;
+use std::cell::{Cell, RefCell};
+use std::time::{Duration, Instant};
 
 use dunefield::integrator::Scheme;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -49,16 +58,123 @@ pub fn check_positive(options: &[(&str, f64)]) -> Result<(), String> {
     Ok(())
 }
 
-/// A progress bar over simulated time, `t_end` seconds (position = model time in s).
+/// Wall time between two plain progress lines.
+const LOG_EVERY: Duration = Duration::from_secs(30);
+
+/// Progress over simulated time: an indicatif bar on a terminal; where the bar is hidden
+/// (stderr a file or a pipe), a plain line on stderr at most every 30 s of wall time, and one
+/// at the end. The position is the model time in s; the message names the model time (a line
+/// of a message-less display gives it in s).
+pub struct TimeBar {
+    bar: ProgressBar,
+    /// The plain log, when the bar is hidden.
+    log: Option<PlainLog>,
+}
+
+/// What the plain log lines report.
+struct PlainLog {
+    start: Instant,
+    last: Cell<Instant>,
+    /// A line is due (30 s have passed); written at the next message, or the next position if
+    /// none comes, so that its position and message belong together.
+    due: Cell<bool>,
+    position: Cell<u64>,
+    steps: Cell<Option<usize>>,
+    message: RefCell<String>,
+}
+
+impl TimeBar {
+    /// Moves the display to model time `position`, s.
+    pub fn set_position(&self, position: u64) {
+        self.bar.set_position(position);
+        if let Some(log) = &self.log {
+            if log.due.get() {
+                self.log_line("progress");
+            }
+            log.position.set(position);
+            log.due.set(log.last.get().elapsed() >= LOG_EVERY);
+        }
+    }
+
+    /// The number of steps taken so far, for the plain lines (the bar does not show it).
+    pub fn set_steps(&self, steps: usize) {
+        if let Some(log) = &self.log {
+            log.steps.set(Some(steps));
+        }
+    }
+
+    /// The message after the bar (the model time, and whatever else the example reports).
+    pub fn set_message(&self, message: impl Into<Cow<'static, str>>) {
+        let message = message.into();
+        if let Some(log) = &self.log {
+            log.message.replace(message.to_string());
+            if log.due.get() || log.last.get().elapsed() >= LOG_EVERY {
+                self.log_line("progress");
+            }
+        }
+        self.bar.set_message(message);
+    }
+
+    /// Runs `f` (which prints) with the bar cleared, and redraws it after.
+    pub fn suspend<R>(&self, f: impl FnOnce() -> R) -> R {
+        self.bar.suspend(f)
+    }
+
+    /// Finishes the bar; the plain log writes its last line (with the position, steps and
+    /// message last set: set them to the end of the run first).
+    pub fn finish(&self) {
+        self.bar.finish();
+        if self.log.is_some() {
+            self.log_line("done");
+        }
+    }
+
+    /// Writes a plain line: share of the run, model time (the message), steps, wall time.
+    fn log_line(&self, what: &str) {
+        let Some(log) = &self.log else { return };
+        let position = log.position.get();
+        let message = log.message.borrow();
+        let time = if message.is_empty() {
+            format!("t = {position} s")
+        } else {
+            message.clone()
+        };
+        let percent = 100.0 * position as f64 / self.bar.length().unwrap_or(0).max(1) as f64;
+        let steps = log
+            .steps
+            .get()
+            .map_or(String::new(), |n| format!("; {n} steps"));
+        eprintln!(
+            "{what} {percent:.1} %: {time}{steps}; {:.0} s wall",
+            log.start.elapsed().as_secs_f64()
+        );
+        log.last.set(Instant::now());
+        log.due.set(false);
+    }
+}
+
+/// A progress display over simulated time, `t_end` seconds (position = model time in s): a bar
+/// on a terminal, plain lines otherwise ([`TimeBar`]).
 ///
 /// # Errors
 /// If the template does not parse (never for this one).
-pub fn time_bar(t_end: f64) -> Result<ProgressBar, indicatif::style::TemplateError> {
+pub fn time_bar(t_end: f64) -> Result<TimeBar, indicatif::style::TemplateError> {
     let bar = ProgressBar::new(t_end.ceil() as u64);
     bar.set_style(ProgressStyle::with_template(
         "{bar:40} {percent:>3}% {msg} [{elapsed_precise} < {eta_precise}]",
     )?);
-    Ok(bar)
+    let log = bar.is_hidden().then(|| {
+        let now = Instant::now();
+        PlainLog {
+            start: now,
+            last: Cell::new(now),
+            due: Cell::new(false),
+            position: Cell::new(0),
+            steps: Cell::new(None),
+            message: RefCell::new(String::new()),
+        }
+    });
+    Ok(TimeBar { bar, log })
 }
 
 /// The step to take with `remaining` seconds to the next output time and a regular step `dt`:
@@ -185,26 +301,26 @@ pub fn power_fit(pts: &[(f64, f64)]) -> Option<Fit> {
 }
 
 /// Writes the profiles `h(x)` of a slice at the snapshot times (s) as CSV: a column `x_m` and
-/// one column per snapshot.
+/// one column `h_m_at_<t>_yr` per snapshot.
 pub fn write_profiles(
     path: &std::path::Path,
     xs: &[f64],
     snapshots: &[(f64, Vec<f64>)],
-) -> std::io::Result<()> {
-    use std::io::Write;
-    let mut f = std::io::BufWriter::new(std::fs::File::create(path)?);
-    write!(f, "x_m")?;
-    for (t, _) in snapshots {
-        write!(f, ",h_m_at_{:.2}_yr", t / dunefield::YEAR)?;
-    }
-    writeln!(f)?;
+) -> csv::Result<()> {
+    let mut f = csv::Writer::from_path(path)?;
+    let mut header = vec!["x_m".to_string()];
+    header.extend(
+        snapshots
+            .iter()
+            .map(|(t, _)| format!("h_m_at_{:.2}_yr", t / dunefield::YEAR)),
+    );
+    f.write_record(&header)?;
     for (i, x) in xs.iter().enumerate() {
-        write!(f, "{x:.3}")?;
-        for (_, h) in snapshots {
-            write!(f, ",{:.5}", h[i])?;
-        }
-        writeln!(f)?;
+        let mut row = vec![format!("{x:.3}")];
+        row.extend(snapshots.iter().map(|(_, h)| format!("{:.5}", h[i])));
+        f.write_record(&row)?;
     }
+    f.flush()?;
     Ok(())
 }
 
@@ -288,4 +404,67 @@ impl HillyBed {
             self.seed,
         )
     }
+}
+
+/// A colour bar in `area`: a thin vertical strip of the colour scale over `range` (`colour`
+/// maps a value to its colour, as in the map it explains), with tick labels and `label` (name
+/// and unit) on its right. The strip spans the pixel rows `rows` (absolute, those of the map's
+/// plotting area: `chart.plotting_area().get_pixel_range().1`), so that it lines up with the
+/// map; rows outside `area` are clipped to it.
+///
+/// # Errors
+/// If drawing fails.
+pub fn colour_bar(
+    area: &plotters::drawing::DrawingArea<
+        plotters::prelude::BitMapBackend<'_>,
+        plotters::coord::Shift,
+    >,
+    range: std::ops::Range<f64>,
+    rows: std::ops::Range<i32>,
+    label: &str,
+    colour: impl Fn(f64) -> plotters::prelude::RGBColor,
+) -> Result<(), Box<dyn std::error::Error>> {
+    use plotters::prelude::*;
+    let (lo, hi) = if range.end > range.start {
+        (range.start, range.end)
+    } else {
+        (range.start - 0.5, range.start + 0.5)
+    };
+    let (_, top) = area.get_base_pixel();
+    let (_, height) = area.dim_in_pixel();
+    let bottom = top + height as i32;
+    let margin_top = (rows.start - top).clamp(0, height as i32) as u32;
+    let margin_bottom = (bottom - rows.end).clamp(0, height as i32) as u32;
+    let mut c = ChartBuilder::on(area)
+        .margin_top(margin_top)
+        .margin_bottom(margin_bottom)
+        .margin_left(20)
+        .margin_right(6)
+        .right_y_label_area_size(66)
+        .build_cartesian_2d(0.0..1.0, lo..hi)?;
+    c.configure_mesh()
+        .disable_mesh()
+        .disable_x_axis()
+        .y_labels(6)
+        .y_label_formatter(&|v| format!("{v:.2}"))
+        // Fixed sizes: the defaults scale with the (narrow) area.
+        .y_label_style(("sans-serif", 12))
+        .axis_desc_style(("sans-serif", 14))
+        .y_desc(label)
+        .draw()?;
+    // One band per pixel row of the strip.
+    let n = c.plotting_area().dim_in_pixel().1.max(2) as usize;
+    c.draw_series((0..n).map(|k| {
+        let (a, b) = (k as f64 / n as f64, (k + 1) as f64 / n as f64);
+        let v = lo + (hi - lo) * 0.5 * (a + b);
+        Rectangle::new(
+            [(0.0, lo + (hi - lo) * a), (1.0, lo + (hi - lo) * b)],
+            colour(v).filled(),
+        )
+    }))?;
+    c.draw_series(std::iter::once(Rectangle::new(
+        [(0.0, lo), (1.0, hi)],
+        BLACK.stroke_width(1),
+    )))?;
+    Ok(())
 }

@@ -49,7 +49,8 @@ pub struct Progress {
 ///   `output.checkpoint_every`.
 ///
 /// The steps are those of the examples: each the model's estimate times `run.step_fraction`,
-/// the last one shortened to end on `run.duration`.
+/// shortened (or stretched by up to 1 %) to land on the next output time (with
+/// `output.land`, the default) and on `run.duration`.
 pub struct Run {
     case: Case,
     grid: Grid,
@@ -58,7 +59,9 @@ pub struct Run {
     dir: PathBuf,
     snapshots: Option<Snapshots>,
     series: csv::Writer<fs::File>,
-    next_output: f64,
+    /// The output times (s, ascending, the end last) and the index of the next one.
+    times: Vec<f64>,
+    next: usize,
     records: u32,
     last_dt: f64,
 }
@@ -78,42 +81,29 @@ fn attributes(case: &Case) -> Vec<(String, Attribute)> {
         ("title".to_string(), Attribute::Text(case.name.clone())),
         ("dunefield_case".to_string(), Attribute::Text(text.clone())),
     ];
-    fn flatten(prefix: &str, v: &toml::Value, out: &mut Vec<(String, Attribute)>) {
-        match v {
-            toml::Value::Table(t) => {
-                for (k, v) in t {
-                    let key = if prefix.is_empty() {
-                        k.clone()
-                    } else {
-                        format!("{prefix}.{k}")
-                    };
-                    flatten(&key, v, out);
-                }
-            }
-            toml::Value::Float(x) => out.push((prefix.into(), Attribute::Double(vec![*x]))),
-            toml::Value::Integer(i) => {
-                out.push((prefix.into(), Attribute::Double(vec![*i as f64])));
-            }
-            toml::Value::Boolean(b) => {
-                out.push((prefix.into(), Attribute::Text(b.to_string())));
-            }
-            toml::Value::String(s) => out.push((prefix.into(), Attribute::Text(s.clone()))),
-            toml::Value::Array(a) => {
-                let nums: Option<Vec<f64>> = a
-                    .iter()
-                    .map(|x| x.as_float().or(x.as_integer().map(|i| i as f64)))
-                    .collect();
-                if let Some(nums) = nums.filter(|n| !n.is_empty()) {
-                    out.push((prefix.into(), Attribute::Double(nums)));
-                }
-            }
-            toml::Value::Datetime(d) => out.push((prefix.into(), Attribute::Text(d.to_string()))),
-        }
-    }
     if let Ok(table) = toml::from_str::<toml::Table>(&text) {
-        let mut flat = Vec::new();
-        flatten("", &toml::Value::Table(table), &mut flat);
-        attrs.extend(flat.into_iter().filter(|(k, _)| k != "name"));
+        for (key, v) in checkpoint::flat(&toml::Value::Table(table)) {
+            let value = match v {
+                toml::Value::Float(x) => Attribute::Double(vec![x]),
+                toml::Value::Integer(i) => Attribute::Double(vec![i as f64]),
+                toml::Value::Array(a) => {
+                    let nums: Option<Vec<f64>> = a
+                        .iter()
+                        .map(|x| x.as_float().or(x.as_integer().map(|i| i as f64)))
+                        .collect();
+                    match nums {
+                        Some(n) if !n.is_empty() => Attribute::Double(n),
+                        _ => continue,
+                    }
+                }
+                toml::Value::String(s) => Attribute::Text(s),
+                other => Attribute::Text(other.to_string()),
+            };
+            if key != "name" {
+                // `surface.hills[0].x` → `surface.hills.0.x`: NetCDF names have no brackets.
+                attrs.push((key.replace('[', ".").replace(']', ""), value));
+            }
+        }
     }
     attrs
 }
@@ -222,10 +212,22 @@ impl Run {
         // The forcing's wind at the start, so that the first snapshot shows it.
         let mut state = state;
         model.sync(&mut state)?;
-        let next_output = match case.output.every {
-            Some(e) => ((state.time / e.0).floor() + 1.0) * e.0,
-            None => f64::INFINITY,
+        // The first step of the run, for the partners of log-spaced output times: on a
+        // resumed run, that of the initial state.
+        let first_step = match &case.output.log {
+            Some(log) if log.pairs => {
+                let mut initial = if state.steps == 0 {
+                    state.try_clone()?
+                } else {
+                    case.initial_state(&grid)?
+                };
+                model.sync(&mut initial)?;
+                model.stable_dt(&initial).unwrap_or(0.0) * case.run.step_fraction
+            }
+            _ => 0.0,
         };
+        let times = case.output_times(first_step);
+        let next = times.iter().filter(|&&t| reached(state.time, t)).count();
         Ok(Run {
             case,
             grid,
@@ -234,7 +236,8 @@ impl Run {
             dir,
             snapshots,
             series,
-            next_output,
+            times,
+            next,
             records,
             last_dt: 0.0,
         })
@@ -278,25 +281,31 @@ impl Run {
     /// As [`Stepper::step`]; [`Error::Output`] if a snapshot cannot be written.
     pub fn step(&mut self) -> Result<bool, Error> {
         let end = self.case.run.duration.0;
-        if self.state.time >= end {
+        if self.state.time >= end * (1.0 - 1e-12) {
             return Ok(false);
         }
         let dt =
             self.model.stable_dt(&self.state).ok_or_else(|| {
                 Error::Internal("the standard model gives no step estimate".into())
             })? * self.case.run.step_fraction;
-        let dt = dt.min(end - self.state.time);
+        let target = if self.case.output.land {
+            self.times.get(self.next).copied().unwrap_or(end)
+        } else {
+            end
+        };
+        let dt = crate::stepper::step_towards(target - self.state.time, dt);
         self.model.step(&mut self.state, dt)?;
         self.last_dt = dt;
-        if self.state.time >= end {
-            self.model.finish(&self.state)?;
-            self.record()?;
-        } else if self.state.time >= self.next_output {
-            self.record()?;
-            let every = self.case.output.every.map_or(f64::INFINITY, |e| e.0);
-            while self.next_output <= self.state.time {
-                self.next_output += every;
+        let due = self.times[self.next.min(self.times.len())..]
+            .iter()
+            .take_while(|&&t| reached(self.state.time, t))
+            .count();
+        if due > 0 {
+            self.next += due;
+            if reached(self.state.time, end) {
+                self.model.finish(&self.state)?;
             }
+            self.record()?;
         }
         Ok(true)
     }
@@ -343,6 +352,12 @@ impl Run {
         self.records += 1;
         Ok(())
     }
+}
+
+/// Whether the model time `t` has reached the output time `target` (to 1e-9 relative: a step
+/// that lands on it may end a rounding error short).
+fn reached(t: f64, target: f64) -> bool {
+    t >= target * (1.0 - 1e-9)
 }
 
 /// The data rows of `series.csv` up to model time `until`.

@@ -19,7 +19,9 @@ pub(super) fn siblings(dir: &Path) -> Result<(PathBuf, PathBuf), Error> {
 pub(super) fn is_replaceable(dir: &Path) -> bool {
     let marked = fs::read_to_string(dir.join(PARAMS_FILE)).is_ok_and(|t| {
         t.lines().any(|l| {
-            l.split_once('=').map(|(k, v)| (k.trim(), v.trim())) == Some(("format", FORMAT_NAME))
+            l.split_once('=')
+                .map(|(k, v)| (k.trim(), v.trim().trim_matches('"')))
+                == Some(("format", FORMAT_NAME))
         })
     });
     marked || fs::read_dir(dir).is_ok_and(|mut d| d.next().is_none())
