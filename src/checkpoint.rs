@@ -68,6 +68,7 @@ use files::*;
 use params::*;
 
 /// Every leaf of a TOML value under its dotted key (also the case files' NetCDF attributes).
+#[cfg(feature = "case")]
 pub(crate) use params::flat;
 
 /// Version of the checkpoint format this build writes and reads.
