@@ -57,13 +57,14 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+pub use crate::state::GridSpec;
 pub use run::{Progress, Run, SERIES_HEADER};
 pub use units::{Seconds, TIME_UNITS};
 
 use crate::error::Error;
 use crate::forcing::{Interpolation, WindSeries};
 use crate::standard::{StandardParams, standard_model};
-use crate::state::{BoundaryKind, Grid, State};
+use crate::state::{Grid, State};
 use crate::stepper::Stepper;
 
 /// A run, as read from a case file.
@@ -92,34 +93,8 @@ pub struct Case {
     pub output: OutputSpec,
 }
 
-/// The grid of a case ([`Grid::new`]).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct GridSpec {
-    /// Cells along x (the wind's axis), ≥ 1.
-    pub nx: usize,
-    /// Cells along y; default 1 (a profile).
-    #[serde(default = "one")]
-    pub ny: usize,
-    /// Cell size along x, m.
-    pub dx: f64,
-    /// Cell size along y, m; default `dx`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub dy: Option<f64>,
-    /// Boundary along x: `"periodic"` (default) or `"open"`.
-    #[serde(default = "periodic")]
-    pub x: BoundaryKind,
-    /// Boundary along y: `"periodic"` (default) or `"open"`.
-    #[serde(default = "periodic")]
-    pub y: BoundaryKind,
-}
-
 fn one() -> usize {
     1
-}
-
-fn periodic() -> BoundaryKind {
-    BoundaryKind::Periodic
 }
 
 /// The initial surface: a flat bed (or arrays from `.npy` files), then the hills, then the
@@ -306,6 +281,16 @@ fn at(path: &str, section: &str, e: Error) -> Error {
             &format!("{section}.{name}"),
             format!("{value} must be {expected}"),
         ),
+        Error::BadSpacing { name, value } => case_error(
+            path,
+            &format!("{section}.{name}"),
+            format!("{value} must be finite and > 0"),
+        ),
+        Error::ZeroSize { nx, .. } => case_error(
+            path,
+            &format!("{section}.{}", if nx == 0 { "nx" } else { "ny" }),
+            "0 must be at least 1",
+        ),
         e => case_error(path, section, e.to_string()),
     }
 }
@@ -403,17 +388,13 @@ impl Case {
     fn check(&self, path: &str) -> Result<(), Error> {
         let err =
             |key: &str, v: f64, what: &str| case_error(path, key, format!("{v} must be {what}"));
-        let g = &self.grid;
-        for (key, n) in [("grid.nx", g.nx), ("grid.ny", g.ny)] {
-            if n == 0 {
-                return Err(err(key, 0.0, "at least 1"));
+        let positive = |key: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(err(key, v, "finite and > 0"))
             }
-        }
-        for (key, d) in [("grid.dx", Some(g.dx)), ("grid.dy", g.dy)] {
-            if let Some(d) = d.filter(|d| !(d.is_finite() && *d > 0.0)) {
-                return Err(err(key, d, "finite and > 0"));
-            }
-        }
+        };
         let grid = self.grid().map_err(|e| at(path, "grid", e))?;
         let s = &self.surface;
         if !(s.depth.is_finite() && s.depth >= 0.0) {
@@ -427,26 +408,12 @@ impl Case {
             ));
         }
         for (i, hill) in s.hills.iter().enumerate() {
-            for (name, v) in [("height", hill.height), ("width", hill.width)] {
-                if !(v.is_finite() && v > 0.0) {
-                    return Err(err(
-                        &format!("surface.hills[{i}].{name}"),
-                        v,
-                        "finite and > 0",
-                    ));
-                }
-            }
+            positive(&format!("surface.hills[{i}].height"), hill.height)?;
+            positive(&format!("surface.hills[{i}].width"), hill.width)?;
         }
         if let Some(r) = &s.random_hills {
-            for (name, v) in [("height", r.height), ("width", r.width)] {
-                if !(v.is_finite() && v > 0.0) {
-                    return Err(err(
-                        &format!("surface.random_hills.{name}"),
-                        v,
-                        "finite and > 0",
-                    ));
-                }
-            }
+            positive("surface.random_hills.height", r.height)?;
+            positive("surface.random_hills.width", r.width)?;
         }
         let m = &self.model;
         m.shear.validate().map_err(|e| at(path, "model.shear", e))?;
@@ -459,16 +426,9 @@ impl Case {
         m.separation
             .validate(&grid)
             .map_err(|e| at(path, "model.separation", e))?;
-        let top = [
-            ("u_star", m.u_star, "finite and > 0"),
-            ("rho_sand", m.rho_sand, "finite and > 0"),
-            ("stage_tolerance", m.stage_tolerance, "finite and > 0"),
-        ];
-        for (name, v, what) in top {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(err(&format!("model.{name}"), v, what));
-            }
-        }
+        positive("model.u_star", m.u_star)?;
+        positive("model.rho_sand", m.rho_sand)?;
+        positive("model.stage_tolerance", m.stage_tolerance)?;
         if !(m.influx.is_finite() && m.influx >= 0.0) {
             return Err(err("model.influx", m.influx, "finite and >= 0"));
         }
@@ -524,8 +484,7 @@ impl Case {
     /// # Errors
     /// As [`Grid::new`].
     pub fn grid(&self) -> Result<Grid, Error> {
-        let g = &self.grid;
-        Grid::new(g.nx, g.ny, g.dx, g.dy.unwrap_or(g.dx), g.x, g.y)
+        self.grid.grid()
     }
 
     /// The output times, s: 0, those of `output.every`, `output.count`, `output.times` and

@@ -56,7 +56,7 @@ use ndarray_npy::{ReadNpyExt, WriteNpyExt};
 use crate::error::Error;
 use crate::model::StepInfo;
 use crate::standard::StandardParams;
-use crate::state::{BoundaryKind, Grid, State, Wind};
+use crate::state::{Grid, State, Wind};
 use crate::stepper::Observer;
 
 mod arrays;

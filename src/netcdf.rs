@@ -43,6 +43,8 @@ use std::fs::{File, OpenOptions};
 use std::io::{BufWriter, Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
+use ndarray::Array2;
+
 use crate::error::Error;
 use crate::state::{Grid, State};
 
@@ -67,34 +69,36 @@ pub enum Attribute {
     Int(Vec<i32>),
 }
 
-/// The element type of a variable.
-#[derive(Debug, Clone, Copy, PartialEq)]
-enum Kind {
-    Double,
-    Byte,
+/// What a variable holds: the values written for it.
+#[derive(Debug, Clone, Copy)]
+enum Data {
+    /// `n` coordinates `(i + shift) · d`, m (cell centres: shift ½; faces: 0).
+    Coord { n: usize, d: f64, shift: f64 },
+    /// One number per record.
+    Scalar(fn(&State) -> f64),
+    /// A field of the state per record (`f64`, row-major).
+    Field(fn(&State) -> &Array2<f64>),
+    /// A mask of the state per record (a byte 0 or 1 per cell).
+    Mask(fn(&State) -> &Array2<bool>),
 }
 
-impl Kind {
-    fn code(self) -> u32 {
+impl Data {
+    /// `NC_DOUBLE` or `NC_BYTE`, and its size in bytes.
+    fn kind(self) -> (u32, u64) {
         match self {
-            Kind::Double => NC_DOUBLE,
-            Kind::Byte => NC_BYTE,
-        }
-    }
-    fn size(self) -> u64 {
-        match self {
-            Kind::Double => 8,
-            Kind::Byte => 1,
+            Data::Mask(_) => (NC_BYTE, 1),
+            _ => (NC_DOUBLE, 8),
         }
     }
 }
 
-/// One variable of the layout: its dimensions (indices into the dimension list), type,
+/// One variable of the layout: its dimensions (indices into the dimension list), data,
 /// attributes and, once laid out, its size and offset.
+#[derive(Debug)]
 struct Var {
     name: &'static str,
     dims: Vec<u32>,
-    kind: Kind,
+    data: Data,
     attrs: Vec<(String, Attribute)>,
     /// Bytes of one record (record variables) or of the whole variable, padded to 4.
     vsize: u64,
@@ -115,46 +119,70 @@ const X: u32 = 2;
 const X_FACE: u32 = 3;
 const Y_FACE: u32 = 4;
 
-/// The variables of a snapshot file, in file order, with their CF attributes.
-fn variables() -> Vec<Var> {
-    let var = |name, dims: &[u32], kind, attrs: Vec<(&str, Attribute)>| Var {
+/// The variables of a snapshot file on `grid`, in file order, with their CF attributes.
+fn variables(grid: &Grid) -> Vec<Var> {
+    let var = |name, dims: &[u32], data, attrs: Vec<(&str, Attribute)>| Var {
         name,
         dims: dims.to_vec(),
-        kind,
+        data,
         attrs: attrs.into_iter().map(|(k, v)| (k.to_string(), v)).collect(),
         vsize: 0,
         begin: 0,
         record: dims.first() == Some(&TIME),
     };
-    let coord = |name, dim, axis: &str, what: &str| {
-        var(
-            name,
-            &[dim],
-            Kind::Double,
-            vec![
-                ("units", text("m")),
-                ("long_name", text(what)),
-                ("axis", text(axis)),
-            ],
-        )
+    let coord = |name, dim, data, axis: Option<&str>, what: &str| {
+        let mut attrs = vec![("units", text("m")), ("long_name", text(what))];
+        attrs.extend(axis.map(|a| ("axis", text(a))));
+        var(name, &[dim], data, attrs)
     };
-    let field = |name, dims: &[u32], units: &str, what: &str| {
+    let (nx, ny, dx, dy) = (grid.nx(), grid.ny(), grid.dx(), grid.dy());
+    let centres = |n, d| Data::Coord { n, d, shift: 0.5 };
+    let faces = |n: usize, d| Data::Coord {
+        n: n + 1,
+        d,
+        shift: 0.0,
+    };
+    let field = |name, dims: &[u32], data, units: &str, what: &str| {
         var(
             name,
             dims,
-            Kind::Double,
+            data,
             vec![("units", text(units)), ("long_name", text(what))],
         )
     };
     vec![
-        coord("x", X, "X", "x of the cell centres (along the wind)"),
-        coord("y", Y, "Y", "y of the cell centres (across the wind)"),
-        field("x_face", &[X_FACE], "m", "x of the cell faces normal to x"),
-        field("y_face", &[Y_FACE], "m", "y of the cell faces normal to y"),
+        coord(
+            "x",
+            X,
+            centres(nx, dx),
+            Some("X"),
+            "x of the cell centres (along the wind)",
+        ),
+        coord(
+            "y",
+            Y,
+            centres(ny, dy),
+            Some("Y"),
+            "y of the cell centres (across the wind)",
+        ),
+        coord(
+            "x_face",
+            X_FACE,
+            faces(nx, dx),
+            None,
+            "x of the cell faces normal to x",
+        ),
+        coord(
+            "y_face",
+            Y_FACE,
+            faces(ny, dy),
+            None,
+            "y of the cell faces normal to y",
+        ),
         var(
             "time",
             &[TIME],
-            Kind::Double,
+            Data::Scalar(|s| s.time),
             vec![
                 ("units", text("seconds since 1970-01-01 00:00:00")),
                 ("calendar", text("proleptic_gregorian")),
@@ -170,23 +198,32 @@ fn variables() -> Vec<Var> {
         field(
             "steps",
             &[TIME],
+            Data::Scalar(|s| s.steps as f64),
             "1",
             "steps taken since the start of the run",
         ),
         field(
             "u_star",
             &[TIME],
+            Data::Scalar(|s| s.wind.u_star),
             "m s-1",
             "shear velocity of the undisturbed wind",
         ),
         field(
             "wind_direction",
             &[TIME],
+            Data::Scalar(|s| s.wind.direction),
             "rad",
             "direction of the wind, counter-clockwise from +x",
         ),
         {
-            let mut v = field("h", &[TIME, Y, X], "m", "height of the sand surface");
+            let mut v = field(
+                "h",
+                &[TIME, Y, X],
+                Data::Field(|s| &s.h),
+                "m",
+                "height of the sand surface",
+            );
             v.attrs
                 .push(("standard_name".into(), text("surface_altitude")));
             v
@@ -194,13 +231,14 @@ fn variables() -> Vec<Var> {
         field(
             "ground",
             &[TIME, Y, X],
+            Data::Field(|s| &s.ground),
             "m",
             "height of the non-erodible ground",
         ),
         var(
             "bubble",
             &[TIME, Y, X],
-            Kind::Byte,
+            Data::Mask(|s| &s.bubble),
             vec![
                 ("units", text("1")),
                 ("long_name", text("separation bubble mask")),
@@ -208,21 +246,65 @@ fn variables() -> Vec<Var> {
                 ("flag_meanings", text("outside inside")),
             ],
         ),
-        field("tau_x", &[TIME, Y, X], "Pa", "wind shear stress along x"),
-        field("tau_y", &[TIME, Y, X], "Pa", "wind shear stress along y"),
+        field(
+            "tau_x",
+            &[TIME, Y, X],
+            Data::Field(|s| &s.tau_x),
+            "Pa",
+            "wind shear stress along x",
+        ),
+        field(
+            "tau_y",
+            &[TIME, Y, X],
+            Data::Field(|s| &s.tau_y),
+            "Pa",
+            "wind shear stress along y",
+        ),
         field(
             "qx",
             &[TIME, Y, X_FACE],
+            Data::Field(|s| &s.qx),
             "kg m-1 s-1",
             "sand mass flux through the x faces",
         ),
         field(
             "qy",
             &[TIME, Y_FACE, X],
+            Data::Field(|s| &s.qy),
             "kg m-1 s-1",
             "sand mass flux through the y faces",
         ),
     ]
+}
+
+/// Writes the values of `v` (of `state` for a record variable) and the zeros that pad them to
+/// its size.
+fn put(w: &mut impl Write, v: &Var, state: Option<&State>) -> std::io::Result<()> {
+    let mut written = 0u64;
+    let mut f64s = |w: &mut dyn Write, values: &mut dyn Iterator<Item = f64>| {
+        for x in values {
+            w.write_all(&x.to_be_bytes())?;
+            written += 8;
+        }
+        Ok::<(), std::io::Error>(())
+    };
+    match (v.data, state) {
+        (Data::Coord { n, d, shift }, _) => {
+            f64s(w, &mut (0..n).map(|i| (i as f64 + shift) * d))?;
+        }
+        (Data::Scalar(get), Some(s)) => f64s(w, &mut std::iter::once(get(s)))?,
+        (Data::Field(get), Some(s)) => f64s(w, &mut get(s).iter().copied())?,
+        (Data::Mask(get), Some(s)) => {
+            for &b in get(s) {
+                w.write_all(&[u8::from(b)])?;
+                written += 1;
+            }
+        }
+        // A record variable is only written with a state.
+        (_, None) => {}
+    }
+    let pad = v.vsize.saturating_sub(written) as usize;
+    w.write_all(&[0u8; 3][..pad.min(3)])
 }
 
 fn pad4(n: u64) -> u64 {
@@ -297,6 +379,104 @@ fn check_name(name: &str) -> Result<(), String> {
     }
 }
 
+/// The layout of a snapshot file: its header (with `numrecs = 0`), its variables with their
+/// offsets, and where the records are.
+#[derive(Debug)]
+struct Layout {
+    header: Vec<u8>,
+    vars: Vec<Var>,
+    /// Offset of the first record.
+    records_begin: u64,
+    /// Bytes of one record.
+    record_size: u64,
+}
+
+impl Layout {
+    /// The layout for `grid` with the global attributes `attrs` (after `Conventions` and
+    /// `source`).
+    fn new(grid: &Grid, attrs: &[(String, Attribute)]) -> Result<Layout, String> {
+        let attrs = global_attrs(attrs);
+        for (k, _) in &attrs {
+            check_name(k)?;
+        }
+        let (nx, ny) = (grid.nx() as u64, grid.ny() as u64);
+        let dims: [(&str, u64); 5] = [
+            ("time", 0),
+            ("y", ny),
+            ("x", nx),
+            ("x_face", nx + 1),
+            ("y_face", ny + 1),
+        ];
+        let mut vars = variables(grid);
+        for v in &mut vars {
+            let n: u64 = v
+                .dims
+                .iter()
+                .filter(|&&d| d != TIME)
+                .map(|&d| dims[d as usize].1)
+                .product();
+            v.vsize = pad4(n * v.data.kind().1);
+            if v.vsize > u64::from(u32::MAX) - 3 {
+                return Err(format!(
+                    "variable {} needs {} bytes per record, more than NetCDF-3 allows",
+                    v.name, v.vsize
+                ));
+            }
+        }
+        // Two passes: the header's length depends only on the names and counts, not on the
+        // offsets, which are fixed-width.
+        let encode = |vars: &[Var]| {
+            let mut h = Header(Vec::new());
+            h.0.extend_from_slice(b"CDF\x02");
+            h.u32(0);
+            h.u32(NC_DIMENSION);
+            h.u32(dims.len() as u32);
+            for (name, len) in dims {
+                h.name(name);
+                h.u32(len as u32);
+            }
+            h.attrs(&attrs);
+            h.u32(NC_VARIABLE);
+            h.u32(vars.len() as u32);
+            for v in vars {
+                h.name(v.name);
+                h.u32(v.dims.len() as u32);
+                for &d in &v.dims {
+                    h.u32(d);
+                }
+                h.attrs(&v.attrs);
+                h.u32(v.data.kind().0);
+                h.u32(v.vsize as u32);
+                h.u64(v.begin);
+            }
+            h.0
+        };
+        // Room after the header, so that a resumed run can rewrite it with changed attributes
+        // (a longer duration, say) without moving the data.
+        let mut offset = (encode(&vars).len() as u64 + HEADER_ROOM).next_multiple_of(HEADER_ROOM);
+        for v in vars.iter_mut().filter(|v| !v.record) {
+            v.begin = offset;
+            offset += v.vsize;
+        }
+        let records_begin = offset;
+        for v in vars.iter_mut().filter(|v| v.record) {
+            v.begin = offset;
+            offset += v.vsize;
+        }
+        Ok(Layout {
+            header: encode(&vars),
+            records_begin,
+            record_size: offset - records_begin,
+            vars,
+        })
+    }
+
+    /// The offset of the first data byte (the end of the header's room).
+    fn data_begin(&self) -> u64 {
+        self.vars.first().map_or(self.records_begin, |v| v.begin)
+    }
+}
+
 /// A snapshot file being written: one record per [`Snapshots::write`].
 #[derive(Debug)]
 pub struct Snapshots {
@@ -304,10 +484,7 @@ pub struct Snapshots {
     path: PathBuf,
     nx: usize,
     ny: usize,
-    /// Bytes of one record.
-    record_size: u64,
-    /// Offset of the first record.
-    records_begin: u64,
+    layout: Layout,
     records: u32,
 }
 
@@ -316,77 +493,6 @@ fn io(path: &Path, e: std::io::Error) -> Error {
         path: path.display().to_string(),
         reason: e.to_string(),
     }
-}
-
-/// The header bytes (with `numrecs = 0`) and the layout for `grid`.
-fn layout(grid: &Grid, attrs: &[(String, Attribute)]) -> Result<(Vec<u8>, Vec<Var>), String> {
-    for (k, _) in attrs {
-        check_name(k)?;
-    }
-    let (nx, ny) = (grid.nx() as u64, grid.ny() as u64);
-    let dims: [(&str, u64); 5] = [
-        ("time", 0),
-        ("y", ny),
-        ("x", nx),
-        ("x_face", nx + 1),
-        ("y_face", ny + 1),
-    ];
-    let mut vars = variables();
-    for v in &mut vars {
-        let n: u64 = v
-            .dims
-            .iter()
-            .filter(|&&d| d != TIME)
-            .map(|&d| dims[d as usize].1)
-            .product();
-        v.vsize = pad4(n * v.kind.size());
-        if v.vsize > u64::from(u32::MAX) - 3 {
-            return Err(format!(
-                "variable {} needs {} bytes per record, more than NetCDF-3 allows",
-                v.name, v.vsize
-            ));
-        }
-    }
-    // Two passes: the header's length depends only on the names and counts, not on the
-    // offsets, which are fixed-width.
-    let encode = |vars: &[Var]| {
-        let mut h = Header(Vec::new());
-        h.0.extend_from_slice(b"CDF\x02");
-        h.u32(0);
-        h.u32(NC_DIMENSION);
-        h.u32(dims.len() as u32);
-        for (name, len) in dims {
-            h.name(name);
-            h.u32(len as u32);
-        }
-        h.attrs(attrs);
-        h.u32(NC_VARIABLE);
-        h.u32(vars.len() as u32);
-        for v in vars {
-            h.name(v.name);
-            h.u32(v.dims.len() as u32);
-            for &d in &v.dims {
-                h.u32(d);
-            }
-            h.attrs(&v.attrs);
-            h.u32(v.kind.code());
-            h.u32(v.vsize as u32);
-            h.u64(v.begin);
-        }
-        h.0
-    };
-    // Room after the header, so that a resumed run can rewrite it with changed attributes (a
-    // longer duration, say) without moving the data.
-    let mut offset = (encode(&vars).len() as u64 + HEADER_ROOM).next_multiple_of(HEADER_ROOM);
-    for v in vars.iter_mut().filter(|v| !v.record) {
-        v.begin = offset;
-        offset += v.vsize;
-    }
-    for v in vars.iter_mut().filter(|v| v.record) {
-        v.begin = offset;
-        offset += v.vsize;
-    }
-    Ok((encode(&vars), vars))
 }
 
 impl Snapshots {
@@ -402,43 +508,28 @@ impl Snapshots {
         attrs: &[(String, Attribute)],
     ) -> Result<Self, Error> {
         let path = path.as_ref();
-        let attrs = global_attrs(attrs);
-        let (header, vars) = layout(grid, &attrs).map_err(|reason| Error::Output {
+        let layout = Layout::new(grid, attrs).map_err(|reason| Error::Output {
             path: path.display().to_string(),
             reason,
         })?;
         let file = File::create(path).map_err(|e| io(path, e))?;
         let mut file = BufWriter::new(file);
-        file.write_all(&header).map_err(|e| io(path, e))?;
-        let data_begin = vars.iter().map(|v| v.begin).min().unwrap_or(0);
-        let room = data_begin.saturating_sub(header.len() as u64) as usize;
-        file.write_all(&vec![0u8; room]).map_err(|e| io(path, e))?;
-        let (dx, dy) = (grid.dx(), grid.dy());
-        let centres = |n: usize, d: f64| (0..n).map(move |i| (i as f64 + 0.5) * d);
-        let faces = |n: usize, d: f64| (0..=n).map(move |i| i as f64 * d);
-        let coords: [Vec<f64>; 4] = [
-            centres(grid.nx(), dx).collect(),
-            centres(grid.ny(), dy).collect(),
-            faces(grid.nx(), dx).collect(),
-            faces(grid.ny(), dy).collect(),
-        ];
-        for c in &coords {
-            for v in c {
-                file.write_all(&v.to_be_bytes()).map_err(|e| io(path, e))?;
+        let room = layout.data_begin() - layout.header.len() as u64;
+        let mut head = || -> std::io::Result<()> {
+            file.write_all(&layout.header)?;
+            file.write_all(&vec![0u8; room as usize])?;
+            for v in layout.vars.iter().filter(|v| !v.record) {
+                put(&mut file, v, None)?;
             }
-        }
-        let records_begin = vars
-            .iter()
-            .find(|v| v.record)
-            .map_or(header.len() as u64, |v| v.begin);
-        let record_size = vars.iter().filter(|v| v.record).map(|v| v.vsize).sum();
+            Ok(())
+        };
+        head().map_err(|e| io(path, e))?;
         let mut out = Snapshots {
             file,
             path: path.to_path_buf(),
             nx: grid.nx(),
             ny: grid.ny(),
-            record_size,
-            records_begin,
+            layout,
             records: 0,
         };
         out.flush()?;
@@ -466,10 +557,9 @@ impl Snapshots {
             path: path.display().to_string(),
             reason,
         };
-        let (header, vars) = layout(grid, &global_attrs(written)).map_err(fail)?;
-        let (new_header, new_vars) = layout(grid, &global_attrs(attrs)).map_err(fail)?;
-        let begins = |v: &[Var]| v.iter().map(|v| v.begin).collect::<Vec<_>>();
-        if begins(&vars) != begins(&new_vars) {
+        let old = Layout::new(grid, written).map_err(fail)?;
+        let layout = Layout::new(grid, attrs).map_err(fail)?;
+        if old.data_begin() != layout.data_begin() {
             return Err(fail(
                 "the changed attributes no longer fit in the header's room".into(),
             ));
@@ -479,26 +569,22 @@ impl Snapshots {
             .write(true)
             .open(path)
             .map_err(|e| io(path, e))?;
-        let mut found = vec![0u8; header.len()];
+        let mut found = vec![0u8; old.header.len()];
         file.read_exact(&mut found).map_err(|e| io(path, e))?;
-        if found[..4] != header[..4] || found[8..] != header[8..] {
+        if found[..4] != old.header[..4] || found[8..] != old.header[8..] {
             return Err(fail(
                 "its header is not the one this case writes (a different grid or case)".into(),
             ));
         }
         let stored = u32::from_be_bytes([found[4], found[5], found[6], found[7]]);
-        let time = vars
+        let time = layout
+            .vars
             .iter()
             .find(|v| v.name == "time")
             .map_or(0, |v| v.begin);
-        let record_size: u64 = vars.iter().filter(|v| v.record).map(|v| v.vsize).sum();
-        let records_begin = vars
-            .iter()
-            .find(|v| v.record)
-            .map_or(header.len() as u64, |v| v.begin);
         let mut keep = 0u32;
         for r in 0..stored {
-            file.seek(SeekFrom::Start(time + u64::from(r) * record_size))
+            file.seek(SeekFrom::Start(time + u64::from(r) * layout.record_size))
                 .map_err(|e| io(path, e))?;
             let mut b = [0u8; 8];
             file.read_exact(&mut b).map_err(|e| io(path, e))?;
@@ -507,17 +593,16 @@ impl Snapshots {
             }
             keep = r + 1;
         }
-        file.set_len(records_begin + u64::from(keep) * record_size)
+        file.set_len(layout.records_begin + u64::from(keep) * layout.record_size)
             .map_err(|e| io(path, e))?;
         file.seek(SeekFrom::Start(0)).map_err(|e| io(path, e))?;
-        file.write_all(&new_header).map_err(|e| io(path, e))?;
+        file.write_all(&layout.header).map_err(|e| io(path, e))?;
         let mut out = Snapshots {
             file: BufWriter::new(file),
             path: path.to_path_buf(),
             nx: grid.nx(),
             ny: grid.ny(),
-            record_size,
-            records_begin,
+            layout,
             records: keep,
         };
         out.flush()?;
@@ -547,55 +632,36 @@ impl Snapshots {
                 found: format!("{} x {}", g.nx(), g.ny()),
             });
         }
-        let path = self.path.clone();
-        let at = self.records_begin + u64::from(self.records) * self.record_size;
-        self.file
-            .seek(SeekFrom::Start(at))
-            .map_err(|e| io(&path, e))?;
-        let f = &mut self.file;
-        let mut put = |v: f64| f.write_all(&v.to_be_bytes());
+        let Snapshots {
+            file, path, layout, ..
+        } = self;
+        let at = layout.records_begin + u64::from(self.records) * layout.record_size;
         let mut record = || -> std::io::Result<()> {
-            put(state.time)?;
-            put(state.steps as f64)?;
-            put(state.wind.u_star)?;
-            put(state.wind.direction)?;
-            for a in [&state.h, &state.ground] {
-                for &v in a.iter() {
-                    put(v)?;
-                }
+            file.seek(SeekFrom::Start(at))?;
+            for v in layout.vars.iter().filter(|v| v.record) {
+                put(file, v, Some(state))?;
             }
             Ok(())
         };
-        record().map_err(|e| io(&path, e))?;
-        let n = (self.nx * self.ny) as u64;
-        let bytes: Vec<u8> = state.bubble.iter().map(|&b| u8::from(b)).collect();
-        let f = &mut self.file;
-        let mut rest = || -> std::io::Result<()> {
-            f.write_all(&bytes)?;
-            f.write_all(&vec![0u8; (pad4(n) - n) as usize])?;
-            for a in [&state.tau_x, &state.tau_y, &state.qx, &state.qy] {
-                for &v in a.iter() {
-                    f.write_all(&v.to_be_bytes())?;
-                }
-            }
-            Ok(())
-        };
-        rest().map_err(|e| io(&path, e))?;
+        record().map_err(|e| io(path, e))?;
         self.records += 1;
         self.flush()
     }
 
     /// Writes the record count into the header and flushes the file to the operating system.
     fn flush(&mut self) -> Result<(), Error> {
-        let path = self.path.clone();
-        let records = self.records;
-        let f = &mut self.file;
+        let Snapshots {
+            file,
+            path,
+            records,
+            ..
+        } = self;
         let mut go = || -> std::io::Result<()> {
-            f.seek(SeekFrom::Start(4))?;
-            f.write_all(&records.to_be_bytes())?;
-            f.flush()
+            file.seek(SeekFrom::Start(4))?;
+            file.write_all(&records.to_be_bytes())?;
+            file.flush()
         };
-        go().map_err(|e| io(&path, e))
+        go().map_err(|e| io(path, e))
     }
 }
 

@@ -54,6 +54,18 @@ fn errors_name_the_key() {
         err(&[("grid.dx", "-1")]).to_string(),
         "case small.toml: grid.dx: -1 must be finite and > 0"
     );
+    assert_eq!(
+        err(&[("grid.dy", "0")]).to_string(),
+        "case small.toml: grid.dy: 0 must be finite and > 0"
+    );
+    assert_eq!(
+        err(&[("grid.nx", "0")]).to_string(),
+        "case small.toml: grid.nx: 0 must be at least 1"
+    );
+    assert_eq!(
+        err(&[("grid.ny", "0")]).to_string(),
+        "case small.toml: grid.ny: 0 must be at least 1"
+    );
     let e = err(&[("grid.dxx", "1")]).to_string();
     assert!(
         e.starts_with("case small.toml: grid.dxx: unknown field `dxx`"),

@@ -81,8 +81,8 @@ fn attributes(case: &Case) -> Vec<(String, Attribute)> {
         ("title".to_string(), Attribute::Text(case.name.clone())),
         ("dunefield_case".to_string(), Attribute::Text(text.clone())),
     ];
-    if let Ok(table) = toml::from_str::<toml::Table>(&text) {
-        for (key, v) in checkpoint::flat(&toml::Value::Table(table)) {
+    if let Ok(value) = toml::Value::try_from(case) {
+        for (key, v) in checkpoint::flat(&value) {
             let value = match v {
                 toml::Value::Float(x) => Attribute::Double(vec![x]),
                 toml::Value::Integer(i) => Attribute::Double(vec![i as f64]),
@@ -132,11 +132,7 @@ impl Run {
         } else {
             None
         };
-        let path = dir.join("series.csv");
-        let mut series = csv::Writer::from_path(&path).map_err(|e| out_err(&path, e))?;
-        series
-            .write_record(SERIES_HEADER)
-            .map_err(|e| out_err(&path, e))?;
+        let series = series_writer(&dir, &[])?;
         let mut run = Run::assemble(case, grid, state, dir, snapshots, series, 0)?;
         run.record()?;
         Ok(run)
@@ -178,15 +174,8 @@ impl Run {
         } else {
             None
         };
-        let path = dir.join("series.csv");
-        let kept = keep_series(&path, state.time)?;
-        let mut series = csv::Writer::from_path(&path).map_err(|e| out_err(&path, e))?;
-        for row in
-            std::iter::once(SERIES_HEADER.map(String::from).to_vec()).chain(kept.iter().cloned())
-        {
-            series.write_record(&row).map_err(|e| out_err(&path, e))?;
-        }
-        series.flush().map_err(|e| out_err(&path, e))?;
+        let kept = keep_series(&dir.join("series.csv"), state.time)?;
+        let series = series_writer(&dir, &kept)?;
         let records = kept.len() as u32;
         Run::assemble(case, grid, state, dir, snapshots, series, records)
     }
@@ -296,7 +285,7 @@ impl Run {
         let dt = crate::stepper::step_towards(target - self.state.time, dt);
         self.model.step(&mut self.state, dt)?;
         self.last_dt = dt;
-        let due = self.times[self.next.min(self.times.len())..]
+        let due = self.times[self.next..]
             .iter()
             .take_while(|&&t| reached(self.state.time, t))
             .count();
@@ -352,6 +341,21 @@ impl Run {
         self.records += 1;
         Ok(())
     }
+}
+
+/// A new `series.csv` in `dir`: the header, then `rows` (those kept by a resumed run).
+fn series_writer(dir: &Path, rows: &[Vec<String>]) -> Result<csv::Writer<fs::File>, Error> {
+    let path = dir.join("series.csv");
+    let mut w = csv::Writer::from_path(&path).map_err(|e| out_err(&path, e))?;
+    let mut fill = || -> Result<(), csv::Error> {
+        w.write_record(SERIES_HEADER)?;
+        for row in rows {
+            w.write_record(row)?;
+        }
+        Ok(w.flush()?)
+    };
+    fill().map_err(|e| out_err(&path, e))?;
+    Ok(w)
 }
 
 /// Whether the model time `t` has reached the output time `target` (to 1e-9 relative: a step

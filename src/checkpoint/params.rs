@@ -5,18 +5,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::*;
-
-/// The grid as the parameter file holds it.
-#[derive(Debug, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct GridEntry {
-    nx: usize,
-    ny: usize,
-    dx: f64,
-    dy: f64,
-    x_boundary: BoundaryKind,
-    y_boundary: BoundaryKind,
-}
+use crate::state::GridSpec;
 
 /// The state's scalars.
 #[derive(Debug, Serialize, Deserialize)]
@@ -35,7 +24,7 @@ struct StateEntry {
 struct File {
     format: String,
     version: u32,
-    grid: GridEntry,
+    grid: GridSpec,
     state: StateEntry,
     model: StandardParams,
     /// The arrays' checksums (16 hex digits each) and, on reading, the file's own (`text`).
@@ -73,14 +62,7 @@ pub(super) fn params_text(state: &State, params: &StandardParams) -> Result<Stri
     let file = File {
         format: FORMAT_NAME.into(),
         version: FORMAT_VERSION,
-        grid: GridEntry {
-            nx: g.nx(),
-            ny: g.ny(),
-            dx: g.dx(),
-            dy: g.dy(),
-            x_boundary: g.x_boundary(),
-            y_boundary: g.y_boundary(),
-        },
+        grid: GridSpec::from(g),
         state: StateEntry {
             time: state.time,
             steps: state.steps,
@@ -253,8 +235,9 @@ pub(super) fn parse_params(text: &str, path: &Path) -> Result<Parsed, Error> {
     if let Some(extra) = checksum.keys().next() {
         return Err(fail(path, format!("checksum.{extra}: unknown key")));
     }
-    let g = &file.grid;
-    let grid = Grid::new(g.nx, g.ny, g.dx, g.dy, g.x_boundary, g.y_boundary)
+    let grid = file
+        .grid
+        .grid()
         .map_err(|e| fail(path, format!("grid: {e}")))?;
     // Last, so that a value that does not parse is named first; a value that parses but was
     // changed (a flipped bit in a digit) is caught here.

@@ -245,6 +245,72 @@ fn neighbour_after(k: usize, n: usize, kind: BoundaryKind) -> Option<usize> {
     }
 }
 
+/// The serde form of a [`Grid`] (feature `serde`): a case file's `[grid]` and a checkpoint's.
+/// [`GridSpec::grid`] checks it.
+#[cfg(feature = "serde")]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GridSpec {
+    /// Cells along x (the wind's axis), ≥ 1.
+    pub nx: usize,
+    /// Cells along y; default 1 (a profile).
+    #[serde(default = "one")]
+    pub ny: usize,
+    /// Cell size along x, m.
+    pub dx: f64,
+    /// Cell size along y, m; default `dx`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dy: Option<f64>,
+    /// Boundary along x: `"periodic"` (default) or `"open"`.
+    #[serde(default = "periodic")]
+    pub x: BoundaryKind,
+    /// Boundary along y: `"periodic"` (default) or `"open"`.
+    #[serde(default = "periodic")]
+    pub y: BoundaryKind,
+}
+
+#[cfg(feature = "serde")]
+fn one() -> usize {
+    1
+}
+
+#[cfg(feature = "serde")]
+fn periodic() -> BoundaryKind {
+    BoundaryKind::Periodic
+}
+
+#[cfg(feature = "serde")]
+impl GridSpec {
+    /// The grid ([`Grid::new`], `dy` defaulting to `dx`).
+    ///
+    /// # Errors
+    /// As [`Grid::new`].
+    pub fn grid(&self) -> Result<Grid, Error> {
+        Grid::new(
+            self.nx,
+            self.ny,
+            self.dx,
+            self.dy.unwrap_or(self.dx),
+            self.x,
+            self.y,
+        )
+    }
+}
+
+#[cfg(feature = "serde")]
+impl From<&Grid> for GridSpec {
+    fn from(g: &Grid) -> Self {
+        GridSpec {
+            nx: g.nx,
+            ny: g.ny,
+            dx: g.dx,
+            dy: Some(g.dy),
+            x: g.x_boundary,
+            y: g.y_boundary,
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -7,6 +7,8 @@ mod fields;
 mod grid;
 
 pub use fields::{State, Wind};
+#[cfg(feature = "serde")]
+pub use grid::GridSpec;
 pub(crate) use grid::faces;
 pub use grid::{BoundaryKind, Grid, MAX_SPACING, MIN_SPACING};
 

@@ -6,6 +6,8 @@
 
 mod exner;
 
+#[cfg(feature = "serde")]
+pub use crate::state::GridSpec;
 pub use crate::state::{BoundaryKind, Grid, MAX_SPACING, MIN_SPACING, State, Wind};
 pub use exner::{Exner, RHO_SAND};
 
