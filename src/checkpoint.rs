@@ -71,8 +71,10 @@ use params::*;
 #[cfg(feature = "case")]
 pub(crate) use params::flat;
 
-/// Version of the checkpoint format this build writes and reads.
-pub const FORMAT_VERSION: u32 = 3;
+/// Version of the checkpoint format this build writes and reads. It also reads version 3
+/// (which had no `model.saltation.erodible_depth`: such a file resumes with the paper's
+/// switch, `0`, as the build that wrote it ran).
+pub const FORMAT_VERSION: u32 = 4;
 
 /// Name of the parameter file inside a checkpoint directory.
 pub const PARAMS_FILE: &str = "params.txt";

@@ -19,8 +19,15 @@
 //!
 //! `v_eff` is the corrected formula of Sauermann et al. (2001) (the transverse-dunes paper
 //! typesets a misplaced bracket). `z0` here is the *grain* roughness 2.5·10⁻⁵ m, not the
-//! shear roughness. Θ(h) = 1 where erodible sand lies above the non-erodible ground
-//! (`h > ground`), else 0: on bare ground sand can deposit or pass but is not eroded.
+//! shear roughness. Θ(h) = 1 where erodible sand lies above the non-erodible ground, 0 on
+//! bare ground, where sand can deposit or pass but is not eroded. A cell holding less sand
+//! than the erodible depth δ = [`SaltationParams::erodible_depth`] (1 mm by default) counts as
+//! covered by sand over the share `Θ = s²(3 − 2s)` of its width, `s = (h − ground)/δ`: its
+//! outgoing flux and mean density are the exact solutions of the covered and the bare cell,
+//! weighted by their shares. So the fluxes are continuous (and differentiable) in the sand
+//! depth: a film of round-off sand on the ground (`s ≈ 10⁻⁹`) weighs ~10⁻¹⁸, where the switch
+//! would erode it at the full rate. With δ = 0, Θ is the paper's switch, 1 where
+//! `h > ground` and 0 elsewhere.
 //!
 //! On a flat bed the grain balance is explicit, `u_s = v_eff − sqrt(2 g d ρquartz / (3 α Cd
 //! ρair))`, and the saturated state is `ρs`, `q_s = ρs u_s`, `Ts`, `l_s = u_s Ts` — see
@@ -77,8 +84,8 @@
 //!   there (avalanches then carry it down the slip face).
 //! * **Entrainment floor**: ρ = 0 is an exact fixed point (Γ ∝ ρ), so downwind of a bubble no
 //!   sand would ever be picked up again. With [`SaltationParams::entrainment_floor`] `= f > 0`
-//!   the density entering an erodible cell with `|τ| > τt` is raised to at least `f · ρs` (the
-//!   sand comes from that cell's bed, so mass stays consistent). `f = 0` turns it off.
+//!   the density entering an erodible cell with `|τ| > τt` is raised to at least `Θ f · ρs`
+//!   (the sand comes from that cell's bed, so mass stays consistent). `f = 0` turns it off.
 //!
 //! # Boundaries
 //!
@@ -148,6 +155,12 @@ pub struct SaltationParams {
     /// Entrainment floor `f`, –: the density entering an erodible cell with `|τ| > τt` is at
     /// least `f · ρs`. In `[0, 1)`; 0 turns it off. Default 10⁻⁴.
     pub entrainment_floor: f64,
+    /// Erodible depth δ, m: a cell holding `depth < δ` of sand counts as covered by sand over
+    /// the share `s²(3 − 2s)`, `s = depth/δ`, and bare elsewhere (module docs), so the fluxes
+    /// are continuous in the sand depth as the ground is reached. 0 gives the paper's switch
+    /// (erodible over any sand, bare without). Finite and ≥ 0. Default 10⁻³ (four grain
+    /// diameters).
+    pub erodible_depth: f64,
     /// Convergence tolerance of the periodic-x inlet iteration (relative flux residual), –.
     /// Default 10⁻¹⁰.
     pub periodic_tolerance: f64,
@@ -171,6 +184,7 @@ impl Default for SaltationParams {
             gamma: 0.4,
             alpha: 0.35,
             entrainment_floor: 1e-4,
+            erodible_depth: 1e-3,
             periodic_tolerance: 1e-10,
             max_iterations: 500,
         }
@@ -183,7 +197,7 @@ impl SaltationParams {
     /// # Errors
     /// [`Error::BadParameter`] naming the first invalid one: every physical constant must be
     /// finite and > 0, the heights ordered `z0 < z_1 < z_m`, `0 ≤ entrainment_floor < 1`,
-    /// `periodic_tolerance > 0`, `max_iterations ≥ 1`.
+    /// finite `erodible_depth ≥ 0`, `periodic_tolerance > 0`, `max_iterations ≥ 1`.
     pub fn validate(&self) -> Result<(), Error> {
         positive("g", self.g)?;
         positive("kappa", self.kappa)?;
@@ -211,6 +225,7 @@ impl SaltationParams {
                 "< 1",
             ));
         }
+        non_negative("erodible_depth", self.erodible_depth)?;
         positive("periodic_tolerance", self.periodic_tolerance)?;
         if self.max_iterations == 0 {
             return Err(Error::param("max_iterations", 0.0, ">= 1"));

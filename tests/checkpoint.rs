@@ -334,7 +334,7 @@ fn any_params() -> impl Strategy<Value = StandardParams> {
         Just(Scheme::Rk4)
     ];
     (
-        proptest::collection::vec(finite(), 41),
+        proptest::collection::vec(finite(), 42),
         shear_filter,
         brink,
         scheme,
@@ -372,6 +372,7 @@ fn any_params() -> impl Strategy<Value = StandardParams> {
                 gamma: x[19],
                 alpha: x[20],
                 entrainment_floor: x[21],
+                erodible_depth: x[41],
                 periodic_tolerance: x[22],
                 max_iterations: iters.0,
             },
@@ -550,6 +551,36 @@ fn a_wrong_format_version_is_rejected() {
         t.replace("format = \"dunefield-checkpoint\"", "format = \"other\"")
     });
     assert!(reason(checkpoint::read(&dir).unwrap_err()).contains("format"));
+    fs::remove_dir_all(dir.parent().unwrap()).unwrap();
+}
+
+/// A version-3 file (written before `model.saltation.erodible_depth` existed) reads with that
+/// depth 0, the switch its build applied; everything else as written.
+#[test]
+fn a_version_3_file_reads_with_the_erosion_switch_of_its_build() {
+    let (dir, state, params) = written("version-3");
+    edit_params(&dir, |t| {
+        let body: String = t
+            .lines()
+            .filter(|l| !l.starts_with("text = ") && !l.starts_with("erodible_depth = "))
+            .map(|l| {
+                if l == format!("version = {FORMAT_VERSION}") {
+                    "version = 3\n".to_string()
+                } else {
+                    format!("{l}\n")
+                }
+            })
+            .collect();
+        assert_eq!(body.lines().count() + 2, t.lines().count());
+        let own = fnv1a_text(&body);
+        format!("{body}text = \"{own}\"\n")
+    });
+    let back = checkpoint::read(&dir).unwrap();
+    assert_eq!(back.params.saltation.erodible_depth, 0.0);
+    let mut want = params.clone();
+    want.saltation.erodible_depth = 0.0;
+    assert_eq!(back.params, want);
+    assert!(first_difference(&back.state, &state).is_none());
     fs::remove_dir_all(dir.parent().unwrap()).unwrap();
 }
 

@@ -219,6 +219,39 @@ fn below_threshold_a_flux_only_decays_as_the_signed_logistic_law() {
     );
 }
 
+/// Sand thinner than the erodible depth δ covers the share `Θ = s²(3 − 2s)` of a cell,
+/// `s = depth/δ`: on a flat bed each cell's outflow is the bare cell's (transit below
+/// saturation) and the sand's (one exact logistic step) weighted by their shares, cell after
+/// cell; above saturation both decay as the same logistic law.
+#[test]
+fn a_thin_sand_cover_weighs_the_bare_and_the_sand_solutions_by_its_share() {
+    let u_star = 0.5;
+    let (_, _, _, qs, _, ls) = closed_form(u_star);
+    let delta = no_floor().erodible_depth;
+    for &(s_depth, dx) in &[(0.5, 1.0), (0.2, 0.25), (1e-9, 1.0), (1.0, 1.0)] {
+        let share = s_depth * s_depth * (3.0 - 2.0 * s_depth);
+        let mut s = flat_profile(24, dx, Open, s_depth * delta, u_star);
+        s.inflow.fill(0.05 * qs);
+        let mut salt = Steady2D::new(s.grid(), no_floor()).unwrap();
+        salt.flux_into(&mut s).unwrap();
+        let mut q = 0.05 * qs;
+        for i in 0..24 {
+            q = (1.0 - share) * q + share * logistic(qs, ls, q, dx);
+            assert!(
+                rel(s.qx[[0, i + 1]], q) <= 1e-12,
+                "s {s_depth}, cell {i}: {} vs {q}",
+                s.qx[[0, i + 1]]
+            );
+        }
+        s.inflow.fill(2.0 * qs);
+        salt.flux_into(&mut s).unwrap();
+        for i in 0..=24 {
+            let want = logistic(qs, ls, 2.0 * qs, i as f64 * dx);
+            assert!(rel(s.qx[[0, i]], want) <= 1e-12, "s {s_depth}, face {i}");
+        }
+    }
+}
+
 #[test]
 fn bare_ground_passes_an_undersaturated_flux_and_decays_an_oversaturated_one() {
     let u_star = 0.5;

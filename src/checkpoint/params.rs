@@ -119,6 +119,22 @@ fn finite(v: &toml::Value) -> bool {
     v.as_float().is_none_or(f64::is_finite)
 }
 
+/// Reads a version-3 file as the build that wrote it ran: its erosion switched fully on over
+/// any sand (`model.saltation.erodible_depth = 0`, a key version 3 did not have). The text
+/// checksum still covers the file as written.
+fn upgrade_from_3(table: &mut toml::Table) {
+    if let Some(toml::Value::Table(model)) = table.get_mut("model") {
+        let saltation = model
+            .entry("saltation")
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        if let toml::Value::Table(saltation) = saltation {
+            saltation
+                .entry("erodible_depth")
+                .or_insert(toml::Value::Float(0.0));
+        }
+    }
+}
+
 /// Every leaf of `value` under its dotted key, in file order (arrays of numbers as one leaf).
 pub(crate) fn flat(value: &toml::Value) -> Vec<(String, toml::Value)> {
     fn walk(prefix: &str, v: &toml::Value, out: &mut Vec<(String, toml::Value)>) {
@@ -201,8 +217,10 @@ pub(super) fn parse_params(text: &str, path: &Path) -> Result<Parsed, Error> {
             ));
         }
     }
+    let mut table = table;
     match table.get("version").and_then(toml::Value::as_integer) {
         Some(v) if v == i64::from(FORMAT_VERSION) => {}
+        Some(3) => upgrade_from_3(&mut table),
         other => {
             let shown = other.map_or_else(|| "missing".into(), |v| v.to_string());
             return Err(fail(

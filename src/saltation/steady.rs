@@ -107,8 +107,12 @@ pub struct Steady2D {
 /// into the row-major [`State`] once at the end.
 #[derive(Debug, Clone, Default)]
 struct Columns {
-    /// Cell kind: [`BLOCKED`], [`ERODIBLE`] or [`BARE`].
+    /// Cell kind: [`BLOCKED`], [`ERODIBLE`] (sand at least `δ` deep, or any sand with
+    /// `δ = 0`) or [`BARE`] (less sand than that).
     kind: Array2<u8>,
+    /// Erodibility: the share of the cell that erodes as sand (the rest is bare), from the sand
+    /// depth `h − ground` and [`SaltationParams::erodible_depth`] (`setup::erodibility`).
+    erode: Array2<f64>,
     /// Linear rate `a = 1/Ts` (s⁻¹; negative below threshold).
     a: Array2<f64>,
     /// Quadratic rate `b = a/ρs` (m² kg⁻¹ s⁻¹).
@@ -129,6 +133,7 @@ impl Columns {
         let cell = || memory::array(what, (nx, ny), 0.0);
         Ok(Columns {
             kind: memory::array(what, (nx, ny), BLOCKED)?,
+            erode: cell()?,
             a: cell()?,
             b: cell()?,
             ux: cell()?,
@@ -145,7 +150,7 @@ impl Columns {
         let cells = nx.saturating_mul(ny);
         let faces = crate::state::faces(nx, ny);
         memory::bytes_of::<u8>(cells)
-            .saturating_add(memory::bytes_of::<f64>(cells).saturating_mul(5))
+            .saturating_add(memory::bytes_of::<f64>(cells).saturating_mul(6))
             .saturating_add(memory::bytes_of::<f64>(faces))
     }
 

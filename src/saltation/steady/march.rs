@@ -23,11 +23,15 @@ pub(super) struct CellSetup {
     pub(super) b: f64,
     /// Lateral loss rate `|uy| / dy`, s⁻¹ (0 without lateral exchange).
     pub(super) loss: f64,
-    /// The entrainment floor of the incoming density on erodible sand above the threshold
-    /// (−∞ elsewhere: no floor).
+    /// The entrainment floor of the incoming density on erodible sand above the threshold,
+    /// which applies to the sand-covered share of a partly erodible cell (−∞ elsewhere: no
+    /// floor).
     pub(super) floor: f64,
-    /// Bare ground that could erode: the density switches between branches ([`bare`]).
+    /// Ground with too little sand to erode at the full rate, where erosion is possible: on its
+    /// bare share the density switches between branches ([`bare`]).
     pub(super) bare_branches: bool,
+    /// The share of the cell that erodes as sand ([`Columns::erode`]); the rest is bare.
+    pub(super) erodibility: f64,
 }
 
 impl Steady2D {
@@ -56,22 +60,39 @@ impl Steady2D {
             loss,
             floor,
             bare_branches,
+            erodibility,
         }) = self.cell_setup(m, j, i)
         else {
             return [0.0; 4];
         };
-        let rho0 = (m.qx[[i, j]] / ux).max(floor);
-        let [end, integral, d_end, d_integral] = match (bare_branches, derivative) {
-            (true, true) => bare_d(c0, loss, a, b, rho0, t),
-            (false, true) => riccati_d(c0, a - loss, b, rho0, t),
-            (true, false) => {
-                let (e, m) = bare(c0, loss, a, b, rho0, t);
-                [e, m, 0.0, 0.0]
-            }
-            (false, false) => {
+        let rho_in = m.qx[[i, j]] / ux;
+        let sand = |derivative: bool| {
+            let rho0 = rho_in.max(floor);
+            if derivative {
+                riccati_d(c0, a - loss, b, rho0, t)
+            } else {
                 let (e, m) = riccati(c0, a - loss, b, rho0, t);
                 [e, m, 0.0, 0.0]
             }
+        };
+        let [end, integral, d_end, d_integral] = if bare_branches {
+            let ground = if derivative {
+                bare_d(c0, loss, a, b, rho_in, t)
+            } else {
+                let (e, m) = bare(c0, loss, a, b, rho_in, t);
+                [e, m, 0.0, 0.0]
+            };
+            if erodibility > 0.0 {
+                // Sand covers the fraction `erodibility` of the cell: the two exact solutions
+                // weighted by their shares, continuous in the sand depth.
+                let covered = sand(derivative);
+                let bare_share = 1.0 - erodibility;
+                [0, 1, 2, 3].map(|k| bare_share * ground[k] + erodibility * covered[k])
+            } else {
+                ground
+            }
+        } else {
+            sand(derivative)
         };
         [end * ux, integral / t, d_end * ux, d_integral / t]
     }
@@ -86,6 +107,7 @@ impl Steady2D {
         }
         let ux = m.ux[[i, j]];
         let (a, b) = (m.a[[i, j]], m.b[[i, j]]);
+        let erodibility = m.erode[[i, j]];
         Some(CellSetup {
             ux,
             t: self.grid.dx() / ux,
@@ -96,12 +118,13 @@ impl Steady2D {
             } else {
                 0.0
             },
-            floor: if kind == ERODIBLE && a > 0.0 {
+            floor: if a > 0.0 && (kind == ERODIBLE || erodibility > 0.0) {
                 self.params.entrainment_floor * a / b
             } else {
                 f64::NEG_INFINITY
             },
             bare_branches: kind == BARE && a > 0.0,
+            erodibility,
         })
     }
 

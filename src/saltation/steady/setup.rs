@@ -29,6 +29,7 @@ fn contiguous<'a, T>(field: &'static str, a: &'a Array2<T>) -> Result<&'a [T], E
 /// of the block's leaves.
 struct SetupPart<'a> {
     kind: ArrayViewMut2<'a, u8>,
+    erode: ArrayViewMut2<'a, f64>,
     a: ArrayViewMut2<'a, f64>,
     b: ArrayViewMut2<'a, f64>,
     col_ux: ArrayViewMut2<'a, f64>,
@@ -50,6 +51,7 @@ impl SetupPart<'_> {
             v.split_at(Axis(1), rows)
         }
         let (kind0, kind1) = self.kind.split_at(Axis(1), rows);
+        let (e0, e1) = col(self.erode, rows);
         let (a0, a1) = col(self.a, rows);
         let (b0, b1) = col(self.b, rows);
         let (cux0, cux1) = col(self.col_ux, rows);
@@ -60,6 +62,7 @@ impl SetupPart<'_> {
         (
             SetupPart {
                 kind: kind0,
+                erode: e0,
                 a: a0,
                 b: b0,
                 col_ux: cux0,
@@ -70,6 +73,7 @@ impl SetupPart<'_> {
             },
             SetupPart {
                 kind: kind1,
+                erode: e1,
                 a: a1,
                 b: b1,
                 col_ux: cux1,
@@ -105,6 +109,7 @@ impl Steady2D {
         };
         let part = SetupPart {
             kind: m.kind.view_mut(),
+            erode: m.erode.view_mut(),
             a: m.a.view_mut(),
             b: m.b.view_mut(),
             col_ux: m.ux.view_mut(),
@@ -223,20 +228,38 @@ impl Steady2D {
             for i in 0..nx {
                 let (u, tau, speed) = ([row.ux[i], row.uy[i]], row.tau[i], row.speed[i]);
                 let moving = u[0] > 0.0 && u[0].is_finite() && u[1].is_finite();
-                let (a, b, kind, u) = if moving {
+                let (a, b, kind, f, u) = if moving {
                     let common = rate / speed;
-                    let kind = if h[i] > ground[i] { ERODIBLE } else { BARE };
-                    (common * (tau - self.tau_t), common * friction, kind, u)
+                    let f = erodibility(h[i] - ground[i], p.erodible_depth);
+                    let kind = if f == 1.0 { ERODIBLE } else { BARE };
+                    (common * (tau - self.tau_t), common * friction, kind, f, u)
                 } else {
-                    (0.0, 0.0, BLOCKED, [0.0, 0.0])
+                    (0.0, 0.0, BLOCKED, 0.0, [0.0, 0.0])
                 };
                 part.a[[i, jj]] = a;
                 part.b[[i, jj]] = b;
                 part.kind[[i, jj]] = kind;
+                part.erode[[i, jj]] = f;
                 (part.ux[[jj, i]], part.uy[[jj, i]]) = (u[0], u[1]);
                 (part.col_ux[[i, jj]], part.col_uy[[i, jj]]) = (u[0], u[1]);
             }
         }
+    }
+}
+
+/// The share of a cell holding `depth` m of sand that erodes as sand (the rest is bare ground):
+/// with `s = depth / δ` clamped to `[0, 1]`, the smooth step `s² (3 − 2s)`, which rises from 0
+/// on bare ground to 1 at the depth δ with zero slope at both ends. So the step is continuous,
+/// and differentiable, in the sand depth, and a film of round-off sand (`s ≈ 10⁻⁹`) weighs
+/// ~10⁻¹⁸. With `δ = 0` the switch of the paper: 1 where there is any sand, 0 on bare ground.
+pub(crate) fn erodibility(depth: f64, delta: f64) -> f64 {
+    if delta > 0.0 {
+        let s = (depth / delta).clamp(0.0, 1.0);
+        s * s * (3.0 - 2.0 * s)
+    } else if depth > 0.0 {
+        1.0
+    } else {
+        0.0
     }
 }
 
@@ -269,7 +292,28 @@ pub(crate) fn sampling_shift(r: f64) -> f64 {
 
 #[cfg(test)]
 mod sampling_tests {
-    use super::sampling_shift;
+    use super::{erodibility, sampling_shift};
+
+    /// The share rises from 0 to 1 over the erodible depth, monotone, with the paper's switch
+    /// at `δ = 0`.
+    #[test]
+    fn the_erodible_share_is_a_smooth_step_of_the_depth() {
+        let delta = 1e-3;
+        assert_eq!(erodibility(0.0, delta), 0.0);
+        assert_eq!(erodibility(-1e-300, delta), 0.0);
+        assert_eq!(erodibility(delta, delta), 1.0);
+        assert_eq!(erodibility(7.0, delta), 1.0);
+        assert_eq!(erodibility(0.5 * delta, delta), 0.5);
+        assert!((erodibility(1e-12, delta) / 3e-18 - 1.0).abs() < 1e-8);
+        let mut last = 0.0;
+        for k in 0..=1000 {
+            let f = erodibility(delta * f64::from(k) / 1000.0, delta);
+            assert!(f >= last && f <= 1.0);
+            last = f;
+        }
+        assert_eq!(erodibility(1e-300, 0.0), 1.0);
+        assert_eq!(erodibility(0.0, 0.0), 0.0);
+    }
 
     /// The shifted sample makes the uniform-coefficient outflow exact for a linear target:
     /// with `qs(x) = a + b x`, the exact solution of `ls q' = qs − q` from `q0` over `dx` is
