@@ -33,9 +33,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use clap::Parser;
-use dunefield::analysis::{
-    CrestFit, Dune, DuneParams, TrackParams, bagnold_fit, dunes_in_slice, track,
-};
+use dunefield::analysis::{CrestFit, DuneParams, dunes_in_slice};
 use dunefield::saltation::saturated;
 use dunefield::standard::StandardParams;
 use dunefield::surface::{BoundaryKind, Grid};
@@ -46,7 +44,13 @@ use plotters::prelude::*;
 mod checkpoint_args;
 use checkpoint_args::CheckpointArgs;
 mod common;
-use common::{Fit, lin_range, linear_fit, power_fit};
+#[path = "common/laws.rs"]
+mod laws;
+use common::{Fit, lin_range};
+use laws::{
+    Laws, Sample, Velocity, first_spacing, highest, mean_spacing, series, tracked_velocities,
+    write_dunes, write_timeseries, write_velocities,
+};
 
 /// The paper's snapshot times, years.
 const PAPER_SNAPSHOTS: [f64; 4] = [0.23, 1.14, 4.56, 45.58];
@@ -94,19 +98,6 @@ struct Args {
     out: PathBuf,
     #[command(flatten)]
     checkpoint: CheckpointArgs,
-}
-
-/// One sample of the time series.
-struct Sample {
-    t: f64,
-    dunes: Vec<Dune>,
-}
-
-/// A crest velocity with the dune's height.
-struct Velocity {
-    t: f64,
-    height: f64,
-    v: f64,
 }
 
 fn main() -> Result<(), Box<dyn StdError>> {
@@ -251,298 +242,36 @@ fn main() -> Result<(), Box<dyn StdError>> {
     write_dunes(&args.out.join("dunes.csv"), &samples)?;
     write_velocities(&args.out.join("velocity.csv"), &velocities)?;
 
-    // Fits. Height and spacing against time from t_end / 100 on (the last two decades).
-    let fit_from = t_end / 100.0;
-    let late: Vec<&Sample> = samples.iter().filter(|s| s.t >= fit_from).collect();
-    let first_h: Vec<(f64, f64)> = late
-        .iter()
-        .filter_map(|s| s.dunes.first().map(|d| (s.t / YEAR, d.height)))
-        .collect();
-    let spacing: Vec<(f64, f64)> = late
-        .iter()
-        .filter_map(|s| mean_spacing(&s.dunes).map(|d| (s.t / YEAR, d)))
-        .collect();
-    let first_spacing: Vec<(f64, f64)> = late
-        .iter()
-        .filter_map(|s| first_spacing(&s.dunes).map(|d| (s.t / YEAR, d)))
-        .collect();
-    // The highest dune: free of the choice of "first" dune (the first crest downwind of the
-    // inlet is the hump at the end of the scour, see docs/reproduction.md).
-    let max_h: Vec<(f64, f64)> = late
-        .iter()
-        .filter_map(|s| highest(&s.dunes).map(|d| (s.t / YEAR, d.height)))
-        .collect();
-    let h_fit = power_fit(&first_h);
-    let hmax_fit = power_fit(&max_h);
-    let s_fit = power_fit(&spacing);
-    let s1_fit = power_fit(&first_spacing);
-    // Spacing rate b of d = sqrt(b t): least squares of d² = b t through the origin, m²/s.
-    let b_rate = |pts: &[(f64, f64)]| {
-        let num: f64 = pts.iter().map(|&(t, d)| d * d * t * YEAR).sum();
-        let den: f64 = pts.iter().map(|&(t, _)| (t * YEAR) * (t * YEAR)).sum();
-        (den > 0.0).then(|| num / den)
-    };
-    let b_mean = b_rate(&spacing);
-    let b_first = b_rate(&first_spacing);
-
-    // Spacing against height: each dune's height and its distance to the next crest downwind,
-    // over the samples of the last two decades.
-    let sh: Vec<(f64, f64)> = late
-        .iter()
-        .flat_map(|s| {
-            s.dunes
-                .windows(2)
-                .map(|w| (w[0].height, w[1].crest_x - w[0].crest_x))
-        })
-        .collect();
-    let sh_fit = linear_fit(&sh);
-
-    // Bagnold: v = Φ/(h + C) (v in m/yr, so Φ in m²/yr), least squares in v
-    // (`analysis::bagnold_fit`) of the medians of height bins (equal counts), not of the raw
-    // points, so the jitter of single crests between the snapshots averages out.
-    let medians = binned_medians(&velocities, 20);
-    let bagnold = bagnold_fit(&medians).map(|f| (f.phi, f.c, f.r2));
-
+    let laws = Laws::new(&samples, &velocities, t_end);
     plot_height_vs_time(
         &args.out.join("height_vs_time.png"),
         &samples,
-        [h_fit, hmax_fit],
+        [laws.h_fit, laws.hmax_fit],
         &args,
     )?;
     plot_spacing_vs_time(
         &args.out.join("spacing_vs_time.png"),
         &samples,
-        s_fit,
-        b_mean,
+        laws.s_fit,
+        laws.b_mean,
         &args,
     )?;
-    plot_spacing_vs_height(&args.out.join("spacing_vs_height.png"), &sh, sh_fit, &args)?;
+    plot_spacing_vs_height(
+        &args.out.join("spacing_vs_height.png"),
+        &laws.sh,
+        laws.sh_fit,
+        &args,
+    )?;
     plot_velocity(
         &args.out.join("velocity_vs_height.png"),
         &velocities,
-        &medians,
-        bagnold,
+        &laws.medians,
+        laws.bagnold,
         &args,
     )?;
 
-    println!("fits (from t = {:.3} yr on):", fit_from / YEAR);
-    for (name, fit, n) in [
-        ("first dune", h_fit, first_h.len()),
-        ("highest dune", hmax_fit, max_h.len()),
-    ] {
-        match fit {
-            Some(f) => println!(
-                "  {name} height h = {:.3} m · (t/yr)^{:.3}  (R² {:.3}, {n} samples; paper: exponent 0.5)",
-                f.intercept.exp(),
-                f.slope,
-                f.r2,
-            ),
-            None => println!("  {name} height: too few samples"),
-        }
-    }
-    for (name, fit, b, n) in [
-        ("mean spacing", s_fit, b_mean, spacing.len()),
-        ("first spacing", s1_fit, b_first, first_spacing.len()),
-    ] {
-        match (fit, b) {
-            (Some(f), Some(b)) => println!(
-                "  {name} d = {:.2} m · (t/yr)^{:.3} (R² {:.3}, {n} samples); d = sqrt(b t) with b = {:.3e} m²/s (paper: 8.53e-5 at u* = 0.4, 1.56e-4 at 0.5)",
-                f.intercept.exp(),
-                f.slope,
-                f.r2,
-                b
-            ),
-            _ => println!("  {name}: too few samples"),
-        }
-    }
-    match sh_fit {
-        Some(f) => println!(
-            "  spacing = {:.2} · h + {:.2} m (R² {:.3}, {} dunes)",
-            f.slope,
-            f.intercept,
-            f.r2,
-            sh.len()
-        ),
-        None => println!("  spacing vs height: too few dunes"),
-    }
-    match bagnold {
-        Some((phi, c, r2)) => println!(
-            "  Bagnold v = Φ/(h + C): Φ = {:.1} m²/yr ({:.3e} m²/s), C = {:.2} m (R² {:.3}, {} bins of {} velocities; paper: Φ = 454.5, C = 0.45 at u* = 0.4; Φ = 833.3, C = 1.08 at 0.5)",
-            phi,
-            phi / YEAR,
-            c,
-            r2,
-            medians.len(),
-            velocities.len()
-        ),
-        None => println!("  Bagnold: too few velocities"),
-    }
-    if let Some(s) = samples.last()
-        && let Some(d) = highest(&s.dunes)
-    {
-        println!(
-            "  at {:.2} yr: {} dunes, highest {:.2} m at x = {:.0} m, first {:.2} m at x = {:.0} m",
-            s.t / YEAR,
-            s.dunes.len(),
-            d.height,
-            d.crest_x,
-            s.dunes[0].height,
-            s.dunes[0].crest_x
-        );
-    }
+    laws.print(&samples);
     println!("wrote profiles.csv/png, timeseries.csv, dunes.csv, velocity.csv, and 4 figures");
-    Ok(())
-}
-
-/// Velocities of the crests tracked from `before` to `after` (taken at time `t`): a crest moves
-/// downwind by less than half the smallest spacing of `before` (or back by at most a quarter
-/// cell); a match whose height changed by more than 20 % is dropped, as is a non-positive
-/// velocity.
-fn tracked_velocities(
-    before: &Sample,
-    after: &[Dune],
-    t: f64,
-    grid: &Grid,
-) -> Result<Vec<Velocity>, Box<dyn StdError>> {
-    let dt = t - before.t;
-    if before.dunes.is_empty() || after.is_empty() || dt <= 0.0 {
-        return Ok(Vec::new());
-    }
-    let min_spacing = before
-        .dunes
-        .windows(2)
-        .map(|w| w[1].crest_x - w[0].crest_x)
-        .fold(grid.length_x(), f64::min);
-    let limits = TrackParams::new(0.5 * min_spacing, 0.25 * grid.dx())?;
-    let tracked = track(&before.dunes, after, dt, grid.length_x(), false, &limits)?;
-    Ok(tracked
-        .iter()
-        .filter(|m| {
-            let mean = 0.5 * (m.height + m.height_before);
-            m.velocity > 0.0 && (m.height - m.height_before).abs() <= 0.2 * mean
-        })
-        .map(|m| Velocity {
-            t,
-            height: 0.5 * (m.height + m.height_before),
-            v: m.velocity,
-        })
-        .collect())
-}
-
-/// Median height and median velocity (m/yr) of `bins` bins of equal count, in order of height.
-fn binned_medians(v: &[Velocity], bins: usize) -> Vec<(f64, f64)> {
-    let mut sorted: Vec<(f64, f64)> = v.iter().map(|v| (v.height, v.v * YEAR)).collect();
-    sorted.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let per = sorted.len() / bins;
-    if per < 3 {
-        return Vec::new();
-    }
-    let median = |mut x: Vec<f64>| {
-        x.sort_by(f64::total_cmp);
-        x[x.len() / 2]
-    };
-    sorted
-        .chunks(per)
-        .filter(|c| c.len() >= 3)
-        .map(|c| {
-            (
-                median(c.iter().map(|p| p.0).collect()),
-                median(c.iter().map(|p| p.1).collect()),
-            )
-        })
-        .collect()
-}
-
-fn highest(dunes: &[Dune]) -> Option<&Dune> {
-    dunes.iter().max_by(|a, b| a.height.total_cmp(&b.height))
-}
-
-fn mean_spacing(dunes: &[Dune]) -> Option<f64> {
-    (dunes.len() >= 2)
-        .then(|| (dunes[dunes.len() - 1].crest_x - dunes[0].crest_x) / (dunes.len() - 1) as f64)
-}
-
-fn first_spacing(dunes: &[Dune]) -> Option<f64> {
-    (dunes.len() >= 2).then(|| dunes[1].crest_x - dunes[0].crest_x)
-}
-
-fn write_timeseries(path: &Path, samples: &[Sample]) -> Result<(), Box<dyn StdError>> {
-    let mut f = csv::Writer::from_path(path)?;
-    f.write_record([
-        "time_yr",
-        "h1_m",
-        "h2_m",
-        "h3_m",
-        "x1_m",
-        "dunes_count",
-        "mean_spacing_m",
-        "first_spacing_m",
-        "max_height_m",
-    ])?;
-    let opt = common::opt4;
-    for s in samples {
-        let h = |k: usize| opt(s.dunes.get(k).map(|d| d.height));
-        f.write_record([
-            format!("{:.6}", s.t / YEAR),
-            h(0),
-            h(1),
-            h(2),
-            opt(s.dunes.first().map(|d| d.crest_x)),
-            s.dunes.len().to_string(),
-            opt(mean_spacing(&s.dunes)),
-            opt(first_spacing(&s.dunes)),
-            opt(s.dunes.iter().map(|d| d.height).reduce(f64::max)),
-        ])?;
-    }
-    f.flush()?;
-    Ok(())
-}
-
-fn write_dunes(path: &Path, samples: &[Sample]) -> Result<(), Box<dyn StdError>> {
-    let mut f = csv::Writer::from_path(path)?;
-    f.write_record([
-        "time_yr",
-        "rank_index",
-        "crest_x_m",
-        "height_m",
-        "spacing_to_next_m",
-        "slip_face_m",
-    ])?;
-    for s in samples {
-        for (k, d) in s.dunes.iter().enumerate() {
-            let next = s
-                .dunes
-                .get(k + 1)
-                .map_or(String::new(), |n| format!("{:.3}", n.crest_x - d.crest_x));
-            let slip = d
-                .slip_face
-                .map_or(0.0, |sf| sf.foot_x - sf.brink_x)
-                .max(0.0);
-            f.write_record([
-                format!("{:.6}", s.t / YEAR),
-                k.to_string(),
-                format!("{:.3}", d.crest_x),
-                format!("{:.4}", d.height),
-                next,
-                format!("{slip:.3}"),
-            ])?;
-        }
-    }
-    f.flush()?;
-    Ok(())
-}
-
-fn write_velocities(path: &Path, v: &[Velocity]) -> Result<(), Box<dyn StdError>> {
-    let mut f = csv::Writer::from_path(path)?;
-    f.write_record(["time_yr", "height_m", "velocity_m_per_yr"])?;
-    for v in v {
-        f.write_record([
-            format!("{:.6}", v.t / YEAR),
-            format!("{:.4}", v.height),
-            format!("{:.4}", v.v * YEAR),
-        ])?;
-    }
-    f.flush()?;
     Ok(())
 }
 
@@ -627,14 +356,8 @@ fn plot_spacing_vs_time(
     b: Option<f64>,
     args: &Args,
 ) -> Result<(), Box<dyn StdError>> {
-    let mean: Vec<(f64, f64)> = samples
-        .iter()
-        .filter_map(|s| mean_spacing(&s.dunes).map(|d| (s.t / YEAR, d)))
-        .collect();
-    let first: Vec<(f64, f64)> = samples
-        .iter()
-        .filter_map(|s| first_spacing(&s.dunes).map(|d| (s.t / YEAR, d)))
-        .collect();
+    let mean = series(samples, mean_spacing);
+    let first = series(samples, first_spacing);
     let root = BitMapBackend::new(path, (1000, 700)).into_drawing_area();
     root.fill(&WHITE)?;
     let title = match (fit, b) {

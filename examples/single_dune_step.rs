@@ -27,7 +27,6 @@ use dunefield::standard::{StandardParams, standard_model};
 use dunefield::surface::{BoundaryKind, Grid};
 use dunefield::testing::{Dune, dune_field};
 use dunefield::{DAY, HOUR, State};
-use num_complex::Complex64;
 
 mod common;
 
@@ -59,15 +58,6 @@ struct Args {
     /// Output folder.
     #[arg(long, default_value = "output/single_dune_step")]
     out: PathBuf,
-}
-
-/// Position of the profile (m): minus the phase of its first Fourier mode over `k`.
-fn position(state: &State, k: f64) -> f64 {
-    let grid = state.grid();
-    let c: Complex64 = (0..grid.nx())
-        .map(|i| state.h[[0, i]] * Complex64::from_polar(1.0, -k * grid.x(i)))
-        .sum();
-    -c.arg() / k
 }
 
 /// The coefficient of variation of `tau_x` over the cells outside the bubbles.
@@ -111,7 +101,7 @@ fn run(
     model.init(&state)?;
     let k = 2.0 * std::f64::consts::PI / length;
     let t0 = state.time;
-    let mut last = position(&state, k);
+    let mut last = common::first_mode_position(&state, k);
     let mut travelled = vec![0.0];
     let (mut crest, mut q_max, mut shear_cv) = (0.0, 0.0, 0.0);
     let mut steps = 0;
@@ -124,7 +114,7 @@ fn run(
             steps += 1;
         }
         // Unwrapped: a day's travel is far below half the profile.
-        let p = position(&state, k);
+        let p = common::first_mode_position(&state, k);
         let d = (p - last + length / 2.0).rem_euclid(length) - length / 2.0;
         last = p;
         travelled.push(travelled[day - 1] + d);

@@ -49,6 +49,14 @@
 //!   whose lee never reaches `tan θ` has no brink and no slip face. On a smooth surface whose
 //!   slope varies linearly over three cells the brink is exact; at a kink (a sharp brink, the
 //!   foot of a slip face on a flat bed) it is located to within one cell.
+//! - **Dunes and superimposed bedforms**: by default every crest is a dune. With
+//!   [`DuneParams::min_slip_drop`] `= Some(f)` a crest is a dune only if it has a slip face
+//!   and its lee drops at least `f` times its height over faces as steep as the slip-face
+//!   angle; the other crests (bedforms riding on the windward
+//!   sides, young hills without a slip face) are set apart as *superimposed bedforms*
+//!   ([`bedforms_in_slice`], [`FieldStats::superimposed`]), and troughs, heights and spacings
+//!   are those between the dunes alone. A prominence threshold alone counts more crests on a
+//!   finer grid, which resolves more small bedforms; the slip-face rule does not.
 //! - **Spacing**: the crest-to-crest distances between consecutive dunes of a slice
 //!   ([`spacings`]); on a periodic slice there are as many spacings as dunes (the last wraps to
 //!   the first) and they sum to `L`.
@@ -89,5 +97,7 @@ mod track;
 pub use field::{FieldStats, analyse};
 pub use fit::{BagnoldFit, bagnold_fit};
 pub use shift::profile_shift;
-pub use slice::{CrestFit, Dune, DuneParams, SlipFace, dunes_in_slice, spacings};
+pub use slice::{
+    Bedforms, CrestFit, Dune, DuneParams, SlipFace, bedforms_in_slice, dunes_in_slice, spacings,
+};
 pub use track::{TrackParams, Tracked, TrackedInRow, migration, track};

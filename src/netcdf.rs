@@ -37,7 +37,7 @@
 
 mod read;
 
-pub use read::read_field;
+pub use read::{Reader, read_field};
 
 use std::fs::{File, OpenOptions};
 use std::io::{BufWriter, Read, Seek, SeekFrom, Write};

@@ -4,8 +4,8 @@
 
 use dunefield::Error;
 use dunefield::analysis::{
-    CrestFit, DuneParams, TrackParams, analyse, dunes_in_slice, migration, profile_shift, spacings,
-    track,
+    CrestFit, DuneParams, TrackParams, analyse, bedforms_in_slice, dunes_in_slice, migration,
+    profile_shift, spacings, track,
 };
 use dunefield::surface::{BoundaryKind, Grid};
 use ndarray::{Array1, Array2};
@@ -393,6 +393,120 @@ fn a_gentle_hill_is_a_dune_without_slip_face() {
             .slip_face
             .is_some()
     );
+}
+
+/// Two dunes (3 m and 5 m, slip faces at 34°) whose windward sides carry bedforms of 0.3–0.45 m
+/// relief and 4–6 m wavelength, with no slip face: sampled at dx = 2, 1, 0.5 and 0.25 m. With
+/// the slip-face rule the two dunes are found on every grid, with the heights of the dunes
+/// alone, and the bedforms apart; the prominence threshold alone counts a different number of
+/// crests on each grid.
+#[test]
+fn the_slip_face_rule_finds_the_same_dunes_on_every_grid() {
+    let (lee, pi) = (34f64.to_radians().tan(), std::f64::consts::PI);
+    // (crest x, height, windward slope)
+    let dunes = [(120.0, 3.0, 0.06), (260.0, 5.0, 0.07)];
+    // (start x, length, relief): on the windward sides of both.
+    let ripples = [
+        (95.0, 6.0, 0.45),
+        (104.0, 5.0, 0.35),
+        (111.0, 4.0, 0.3),
+        (230.0, 6.0, 0.4),
+        (242.0, 5.0, 0.3),
+    ];
+    let surface = |x: f64| {
+        let base = dunes
+            .iter()
+            .map(|&(c, h, w)| (h - (c - x).max(0.0) * w - (x - c).max(0.0) * lee).max(0.0))
+            .fold(0.0, f64::max);
+        let bump: f64 = ripples
+            .iter()
+            .filter(|&&(a, l, _)| (a..a + l).contains(&x))
+            .map(|&(a, l, r)| r * (pi * (x - a) / l).sin().powi(2))
+            .sum();
+        base + bump
+    };
+    let rule = p().with_min_slip_drop(0.5);
+    let mut crest_counts = Vec::new();
+    for dx in [2.0, 1.0, 0.5, 0.25] {
+        let n = (320.0 / dx) as usize;
+        let h = Array1::from_shape_fn(n, |i| surface((i as f64 + 0.5) * dx));
+        let found = bedforms_in_slice(h.view(), dx, false, &rule).unwrap();
+        assert_eq!(found.dunes.len(), 2, "dx {dx}: {:?}", found.dunes);
+        for (d, &(c, height, _)) in found.dunes.iter().zip(&dunes) {
+            assert!((d.crest_x - c).abs() <= dx, "dx {dx}: crest {}", d.crest_x);
+            assert!(
+                (d.height - height).abs() <= 0.02 * height + 0.2 * dx,
+                "dx {dx}: height {} vs {height}",
+                d.height
+            );
+            assert!(d.slip_face.is_some_and(|f| f.drop() >= 0.5 * d.height));
+        }
+        assert!(found.superimposed.iter().all(|b| {
+            b.slip_face.is_none()
+                && b.prominence < 0.5
+                && ripples
+                    .iter()
+                    .any(|&(a, l, _)| (a..a + l).contains(&b.crest_x))
+        }));
+        if dx <= 1.0 {
+            assert_eq!(found.superimposed.len(), ripples.len(), "dx {dx}");
+        }
+        crest_counts.push(dunes_in_slice(h.view(), dx, false, &p()).unwrap().len());
+        // The field analysis reports the same split.
+        let grid = Grid::profile(n, dx, BoundaryKind::Open).unwrap();
+        let field = h.clone().into_shape_with_order((1, n)).unwrap();
+        let stats = analyse(&field, &grid, &rule).unwrap();
+        assert_eq!(stats.slices[0], found.dunes);
+        assert_eq!(stats.superimposed[0], found.superimposed);
+    }
+    // Without the rule the bedforms above 0.1 m count as dunes, as many as the grid resolves.
+    assert!(crest_counts.iter().all(|&c| c > 2), "{crest_counts:?}");
+    assert!(
+        DuneParams::default()
+            .with_min_slip_drop(0.0)
+            .validate()
+            .is_err()
+    );
+    assert!(
+        DuneParams::default()
+            .with_min_slip_drop(1.5)
+            .validate()
+            .is_err()
+    );
+    assert!(
+        DuneParams::default()
+            .with_min_slip_drop(f64::NAN)
+            .validate()
+            .is_err()
+    );
+}
+
+/// A dune whose slip face is broken by a ledge (as where a smaller dune's sand piles on the
+/// brink) is still a dune under the slip-face rule: every steep face of its lee counts.
+#[test]
+fn a_slip_face_broken_by_a_ledge_counts_whole() {
+    let (up, lee) = (0.08, 34f64.to_radians().tan());
+    let crest = 100.0;
+    let surface = |x: f64| {
+        if x <= crest {
+            (6.0 - (crest - x) * up).max(0.0)
+        } else if x <= crest + 1.0 / lee {
+            6.0 - (x - crest) * lee
+        } else if x <= crest + 1.0 / lee + 2.0 {
+            5.0 // the ledge, 2 m wide, 1 m below the brink
+        } else {
+            (5.0 - (x - crest - 1.0 / lee - 2.0) * lee).max(0.0)
+        }
+    };
+    for dx in [0.5, 0.25] {
+        let n = (160.0 / dx) as usize;
+        let h = Array1::from_shape_fn(n, |i| surface((i as f64 + 0.5) * dx));
+        let found = bedforms_in_slice(h.view(), dx, false, &p().with_min_slip_drop(0.5)).unwrap();
+        assert_eq!(found.dunes.len(), 1, "dx {dx}: {found:?}");
+        // The first stretch of slip face alone drops less than half the height.
+        let first = found.dunes[0].slip_face.unwrap();
+        assert!(first.drop() < 0.5 * found.dunes[0].height, "{first:?}");
+    }
 }
 
 #[test]

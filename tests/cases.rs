@@ -321,6 +321,32 @@ fn netcdf_reads_back_bit_equal() {
     let x = nc.doubles("x", None);
     assert_eq!((x[0], x[119]), (0.5, 119.5));
     assert_eq!(nc.doubles("y_face", None), vec![0.0, 1.0, 2.0, 3.0]);
+    // The crate's own reader agrees with the independent one on every record.
+    let reader = dunefield::netcdf::Reader::open(dir.join("snapshots.nc")).unwrap();
+    assert_eq!(reader.records(), u64::from(nc.numrecs));
+    let times = reader.series("time").unwrap();
+    for r in 0..nc.numrecs {
+        assert_eq!(
+            times[r as usize].to_bits(),
+            nc.doubles("time", Some(r))[0].to_bits()
+        );
+        for name in ["h", "qx", "qy"] {
+            let got: Vec<u64> = reader
+                .field(name, Some(u64::from(r)))
+                .unwrap()
+                .iter()
+                .map(|v| v.to_bits())
+                .collect();
+            let want: Vec<u64> = nc
+                .doubles(name, Some(r))
+                .iter()
+                .map(|v| v.to_bits())
+                .collect();
+            assert_eq!(got, want, "{name} record {r}");
+        }
+    }
+    assert!(reader.series("h").is_err() && reader.field("time", None).is_err());
+    assert!(reader.field("h", Some(u64::from(nc.numrecs))).is_err());
     // The series has a header with units and one line per record.
     let series = std::fs::read_to_string(dir.join("series.csv")).unwrap();
     assert!(series.starts_with("time_s,time_yr,steps,"));

@@ -468,3 +468,14 @@ pub fn colour_bar(
     )))?;
     Ok(())
 }
+
+/// Position of the first row of a profile (m): minus the phase of its first Fourier mode over
+/// the wavenumber `k` (a sub-cell measure of where a periodic profile's sand lies, which needs
+/// no crest or brink).
+pub fn first_mode_position(state: &dunefield::State, k: f64) -> f64 {
+    let grid = state.grid();
+    let c: num_complex::Complex64 = (0..grid.nx())
+        .map(|i| state.h[[0, i]] * num_complex::Complex64::from_polar(1.0, -k * grid.x(i)))
+        .sum();
+    -c.arg() / k
+}

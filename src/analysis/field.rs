@@ -11,6 +11,9 @@ use crate::surface::{Grid, check_finite, check_shape};
 pub struct FieldStats {
     /// The dunes of each row `j`, in order of `crest_x`.
     pub slices: Vec<Vec<Dune>>,
+    /// The superimposed bedforms of each row (crests that are not dunes by
+    /// [`DuneParams::min_slip_drop`]; empty without it), in order of `crest_x`.
+    pub superimposed: Vec<Vec<Dune>>,
     /// Crest-to-crest spacings of each row ([`spacings`]), m.
     pub spacings: Vec<Vec<f64>>,
     /// Total number of dunes over all rows.
@@ -36,9 +39,12 @@ pub fn analyse(h: &ArrayRef2<f64>, grid: &Grid, params: &DuneParams) -> Result<F
     check_shape("h", h, grid.shape())?;
     check_finite("h", h)?;
     let periodic = grid.x_boundary().is_periodic();
-    let slices = (0..grid.ny())
+    let (slices, superimposed): (Vec<_>, Vec<_>) = (0..grid.ny())
         .map(|j| slice_dunes(h.row(j), grid.dx(), periodic, params, j))
-        .collect::<Result<Vec<_>, _>>()?;
+        .collect::<Result<Vec<_>, _>>()?
+        .into_iter()
+        .map(|b| (b.dunes, b.superimposed))
+        .unzip();
     let spacings: Vec<Vec<f64>> = slices
         .iter()
         .map(|d| spacings(d, grid.length_x(), periodic))
@@ -57,6 +63,7 @@ pub fn analyse(h: &ArrayRef2<f64>, grid: &Grid, params: &DuneParams) -> Result<F
         max_height: heights.iter().copied().reduce(f64::max),
         mean_spacing: mean(&all_spacings),
         slices,
+        superimposed,
         spacings,
     })
 }

@@ -33,6 +33,16 @@ pub struct DuneParams {
     pub slip_slope_deg: f64,
     /// Sub-cell crest estimate (default [`CrestFit::Parabola`]).
     pub crest_fit: CrestFit,
+    /// Which crests are dunes. `None` (default): every crest of prominence `≥ min_height`.
+    /// `Some(f)`: only a crest with a slip face whose lee drops at least `f` times its height
+    /// over faces as steep as `slip_slope_deg` (all of them between the crest and the downwind
+    /// trough, so a slip face broken by a ledge counts whole); the other crests are
+    /// *superimposed bedforms* (reported by [`bedforms_in_slice`]), and the
+    /// dunes' troughs and heights are taken between the dunes alone. This is the
+    /// geomorphologist's dune — a bedform with a slip face — and does not depend on the grid
+    /// the way a prominence threshold does: a finer grid resolves more small bedforms on the
+    /// windward sides, but they have no slip face. In `(0, 1]`.
+    pub min_slip_drop: Option<f64>,
 }
 
 impl Default for DuneParams {
@@ -41,6 +51,7 @@ impl Default for DuneParams {
             min_height: 0.1,
             slip_slope_deg: 20.0,
             crest_fit: CrestFit::Parabola,
+            min_slip_drop: None,
         }
     }
 }
@@ -49,13 +60,13 @@ impl DuneParams {
     /// Validated parameters.
     ///
     /// # Errors
-    /// [`Error::BadParameter`] if `min_height` is not finite and > 0, or `slip_slope_deg` is not
-    /// in (0, 90).
+    /// [`Error::BadParameter`] if `min_height` is not finite and > 0, `slip_slope_deg` is not
+    /// in (0, 90), or `min_slip_drop` is not in (0, 1].
     pub fn new(min_height: f64, slip_slope_deg: f64) -> Result<Self, Error> {
         let p = DuneParams {
             min_height,
             slip_slope_deg,
-            crest_fit: CrestFit::Parabola,
+            ..DuneParams::default()
         };
         p.validate()?;
         Ok(p)
@@ -64,6 +75,15 @@ impl DuneParams {
     /// The same parameters with another sub-cell crest estimate.
     pub fn with_crest_fit(self, crest_fit: CrestFit) -> Self {
         DuneParams { crest_fit, ..self }
+    }
+
+    /// The same parameters counting as dunes only crests whose steep lee drops at least
+    /// `fraction` of their height ([`DuneParams::min_slip_drop`]).
+    pub fn with_min_slip_drop(self, fraction: f64) -> Self {
+        DuneParams {
+            min_slip_drop: Some(fraction),
+            ..self
+        }
     }
 
     /// Checks the parameters (every function of this module does so before use).
@@ -79,8 +99,26 @@ impl DuneParams {
                 "in (0, 90) degrees",
             ));
         }
+        if let Some(f) = self.min_slip_drop
+            && !(f > 0.0 && f <= 1.0)
+        {
+            return Err(Error::param("min_slip_drop", f, "in (0, 1]"));
+        }
         Ok(())
     }
+}
+
+/// The crests of a slice sorted into dunes and superimposed bedforms ([`bedforms_in_slice`]).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Bedforms {
+    /// The dunes, in order of `crest_x`.
+    pub dunes: Vec<Dune>,
+    /// The crests that are not dunes, in order of `crest_x`: each described among the crests
+    /// that were still counted when it was set apart. Its `prominence` is its own relief; its
+    /// `height` is to the lowest cell back to the crest upwind of it, which for the first
+    /// bedform on a windward side is the interdune trough. Empty unless
+    /// [`DuneParams::min_slip_drop`] is set.
+    pub superimposed: Vec<Dune>,
 }
 
 /// A slip face: the steep lee stretch from the brink down to its foot.
@@ -332,18 +370,57 @@ pub fn dunes_in_slice(
     periodic: bool,
     params: &DuneParams,
 ) -> Result<Vec<Dune>, Error> {
+    Ok(bedforms_in_slice(h, dx, periodic, params)?.dunes)
+}
+
+/// The crests of one slice sorted into dunes and superimposed bedforms by
+/// [`DuneParams::min_slip_drop`]: its dunes are those of [`dunes_in_slice`], and the crests
+/// that are not dunes are reported apart (their count, heights and positions; the spacing of
+/// consecutive ones is their wavelength).
+///
+/// ```
+/// use dunefield::analysis::{DuneParams, bedforms_in_slice};
+/// use ndarray::Array1;
+///
+/// // A 4 m dune (windward 5°, lee 34°) with a 0.5 m, 6 m long bedform on its windward side.
+/// let (up, lee) = (5f64.to_radians().tan(), 34f64.to_radians().tan());
+/// let h = Array1::from_shape_fn(200, |i| {
+///     let x = 0.5 * (i as f64 + 0.5);
+///     let dune = (4.0 - (70.0 - x).max(0.0) * up - (x - 70.0).max(0.0) * lee).max(0.0);
+///     let ripple = if (40.0..46.0).contains(&x) {
+///         0.5 * (std::f64::consts::PI * (x - 40.0) / 6.0).sin().powi(2)
+///     } else {
+///         0.0
+///     };
+///     dune + ripple
+/// });
+/// let params = DuneParams::default().with_min_slip_drop(0.5);
+/// let found = bedforms_in_slice(h.view(), 0.5, false, &params)?;
+/// assert_eq!((found.dunes.len(), found.superimposed.len()), (1, 1));
+/// assert!((found.dunes[0].height - 4.0).abs() < 0.05);
+/// # Ok::<(), dunefield::Error>(())
+/// ```
+///
+/// # Errors
+/// As [`dunes_in_slice`].
+pub fn bedforms_in_slice(
+    h: ArrayView1<'_, f64>,
+    dx: f64,
+    periodic: bool,
+    params: &DuneParams,
+) -> Result<Bedforms, Error> {
     params.validate()?;
     slice_dunes(h, dx, periodic, params, 0)
 }
 
-/// [`dunes_in_slice`] of row `row` of a field (the row an error names), `params` validated.
+/// [`bedforms_in_slice`] of row `row` of a field (the row an error names), `params` validated.
 pub(super) fn slice_dunes(
     h: ArrayView1<'_, f64>,
     dx: f64,
     periodic: bool,
     params: &DuneParams,
     row: usize,
-) -> Result<Vec<Dune>, Error> {
+) -> Result<Bedforms, Error> {
     positive("dx", dx)?;
     if h.is_empty() {
         return Err(Error::param("h.len()", 0.0, "at least 1 cell"));
@@ -363,10 +440,46 @@ pub(super) fn slice_dunes(
         0
     };
     let s = Slice { h: &h, g, periodic };
-    let n = s.n();
-    let peaks = peaks(&s, params.min_height);
+    let mut peaks = peaks(&s, params.min_height);
+    let mut superimposed = Vec::new();
+    let (mut dunes, mut steep) = describe(&s, &peaks, dx, params);
+    if let Some(fraction) = params.min_slip_drop {
+        // Set apart the crests whose steep lee drops too little, then describe the rest among
+        // themselves, until every crest left is a dune (crests only leave: this ends).
+        loop {
+            let is_dune =
+                |d: &Dune, steep: f64| d.slip_face.is_some() && steep >= fraction * d.height;
+            if dunes.iter().zip(&steep).all(|(d, &st)| is_dune(d, st)) {
+                break;
+            }
+            let mut kept = Vec::with_capacity(peaks.len());
+            for ((peak, dune), st) in peaks.into_iter().zip(dunes).zip(steep) {
+                if is_dune(&dune, st) {
+                    kept.push(peak);
+                } else {
+                    superimposed.push(dune);
+                }
+            }
+            peaks = kept;
+            (dunes, steep) = describe(&s, &peaks, dx, params);
+        }
+    }
+    dunes.sort_by(|a, b| a.crest_x.total_cmp(&b.crest_x));
+    superimposed.sort_by(|a, b| a.crest_x.total_cmp(&b.crest_x));
+    Ok(Bedforms {
+        dunes,
+        superimposed,
+    })
+}
+
+/// The dunes of `peaks` (in unrolled order), each with its upwind trough, height and slip face
+/// among these crests alone, and the steep drop of each one's lee: the sum of the drops of the
+/// faces at least as steep as the slip-face angle between the crest and the downwind trough (a
+/// slip face interrupted by a ledge counts whole).
+fn describe(s: &Slice<'_>, peaks: &[Peak], dx: f64, params: &DuneParams) -> (Vec<Dune>, Vec<f64>) {
+    let (n, g, periodic) = (s.n(), s.g, s.periodic);
     if peaks.is_empty() {
-        return Ok(Vec::new());
+        return (Vec::new(), Vec::new());
     }
     // Upwind trough of each crest, unrolled (the first one of a periodic slice is searched from
     // the last crest to the first crest plus one period, so its index may exceed n).
@@ -384,8 +497,9 @@ pub(super) fn slice_dunes(
         .collect();
     let tan_th = params.slip_slope_deg.to_radians().tan() * dx;
     let mut dunes = Vec::with_capacity(np);
+    let mut steep = Vec::with_capacity(np);
     for (p, peak) in peaks.iter().enumerate() {
-        let (pos, crest_h) = crest(&s, peak, params.crest_fit);
+        let (pos, crest_h) = crest(s, peak, params.crest_fit);
         let (_, t_pos, t_h) = troughs[p];
         // Downwind trough, unrolled beyond this crest.
         let down = if p + 1 < np {
@@ -395,7 +509,13 @@ pub(super) fn slice_dunes(
         } else {
             s.trough(peak.b, n - 1).0
         };
-        let slip = slip_face(&s, peak.b, down, tan_th).map(|(brink, foot)| SlipFace {
+        steep.push(
+            (peak.b..down)
+                .map(|k| s.lee(k))
+                .filter(|&d| d >= tan_th)
+                .sum::<f64>(),
+        );
+        let slip = slip_face(s, peak.b, down, tan_th).map(|(brink, foot)| SlipFace {
             brink_x: s.x(brink, dx),
             brink_h: s.height_at(brink),
             foot_x: s.x(foot, dx),
@@ -412,8 +532,7 @@ pub(super) fn slice_dunes(
             slip_face: slip,
         });
     }
-    dunes.sort_by(|a, b| a.crest_x.total_cmp(&b.crest_x));
-    Ok(dunes)
+    (dunes, steep)
 }
 
 /// Crest-to-crest distances of `dunes` (in order of `crest_x`, as [`dunes_in_slice`] returns
