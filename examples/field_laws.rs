@@ -8,6 +8,8 @@
 //! By default a dune is a crest with a slip face that drops at least half its height
 //! (`DuneParams::min_slip_drop`); the other crests are superimposed bedforms, counted apart.
 //! `--slip-drop 0` counts every crest of prominence `--min-height` (`influx_field`'s analysis).
+//! `--crest-fit`, `--brinks`, `--fit-from` and `--bins` change how the velocities are measured
+//! and fitted.
 //!
 //! ```sh
 //! cargo run --release --features cli --bin dunefield -- run cases/influx_field.toml \
@@ -47,9 +49,32 @@ struct Args {
     /// A dune's slip face drops at least this fraction of its height (0: every crest is a dune).
     #[arg(long, default_value_t = 0.5)]
     slip_drop: f64,
+    /// Sub-cell crest estimate.
+    #[arg(long, value_enum, default_value_t = Fit::Lines)]
+    crest_fit: Fit,
+    /// Track the brinks of dunes with a slip face instead of their crests.
+    #[arg(long)]
+    brinks: bool,
+    /// Fit the laws from this fraction of the run's duration on.
+    #[arg(long, default_value_t = 0.01)]
+    fit_from: f64,
+    /// Use only the records up to this model time, years (a run still going, or the same
+    /// horizon for runs of different lengths); the fits then start at `--fit-from` of it.
+    #[arg(long)]
+    until: Option<f64>,
+    /// Height bins of Bagnold's fit.
+    #[arg(long, default_value_t = 20)]
+    bins: usize,
     /// Output folder (default: `<run>/laws`).
     #[arg(long)]
     out: Option<PathBuf>,
+}
+
+/// The sub-cell crest estimate (`--crest-fit`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum Fit {
+    Lines,
+    Parabola,
 }
 
 /// The record nearest to `t` among `times`, if within a relative 1e-6 (or 1 s).
@@ -70,12 +95,23 @@ fn main() -> Result<(), Box<dyn StdError>> {
     let case = Case::load(args.run.join("case.toml"), &[])?;
     let grid = case.grid()?;
     let file = Reader::open(args.run.join("snapshots.nc"))?;
-    let times = file.series("time")?;
+    let mut times = file.series("time")?;
+    if let Some(until) = args.until {
+        // A record being written when the file was read is left out with the limit.
+        times.retain(|&t| t <= until * YEAR * (1.0 + 1e-9));
+    }
     let Some(log) = &case.output.log else {
         return Err("the case has no output.log: no log-spaced samples to fit".into());
     };
     let t_end = *times.last().ok_or("the file has no records")?;
-    let mut params = DuneParams::new(args.min_height, 20.0)?.with_crest_fit(CrestFit::Lines);
+    let fit = match args.crest_fit {
+        Fit::Lines => CrestFit::Lines,
+        Fit::Parabola => CrestFit::Parabola,
+    };
+    if !(args.fit_from > 0.0 && args.fit_from < 1.0) || args.bins < 2 {
+        return Err("--fit-from must be in (0, 1) and --bins at least 2".into());
+    }
+    let mut params = DuneParams::new(args.min_height, 20.0)?.with_crest_fit(fit);
     if args.slip_drop > 0.0 {
         params = params.with_min_slip_drop(args.slip_drop);
     }
@@ -91,10 +127,17 @@ fn main() -> Result<(), Box<dyn StdError>> {
     let n = log.count;
     let sample_times: Vec<f64> = (0..n)
         .map(|k| case.run.duration.0 * log.from.powf(1.0 - k as f64 / (n - 1) as f64))
+        .filter(|&t| t <= t_end * (1.0 + 1e-9))
         .collect();
     let analyse = |record: usize| -> Result<(Vec<Dune>, Vec<Dune>), Box<dyn StdError>> {
         let h = file.field("h", Some(record as u64))?;
-        let found = bedforms_in_slice(h.row(0), grid.dx(), false, &params)?;
+        let mut found = bedforms_in_slice(h.row(0), grid.dx(), false, &params)?;
+        if args.brinks {
+            // A dune with a slip face is placed at its brink (its crest otherwise).
+            for d in &mut found.dunes {
+                d.crest_x = d.brink_x().unwrap_or(d.crest_x);
+            }
+        }
         Ok((found.dunes, found.superimposed))
     };
     let (mut samples, mut velocities) = (Vec::new(), Vec::new());
@@ -166,6 +209,6 @@ fn main() -> Result<(), Box<dyn StdError>> {
         velocities.len(),
         args.min_height
     );
-    Laws::new(&samples, &velocities, t_end).print(&samples);
+    Laws::fitted(&samples, &velocities, args.fit_from * t_end, args.bins).print(&samples);
     Ok(())
 }

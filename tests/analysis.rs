@@ -779,6 +779,45 @@ proptest! {
         }
     }
 
+    /// On any surface the slip-face rule sorts every crest into dunes or superimposed bedforms:
+    /// together they are the crests of the prominence rule, each dune has a slip face, the
+    /// dunes are the same on the slice rolled by whole cells (periodic).
+    #[test]
+    fn the_slip_face_rule_sorts_every_crest(
+        v in proptest::collection::vec(0.0f64..2.0, 1..200),
+        periodic in any::<bool>(),
+        f in 0.05f64..1.0,
+        s in 0usize..200,
+    ) {
+        let h = Array1::from(v);
+        let n = h.len();
+        let all = dunes_in_slice(h.view(), 1.0, periodic, &p()).unwrap();
+        let sorted = bedforms_in_slice(h.view(), 1.0, periodic, &p().with_min_slip_drop(f)).unwrap();
+        prop_assert_eq!(sorted.dunes.len() + sorted.superimposed.len(), all.len());
+        let mut crests: Vec<usize> = sorted
+            .dunes
+            .iter()
+            .chain(&sorted.superimposed)
+            .map(|d| d.crest_index)
+            .collect();
+        crests.sort_unstable();
+        let mut want: Vec<usize> = all.iter().map(|d| d.crest_index).collect();
+        want.sort_unstable();
+        prop_assert_eq!(crests, want);
+        prop_assert!(sorted.dunes.iter().all(|d| d.slip_face.is_some()));
+        if periodic {
+            let s = s % n;
+            let rolled = Array1::from_shape_fn(n, |i| h[(i + n - s) % n]);
+            let r = bedforms_in_slice(rolled.view(), 1.0, true, &p().with_min_slip_drop(f))
+                .unwrap();
+            let mut a: Vec<usize> = sorted.dunes.iter().map(|d| (d.crest_index + s) % n).collect();
+            let mut b: Vec<usize> = r.dunes.iter().map(|d| d.crest_index).collect();
+            a.sort_unstable();
+            b.sort_unstable();
+            prop_assert_eq!(a, b);
+        }
+    }
+
     /// On any surface, every dune stands at least min_height above its upwind trough and has a
     /// prominence of at least min_height, and the dunes come in order of crest position.
     #[test]

@@ -61,10 +61,16 @@ pub struct Laws {
 }
 
 impl Laws {
-    /// The fits over the samples from `t_end / 100` on (the last two decades).
+    /// The fits over the samples from `t_end / 100` on (the last two decades), Bagnold's to the
+    /// medians of 20 height bins.
     pub fn new(samples: &[Sample], velocities: &[Velocity], t_end: f64) -> Laws {
-        // Fits. Height and spacing against time from t_end / 100 on (the last two decades).
-        let fit_from = t_end / 100.0;
+        Laws::fitted(samples, velocities, t_end / 100.0, 20)
+    }
+
+    /// The fits over the samples from `fit_from` (s) on, Bagnold's to the medians of `bins`
+    /// height bins.
+    pub fn fitted(samples: &[Sample], velocities: &[Velocity], fit_from: f64, bins: usize) -> Laws {
+        // Fits. Height and spacing against time from `fit_from` on.
         let late: Vec<&Sample> = samples.iter().filter(|s| s.t >= fit_from).collect();
         let first_h = series(late.iter().copied(), |d| d.first().map(|d| d.height));
         let spacing = series(late.iter().copied(), mean_spacing);
@@ -100,7 +106,7 @@ impl Laws {
         // Bagnold: v = Φ/(h + C) (v in m/yr, so Φ in m²/yr), least squares in v
         // (`analysis::bagnold_fit`) of the medians of height bins (equal counts), not of the raw
         // points, so the jitter of single crests between the snapshots averages out.
-        let medians = binned_medians(velocities, 20);
+        let medians = binned_medians(velocities, bins);
         let bagnold = bagnold_fit(&medians).map(|f| (f.phi, f.c, f.r2));
 
         Laws {
