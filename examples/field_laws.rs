@@ -19,8 +19,9 @@
 //! ```
 //!
 //! Writes `timeseries.csv`, `dunes.csv`, `velocity.csv` (as `influx_field`) and `bedforms.csv`
-//! (per sample: count, mean and largest relief and mean wavelength of the superimposed
-//! bedforms) into `--out` (default: the run's folder, under `laws/`).
+//! (per sample: count, mean and largest relief of the superimposed bedforms, and their mean
+//! wavelength over neighbours less than 50 m apart) into `--out` (default: the run's folder,
+//! under `laws/`).
 
 use std::error::Error as StdError;
 use std::path::PathBuf;
@@ -124,11 +125,8 @@ fn main() -> Result<(), Box<dyn StdError>> {
         t_end / YEAR,
         out.display()
     );
-    let n = log.count;
-    let sample_times: Vec<f64> = (0..n)
-        .map(|k| case.run.duration.0 * log.from.powf(1.0 - k as f64 / (n - 1) as f64))
-        .filter(|&t| t <= t_end * (1.0 + 1e-9))
-        .collect();
+    let mut sample_times = log.times(case.run.duration.0);
+    sample_times.retain(|&t| t <= t_end * (1.0 + 1e-9));
     let analyse = |record: usize| -> Result<(Vec<Dune>, Vec<Dune>), Box<dyn StdError>> {
         let h = file.field("h", Some(record as u64))?;
         let mut found = bedforms_in_slice(h.row(0), grid.dx(), false, &params)?;

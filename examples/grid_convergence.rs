@@ -83,18 +83,6 @@ struct Measured {
     steps: usize,
 }
 
-/// The least-squares slope of `y` against `x`.
-fn slope(points: &[(f64, f64)]) -> f64 {
-    let n = points.len() as f64;
-    let (mx, my) = points
-        .iter()
-        .fold((0.0, 0.0), |(a, b), (x, y)| (a + x / n, b + y / n));
-    let (sxy, sxx) = points.iter().fold((0.0, 0.0), |(a, b), (x, y)| {
-        (a + (x - mx) * (y - my), b + (x - mx) * (x - mx))
-    });
-    sxy / sxx
-}
-
 /// The initial surface on `grid`: the dune on `bed` m of sand, its volume scaled to `volume`
 /// (m² per metre of width; `None`: as sampled).
 fn initial(
@@ -111,12 +99,9 @@ fn initial(
         lee_angle_deg: 34.0,
         sway: 0.0,
     };
-    let mut state = dune_field(grid, 0.0, &[dune])?;
-    let sampled = state.h.sum() * grid.dx();
-    let scale = volume.map_or(1.0, |v| v / sampled);
-    let h = state.h.mapv(|h| bed + scale * h);
-    state = State::from_arrays(grid, h, state.ground.clone())?;
-    Ok(state)
+    let alone = dune_field(grid, 0.0, &[dune])?;
+    let scale = volume.map_or(1.0, |v| v / (alone.h.sum() * grid.dx()));
+    State::from_arrays(grid, alone.h.mapv(|h| bed + scale * h), alone.ground)
 }
 
 /// Spins the dune up and measures it (see the module docs).
@@ -158,8 +143,9 @@ fn run(args: &Args, state: State) -> Result<Measured, Box<dyn StdError>> {
         height += (hi - lo) / days as f64;
         lee += lee_angle(&state) / days as f64;
     }
+    let fit = common::linear_fit(&track).ok_or("--days too short for a speed")?;
     Ok(Measured {
-        speed: slope(&track) * YEAR,
+        speed: fit.slope * YEAR,
         height,
         lee,
         steps,

@@ -260,6 +260,16 @@ pub struct LogTimes {
     pub pairs: bool,
 }
 
+impl LogTimes {
+    /// The `count` log-spaced times of a run of `duration` s (without the partners), ascending.
+    pub fn times(&self, duration: f64) -> Vec<f64> {
+        let n = self.count;
+        (0..n)
+            .map(|k| duration * self.from.powf(1.0 - k as f64 / (n - 1) as f64))
+            .collect()
+    }
+}
+
 /// The error for `key` of the case at `path`.
 fn case_error(path: &str, key: &str, reason: impl Into<String>) -> Error {
     Error::Case {
@@ -502,10 +512,7 @@ impl Case {
             times.extend((0..=n).map(|k| end * k as f64 / n as f64));
         }
         if let Some(log) = &o.log {
-            let n = log.count;
-            let at: Vec<f64> = (0..n)
-                .map(|k| end * log.from.powf(1.0 - k as f64 / (n - 1) as f64))
-                .collect();
+            let at = log.times(end);
             if log.pairs {
                 let partners: Vec<f64> = at
                     .windows(2)

@@ -84,8 +84,9 @@
 //!   there (avalanches then carry it down the slip face).
 //! * **Entrainment floor**: ρ = 0 is an exact fixed point (Γ ∝ ρ), so downwind of a bubble no
 //!   sand would ever be picked up again. With [`SaltationParams::entrainment_floor`] `= f > 0`
-//!   the density entering an erodible cell with `|τ| > τt` is raised to at least `Θ f · ρs`
-//!   (the sand comes from that cell's bed, so mass stays consistent). `f = 0` turns it off.
+//!   the density entering an erodible cell with `|τ| > τt` is raised to at least `f · ρs` (on
+//!   the sand-covered share of a thin cell; the sand comes from that cell's bed, so mass stays
+//!   consistent). `f = 0` turns it off.
 //!
 //! # Boundaries
 //!

@@ -131,6 +131,17 @@ fn offset_difference(grid: Grid, state: State, params: &StandardParams) -> f64 {
         .fold(0.0f64, |m, (x, y)| m.max((x - (y - offset)).abs()))
 }
 
+/// The offset changes a run with `params` by at most 1e-9 m, and the same run with the paper's
+/// switch (`erodible_depth = 0`) by more than 1 mm, so the test can tell the two apart.
+fn assert_offset_is_harmless(grid: Grid, state: State, params: &StandardParams) {
+    let diff = offset_difference(grid, state.clone(), params);
+    assert!(diff <= 1e-9, "surfaces differ by {diff:e} m");
+    let mut switch = params.clone();
+    switch.saltation.erodible_depth = 0.0;
+    let diff = offset_difference(grid, state, &switch);
+    assert!(diff > 1e-3, "with the switch: {diff:e} m");
+}
+
 fn dune_on_thin_bed(grid: &Grid, bed: f64) -> State {
     let dune = Dune {
         crest_x: 0.6 * grid.length_x(),
@@ -153,25 +164,16 @@ fn a_uniform_offset_leaves_an_open_profile_unchanged() {
         influx: 0.0,
         ..StandardParams::default()
     };
-    let state = dune_on_thin_bed(&grid, 0.5);
-    let diff = offset_difference(grid, state.clone(), &params);
-    assert!(diff <= 1e-9, "surfaces differ by {diff:e} m");
-    let mut switch = params.clone();
-    switch.saltation.erodible_depth = 0.0;
-    let diff = offset_difference(grid, state, &switch);
-    assert!(diff > 1e-3, "with the switch: {diff:e} m");
+    assert_offset_is_harmless(grid, dune_on_thin_bed(&grid, 0.5), &params);
 }
 
 /// A periodic profile: a 3 m dune on bare ground.
 #[test]
 fn a_uniform_offset_leaves_a_periodic_profile_unchanged() {
     let grid = Grid::profile(128, 1.0, BoundaryKind::Periodic).unwrap();
-    let params = StandardParams::default();
-    let state = dune_on_thin_bed(&grid, 0.0);
-    let diff = offset_difference(grid, state.clone(), &params);
-    assert!(diff <= 1e-9, "surfaces differ by {diff:e} m");
-    let mut switch = params.clone();
-    switch.saltation.erodible_depth = 0.0;
-    let diff = offset_difference(grid, state, &switch);
-    assert!(diff > 1e-3, "with the switch: {diff:e} m");
+    assert_offset_is_harmless(
+        grid,
+        dune_on_thin_bed(&grid, 0.0),
+        &StandardParams::default(),
+    );
 }

@@ -205,7 +205,7 @@ fn verify_text(text: &str, stored: &str, path: &Path) -> Result<(), Error> {
 /// (unknown keys refused, every number finite), the grid, the checksums, and last the file's
 /// own checksum.
 pub(super) fn parse_params(text: &str, path: &Path) -> Result<Parsed, Error> {
-    let table: toml::Table =
+    let mut table: toml::Table =
         toml::from_str(text).map_err(|e| fail(path, e.message().to_string()))?;
     // Format and version first, so that another file or version is named as such.
     match table.get("format").and_then(|v| v.as_str()) {
@@ -217,7 +217,6 @@ pub(super) fn parse_params(text: &str, path: &Path) -> Result<Parsed, Error> {
             ));
         }
     }
-    let mut table = table;
     match table.get("version").and_then(toml::Value::as_integer) {
         Some(v) if v == i64::from(FORMAT_VERSION) => {}
         Some(3) => upgrade_from_3(&mut table),

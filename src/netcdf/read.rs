@@ -150,41 +150,37 @@ impl Reader {
         }
     }
 
-    /// The variable `name`, its shape per record and where record `record` (`None`: the last)
-    /// begins, with the size of one value.
-    fn locate(&self, name: &str, record: Option<u64>) -> Result<(Vec<u64>, u64, usize), Error> {
-        let v = self
-            .vars
+    /// The variable `name`.
+    fn var(&self, name: &str) -> Result<&VarInfo, Error> {
+        self.vars
             .iter()
             .find(|v| v.name == name)
-            .ok_or_else(|| self.fail(format!("no variable {name:?}")))?;
-        let shape: Vec<u64> = v
-            .dims
-            .iter()
-            .skip(usize::from(v.is_record))
-            .map(|(_, l)| *l)
-            .collect();
+            .ok_or_else(|| self.fail(format!("no variable {name:?}")))
+    }
+
+    /// The byte where record `record` (`None`: the last) of `v` begins, and the size of one of
+    /// its values.
+    fn start(&self, v: &VarInfo, record: Option<u64>) -> Result<(u64, usize), Error> {
+        let name = &v.name;
         let size = match v.kind {
             6 => 8,
             5 => 4,
             _ => return Err(self.fail(format!("variable {name:?} is not of floats or doubles"))),
         };
-        let start = if v.is_record {
-            if self.numrecs == 0 {
-                return Err(self.fail(format!("variable {name:?} has no records")));
-            }
-            let r = record.unwrap_or(self.numrecs - 1);
-            if r >= self.numrecs {
-                return Err(self.fail(format!(
-                    "record {r} of {name:?}: the file has {}",
-                    self.numrecs
-                )));
-            }
-            v.begin + r * self.record_size
-        } else {
-            v.begin
-        };
-        Ok((shape, start, size))
+        if !v.is_record {
+            return Ok((v.begin, size));
+        }
+        if self.numrecs == 0 {
+            return Err(self.fail(format!("variable {name:?} has no records")));
+        }
+        let r = record.unwrap_or(self.numrecs - 1);
+        if r >= self.numrecs {
+            return Err(self.fail(format!(
+                "record {r} of {name:?}: the file has {}",
+                self.numrecs
+            )));
+        }
+        Ok((v.begin + r * self.record_size, size))
     }
 
     /// `n` values of `size` bytes from byte `start`, as f64.
@@ -209,12 +205,16 @@ impl Reader {
     /// # Errors
     /// As [`read_field`].
     pub fn field(&self, name: &str, record: Option<u64>) -> Result<Array2<f64>, Error> {
-        let (shape, start, size) = self.locate(name, record)?;
+        let v = self.var(name)?;
+        let (start, size) = self.start(v, record)?;
+        let shape: Vec<u64> = v
+            .dims
+            .iter()
+            .skip(usize::from(v.is_record))
+            .map(|d| d.1)
+            .collect();
         let [ny, nx] = shape[..] else {
-            let v = self.vars.iter().find(|v| v.name == name);
-            let dims: Vec<&str> = v.map_or(Vec::new(), |v| {
-                v.dims.iter().map(|(n, _)| n.as_str()).collect()
-            });
+            let dims: Vec<&str> = v.dims.iter().map(|(n, _)| n.as_str()).collect();
             return Err(self.fail(format!(
                 "variable {name:?} has dimensions {dims:?}, expected (y, x) or (time, y, x)"
             )));
@@ -231,16 +231,13 @@ impl Reader {
     /// [`Error::Output`] if there is no such variable, or it is not a record variable of one
     /// float or double per record.
     pub fn series(&self, name: &str) -> Result<Vec<f64>, Error> {
-        let is_scalar_record = self
-            .vars
-            .iter()
-            .any(|v| v.name == name && v.is_record && v.dims.len() == 1);
-        if !is_scalar_record && self.vars.iter().any(|v| v.name == name) {
+        let v = self.var(name)?;
+        if !(v.is_record && v.dims.len() == 1) {
             return Err(self.fail(format!("variable {name:?} is not one value per record")));
         }
         (0..self.numrecs)
             .map(|r| {
-                let (_, start, size) = self.locate(name, Some(r))?;
+                let (start, size) = self.start(v, Some(r))?;
                 Ok(self.values(name, start, 1, size)?[0])
             })
             .collect()

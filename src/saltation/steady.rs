@@ -16,7 +16,7 @@ mod lateral;
 mod march;
 // The march of a profile without lateral exchange, from parts computed ahead of the chain.
 mod profile;
-// The setup of the rows: slopes, sampled coefficients, grain velocity, rates, cell kinds.
+// The setup of the rows: slopes, sampled coefficients, grain velocity, rates, erodible shares.
 mod setup;
 
 use lateral::Column;
@@ -26,11 +26,6 @@ use profile::ProfileCell;
 /// residual is `max_j |q_out − q_in| / max(q_max, PERIODIC_FLUX_SCALE)`, so a field whose flux
 /// dies out (below threshold) converges instead of chasing relative changes of vanishing fluxes.
 pub const PERIODIC_FLUX_SCALE: f64 = 1e-3;
-
-/// Cell kinds of the march.
-const BLOCKED: u8 = 0;
-const ERODIBLE: u8 = 1;
-const BARE: u8 = 2;
 
 /// Steady two-dimensional saltation with a saturation length (Sauermann, Kroy &
 /// Herrmann 2001; Schwämmle & Herrmann, *Modelling transverse dunes*).
@@ -103,15 +98,13 @@ pub struct Steady2D {
 /// The fields the downwind march reads and writes, stored **column-major** (`[[i, j]]`, shape
 /// `(nx, ny)`; faces `(nx + 1, ny)` and `(nx, ny + 1)`): the march visits one column at a time
 /// and couples its cells in y, so this keeps its memory access contiguous. Filled by
-/// `prepare` (rates, kinds, grain velocity) and the march; the fluxes and means are copied
+/// `prepare` (rates, erodible shares, grain velocity) and the march; the fluxes and means are copied
 /// into the row-major [`State`] once at the end.
 #[derive(Debug, Clone, Default)]
 struct Columns {
-    /// Cell kind: [`BLOCKED`], [`ERODIBLE`] (sand at least `δ` deep, or any sand with
-    /// `δ = 0`) or [`BARE`] (less sand than that).
-    kind: Array2<u8>,
     /// Erodibility: the share of the cell that erodes as sand (the rest is bare), from the sand
-    /// depth `h − ground` and [`SaltationParams::erodible_depth`] (`setup::erodibility`).
+    /// depth `h − ground` and [`SaltationParams::erodible_depth`] (`setup::erodibility`); 1 over
+    /// sand at least δ deep, 0 on bare ground and where no grains move.
     erode: Array2<f64>,
     /// Linear rate `a = 1/Ts` (s⁻¹; negative below threshold).
     a: Array2<f64>,
@@ -132,7 +125,6 @@ impl Columns {
         let what = "saltation columns";
         let cell = || memory::array(what, (nx, ny), 0.0);
         Ok(Columns {
-            kind: memory::array(what, (nx, ny), BLOCKED)?,
             erode: cell()?,
             a: cell()?,
             b: cell()?,
@@ -149,8 +141,8 @@ impl Columns {
         let (ny, nx) = grid.shape();
         let cells = nx.saturating_mul(ny);
         let faces = crate::state::faces(nx, ny);
-        memory::bytes_of::<u8>(cells)
-            .saturating_add(memory::bytes_of::<f64>(cells).saturating_mul(6))
+        memory::bytes_of::<f64>(cells)
+            .saturating_mul(6)
             .saturating_add(memory::bytes_of::<f64>(faces))
     }
 

@@ -3,7 +3,7 @@
 
 use super::lateral::Column;
 use super::profile::ProfileCell;
-use super::{BARE, BLOCKED, Columns, ERODIBLE, Steady2D};
+use super::{Columns, Steady2D};
 use crate::parallel;
 use crate::saltation::cell::{bare, bare_d, riccati, riccati_d};
 
@@ -101,11 +101,11 @@ impl Steady2D {
     /// the lateral gain: `None` where no grains move (a blocked cell).
     #[inline(always)]
     pub(super) fn cell_setup(&self, m: &Columns, j: usize, i: usize) -> Option<CellSetup> {
-        let kind = m.kind[[i, j]];
-        if kind == BLOCKED {
+        // The setup leaves ux = 0 where no grains move, and ux > 0 elsewhere.
+        let ux = m.ux[[i, j]];
+        if ux <= 0.0 {
             return None;
         }
-        let ux = m.ux[[i, j]];
         let (a, b) = (m.a[[i, j]], m.b[[i, j]]);
         let erodibility = m.erode[[i, j]];
         Some(CellSetup {
@@ -118,12 +118,12 @@ impl Steady2D {
             } else {
                 0.0
             },
-            floor: if a > 0.0 && (kind == ERODIBLE || erodibility > 0.0) {
+            floor: if a > 0.0 && erodibility > 0.0 {
                 self.params.entrainment_floor * a / b
             } else {
                 f64::NEG_INFINITY
             },
-            bare_branches: kind == BARE && a > 0.0,
+            bare_branches: a > 0.0 && erodibility < 1.0,
             erodibility,
         })
     }

@@ -1,10 +1,10 @@
 //! The setup of the march, row by row: the slopes of each row, the coefficients sampled a
 //! fraction of a cell downwind ([`sampling_shift`]), the grain velocity of every cell and its
-//! linear and quadratic rates and kind.
+//! linear and quadratic rates and erodible share.
 
 use ndarray::{Array2, ArrayViewMut2, Axis};
 
-use super::{BARE, BLOCKED, Columns, ERODIBLE, Steady2D};
+use super::{Columns, Steady2D};
 use crate::error::Error;
 use crate::parallel;
 use crate::saltation::grain::{Row, ShiftArgs};
@@ -28,7 +28,6 @@ fn contiguous<'a, T>(field: &'static str, a: &'a Array2<T>) -> Result<&'a [T], E
 /// `(nx, rows)`), the grain velocity of the state (shape `(rows, nx)`), and the slope scratch
 /// of the block's leaves.
 struct SetupPart<'a> {
-    kind: ArrayViewMut2<'a, u8>,
     erode: ArrayViewMut2<'a, f64>,
     a: ArrayViewMut2<'a, f64>,
     b: ArrayViewMut2<'a, f64>,
@@ -50,7 +49,6 @@ impl SetupPart<'_> {
         ) -> (ArrayViewMut2<'_, f64>, ArrayViewMut2<'_, f64>) {
             v.split_at(Axis(1), rows)
         }
-        let (kind0, kind1) = self.kind.split_at(Axis(1), rows);
         let (e0, e1) = col(self.erode, rows);
         let (a0, a1) = col(self.a, rows);
         let (b0, b1) = col(self.b, rows);
@@ -61,7 +59,6 @@ impl SetupPart<'_> {
         let (s0, s1) = self.slopes.split_at_mut(leaves);
         (
             SetupPart {
-                kind: kind0,
                 erode: e0,
                 a: a0,
                 b: b0,
@@ -72,7 +69,6 @@ impl SetupPart<'_> {
                 slopes: s0,
             },
             SetupPart {
-                kind: kind1,
                 erode: e1,
                 a: a1,
                 b: b1,
@@ -87,7 +83,7 @@ impl SetupPart<'_> {
 }
 
 impl Steady2D {
-    /// Grain velocity, rates and cell kinds of every cell; writes `ux`, `uy`. Row by row in
+    /// Grain velocity, rates and erodible shares of every cell; writes `ux`, `uy`. Row by row in
     /// memory order, with the slopes of a row computed once into the leaf's scratch; the leaves
     /// (blocks of rows) are independent ([`crate::parallel`]).
     ///
@@ -108,7 +104,6 @@ impl Steady2D {
             bubble: contiguous("bubble", &state.bubble)?,
         };
         let part = SetupPart {
-            kind: m.kind.view_mut(),
             erode: m.erode.view_mut(),
             a: m.a.view_mut(),
             b: m.b.view_mut(),
@@ -228,17 +223,16 @@ impl Steady2D {
             for i in 0..nx {
                 let (u, tau, speed) = ([row.ux[i], row.uy[i]], row.tau[i], row.speed[i]);
                 let moving = u[0] > 0.0 && u[0].is_finite() && u[1].is_finite();
-                let (a, b, kind, f, u) = if moving {
+                // Where no grains move, ux = 0 marks the cell as blocked for the march.
+                let (a, b, f, u) = if moving {
                     let common = rate / speed;
                     let f = erodibility(h[i] - ground[i], p.erodible_depth);
-                    let kind = if f == 1.0 { ERODIBLE } else { BARE };
-                    (common * (tau - self.tau_t), common * friction, kind, f, u)
+                    (common * (tau - self.tau_t), common * friction, f, u)
                 } else {
-                    (0.0, 0.0, BLOCKED, 0.0, [0.0, 0.0])
+                    (0.0, 0.0, 0.0, [0.0, 0.0])
                 };
                 part.a[[i, jj]] = a;
                 part.b[[i, jj]] = b;
-                part.kind[[i, jj]] = kind;
                 part.erode[[i, jj]] = f;
                 (part.ux[[jj, i]], part.uy[[jj, i]]) = (u[0], u[1]);
                 (part.col_ux[[i, jj]], part.col_uy[[i, jj]]) = (u[0], u[1]);
