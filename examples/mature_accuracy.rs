@@ -19,12 +19,11 @@ use std::fs;
 use std::path::PathBuf;
 
 use clap::Parser;
-use dunefield::analysis::profile_shift;
-use dunefield::standard::{StandardParams, standard_model};
-use dunefield::{DAY, Error, HOUR, State};
-use ndarray::ArrayView1;
+use dunefield::standard::StandardParams;
 
 mod common;
+#[path = "common/mature.rs"]
+mod mature;
 
 /// A year of a mature field at several steps against a small reference step.
 #[derive(Parser, Debug)]
@@ -56,69 +55,26 @@ struct Args {
     out: PathBuf,
 }
 
-/// One run: its steps and its surface at the end of every day, or only at the end (the last
-/// entry is always the final surface).
-struct Run {
-    label: String,
-    steps: usize,
-    mean_step_h: f64,
-    days: Vec<Vec<f64>>,
-}
-
-impl Run {
-    /// The final surface.
-    fn h(&self) -> &[f64] {
-        self.days.last().expect("at least the initial surface")
-    }
-}
-
-/// How far `later` lies downwind of `earlier` (cells) on the cells `lo..hi`
-/// ([`profile_shift`]).
-fn shift(earlier: &[f64], later: &[f64], lo: i64, hi: i64, max: i64) -> Result<f64, Error> {
-    profile_shift(
-        ArrayView1::from(earlier),
-        ArrayView1::from(later),
-        lo as isize..hi as isize,
-        max as usize,
-    )
-}
-
-fn run(args: &Args, dt_hours: f64, label: String, daily: bool) -> Result<Run, Box<dyn StdError>> {
-    let nx = (args.length / args.wind.dx).round() as usize;
-    let mut state: State = dunefield::testing::developed_field(nx, 1, args.wind.dx)?;
-    let mut params = StandardParams {
-        u_star: args.wind.u_star,
-        scheme: args.scheme.scheme(),
-        allow_unstable: true,
-        ..StandardParams::default()
-    };
-    if let Some(c) = args.deposit_limit {
-        params.policy.deposit_limit = Some(c);
-    }
-    let mut model = standard_model(state.grid(), &params)?;
-    model.init(&state)?;
-    let t_end = args.days * DAY;
-    let (mut steps, mut next_sample) = (0usize, DAY);
-    let mut days = vec![state.h.iter().copied().collect::<Vec<f64>>()];
-    while !common::reached(state.time, t_end) {
-        let dt = common::fixed_or_proposed(&model, &state, dt_hours)?;
-        let step = common::step_towards(t_end - state.time, dt);
-        model.step(&mut state, step)?;
-        steps += 1;
-        if daily && (state.time >= next_sample || common::reached(state.time, t_end)) {
-            days.push(state.h.iter().copied().collect());
-            next_sample += DAY;
+impl Args {
+    /// The model's parameters: the wind, the scheme and the deposit condition.
+    fn params(&self) -> StandardParams {
+        let mut params = StandardParams {
+            u_star: self.wind.u_star,
+            scheme: self.scheme.scheme(),
+            allow_unstable: true,
+            ..StandardParams::default()
+        };
+        if let Some(c) = self.deposit_limit {
+            params.policy.deposit_limit = Some(c);
         }
+        params
     }
-    if !daily {
-        days.push(state.h.iter().copied().collect());
+
+    /// A run at fixed steps of `dt` hours, or at the proposal for `dt = 0`.
+    fn run(&self, dt: f64, label: String, daily: bool) -> Result<mature::Run, Box<dyn StdError>> {
+        let (length, dx, days) = (self.length, self.wind.dx, self.days);
+        mature::run(&self.params(), length, dx, days, dt, label, daily)
     }
-    Ok(Run {
-        label,
-        steps,
-        mean_step_h: state.time / steps as f64 / HOUR,
-        days,
-    })
 }
 
 /// The options a run needs, checked before anything runs.
@@ -158,67 +114,26 @@ fn main() -> Result<(), Box<dyn StdError>> {
         args.reference_step,
         args.deposit_limit
     );
-    let reference = run(
-        &args,
-        args.reference_step,
-        format!("reference {} h", args.reference_step),
-        true,
+    let reference = mature::Reference::new(
+        args.run(
+            args.reference_step,
+            format!("reference {} h", args.reference_step),
+            true,
+        )?,
+        args.wind.dx,
     )?;
-    let dunes = dunefield::testing::dune_crests(reference.h(), args.wind.dx, 41.0, 2.0);
-    if dunes.is_empty() {
-        return Err("the reference ends with no dune 2 m above its lowest point".into());
-    }
-    let half = (60.0 / args.wind.dx).round() as i64;
-    let max = (30.0 / args.wind.dx).round() as i64;
-    let height = |h: &[f64], c: usize| {
-        let n = h.len() as i64;
-        let w = (c as i64 - half..c as i64 + half).map(|i| h[i.rem_euclid(n) as usize]);
-        let (lo, hi) = w.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
-            (a.min(x), b.max(x))
-        });
-        hi - lo
-    };
-    // How far each final dune of the reference travelled: followed back by the shifts that
-    // lay the profile of STRIDE days before over the later one (at most 30 m), the last
-    // interval shorter. Not day by day: a day's travel is a fraction of a cell, and the
-    // sub-cell refinement of `profile_shift` on an evolving slip face is biased at that scale
-    // (measured: a daily chain gave 260–310 m in a year at u* = 0.4 m/s and dx = 1 m, where
-    // the crests moved ≈ 140 m).
-    const STRIDE: usize = 10;
-    let last = reference.days.len() - 1;
-    let mut marks: Vec<usize> = (0..=last).step_by(STRIDE).collect();
-    if marks.last() != Some(&last) {
-        marks.push(last);
-    }
-    let travel: Vec<f64> = dunes
-        .iter()
-        .map(|&c| -> Result<f64, Error> {
-            let (mut x, mut d) = (c as f64, 0.0);
-            for pair in marks.windows(2).rev() {
-                let at = x.round() as i64;
-                // The window on the later day, where the dune is known to be.
-                let (earlier, later) = (&reference.days[pair[0]], &reference.days[pair[1]]);
-                let v = -shift(later, earlier, at - half, at + half, max)?;
-                x -= v;
-                d += v;
-            }
-            Ok(d * args.wind.dx)
-        })
-        .collect::<Result<_, Error>>()?;
-    println!(
-        "reference: {} steps; {} dunes of {} m, which travelled {} m",
-        reference.steps,
-        dunes.len(),
-        dunes
-            .iter()
-            .map(|&c| format!("{:.1}", height(reference.h(), c)))
-            .collect::<Vec<_>>()
-            .join(", "),
-        travel
-            .iter()
+    let list = |v: &[f64]| {
+        v.iter()
             .map(|d| format!("{d:.1}"))
             .collect::<Vec<_>>()
             .join(", ")
+    };
+    println!(
+        "reference: {} steps; {} dunes of {} m, which travelled {} m",
+        reference.run.steps,
+        reference.crests.len(),
+        list(&reference.heights()),
+        list(&reference.travel)
     );
     let mut csv = csv::Writer::from_path(args.out.join("dunes.csv"))?;
     csv.write_record([
@@ -240,47 +155,37 @@ fn main() -> Result<(), Box<dyn StdError>> {
         } else {
             "proposed".to_string()
         };
-        let r = run(&args, dt, label, false)?;
-        let mut shifts = Vec::new();
-        let mut heights = Vec::new();
-        let mut relative = Vec::new();
-        for (&c, &d) in dunes.iter().zip(&travel) {
-            // How far the run's dune lies downwind (+) of the reference's.
-            let s =
-                args.wind.dx * shift(reference.h(), r.h(), c as i64 - half, c as i64 + half, max)?;
-            let dh = 100.0 * (height(r.h(), c) / height(reference.h(), c) - 1.0);
+        let r = args.run(dt, label, false)?;
+        let dunes = reference.compare(&r)?;
+        for d in &dunes {
             csv.write_record([
                 r.label.clone(),
                 r.steps.to_string(),
                 format!("{:.4}", r.mean_step_h),
-                format!("{:.1}", c as f64 * args.wind.dx),
-                format!("{s:.4}"),
-                format!("{d:.4}"),
-                format!("{dh:.4}"),
+                format!("{:.1}", d.crest_m),
+                format!("{:.4}", d.shift_m),
+                format!("{:.4}", d.travel_m),
+                format!("{:.4}", d.height_change_pct),
             ])?;
-            shifts.push(s);
-            relative.push(100.0 * s / d);
-            heights.push(dh);
         }
-        let mean = shifts.iter().sum::<f64>() / shifts.len() as f64;
-        let mean_relative = relative.iter().sum::<f64>() / relative.len() as f64;
-        let (hlo, hhi) = heights
+        let mean = dunes.iter().map(|d| d.shift_m).sum::<f64>() / dunes.len() as f64;
+        let (hlo, hhi) = dunes
             .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
-                (a.min(v), b.max(v))
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), d| {
+                (a.min(d.height_change_pct), b.max(d.height_change_pct))
             });
         println!(
             "| {} | {} | {:.2} | {} | {:+.2} m | {:+.2} % | {:+.1} to {:+.1} % |",
             r.label,
             r.steps,
             r.mean_step_h,
-            shifts
+            dunes
                 .iter()
-                .map(|s| format!("{s:+.1}"))
+                .map(|d| format!("{:+.1}", d.shift_m))
                 .collect::<Vec<_>>()
                 .join(" "),
             mean,
-            mean_relative,
+            mature::mean_relative_shift_pct(&dunes),
             hlo,
             hhi
         );

@@ -73,6 +73,38 @@ fn a_bad_deposit_limit_is_rejected() {
     }
 }
 
+/// A migration tolerance sets the deposit limit `ε / MIGRATION_LAG_PER_DEPOSIT` and nothing else;
+/// the default policy is that of 1.5 %; a tolerance that is not finite and positive is refused
+/// with its value.
+#[test]
+fn a_migration_tolerance_sets_the_deposit_limit() {
+    use dunefield::integrator::MIGRATION_LAG_PER_DEPOSIT;
+    for eps in [0.001, 0.005, 0.01, 0.02] {
+        let p = StepPolicy::for_migration(eps).unwrap();
+        let c = p.deposit_limit.unwrap();
+        assert!(
+            (c * MIGRATION_LAG_PER_DEPOSIT - eps).abs() <= 1e-15,
+            "{eps}: {c}"
+        );
+        let rest = StepPolicy {
+            deposit_limit: StepPolicy::default().deposit_limit,
+            ..p
+        };
+        assert_eq!(rest, StepPolicy::default());
+    }
+    assert_eq!(
+        StepPolicy::for_migration(0.015).unwrap(),
+        StepPolicy::default()
+    );
+    for eps in [0.0, -0.01, f64::NAN, f64::INFINITY] {
+        let err = StepPolicy::for_migration(eps).err();
+        assert!(
+            matches!(err, Some(dunefield::Error::BadParameter { value, .. }) if value.to_bits() == eps.to_bits()),
+            "tolerance {eps}: {err:?}"
+        );
+    }
+}
+
 /// Distance (m) a single dune travels downwind in `years` on a periodic 300 m profile at
 /// dx = 0.5 m, u* = 0.4 m/s, with steps of `fraction` times the proposed one (fixed at
 /// `fixed_dt` instead if given): the phase of the profile's first Fourier mode, unwrapped

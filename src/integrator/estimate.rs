@@ -89,7 +89,44 @@ impl Default for StepPolicy {
     }
 }
 
+/// How much of its migration a mature dune loses per unit of the deposit number
+/// `|q| dt / (ρsand tan θ d²)` against a converged run (fraction per unit): a bound over the
+/// lags measured on mature periodic fields over a year at u* = 0.4–0.5 m/s and dx = 1 m
+/// (0.96–1.45 % at the default limit 1; `docs/time_stepping.md` §6), which
+/// [`StepPolicy::for_migration`] turns a migration tolerance into a deposit limit with.
+pub const MIGRATION_LAG_PER_DEPOSIT: f64 = 0.015;
+
 impl StepPolicy {
+    /// The default policy with the deposit condition set from a migration tolerance: the
+    /// fraction of a year's migration a mature dune may lose against a converged run (e.g.
+    /// `0.005` for 0.5 %). The deposit limit becomes `tolerance / MIGRATION_LAG_PER_DEPOSIT`
+    /// ([`MIGRATION_LAG_PER_DEPOSIT`]); the default policy is `for_migration(0.015)`.
+    ///
+    /// The lag a step leaves grows with the deposit number, so this is the knob that trades
+    /// speed for dune speed on grids where the condition binds (dx ≤ 1 m at u* = 0.4–0.5 m/s:
+    /// each halving of the tolerance doubles the steps). On coarser grids the flat-bed estimate
+    /// binds and the lag measured was at most 0.3 % whatever the tolerance. Measured to hold for
+    /// tolerances of 0.5–1.5 %; below about 0.3 % the other errors of a step dominate
+    /// (`docs/time_stepping.md` §6).
+    ///
+    /// ```
+    /// use dunefield::integrator::StepPolicy;
+    /// let p = StepPolicy::for_migration(0.005)?;
+    /// assert!((p.deposit_limit.unwrap() - 1.0 / 3.0).abs() < 1e-12);
+    /// assert_eq!(StepPolicy::for_migration(0.015)?, StepPolicy::default());
+    /// # Ok::<(), dunefield::Error>(())
+    /// ```
+    ///
+    /// # Errors
+    /// [`Error::BadParameter`] if `tolerance` is not finite and > 0.
+    pub fn for_migration(tolerance: f64) -> Result<StepPolicy, Error> {
+        positive("migration tolerance", tolerance)?;
+        Ok(StepPolicy {
+            deposit_limit: Some(tolerance / MIGRATION_LAG_PER_DEPOSIT),
+            ..StepPolicy::default()
+        })
+    }
+
     fn validate(&self) -> Result<(), Error> {
         positive("max_dt", self.max_dt)?;
         positive("tolerance", self.tolerance)?;

@@ -35,7 +35,7 @@ mod scheme;
 
 pub use control::{SpectralControl, StepControl};
 pub(crate) use estimate::largest_passing;
-pub use estimate::{FlatBed, StepEstimate, StepPolicy};
+pub use estimate::{FlatBed, MIGRATION_LAG_PER_DEPOSIT, StepEstimate, StepPolicy};
 pub use scheme::Scheme;
 
 use ndarray::Array2;
