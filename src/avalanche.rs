@@ -125,6 +125,7 @@ use ndarray::ArrayRef2;
 use crate::error::Error;
 use crate::memory;
 use crate::model::{Field, Model, Role, StepInfo};
+use crate::parallel;
 use crate::surface::{Grid, State, check_shape};
 
 // The parameters and the report of a relaxation.
@@ -221,6 +222,18 @@ pub struct Bouchaud {
     dirty_blocks: Vec<usize>,
     /// The squared slopes of one row, for the sweeps.
     row_sq: Vec<f64>,
+    /// With the `rayon` feature, the planned moves of a round's listed cells, in list order,
+    /// planned in parallel (`rounds::PARALLEL_PLANS`); empty without it.
+    plans: Vec<Option<[f64; 4]>>,
+}
+
+/// Cells of [`Bouchaud::plans`] on `grid`: one per cell with the `rayon` feature, else none.
+fn plan_len(grid: &Grid) -> usize {
+    if cfg!(feature = "rayon") {
+        grid.cells()
+    } else {
+        0
+    }
 }
 
 impl Bouchaud {
@@ -266,6 +279,7 @@ impl Bouchaud {
             dirty: memory::filled(what, blocks, false)?,
             dirty_blocks: memory::with_capacity(what, blocks)?,
             row_sq: vec![0.0; grid.nx()],
+            plans: memory::filled(what, plan_len(grid), None)?,
         })
     }
 
@@ -274,13 +288,15 @@ impl Bouchaud {
     pub fn memory_bytes(grid: &Grid) -> u128 {
         let n = grid.cells();
         // active, next, touched, changed; listed, is_touched, is_changed; checked; out;
-        // lowered, scale, saved, h_buf, ground_buf.
+        // lowered, scale, saved, h_buf, ground_buf; with `rayon`, plans.
         let per_cell = 4 * size_of::<usize>()
             + 3 * size_of::<bool>()
             + size_of::<u64>()
             + size_of::<[f64; 4]>()
             + 5 * size_of::<f64>();
-        memory::bytes_of::<u8>(n).saturating_mul(per_cell as u128)
+        memory::bytes_of::<u8>(n)
+            .saturating_mul(per_cell as u128)
+            .saturating_add(memory::bytes_of::<Option<[f64; 4]>>(plan_len(grid)))
     }
 
     /// The parameters.
@@ -333,6 +349,16 @@ impl Bouchaud {
         let shape = self.grid.shape();
         check_shape("h", h, shape)?;
         check_shape("ground", ground, shape)?;
+        // On a pool thread, so that the rounds' parallel plans fork from inside the pool.
+        parallel::on_pool(|| self.relax_checked(h, ground))
+    }
+
+    /// [`Self::relax`] after the shape checks.
+    fn relax_checked(
+        &mut self,
+        h: &mut ArrayRef2<f64>,
+        ground: &ArrayRef2<f64>,
+    ) -> Result<RelaxInfo, Error> {
         let mut h_buf = std::mem::take(&mut self.h_buf);
         let mut g_buf = std::mem::take(&mut self.ground_buf);
         let result = {

@@ -93,3 +93,43 @@ fn parallel_steps_are_bit_identical_to_serial() {
         }
     }
 }
+
+/// The avalanche relaxation plans long lists of cells in parallel: a relaxation whose rounds
+/// list thousands of cells (a layer over the brinks of a 256 × 64 developed field, a dumped
+/// column) gives the same surface and report in pools of one, two and three threads.
+#[test]
+fn parallel_relaxations_are_bit_identical_to_serial() {
+    use dunefield::avalanche::{AvalancheParams, Bouchaud};
+    let mut start = developed_field(256, 64, 1.0).unwrap();
+    // A 5 cm layer on the 12 cells upwind of every brink: the first round lists them all.
+    let h0 = start.h.clone();
+    for j in 0..64 {
+        for i in 1..256 {
+            if h0[[j, i]] - h0[[j, i - 1]] < -0.3 && h0[[j, i - 1]] > h0[[j, (i + 254) % 256]] {
+                for k in 1..=12 {
+                    start.h[[j, (i + 256 - k) % 256]] += 0.05;
+                }
+            }
+        }
+    }
+    start.h[[20, 100]] += 15.0;
+    let relax = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let mut h = start.h.clone();
+            let mut b = Bouchaud::new(start.grid(), AvalancheParams::default()).unwrap();
+            let info = b.relax(&mut h, &start.ground).unwrap();
+            (h, info)
+        })
+    };
+    let (h1, i1) = relax(1);
+    assert!(i1.topples > 2000, "{i1:?}");
+    for threads in [2, 3] {
+        let (h, info) = relax(threads);
+        assert!(bits(&h) == bits(&h1), "{threads} threads: h differs");
+        assert_eq!(info, i1, "{threads} threads");
+    }
+}

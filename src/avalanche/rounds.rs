@@ -5,7 +5,15 @@
 use super::slope::CHUNK;
 use super::{Bouchaud, RelaxInfo};
 use crate::error::Error;
+use crate::parallel;
 use crate::surface::finite_fast;
+
+/// Listed cells from which a round's plans are made in parallel (with threads): below it the
+/// fork costs more than the plans.
+pub(super) const PARALLEL_PLANS: usize = 256;
+
+/// Fewest plans per leaf of the parallel planning.
+const PLANS_PER_LEAF: usize = 64;
 
 impl Bouchaud {
     /// [`Bouchaud::relax`] on contiguous slices: the detection sweep, the rounds until no cell
@@ -52,12 +60,18 @@ impl Bouchaud {
                     let k = self.active[idx];
                     self.listed[k] = false;
                 }
+                // Each plan reads `h` and `g` alone: with threads, a long list is planned in
+                // parallel first (the same numbers), then recorded in list order.
+                let planned = parallel::enabled() && self.active.len() >= PARALLEL_PLANS;
+                if planned {
+                    self.plan_listed(h, g);
+                }
                 for idx in 0..self.active.len() {
                     let k = self.active[idx];
-                    let plan = if self.rule.exact {
-                        self.plan::<true>(h, g, k)
+                    let plan = if planned {
+                        self.plans[idx]
                     } else {
-                        self.plan::<false>(h, g, k)
+                        self.plan_of(h, g, k)
                     };
                     let Some(flows) = plan else {
                         stuck = true;
@@ -140,6 +154,38 @@ impl Bouchaud {
         }
         self.changed.clear();
         Ok(info)
+    }
+
+    /// The planned move of `k` from the surface `h` over the ground `g`.
+    #[inline]
+    fn plan_of(&self, h: &[f64], g: &[f64], k: usize) -> Option<[f64; 4]> {
+        if self.rule.exact {
+            self.plan::<true>(h, g, k)
+        } else {
+            self.plan::<false>(h, g, k)
+        }
+    }
+
+    /// `plans[idx]` = the planned move of `active[idx]` for every listed cell, in leaves of at
+    /// least [`PLANS_PER_LEAF`] cells on the current pool ([`crate::parallel`]).
+    fn plan_listed(&mut self, h: &[f64], g: &[f64]) {
+        let n = self.active.len();
+        let mut plans = std::mem::take(&mut self.plans);
+        let len = parallel::leaf_len(n, PLANS_PER_LEAF);
+        let this = &*self;
+        let done: Result<(), std::convert::Infallible> = parallel::for_each_leaf(
+            &mut plans[..n],
+            0..parallel::leaf_count(n, len),
+            &|p: &mut [Option<[f64; 4]>], m| p.split_at_mut((m * len).min(p.len())),
+            &|p, leaf| {
+                for (o, idx) in p.iter_mut().zip(leaf * len..) {
+                    *o = this.plan_of(h, g, this.active[idx]);
+                }
+                Ok(())
+            },
+        );
+        let Ok(()) = done;
+        self.plans = plans;
     }
 
     /// Puts back the heights saved before the first change of each cell.
