@@ -156,12 +156,17 @@ pub struct RandomHills {
 }
 
 /// A wind that changes in time ([`WindSeries`]): either `times` and `u_star` (a series), or
-/// `durations` and `u_star` repeated `cycles` times (a periodic regime).
+/// `durations` and `u_star` repeated `cycles` times (a periodic regime); with `direction_deg`,
+/// each point's or phase's direction.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct WindSpec {
     /// Shear velocities, m s⁻¹.
     pub u_star: Vec<f64>,
+    /// The direction each wind blows towards, degrees from +x towards +y, one per shear
+    /// velocity (default: all 0, along +x). The standard model follows a wind along +x only.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub direction_deg: Option<Vec<f64>>,
     /// Times of the series' points (s, or with units).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub times: Option<Vec<Seconds>>,
@@ -583,9 +588,15 @@ impl Case {
 
     fn wind_series(&self, w: &WindSpec) -> Result<WindSeries, Error> {
         let secs = |v: &[Seconds]| v.iter().map(|s| s.0).collect::<Vec<_>>();
+        let directions: Vec<f64> = match &w.direction_deg {
+            Some(d) => d.iter().map(|a| a.to_radians()).collect(),
+            None => vec![0.0; w.u_star.len()],
+        };
         match (&w.times, &w.durations) {
-            (Some(t), None) => WindSeries::new(&secs(t), &w.u_star, w.interpolation),
-            (None, Some(d)) => WindSeries::periodic(&w.u_star, &secs(d), w.cycles),
+            (Some(t), None) => {
+                WindSeries::new(&secs(t), &w.u_star, w.interpolation)?.with_directions(&directions)
+            }
+            (None, Some(d)) => WindSeries::regime(&w.u_star, &directions, &secs(d), w.cycles),
             _ => Err(Error::param(
                 "times",
                 f64::NAN,

@@ -1,5 +1,7 @@
 //! Forcing as data: the wind, set in [`State::wind`] by a [`Role::Forcing`] component from the
-//! state's time — a constant wind ([`ConstantWind`]) or a time series ([`WindSeries`]).
+//! state's time — a constant wind ([`ConstantWind`]) or a time series ([`WindSeries`]) of shear
+//! velocities and directions, also a periodic regime of several winds
+//! ([`WindSeries::regime`]).
 //!
 //! A forcing component sits first in a transport chain (the standard model's part `"wind"`):
 //! an integrator runs it at every stage at the stage's time, and a stepper brings it to the
@@ -96,16 +98,37 @@ pub enum Interpolation {
     Linear,
 }
 
-/// A wind given as a table of times (s) and shear velocities (m s⁻¹) along +x.
+/// A wind given as a table of times (s), shear velocities (m s⁻¹) and directions (rad from +x
+/// towards +y; all 0, along +x, unless given by [`WindSeries::with_directions`]).
 ///
 /// Before the first time the wind is the first value, after the last time the last value;
-/// between, [`Interpolation`] decides. The table is made once; looking a time up allocates
-/// nothing.
+/// between, [`Interpolation`] decides: a linear series turns the direction along the shorter
+/// arc between two points (from 170° to −170° through 180°, not through 0°). The table is made
+/// once; looking a time up allocates nothing.
+///
+/// The components of this crate follow a wind along +x only and refuse any other direction
+/// with [`Error::BadParameter`] naming `wind.direction`; a component of your own reads
+/// [`State::wind`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct WindSeries {
     times: Vec<f64>,
     u_star: Vec<f64>,
+    direction: Vec<f64>,
     interpolation: Interpolation,
+}
+
+/// The signed turn (rad) from the direction `from` to `to` along the shorter arc, in
+/// `[−π, π]`; exactly 0 where the two are equal.
+fn turn(from: f64, to: f64) -> f64 {
+    use std::f64::consts::{PI, TAU};
+    let d = (to - from) % TAU;
+    if d > PI {
+        d - TAU
+    } else if d < -PI {
+        d + TAU
+    } else {
+        d
+    }
 }
 
 impl WindSeries {
@@ -134,8 +157,40 @@ impl WindSeries {
         Ok(WindSeries {
             times: times.to_vec(),
             u_star: u_star.to_vec(),
+            direction: vec![0.0; times.len()],
             interpolation,
         })
+    }
+
+    /// The series with the wind at its `k`-th time blowing towards `directions[k]` (rad from
+    /// +x towards +y).
+    ///
+    /// ```
+    /// use dunefield::forcing::{Interpolation, WindSeries};
+    /// use std::f64::consts::PI;
+    /// let s = WindSeries::new(&[0.0, 10.0], &[0.4, 0.4], Interpolation::Linear)?
+    ///     .with_directions(&[0.9 * PI, -0.9 * PI])?;
+    /// // Half way the wind has turned through π (the shorter arc), not through 0.
+    /// assert!((s.at(5.0).direction.abs() - PI).abs() < 1e-12);
+    /// # Ok::<(), dunefield::Error>(())
+    /// ```
+    ///
+    /// # Errors
+    /// [`Error::BadParameter`] if `directions` is not as long as the table or holds a value
+    /// that is not finite.
+    pub fn with_directions(mut self, directions: &[f64]) -> Result<Self, Error> {
+        if directions.len() != self.times.len() {
+            return Err(Error::param(
+                "directions.len()",
+                directions.len() as f64,
+                "equal to times.len()",
+            ));
+        }
+        if let Some(&d) = directions.iter().find(|d| !d.is_finite()) {
+            return Err(Error::param("directions", d, "finite"));
+        }
+        self.direction = directions.to_vec();
+        Ok(self)
     }
 
     /// A periodic regime: `u_star[k]` for `durations[k]` seconds in turn, repeated `cycles`
@@ -145,23 +200,63 @@ impl WindSeries {
     /// [`Error::BadParameter`] for empty or unequal tables, a duration that is not finite and
     /// > 0, or `cycles = 0`.
     pub fn periodic(u_star: &[f64], durations: &[f64], cycles: usize) -> Result<Self, Error> {
-        if u_star.is_empty() || u_star.len() != durations.len() || cycles == 0 {
+        WindSeries::regime(u_star, &vec![0.0; u_star.len()], durations, cycles)
+    }
+
+    /// A periodic regime of winds that blow from different directions: `u_star[k]` (m s⁻¹)
+    /// towards `directions[k]` (rad from +x towards +y) for `durations[k]` seconds in turn,
+    /// repeated `cycles` times from `t = 0` — e.g. wind A for a days, then wind B for b days.
+    /// Piecewise constant; after the last cycle the last wind holds.
+    ///
+    /// ```
+    /// use dunefield::forcing::WindSeries;
+    /// use dunefield::DAY;
+    /// // A bimodal regime: 0.45 m/s at +30° for 10 days, then at −30° for 10 days, 5 times.
+    /// let a = 30f64.to_radians();
+    /// let s = WindSeries::regime(&[0.45, 0.45], &[a, -a], &[10.0 * DAY, 10.0 * DAY], 5)?;
+    /// assert_eq!(s.at(12.0 * DAY).direction, -a);
+    /// assert_eq!(s.at(21.0 * DAY).direction, a);
+    /// # Ok::<(), dunefield::Error>(())
+    /// ```
+    ///
+    /// # Errors
+    /// [`Error::BadParameter`] for empty or unequal tables, a duration that is not positive
+    /// and finite, a shear velocity that is negative or not finite, a direction that is not
+    /// finite, or `cycles = 0`.
+    pub fn regime(
+        u_star: &[f64],
+        directions: &[f64],
+        durations: &[f64],
+        cycles: usize,
+    ) -> Result<Self, Error> {
+        if u_star.is_empty()
+            || u_star.len() != durations.len()
+            || directions.len() != durations.len()
+            || cycles == 0
+        {
             return Err(Error::param(
                 "durations.len()",
                 durations.len() as f64,
-                "equal to u_star.len(), at least 1, with cycles >= 1",
+                "equal to u_star.len() and directions.len(), at least 1, with cycles >= 1",
             ));
         }
-        let (mut times, mut values, mut t) = (Vec::new(), Vec::new(), 0.0);
+        let n = cycles.saturating_mul(u_star.len());
+        let (mut times, mut values, mut dirs, mut t) = (
+            Vec::with_capacity(n),
+            Vec::with_capacity(n),
+            Vec::with_capacity(n),
+            0.0,
+        );
         for _ in 0..cycles {
-            for (&u, &d) in u_star.iter().zip(durations) {
+            for ((&u, &a), &d) in u_star.iter().zip(directions).zip(durations) {
                 crate::error::positive("durations", d)?;
                 times.push(t);
                 values.push(u);
+                dirs.push(a);
                 t += d;
             }
         }
-        WindSeries::new(&times, &values, Interpolation::Constant)
+        WindSeries::new(&times, &values, Interpolation::Constant)?.with_directions(&dirs)
     }
 
     /// The wind at time `t` (s).
@@ -169,13 +264,17 @@ impl WindSeries {
         let n = self.times.len();
         // The first index whose time is > t.
         let k = self.times.partition_point(|&tk| tk <= t);
-        let u_star = if k == 0 {
-            self.u_star[0]
+        let point = |k: usize| Wind {
+            u_star: self.u_star[k],
+            direction: self.direction[k],
+        };
+        if k == 0 {
+            point(0)
         } else if k == n {
-            self.u_star[n - 1]
+            point(n - 1)
         } else {
             match self.interpolation {
-                Interpolation::Constant => self.u_star[k - 1],
+                Interpolation::Constant => point(k - 1),
                 Interpolation::Linear => {
                     let (t0, t1) = (self.times[k - 1], self.times[k]);
                     let (u0, u1) = (self.u_star[k - 1], self.u_star[k]);
@@ -187,13 +286,14 @@ impl WindSeries {
                     } else {
                         (0.5 * t - 0.5 * t0) / (0.5 * t1 - 0.5 * t0)
                     };
-                    u0 + (u1 - u0) * f.clamp(0.0, 1.0)
+                    let f = f.clamp(0.0, 1.0);
+                    let d0 = self.direction[k - 1];
+                    Wind {
+                        u_star: u0 + (u1 - u0) * f,
+                        direction: d0 + turn(d0, self.direction[k]) * f,
+                    }
                 }
             }
-        };
-        Wind {
-            u_star,
-            direction: 0.0,
         }
     }
 
@@ -269,7 +369,72 @@ mod tests {
     }
 
     #[test]
+    fn directions_step_turn_the_short_way_and_default_to_along_x() {
+        use std::f64::consts::PI;
+        let plain = WindSeries::new(&[0.0, 5.0], &[0.3, 0.5], Interpolation::Linear).unwrap();
+        assert_eq!(plain.at(2.5).direction.to_bits(), 0f64.to_bits());
+        let s = plain.with_directions(&[0.1, 0.5]).unwrap();
+        assert!((s.at(2.5).direction - 0.3).abs() < 1e-15);
+        assert_eq!((s.at(-1.0).direction, s.at(9.0).direction), (0.1, 0.5));
+        // Across the ±π cut, and from just below 2π to just above 0: the shorter arc.
+        let wrap = WindSeries::new(&[0.0, 4.0], &[0.4, 0.4], Interpolation::Linear)
+            .unwrap()
+            .with_directions(&[0.9 * PI, -0.9 * PI])
+            .unwrap();
+        assert!((wrap.at(1.0).direction - 0.95 * PI).abs() < 1e-12);
+        assert!((wrap.at(2.0).direction - PI).abs() < 1e-12);
+        let near = WindSeries::new(&[0.0, 2.0], &[0.4, 0.4], Interpolation::Linear)
+            .unwrap()
+            .with_directions(&[2.0 * PI - 0.1, 0.1])
+            .unwrap();
+        assert!((near.at(1.0).direction - 2.0 * PI).abs() < 1e-12);
+        assert_eq!(turn(-3.0, -3.0), 0.0);
+        // The turn ends on the same direction, by at most half a circle.
+        for (a, b) in [(0.0, 3.0), (3.0, -3.0), (-3.1, 3.1), (10.0, -10.0)] {
+            let t: f64 = turn(a, b);
+            assert!(t.abs() <= PI, "{a} → {b}: {t}");
+            let end: f64 = a + t;
+            assert!(
+                (end.cos() - b.cos()).abs() < 1e-12 && (end.sin() - b.sin()).abs() < 1e-12,
+                "{a} → {b}: {t}"
+            );
+        }
+        let c = WindSeries::new(&[0.0, 5.0], &[0.3, 0.5], Interpolation::Constant)
+            .unwrap()
+            .with_directions(&[1.0, -1.0])
+            .unwrap();
+        assert_eq!([c.at(4.9).direction, c.at(5.0).direction], [1.0, -1.0]);
+    }
+
+    #[test]
+    fn a_regime_of_directions_alternates_and_periodic_is_along_x() {
+        let s = WindSeries::regime(&[0.4, 0.5], &[0.5, -0.5], &[2.0, 3.0], 2).unwrap();
+        let at = |t: f64| (s.at(t).u_star, s.at(t).direction);
+        assert_eq!(
+            [at(0.0), at(2.0), at(5.0), at(7.5)],
+            [(0.4, 0.5), (0.5, -0.5), (0.4, 0.5), (0.5, -0.5)]
+        );
+        let p = WindSeries::periodic(&[0.4, 0.5], &[2.0, 3.0], 2).unwrap();
+        assert!((0..20).all(|k| p.at(f64::from(k) * 0.5).direction == 0.0));
+        assert!(WindSeries::regime(&[0.4], &[0.0, 1.0], &[2.0], 1).is_err());
+        assert!(WindSeries::regime(&[0.4], &[f64::NAN], &[2.0], 1).is_err());
+        assert!(WindSeries::regime(&[-0.4], &[0.0], &[2.0], 1).is_err());
+    }
+
+    #[test]
     fn bad_tables_are_refused() {
+        let s = WindSeries::new(&[0.0, 1.0], &[0.3, 0.4], Interpolation::Linear).unwrap();
+        assert!(matches!(
+            s.clone().with_directions(&[0.0]),
+            Err(Error::BadParameter {
+                name: "directions.len()",
+                ..
+            })
+        ));
+        assert!(matches!(
+            s.with_directions(&[0.0, f64::INFINITY]),
+            Err(Error::BadParameter { name: "directions", value, .. }) if value == f64::INFINITY
+        ));
         use Interpolation::Linear;
         assert!(WindSeries::new(&[], &[], Linear).is_err());
         assert!(WindSeries::new(&[0.0, 1.0], &[0.3], Linear).is_err());

@@ -511,3 +511,43 @@ fn output_times_follow_the_schedule() {
     let e = Case::parse_with(SMALL, "s", &[("output.log", "{ count = 1, from = 0.1 }")]);
     assert!(e.unwrap_err().to_string().contains("output.log.count"));
 }
+
+/// A periodic regime with directions in degrees reaches the forcing, round-trips through the
+/// TOML, and the standard model refuses the turned wind at its first step, naming
+/// `wind.direction`, with the state left as it was.
+#[test]
+fn a_regime_of_directions_reaches_the_wind_and_is_refused_by_the_shear() {
+    let regime = "{ u_star = [0.45, 0.45], direction_deg = [0.0, 30.0], durations = [\"5 d\", \"5 d\"], cycles = 2 }";
+    let c = Case::parse_with(SMALL, "s", &[("wind", regime)]).unwrap();
+    let again = Case::parse_with(&c.to_toml(), "again", &[]).unwrap();
+    assert_eq!(again, c);
+    let grid = c.grid().unwrap();
+    let mut model = c.model(&grid).unwrap();
+    let mut state = c.initial_state(&grid).unwrap();
+    model.init(&state).unwrap();
+    assert_eq!(state.wind.direction, 0.0);
+    // The first phase (along +x) runs; the second (30°) is refused.
+    model.run_until(&mut state, 4.0 * DAY).unwrap();
+    state.time = 5.0 * DAY;
+    model.sync(&mut state).unwrap();
+    assert!((state.wind.direction - 30f64.to_radians()).abs() < 1e-15);
+    let before = state.clone();
+    let err = model.step(&mut state, 3600.0).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            dunefield::Error::BadParameter {
+                name: "wind.direction",
+                ..
+            }
+        ),
+        "{err}"
+    );
+    assert!(state.h == before.h && state.time == before.time);
+    // Unequal tables are refused with the key's path.
+    let bad = "{ u_star = [0.45, 0.45], direction_deg = [0.0], durations = [\"5 d\", \"5 d\"] }";
+    let e = Case::parse_with(SMALL, "s", &[("wind", bad)])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("wind"), "{e}");
+}
