@@ -688,8 +688,16 @@ impl Model for Separation {
     }
 
     /// Writes `state.h_sep` and `state.bubble` from `state.h`; `dt` is not used.
+    /// As [`Separation::envelope_into`]; refuses a wind direction other than +x (0).
     fn step(&mut self, state: &mut State, _dt: f64) -> Result<StepInfo, Error> {
         self.grid.ensure_same(state.grid())?;
+        if state.wind.direction != 0.0 {
+            return Err(Error::param(
+                "wind.direction",
+                state.wind.direction,
+                "0 (the separation bubble is found along +x)",
+            ));
+        }
         self.envelope_into(&state.h, &mut state.h_sep, &mut state.bubble)?;
         Ok(StepInfo::default())
     }
@@ -700,7 +708,7 @@ impl Model for Separation {
     }
 
     fn reads(&self) -> &'static [Field] {
-        &[Field::Surface]
+        &[Field::Surface, Field::Wind]
     }
 
     fn writes(&self) -> &'static [Field] {

@@ -36,6 +36,15 @@
 //! where `1 + τx'` would be negative (deep lee of a large hill) both are set to zero rather than
 //! reversing the wind. `τ'` does not depend on u*, so u* may change every step at no cost.
 //!
+//! **Wind direction.** For a wind towards θ from +x ([`WengFourier::shear_towards`], or the
+//! state's wind in a chain) the formula holds in the wind's frame: `kx` becomes the
+//! wavenumber along the wind `k∥ = k·ŵ`, `ky` the one across it `k⊥ = k·ŵ⊥`
+//! (`ŵ = (cos θ, sin θ)`, `ŵ⊥ = (−sin θ, cos θ)`), the perturbation along and across the wind
+//! is turned back into x and y, and `τ = τ0 (ŵ + τ')`, zero where `τ·ŵ < 0`. A wind along +y
+//! thus gives the transposed stress of a wind along +x over the transposed surface
+//! (`tests/shear_direction.rs`). Only on periodic grids: the continuation of an open axis is
+//! built for a wind along x. [`ShearParams::l_from_mode`] still takes the mode along x.
+//!
 //! # Open axes: padding and continuation
 //! The discrete transform is periodic. Along an **open** axis of `n` cells the transform length
 //! is the smallest `N ≥ padding · n` (default `padding = 2`) of the form 2^a 3^b 5^c with
@@ -92,6 +101,10 @@
 //! bit-identical for any number of threads (crate docs, *Threads*).
 
 mod kernel;
+// The continuation of an open axis into the padding of its transform.
+mod continuation;
+// The transfer functions on the transform grid, for the wind's direction and `L`.
+mod transfer;
 
 use std::fmt;
 use std::sync::Arc;
@@ -107,7 +120,11 @@ use crate::error::{Error, non_negative};
 use crate::memory;
 use crate::model::{Field, Model, StepInfo};
 use crate::parallel;
-use crate::state::{Grid, State, check_shape};
+use crate::state::{Grid, State, Wind, check_shape};
+
+pub use continuation::SLOPE_TAPER_LENGTH;
+use continuation::continue_row;
+use transfer::{fill_transfer, follow_mode};
 
 /// The Fourier shear-stress model on one [`Grid`]: the seed's first-order
 /// Weng/Kroy kernel applied to the separation envelope.
@@ -148,6 +165,8 @@ pub struct WengFourier {
     grid: Grid,
     params: ShearParams,
     kernel: Kernel,
+    /// The direction (rad from +x) the transfer functions are filled for.
+    direction: f64,
     /// Transform length along x and y.
     nxp: usize,
     nyp: usize,
@@ -189,19 +208,6 @@ impl fmt::Debug for WengFourier {
     }
 }
 
-/// Taper length of the continuation into the pad, as a fraction of the domain length.
-const TAPER_FRACTION: f64 = 0.125;
-
-/// Taper length (m) of the *slope* part of the continuation along an open x axis: the edge
-/// slope is continued only this far (at least two cells, at most the value's taper), so a
-/// steep edge is joined C¹ without a hill or hollow in the pad (module docs, step 3).
-pub const SLOPE_TAPER_LENGTH: f64 = 10.0;
-
-/// [`SLOPE_TAPER_LENGTH`] in cells of `dx`, between two cells and `value_taper` cells.
-fn slope_taper_cells(dx: f64, value_taper: f64) -> f64 {
-    (SLOPE_TAPER_LENGTH / dx).max(2.0).min(value_taper)
-}
-
 /// Scratch of one leaf of the transforms.
 #[derive(Clone)]
 struct Lane {
@@ -212,16 +218,6 @@ struct Lane {
 
 /// Forward and inverse complex plans along y.
 type YPlans = (Arc<dyn Fft<f64>>, Arc<dyn Fft<f64>>);
-
-/// The taper `W(u) = 1 − 10u³ + 15u⁴ − 6u⁵` on `[0, 1]`, 0 beyond: C² at both ends.
-fn taper(u: f64) -> f64 {
-    if u >= 1.0 {
-        0.0
-    } else {
-        let u3 = u * u * u;
-        1.0 - u3 * (10.0 - 15.0 * u + 6.0 * u * u)
-    }
-}
 
 /// Smallest even `n ≥ target` whose only prime factors are 2, 3 and 5.
 fn fast_len(target: usize) -> usize {
@@ -263,16 +259,6 @@ fn transform_len(n: usize, open: bool, padding: f64) -> usize {
     } else {
         n
     }
-}
-
-/// Signed angular wavenumber of FFT bin `m` of a length-`n` transform with spacing `d`.
-fn wavenumber(m: usize, n: usize, d: f64) -> f64 {
-    let signed = if m <= n / 2 {
-        m as f64
-    } else {
-        m as f64 - n as f64
-    };
-    2.0 * std::f64::consts::PI * signed / (n as f64 * d)
 }
 
 impl WengFourier {
@@ -320,47 +306,25 @@ impl WengFourier {
         let zero = Complex64::new(0.0, 0.0);
         let mut tx = memory::filled("shear transfer function", cells, zero)?;
         let mut ty = memory::filled("shear transfer function", cells, zero)?;
-        fill_transfer(&mut tx, &mut ty, &kernel, &params.filter, grid, nxp, nyp);
+        fill_transfer(
+            &mut tx,
+            &mut ty,
+            &kernel,
+            &params.filter,
+            grid,
+            nxp,
+            nyp,
+            0.0,
+        );
 
         // Continuation weights of the open axes (taper length: an eighth of the domain, in cells).
         let x_taper = if open_x {
-            let t = nx as f64 * TAPER_FRACTION;
-            let ts = slope_taper_cells(grid.dx(), t);
-            let pad = nxp - nx;
-            (0..pad)
-                .map(|p| {
-                    let q_out = (p + 1) as f64;
-                    let q_in = (pad - p) as f64;
-                    [
-                        taper(q_out / t),
-                        q_out * taper(q_out / ts),
-                        taper(q_in / t),
-                        -q_in * taper(q_in / ts),
-                    ]
-                })
-                .collect()
+            continuation::x_weights(nx, nxp, grid.dx())
         } else {
             Vec::new()
         };
         let y_weights = if open_y {
-            let t = ny as f64 * TAPER_FRACTION;
-            let pad = nyp - ny;
-            (0..pad)
-                .map(|p| {
-                    let q_top = (p + 1) as f64;
-                    let q_bot = (pad - p) as f64;
-                    let (w_top, w_bot) = (taper(q_top / t), taper(q_bot / t));
-                    // M + (R[ny-1] − M + (R[ny-1] − R[ny-2]) q_top) W_top
-                    //   + (R[0] − M − (R[1] − R[0]) q_bot) W_bot,  M the lateral mean row.
-                    [
-                        (1.0 + q_top) * w_top,
-                        -q_top * w_top,
-                        (1.0 + q_bot) * w_bot,
-                        -q_bot * w_bot,
-                        1.0 - w_top - w_bot,
-                    ]
-                })
-                .collect()
+            continuation::y_weights(ny, nyp)
         } else {
             Vec::new()
         };
@@ -386,6 +350,7 @@ impl WengFourier {
             grid: *grid,
             params,
             kernel,
+            direction: 0.0,
             nxp,
             nyp,
             nkx,
@@ -453,6 +418,63 @@ impl WengFourier {
         tau_y: &mut ArrayRef2<f64>,
     ) -> Result<(), Error> {
         non_negative("u_star", u_star)?;
+        self.shear_towards(h_sep, bubble, Wind::along_x(u_star)?, tau_x, tau_y)
+    }
+
+    /// As [`Self::shear_into`] for a wind of any direction: `τ = τ0 (ŵ + τ')`, with the
+    /// perturbation of the kernel taken in the wind's frame (the wavenumber along the wind
+    /// `k·ŵ` where the formula of the [module docs](self) has `kx`, and across it `k·ŵ⊥` for
+    /// `ky`) and turned back into x and y. Cells where `τ·ŵ < 0` get zero stress (the wind is
+    /// not reversed). Along +x (`wind.direction = 0`) this is [`Self::shear_into`], bit for bit.
+    /// The transfer functions are refilled in place when the direction changes (no
+    /// allocation; the cost of [`WengFourier::new`]'s fill, about one transform of the grid
+    /// per evaluation of the kernel).
+    ///
+    /// ```
+    /// use dunefield::shear::{ShearParams, WengFourier};
+    /// use dunefield::surface::{BoundaryKind, Grid};
+    /// use dunefield::{State, Wind};
+    /// use std::f64::consts::FRAC_PI_2;
+    ///
+    /// // A ridge along x, under a wind along +y: it acts as a transverse ridge does on +x.
+    /// let grid = Grid::new(64, 64, 1.0, 1.0, BoundaryKind::Periodic, BoundaryKind::Periodic)?;
+    /// let h = ndarray::Array2::from_shape_fn((64, 64), |(j, _)| {
+    ///     (2.0 * std::f64::consts::PI * j as f64 / 64.0).cos()
+    /// });
+    /// let bubble = ndarray::Array2::from_elem((64, 64), false);
+    /// let (mut tx, mut ty) = (ndarray::Array2::zeros((64, 64)), ndarray::Array2::zeros((64, 64)));
+    /// let mut shear = WengFourier::new(&grid, ShearParams::default())?;
+    /// let wind = Wind { u_star: 0.4, direction: FRAC_PI_2 };
+    /// shear.shear_towards(&h, &bubble, wind, &mut tx, &mut ty)?;
+    /// let tau0 = 1.225 * 0.4 * 0.4;
+    /// assert!(tx.iter().all(|t| t.abs() < 1e-12 * tau0)); // nothing across the wind
+    /// assert!(ty.iter().any(|&t| t > 1.05 * tau0));      // speed-up over the ridge
+    /// # Ok::<(), dunefield::Error>(())
+    /// ```
+    ///
+    /// # Errors
+    /// As [`Self::shear_into`]; [`Error::BadParameter`] for a wind that is not valid, or for a
+    /// direction other than 0 on a grid with an open axis (the continuation into the padding
+    /// is built for a wind along x).
+    pub fn shear_towards(
+        &mut self,
+        h_sep: &ArrayRef2<f64>,
+        bubble: &ArrayRef2<bool>,
+        wind: Wind,
+        tau_x: &mut ArrayRef2<f64>,
+        tau_y: &mut ArrayRef2<f64>,
+    ) -> Result<(), Error> {
+        wind.validate()?;
+        let (u_star, direction) = (wind.u_star, wind.direction);
+        let periodic = self.grid.x_boundary().is_periodic()
+            && (self.grid.y_boundary().is_periodic() || self.grid.ny() == 1);
+        if direction != 0.0 && !periodic {
+            return Err(Error::param(
+                "wind.direction",
+                direction,
+                "0 on a grid with an open axis (the shear turns with the wind on periodic grids)",
+            ));
+        }
         let shape = self.grid.shape();
         check_shape("h_sep", h_sep, shape)?;
         if bubble.dim() != shape {
@@ -465,6 +487,22 @@ impl WengFourier {
         check_shape("tau_x", tau_x, shape)?;
         check_shape("tau_y", tau_y, shape)?;
         let (ny, nx) = shape;
+        if direction != self.direction {
+            let Self {
+                tx,
+                ty,
+                kernel,
+                params,
+                grid,
+                nxp,
+                nyp,
+                ..
+            } = self;
+            fill_transfer(tx, ty, kernel, &params.filter, grid, *nxp, *nyp, direction);
+            self.direction = direction;
+        }
+        let (s_dir, c_dir) = direction.sin_cos();
+        let turned = direction != 0.0;
 
         // Mean level, and the finiteness check in the same pass.
         let mut sum = 0.0;
@@ -542,7 +580,7 @@ impl WengFourier {
                 },
             )?;
 
-            follow_mode(spec, ny, kernel, tx, ty, params, grid, nxp, nyp)?;
+            follow_mode(spec, ny, kernel, tx, ty, params, grid, nxp, nyp, direction)?;
             let (tx, ty) = (&*tx, &*ty);
 
             // Columns: on an open y the pad rows are a fixed linear combination of the edge
@@ -629,7 +667,16 @@ impl WengFourier {
                             .zip(&lane.row)
                         {
                             let px = *tx;
-                            if b || 1.0 + px < 0.0 {
+                            if turned {
+                                let (fx, fy) = (c_dir + px, s_dir + py);
+                                if b || fx * c_dir + fy * s_dir < 0.0 {
+                                    *tx = 0.0;
+                                    *ty = 0.0;
+                                } else {
+                                    *tx = tau0 * fx;
+                                    *ty = tau0 * fy;
+                                }
+                            } else if b || 1.0 + px < 0.0 {
                                 *tx = 0.0;
                                 *ty = 0.0;
                             } else {
@@ -645,80 +692,6 @@ impl WengFourier {
     }
 }
 
-/// Fills the transfer functions of τx', τy' (transposed layout `[m · nyp + n]`) from `kernel`,
-/// averaged over the two signs of a Nyquist wavenumber, with the filter and `1 / (nxp nyp)`
-/// folded in.
-fn fill_transfer(
-    tx: &mut [Complex64],
-    ty: &mut [Complex64],
-    kernel: &Kernel,
-    filter: &Filter,
-    grid: &Grid,
-    nxp: usize,
-    nyp: usize,
-) {
-    let (dx, dy) = (grid.dx(), grid.dy());
-    let norm = 1.0 / (nxp as f64 * nyp as f64);
-    for m in 0..nxp / 2 + 1 {
-        let kx = wavenumber(m, nxp, dx);
-        let x_nyquist = nxp.is_multiple_of(2) && m == nxp / 2;
-        for n in 0..nyp {
-            let ky = wavenumber(n, nyp, dy);
-            let y_nyquist = nyp.is_multiple_of(2) && n == nyp / 2;
-            let xs: &[f64] = if x_nyquist { &[1.0, -1.0] } else { &[1.0] };
-            let ys: &[f64] = if y_nyquist { &[1.0, -1.0] } else { &[1.0] };
-            let (mut sx, mut sy) = (Complex64::new(0.0, 0.0), Complex64::new(0.0, 0.0));
-            for &a in xs {
-                for &b in ys {
-                    let (t1, t2) = kernel.eval(a * kx, b * ky);
-                    sx += t1;
-                    sy += t2;
-                }
-            }
-            let w = norm * filter.factor(kx, ky, dx, dy) / (xs.len() * ys.len()) as f64;
-            tx[m * nyp + n] = sx * w;
-            ty[m * nyp + n] = sy * w;
-        }
-    }
-}
-
-/// With [`ShearParams::l_from_mode`]: the strongest mode along the wind of the row spectra in
-/// `spec` (transposed, `[m · nyp + n]`, rows `n < ny`), `kx ≠ 0`, the first of equal ones,
-/// gives `L = max(l_char, f λ)`; if that is not the `L` of `kernel`, rebuilds it and refills the
-/// transfer functions. Does nothing on a surface without a `kx ≠ 0` mode (a flat bed).
-#[allow(clippy::too_many_arguments)]
-fn follow_mode(
-    spec: &[Complex64],
-    ny: usize,
-    kernel: &mut Kernel,
-    tx: &mut [Complex64],
-    ty: &mut [Complex64],
-    params: &ShearParams,
-    grid: &Grid,
-    nxp: usize,
-    nyp: usize,
-) -> Result<(), Error> {
-    let Some(f) = params.l_from_mode else {
-        return Ok(());
-    };
-    let (mut best, mut best_power) = (0, 0.0);
-    for (m, col) in spec.chunks_exact(nyp).enumerate().skip(1) {
-        let power: f64 = col[..ny].iter().map(|c| c.norm_sqr()).sum();
-        if power > best_power {
-            (best, best_power) = (m, power);
-        }
-    }
-    if best == 0 {
-        return Ok(());
-    }
-    let l_char = params.l_char.max(f * nxp as f64 * grid.dx() / best as f64);
-    if l_char != kernel.l_char() {
-        *kernel = Kernel::new(&ShearParams { l_char, ..*params })?;
-        fill_transfer(tx, ty, kernel, &params.filter, grid, nxp, nyp);
-    }
-    Ok(())
-}
-
 /// What one leaf of the column transforms works on: the τx' and τy' spectra of its columns,
 /// their transfer functions, and the leaf's scratch.
 type ColumnPart<'a> = (
@@ -728,33 +701,6 @@ type ColumnPart<'a> = (
     &'a [Complex64],
     &'a mut [Lane],
 );
-
-/// Open x: removes from `row[..nx]` the straight line through its first and last cell and
-/// continues it into the pad `row[nx..]` with the taper weights `x_taper` (module docs).
-fn continue_row(row: &mut [f64], nx: usize, x_taper: &[[f64; 4]]) {
-    let first = row[0];
-    let ramp = if nx > 1 {
-        (row[nx - 1] - first) / (nx - 1) as f64
-    } else {
-        0.0
-    };
-    for (i, r) in row[..nx].iter_mut().enumerate() {
-        *r -= first + ramp * i as f64;
-    }
-    let (r_out, s_out, r_in, s_in) = if nx > 1 {
-        (
-            row[nx - 1],
-            row[nx - 1] - row[nx - 2],
-            row[0],
-            row[1] - row[0],
-        )
-    } else {
-        (row[0], 0.0, row[0], 0.0)
-    };
-    for (r, w) in row[nx..].iter_mut().zip(x_taper) {
-        *r = r_out * w[0] + s_out * w[1] + r_in * w[2] + s_in * w[3];
-    }
-}
 
 /// Inverse real FFT along x of row `j` of a transposed spectrum `spec` (`[m · nyp + j]`) into
 /// `lane.row`; the imaginary parts at DC and (if `nyquist`) Nyquist are zeroed first, as the
@@ -794,25 +740,17 @@ impl Model for WengFourier {
         state.check_shapes()
     }
     /// Computes `state.tau_x`, `state.tau_y` from `state.h_sep` and `state.bubble` for the
-    /// state's wind (`state.wind.u_star`); `dt` is ignored.
+    /// state's wind (`state.wind`: u* and direction, [`WengFourier::shear_towards`]); `dt` is
+    /// ignored.
     ///
     /// # Errors
-    /// As [`WengFourier::shear_into`]; [`Error::BadParameter`] for a wind direction other
-    /// than +x (0), which this kernel does not rotate to.
+    /// As [`WengFourier::shear_towards`] for the state's wind.
     fn step(&mut self, state: &mut State, _dt: f64) -> Result<StepInfo, Error> {
         self.grid.ensure_same(state.grid())?;
-        if state.wind.direction != 0.0 {
-            return Err(Error::param(
-                "wind.direction",
-                state.wind.direction,
-                "0 (the wind along +x: the only direction the shear supports)",
-            ));
-        }
-        let u = state.wind.u_star;
-        self.shear_into(
+        self.shear_towards(
             &state.h_sep,
             &state.bubble,
-            u,
+            state.wind,
             &mut state.tau_x,
             &mut state.tau_y,
         )?;

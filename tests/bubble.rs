@@ -341,8 +341,20 @@ fn the_model_adapter_matches_envelope_into() {
     assert_eq!(info.ledger.net(), 0.0);
     assert_eq!(by_model.h_sep, by_hand.h_sep);
     assert_eq!(by_model.bubble, by_hand.bubble);
-    assert_eq!(model.reads(), &[Field::Surface]);
+    assert_eq!(model.reads(), &[Field::Surface, Field::Wind]);
     assert_eq!(model.writes(), &[Field::Envelope]);
+    // A wind along any other direction than +x is refused, the state unchanged.
+    let mut turned = by_model.clone();
+    turned.wind.direction = 0.5;
+    let before = turned.clone();
+    assert!(matches!(
+        model.step(&mut turned, 3600.0),
+        Err(Error::BadParameter {
+            name: "wind.direction",
+            ..
+        })
+    ));
+    assert_eq!(turned.h_sep, before.h_sep);
     let other = State::flat(&Grid::profile(128, 1.0, BoundaryKind::Open).unwrap(), 1.0).unwrap();
     assert!(matches!(
         model.init(&other),

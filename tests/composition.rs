@@ -469,9 +469,24 @@ fn the_shear_follows_the_states_wind() {
             .unwrap();
         assert_eq!(tx, state.tau_x);
     }
-    state.wind.direction = 0.3;
+    // A turned wind: the shear of that direction on this periodic profile ...
+    state.wind = Wind {
+        u_star: 0.4,
+        direction: 0.3,
+    };
+    shear.step(&mut state, 1.0).unwrap();
+    let (mut tx, mut ty) = (state.tau_x.clone(), state.tau_y.clone());
+    shear
+        .shear_towards(&state.h_sep, &state.bubble, state.wind, &mut tx, &mut ty)
+        .unwrap();
+    assert_eq!((&tx, &ty), (&state.tau_x, &state.tau_y));
+    assert!(ty.iter().any(|&t| t > 0.0));
+    // ... and refused on an open one.
+    let (open_grid, mut open) = profile(BoundaryKind::Open);
+    let mut open_shear = WengFourier::new(&open_grid, ShearParams::default()).unwrap();
+    open.wind = state.wind;
     assert!(matches!(
-        shear.step(&mut state, 1.0),
+        open_shear.step(&mut open, 1.0),
         Err(Error::BadParameter {
             name: "wind.direction",
             ..

@@ -1,4 +1,5 @@
-//! `WengFourier::shear_into` allocates nothing after construction: counted with a
+//! `WengFourier::shear_into` (and `shear_towards` as the wind turns) allocates nothing after
+//! construction: counted with a
 //! global allocator wrapper. This file holds a single test so no other thread allocates while
 //! it counts. With the `rayon` feature the calls run in a pool of one thread (the serial code)
 //! and of two (the parallel loops), counted on every thread of the pool ([`CountedThreads`]).
@@ -76,6 +77,34 @@ fn shear_into_allocates_nothing() {
                 "l_from_mode, {nx}x{ny} {bx:?}/{by:?}, {} thread(s)",
                 threads.threads()
             );
+            // A wind that turns (on the periodic grids): the transfer functions are refilled
+            // in place at every call.
+            if bx.is_periodic() && (by.is_periodic() || ny == 1) {
+                let before = threads.allocations();
+                threads.run(|| {
+                    for direction in [0.4, -1.0, 0.0, 2.0] {
+                        let wind = dunefield::Wind {
+                            u_star: 0.4,
+                            direction,
+                        };
+                        shear
+                            .shear_towards(
+                                &state.h_sep,
+                                &state.bubble,
+                                wind,
+                                &mut state.tau_x,
+                                &mut state.tau_y,
+                            )
+                            .unwrap();
+                    }
+                });
+                assert_eq!(
+                    threads.allocations() - before,
+                    0,
+                    "turning wind, {nx}x{ny} {bx:?}/{by:?}, {} thread(s)",
+                    threads.threads()
+                );
+            }
         }
     }
 }

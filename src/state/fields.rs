@@ -460,9 +460,10 @@ impl State {
 /// The wind that drives the model: the shear velocity `u*` of the undisturbed boundary layer
 /// over a flat bed, and the direction it blows towards.
 ///
-/// The direction is an angle in radians from the +x axis towards +y; the components of this
-/// crate support the paper's wind along +x (`direction = 0`) and report an error for any
-/// other.
+/// The direction is an angle in radians from the +x axis towards +y. The shear stress
+/// ([`crate::shear::WengFourier`]) follows any direction on periodic grids; the separation
+/// bubble, and so the standard model, supports the paper's wind along +x (`direction = 0`)
+/// only and reports an error for any other.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 #[cfg_attr(
     feature = "serde",
