@@ -1,7 +1,7 @@
 //! A dune's migration under a seasonal wind against the time-averaged transport.
 //!
-//! The hill of `cases/seasonal_wind.toml` (3 m, 15 m wide, on a 1 m sand bed in a 300 m
-//! periodic profile, dx = 1 m) runs for `--years` under the seasonal regime of that case
+//! The hill of `cases/seasonal_wind.toml` (3 m, 15 m wide, in a 300 m periodic profile,
+//! dx = 1 m), here on a 1 m sand bed, runs for `--years` under the seasonal regime of that case
 //! (0.5 m/s for four months, 0.35 m/s for eight; `WindSeries::periodic`), and under two
 //! constant winds: the one whose saturated flux is the regime's time-averaged saturated flux
 //! `⟨q_s(u*(t))⟩`, and the time average of u* itself. A dune's speed follows the transport, so
@@ -31,7 +31,7 @@ struct Args {
     /// Simulated years (the first is not measured).
     #[arg(long, default_value_t = 5.0)]
     years: f64,
-    /// The strong season's shear velocity, m/s, and its share of the year.
+    /// The strong season's shear velocity, m/s.
     #[arg(long, default_value_t = 0.5)]
     strong: f64,
     /// The weak season's shear velocity, m/s.

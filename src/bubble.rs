@@ -687,8 +687,8 @@ impl Model for Separation {
         "bubble"
     }
 
-    /// Writes `state.h_sep` and `state.bubble` from `state.h`; `dt` is not used.
-    /// As [`Separation::envelope_into`]; refuses a wind direction other than +x (0).
+    /// Writes `state.h_sep` and `state.bubble` from `state.h`; `dt` is not used. Refuses a
+    /// wind direction other than +x (0): the bubble is found along the rows.
     fn step(&mut self, state: &mut State, _dt: f64) -> Result<StepInfo, Error> {
         self.grid.ensure_same(state.grid())?;
         if state.wind.direction != 0.0 {

@@ -106,8 +106,9 @@ pub enum Interpolation {
 /// arc between two points (from 170° to −170° through 180°, not through 0°). The table is made
 /// once; looking a time up allocates nothing.
 ///
-/// The components of this crate follow a wind along +x only and refuse any other direction
-/// with [`Error::BadParameter`] naming `wind.direction`; a component of your own reads
+/// The shear stress follows any direction on periodic grids; the separation bubble, and so the
+/// standard model, follows +x only and refuses any other direction with
+/// [`Error::BadParameter`] naming `wind.direction`. A component of your own reads
 /// [`State::wind`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct WindSeries {

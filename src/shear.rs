@@ -502,7 +502,6 @@ impl WengFourier {
             self.direction = direction;
         }
         let (s_dir, c_dir) = direction.sin_cos();
-        let turned = direction != 0.0;
 
         // Mean level, and the finiteness check in the same pass.
         let mut sum = 0.0;
@@ -666,22 +665,14 @@ impl WengFourier {
                             .zip(bubble.row(j).iter())
                             .zip(&lane.row)
                         {
-                            let px = *tx;
-                            if turned {
-                                let (fx, fy) = (c_dir + px, s_dir + py);
-                                if b || fx * c_dir + fy * s_dir < 0.0 {
-                                    *tx = 0.0;
-                                    *ty = 0.0;
-                                } else {
-                                    *tx = tau0 * fx;
-                                    *ty = tau0 * fy;
-                                }
-                            } else if b || 1.0 + px < 0.0 {
+                            // τ0 (ŵ + τ'); along +x (ŵ = (1, 0)) this is τ0 (1 + τx', τy').
+                            let (fx, fy) = (c_dir + *tx, s_dir + py);
+                            if b || fx * c_dir + fy * s_dir < 0.0 {
                                 *tx = 0.0;
                                 *ty = 0.0;
                             } else {
-                                *tx = tau0 * (1.0 + px);
-                                *ty = tau0 * py;
+                                *tx = tau0 * fx;
+                                *ty = tau0 * fy;
                             }
                         }
                     }

@@ -513,10 +513,10 @@ fn output_times_follow_the_schedule() {
 }
 
 /// A periodic regime with directions in degrees reaches the forcing, round-trips through the
-/// TOML, and the standard model refuses the turned wind at its first step, naming
+/// TOML, and the standard model refuses the turned wind at its first step (its bubble), naming
 /// `wind.direction`, with the state left as it was.
 #[test]
-fn a_regime_of_directions_reaches_the_wind_and_is_refused_by_the_shear() {
+fn a_regime_of_directions_reaches_the_wind_and_is_refused_by_the_model() {
     let regime = "{ u_star = [0.45, 0.45], direction_deg = [0.0, 30.0], durations = [\"5 d\", \"5 d\"], cycles = 2 }";
     let c = Case::parse_with(SMALL, "s", &[("wind", regime)]).unwrap();
     let again = Case::parse_with(&c.to_toml(), "again", &[]).unwrap();

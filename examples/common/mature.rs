@@ -41,11 +41,12 @@ impl CpuClock {
         }
     }
 
-    /// Seconds since [`Self::start`], and whether they are processor time (else wall time).
-    pub fn seconds(&self) -> (f64, bool) {
+    /// Seconds since [`Self::start`]: processor time where there is a processor clock
+    /// ([`thread_cpu_seconds`]), else wall time.
+    pub fn seconds(&self) -> f64 {
         match (self.cpu, thread_cpu_seconds()) {
-            (Some(a), Some(b)) => (b - a, true),
-            _ => (self.wall.elapsed().as_secs_f64(), false),
+            (Some(a), Some(b)) => b - a,
+            _ => self.wall.elapsed().as_secs_f64(),
         }
     }
 }
@@ -98,7 +99,7 @@ pub fn run(
             next_sample += DAY;
         }
     }
-    let (seconds, _) = clock.seconds();
+    let seconds = clock.seconds();
     if !daily {
         surfaces.push(state.h.iter().copied().collect());
     }

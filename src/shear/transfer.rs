@@ -22,10 +22,9 @@ pub(super) fn wavenumber(m: usize, n: usize, d: f64) -> f64 {
 /// for a wind blowing towards `direction` (rad from +x towards +y), averaged over the two signs
 /// of a Nyquist wavenumber, with the filter and `1 / (nxp nyp)` folded in.
 ///
-/// Along +x (`direction = 0`) the kernel is evaluated at `(kx, ky)`. Otherwise at the
-/// wavenumber in the wind's frame, `k∥ = k·ŵ`, `k⊥ = k·ŵ⊥` (`ŵ = (cos θ, sin θ)`,
-/// `ŵ⊥ = (−sin θ, cos θ)`), and the stress perturbation along and across the wind is turned
-/// back into x and y: `T_x = cos θ T∥ − sin θ T⊥`, `T_y = sin θ T∥ + cos θ T⊥`. The filter
+/// The kernel is evaluated at the wavenumber in the wind's frame, `k∥ = k·ŵ`, `k⊥ = k·ŵ⊥`
+/// (`ŵ = (cos θ, sin θ)`, `ŵ⊥ = (−sin θ, cos θ)`), and the stress perturbation along and
+/// across the wind is turned back into x and y: `T_x = cos θ T∥ − sin θ T⊥`, `T_y = sin θ T∥ + cos θ T⊥`. The filter
 /// acts on `(kx, ky)` (the grid's modes) whatever the wind.
 #[allow(clippy::too_many_arguments)]
 pub(super) fn fill_transfer(
@@ -53,19 +52,11 @@ pub(super) fn fill_transfer(
             for &a in xs {
                 for &b in ys {
                     let (qx, qy) = (a * kx, b * ky);
-                    let (t1, t2) = if direction == 0.0 {
-                        kernel.eval(qx, qy)
-                    } else {
-                        let along = c_dir * qx + s_dir * qy;
-                        let across = c_dir * qy - s_dir * qx;
-                        let (t_along, t_across) = kernel.eval(along, across);
-                        (
-                            t_along * c_dir - t_across * s_dir,
-                            t_along * s_dir + t_across * c_dir,
-                        )
-                    };
-                    sx += t1;
-                    sy += t2;
+                    let along = c_dir * qx + s_dir * qy;
+                    let across = c_dir * qy - s_dir * qx;
+                    let (t_along, t_across) = kernel.eval(along, across);
+                    sx += t_along * c_dir - t_across * s_dir;
+                    sy += t_along * s_dir + t_across * c_dir;
                 }
             }
             let w = norm * filter.factor(kx, ky, dx, dy) / (xs.len() * ys.len()) as f64;
