@@ -1,8 +1,11 @@
 //! The separation bubble in the lee of a dune — [`Separation`].
 //!
 //! Downwind of a dune's brink the flow separates; the wind sees the *envelope* of the surface
-//! and of the separation streamline instead of the slip face. Each slice along x (one row `j`)
-//! is treated on its own.
+//! and of the separation streamline instead of the slip face. Each slice along the wind is
+//! treated on its own: below, a slice is one row `j` along +x (a wind along +x, and
+//! [`Separation::envelope_into`]); the step of the component follows the wind's direction on a
+//! grid periodic on both axes, with slices along the other axes or along an oblique wind
+//! (see *Wind direction* at the end).
 //!
 //! **Brink.** With `f` the surface `h` of the slice, optionally low-pass filtered
 //! ([`BrinkFilter`]), and the downwind slope `d(i) = (f[i+1] − f[i]) / dx`, cell `i0` is a
@@ -77,6 +80,18 @@
 //!   itself within the kernel's half-width (so that the streamline leaves the surface where it
 //!   really breaks); if there is none, it is moved upwind off the slip face.
 //!
+//! **Wind direction** (the component's [`Model::step`](crate::Model::step); `src/bubble/wind.rs`).
+//! A wind within 45° of −x, +y or −y is taken into the frame of that axis (the grid mirrored or
+//! transposed), where it blows within 45° of +x. Along the axis the slices are the frame's
+//! rows. Under an oblique wind (angle φ to the frame's +x) slice `k` is the line through row `k`
+//! of the first column along the wind, sampled at every column (points `dx / cos φ` apart, each
+//! height interpolated linearly between the two rows the line passes); on the periodic x axis
+//! it is followed for two domain lengths (it comes back `Lx tan φ` to the side), with brinks
+//! searched over the first, as a slice of an open axis. The excess `s − h` and the mask are read
+//! back at every cell from the two slices passing its column just below and above it (excess
+//! interpolated, mask of the nearer one), for both domain lengths, and `h_sep = h + max`.
+//! On a grid with an open axis the step refuses any direction other than +x.
+//!
 //! Source: Schwämmle & Herrmann, "Modelling transverse dunes" §2 (after Sauermann's thesis,
 //! 2001), with the procedure stated here so that it has one answer.
 
@@ -84,8 +99,14 @@ use ndarray::ArrayRef2;
 
 use crate::error::{Error, positive};
 use crate::memory;
-use crate::model::{Field, Model, StepInfo};
-use crate::state::{Grid, State, check_finite, check_shape};
+use crate::state::{Grid, check_finite, check_shape};
+
+// One slice: brinks, streamlines, envelope.
+mod slice;
+// The bubble along the wind: the frame of its favoured axis and slices along an oblique wind.
+mod wind;
+
+use slice::Slice;
 
 /// The low-pass filter applied to a slice before its brinks are searched (the
 /// paper's remedy for grid noise at the brink). The streamline is always anchored on the
@@ -259,10 +280,13 @@ pub struct Separation {
     bubbles: Vec<Bubble>,
     /// Brinks of the last call left without a bubble (no reattachment point).
     unattached: usize,
+    /// On a grid periodic on both axes: the scratch of the slices along an oblique wind, and,
+    /// if the grid is not square, the component of the transposed grid (for a wind more than
+    /// 45° from the x axis); which of the two components found the last call's bubbles.
+    along: Option<Box<wind::Along>>,
+    across: Option<Box<Separation>>,
+    across_last: bool,
 }
-
-/// Relative round-off allowance when testing that a streamline lies on or above the surface.
-const HEIGHT_TOLERANCE: f64 = 1e-12;
 
 /// The most bubbles a surface on `grid` can have: two brinks of a row are at least two cells
 /// apart (d(i0 − 1) ≥ −tan θb > d(i0)).
@@ -274,9 +298,28 @@ impl Separation {
     /// Bytes of the buffers [`Separation::new`] allocates on `grid`: room for the most
     /// bubbles the grid can hold (reserved, written only as bubbles are found) and one row of
     /// slopes, heights and flags.
+    ///
+    /// On a grid periodic on both axes also the scratch of a turned wind: the slices along the
+    /// wind (two of the grid's fields of heights and two of flags) and, if the grid is not
+    /// square, the same component on the transposed grid.
     pub fn memory_bytes(grid: &Grid) -> u128 {
-        let row = memory::bytes_of::<f64>(grid.nx()) * 4 + memory::bytes_of::<bool>(grid.nx());
-        memory::bytes_of::<Bubble>(max_bubbles(grid)).saturating_add(row)
+        let own = Self::memory_bytes_here(grid);
+        if wind::turns(grid) && !crate::state::Frame::AlongY.in_place(grid) {
+            own.saturating_add(Self::memory_bytes_here(&grid.transposed()))
+        } else {
+            own
+        }
+    }
+
+    /// [`Self::memory_bytes`] of the component itself, without the transposed one.
+    fn memory_bytes_here(grid: &Grid) -> u128 {
+        let len = wind::slice_len(grid, 0) as u128;
+        let row = memory::bytes_of::<f64>(grid.nx()) * 2
+            + memory::bytes_of::<f64>(grid.nx()).max(memory::bytes_of::<f64>(1) * len) * 2
+            + memory::bytes_of::<bool>(grid.nx());
+        memory::bytes_of::<Bubble>(max_bubbles(grid))
+            .saturating_add(row)
+            .saturating_add(wind::Along::memory_bytes(grid))
     }
 
     /// A separation-bubble component for `grid`.
@@ -285,6 +328,19 @@ impl Separation {
     /// [`Error::BadParameter`] if `params` is invalid (see [`SeparationParams::validate`]);
     /// [`Error::OutOfMemory`] if the list of bubbles cannot be allocated.
     pub fn new(grid: &Grid, params: SeparationParams) -> Result<Self, Error> {
+        let mut component = Self::here(grid, params)?;
+        if wind::turns(grid) && !crate::state::Frame::AlongY.in_place(grid) {
+            let across = grid.transposed();
+            // A filter wider than the transposed domain leaves a wind across x unsupported.
+            if params.validate(&across).is_ok() {
+                component.across = Some(Box::new(Self::here(&across, params)?));
+            }
+        }
+        Ok(component)
+    }
+
+    /// The component on `grid` without the transposed one.
+    fn here(grid: &Grid, params: SeparationParams) -> Result<Self, Error> {
         params.validate(grid)?;
         let nx = grid.nx();
         let kernel = match params.filter {
@@ -301,6 +357,8 @@ impl Separation {
                 raw.into_iter().map(|v| v / sum).collect()
             }
         };
+        // Room for the longest slice: a row, or a slice along an oblique wind.
+        let len = wind::slice_len(grid, kernel.len() / 2);
         Ok(Separation {
             grid: *grid,
             params,
@@ -309,15 +367,18 @@ impl Separation {
             filtered: if kernel.is_empty() {
                 Vec::new()
             } else {
-                vec![0.0; nx]
+                vec![0.0; len]
             },
-            kernel,
             row: vec![0.0; nx],
             env: vec![0.0; nx],
             mask: vec![false; nx],
-            slopes: vec![0.0; nx],
+            slopes: vec![0.0; len],
             bubbles: memory::with_capacity("separation bubbles", max_bubbles(grid))?,
             unattached: 0,
+            along: wind::Along::new(grid, kernel.len() / 2)?,
+            across: None,
+            across_last: false,
+            kernel,
         })
     }
 
@@ -333,15 +394,27 @@ impl Separation {
 
     /// The streamlines found by the last call of [`Separation::envelope_into`], row by row and
     /// brink by brink in downwind order.
+    ///
+    /// After a step under a wind more than 45° from the x axis, the rows and columns are those
+    /// of the transposed grid (mirrored where the wind has a negative component along the
+    /// slices' axis), and under an oblique wind a bubble's `row` is the slice along the wind
+    /// that leaves the first column at that row, its columns the slice's points, one per
+    /// column of the grid.
     pub fn bubbles(&self) -> &[Bubble] {
-        &self.bubbles
+        match (&self.across, self.across_last) {
+            (Some(across), true) => &across.bubbles,
+            _ => &self.bubbles,
+        }
     }
 
     /// Brinks of the last call whose streamline found no reattachment point and which were
     /// left without a bubble (only with `strict = false`; see [`Error::NoReattachment`] for
     /// when this happens).
     pub fn unattached(&self) -> usize {
-        self.unattached
+        match (&self.across, self.across_last) {
+            (Some(across), true) => across.unattached,
+            _ => self.unattached,
+        }
     }
 
     /// Computes the envelope `h_sep = max(h, s)` and the bubble mask of surface `h`, and returns
@@ -374,6 +447,8 @@ impl Separation {
         check_finite("h", h)?;
         self.bubbles.clear();
         self.unattached = 0;
+        self.across_last = false;
+        let geo = Slice::row(&self.grid);
         for j in 0..shape.0 {
             let (h_row, mut env_row, mut mask_row) =
                 (h.row(j), h_sep.row_mut(j), bubble.row_mut(j));
@@ -383,7 +458,7 @@ impl Separation {
                 mask_row.as_slice_mut(),
             ) {
                 // Contiguous rows (the arrays of a `State`): the slice is worked in place.
-                self.slice(j, h_row, env_row, mask_row)?;
+                self.slice(j, h_row, env_row, mask_row, &geo)?;
                 continue;
             }
             // Rows of strided views: through the scratch rows.
@@ -392,209 +467,15 @@ impl Separation {
                 std::mem::take(&mut self.env),
                 std::mem::take(&mut self.mask),
             );
-            ndarray::aview_mut1(&mut row).assign(&h_row);
-            let done = self.slice(j, &row, &mut env, &mut mask);
-            env_row.assign(&ndarray::aview1(&env));
-            mask_row.assign(&ndarray::aview1(&mask));
+            ndarray::aview_mut1(&mut row[..geo.n]).assign(&h_row);
+            let n = geo.n;
+            let done = self.slice(j, &row[..n], &mut env[..n], &mut mask[..n], &geo);
+            env_row.assign(&ndarray::aview1(&env[..geo.n]));
+            mask_row.assign(&ndarray::aview1(&mask[..geo.n]));
             (self.row, self.env, self.mask) = (row, env, mask);
             done?;
         }
         Ok(self.bubbles.len())
-    }
-
-    /// Envelope and mask of the slice `h` (one row of the surface), into `env` and `mask`.
-    fn slice(
-        &mut self,
-        j: usize,
-        h: &[f64],
-        env: &mut [f64],
-        mask: &mut [bool],
-    ) -> Result<(), Error> {
-        let nx = self.grid.nx();
-        let periodic = self.grid.x_boundary().is_periodic();
-        env.copy_from_slice(h);
-        mask.fill(false);
-        if !self.kernel.is_empty() {
-            filter_row(&self.kernel, h, &mut self.filtered, periodic);
-        }
-        let dx = self.grid.dx();
-        let row_start = self.bubbles.len();
-        // The lowest point of the slice, which bounds every streamline's length.
-        let lowest = h.iter().copied().fold(f64::INFINITY, f64::min);
-        // The downwind slope of every cell once (each serves a cell and its downwind neighbour).
-        {
-            let f: &[f64] = if self.kernel.is_empty() {
-                h
-            } else {
-                &self.filtered
-            };
-            for (d, w) in self.slopes.iter_mut().zip(f.windows(2)) {
-                *d = (w[1] - w[0]) / dx;
-            }
-            self.slopes[nx - 1] = forward_slope(f, nx - 1, periodic, dx);
-        }
-        for i0 in 0..nx {
-            let here = self.slopes[i0];
-            let before = if i0 > 0 {
-                self.slopes[i0 - 1]
-            } else if periodic {
-                self.slopes[nx - 1]
-            } else {
-                0.0
-            };
-            if here < -self.tan_brink && before >= -self.tan_brink {
-                let brink = self.snap(h, i0);
-                // Snapping keeps the brinks in order, so a duplicate (two filtered brinks snapped
-                // to one cell) can only be the previous brink of the row, or (wrapping) its first.
-                let row = &self.bubbles[row_start..];
-                let seen = |b: Option<&Bubble>| b.is_some_and(|b| b.brink == brink);
-                if seen(row.last()) || seen(row.first()) {
-                    continue;
-                }
-                match self.streamline(j, brink, lowest, h, env, mask) {
-                    Ok(i1) => self.bubbles.push(Bubble {
-                        row: j,
-                        brink,
-                        reattachment: i1,
-                    }),
-                    Err(e) if self.params.strict => return Err(e),
-                    Err(_) => self.unattached += 1,
-                }
-            }
-        }
-        Ok(())
-    }
-
-    /// `true` where the unfiltered slice `h` itself has a brink at column `i`.
-    fn is_brink_of_h(&self, h: &[f64], i: usize) -> bool {
-        let nx = self.grid.nx();
-        let periodic = self.grid.x_boundary().is_periodic();
-        let dx = self.grid.dx();
-        let before = if i > 0 {
-            forward_slope(h, i - 1, periodic, dx)
-        } else if periodic {
-            forward_slope(h, nx - 1, periodic, dx)
-        } else {
-            0.0
-        };
-        forward_slope(h, i, periodic, dx) < -self.tan_brink && before >= -self.tan_brink
-    }
-
-    /// Moves a brink found on the filtered slice onto the unfiltered surface (a no-op without a
-    /// filter): to the nearest brink of `h` itself within the kernel's half-width (upwind first
-    /// on a tie); if there is none, upwind while the windward slope of `h` at the cell is
-    /// steeper than `−tan θb` (the cell lies on the slip face).
-    fn snap(&self, h: &[f64], i0: usize) -> usize {
-        if self.kernel.is_empty() {
-            return i0;
-        }
-        let nx = self.grid.nx();
-        let periodic = self.grid.x_boundary().is_periodic();
-        let dx = self.grid.dx();
-        let reach = (self.kernel.len() / 2).max(1).min(nx / 2);
-        for r in 0..=reach {
-            let up = if periodic {
-                Some((i0 + nx - r % nx) % nx)
-            } else {
-                i0.checked_sub(r)
-            };
-            let down = if periodic {
-                Some((i0 + r) % nx)
-            } else {
-                Some(i0 + r).filter(|&c| c < nx)
-            };
-            for c in [up, down].into_iter().flatten() {
-                if self.is_brink_of_h(h, c) {
-                    return c;
-                }
-            }
-        }
-        let mut i0 = i0;
-        for _ in 0..nx {
-            let prev = if i0 > 0 {
-                i0 - 1
-            } else if periodic {
-                nx - 1
-            } else {
-                break;
-            };
-            if (h[i0] - h[prev]) / dx >= -self.tan_brink {
-                break;
-            }
-            i0 = prev;
-        }
-        i0
-    }
-
-    /// Finds the reattachment of the streamline from brink `i0` of the slice `h`, writes it
-    /// into the slice's envelope `env` and mask `mask`, and returns its unwrapped column.
-    /// `lowest`: the lowest height of the slice.
-    fn streamline(
-        &self,
-        j: usize,
-        i0: usize,
-        lowest: f64,
-        h: &[f64],
-        env: &mut [f64],
-        mask: &mut [bool],
-    ) -> Result<usize, Error> {
-        let nx = self.grid.nx();
-        let dx = self.grid.dx();
-        let periodic = self.grid.x_boundary().is_periodic();
-        let y0 = h[i0];
-        let back = if i0 > 0 {
-            (h[i0] - h[i0 - 1]) / dx
-        } else if periodic {
-            (h[0] - h[nx - 1]) / dx
-        } else {
-            0.0
-        };
-        let m0 = back.max(-self.tan_limit);
-        // Last candidate: one cell before the brink itself (periodic), or one more domain length
-        // of flat continuation beyond the outlet (open) — and no further than
-        // `MAX_LENGTH_FACTOR` times the length the slope limit needs to descend from the brink
-        // to the lowest point of the slice (module docs, "Length").
-        let reach = MAX_LENGTH_FACTOR * (y0 - lowest).max(0.0) / self.tan_limit;
-        let reach = (reach / dx).ceil().min(2.0 * nx as f64) as usize + 2;
-        let last = if periodic { i0 + nx - 1 } else { 2 * nx - 1 }.min(i0 + reach);
-        for i1 in i0 + 2..=last {
-            let n = i1 - i0;
-            let len = n as f64 * dx;
-            let y1 = height(h, i1, periodic);
-            let m1 = forward_slope(h, i1, periodic, dx);
-            if min_slope((y1 - y0) / len, m0, m1) < -self.tan_limit {
-                continue;
-            }
-            let cubic = Hermite {
-                y0,
-                y1,
-                m0,
-                m1,
-                len,
-            };
-            let above = (1..n).all(|k| {
-                let hk = height(h, i0 + k, periodic);
-                cubic.at(k as f64 / n as f64) >= hk - HEIGHT_TOLERANCE * (1.0 + hk.abs())
-            });
-            if !above {
-                continue;
-            }
-            let end = if periodic { n } else { n.min(nx - i0) };
-            for k in 1..end {
-                let c = (i0 + k) % nx;
-                let s = cubic.at(k as f64 / n as f64);
-                if s > env[c] {
-                    env[c] = s;
-                }
-                mask[c] = true;
-            }
-            return Ok(i1);
-        }
-        Err(Error::NoReattachment {
-            j,
-            i: i0,
-            searched: last - i0 - 1,
-        })
     }
 }
 
@@ -602,171 +483,9 @@ impl Separation {
 /// its brink to the lowest point of the slice, `(h0 − min h) / tan θs` (module docs, "Length").
 pub const MAX_LENGTH_FACTOR: f64 = 3.0;
 
-/// A cubic Hermite segment of length `len` (m) between heights `y0`, `y1` with slopes `m0`, `m1`.
-struct Hermite {
-    y0: f64,
-    y1: f64,
-    m0: f64,
-    m1: f64,
-    len: f64,
-}
-
-impl Hermite {
-    /// Height at the fraction `t ∈ [0, 1]` of the segment.
-    fn at(&self, t: f64) -> f64 {
-        let t2 = t * t;
-        let t3 = t2 * t;
-        let h00 = 2.0 * t3 - 3.0 * t2 + 1.0;
-        let h01 = 3.0 * t2 - 2.0 * t3;
-        let h10 = t3 - 2.0 * t2 + t;
-        let h11 = t3 - t2;
-        self.y0 * h00 + self.y1 * h01 + self.len * (self.m0 * h10 + self.m1 * h11)
-    }
-}
-
-/// Smallest slope `s'(x)` over a Hermite segment with mean slope `mean = (y1 − y0)/L` and end
-/// slopes `m0`, `m1`: `s'(t) = a t² + b t + m0`, exactly.
-fn min_slope(mean: f64, m0: f64, m1: f64) -> f64 {
-    let a = -6.0 * mean + 3.0 * m0 + 3.0 * m1;
-    let b = 6.0 * mean - 4.0 * m0 - 2.0 * m1;
-    let mut m = m0.min(m1);
-    if a > 0.0 {
-        let t = -b / (2.0 * a);
-        if t > 0.0 && t < 1.0 {
-            m = m.min(m0 - b * b / (4.0 * a));
-        }
-    }
-    m
-}
-
-/// Height of the slice at unwrapped column `k`: wrapped on a periodic axis, held at the outlet
-/// value beyond an open one.
-fn height(h: &[f64], k: usize, periodic: bool) -> f64 {
-    let nx = h.len();
-    if periodic {
-        h[k % nx]
-    } else {
-        h[k.min(nx - 1)]
-    }
-}
-
-/// Downwind slope `(h[k+1] − h[k]) / dx` at unwrapped column `k` (zero at and beyond an open
-/// outlet).
-fn forward_slope(h: &[f64], k: usize, periodic: bool, dx: f64) -> f64 {
-    let nx = h.len();
-    if periodic {
-        (h[(k + 1) % nx] - h[k % nx]) / dx
-    } else if k + 1 < nx {
-        (h[k + 1] - h[k]) / dx
-    } else {
-        0.0
-    }
-}
-
-/// Gaussian moving average of `h` into `out` (wrapping, or zero-gradient at open ends).
-fn filter_row(kernel: &[f64], h: &[f64], out: &mut [f64], periodic: bool) {
-    let nx = h.len() as isize;
-    let w = (kernel.len() / 2) as isize;
-    for (i, o) in out.iter_mut().enumerate() {
-        let mut acc = 0.0;
-        for (q, &wt) in kernel.iter().enumerate() {
-            let k = i as isize + q as isize - w;
-            let k = if periodic {
-                k.rem_euclid(nx)
-            } else {
-                k.clamp(0, nx - 1)
-            };
-            acc += wt * h[k as usize];
-        }
-        *o = acc;
-    }
-}
-
-impl Model for Separation {
-    fn name(&self) -> &'static str {
-        "bubble"
-    }
-
-    /// Writes `state.h_sep` and `state.bubble` from `state.h`; `dt` is not used. Refuses a
-    /// wind direction other than +x (0): the bubble is found along the rows.
-    fn step(&mut self, state: &mut State, _dt: f64) -> Result<StepInfo, Error> {
-        self.grid.ensure_same(state.grid())?;
-        if state.wind.direction != 0.0 {
-            return Err(Error::param(
-                "wind.direction",
-                state.wind.direction,
-                "0 (the separation bubble is found along +x)",
-            ));
-        }
-        self.envelope_into(&state.h, &mut state.h_sep, &mut state.bubble)?;
-        Ok(StepInfo::default())
-    }
-
-    fn init(&mut self, state: &State) -> Result<(), Error> {
-        self.grid.ensure_same(state.grid())?;
-        state.check_shapes()
-    }
-
-    fn reads(&self) -> &'static [Field] {
-        &[Field::Surface, Field::Wind]
-    }
-
-    fn writes(&self) -> &'static [Field] {
-        &[Field::Envelope]
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// `min_slope` against a dense direct sampling of the Hermite derivative.
-    #[test]
-    fn closed_form_minimum_slope_matches_sampling() {
-        for &(y0, y1, m0, m1) in &[
-            (5.0, 0.0, 0.18, 0.0),
-            (1.0, 0.0, -0.2, 0.1),
-            (0.0, 2.0, 0.3, -0.1),
-            (3.0, 3.0, 0.5, 0.5),
-            (0.0, -1.0, -0.1, -0.3),
-        ] {
-            let len = 10.0;
-            let c = Hermite {
-                y0,
-                y1,
-                m0,
-                m1,
-                len,
-            };
-            let n = 100_000;
-            let sampled = (0..n)
-                .map(|k| {
-                    let (a, b) = (k as f64 / n as f64, (k + 1) as f64 / n as f64);
-                    (c.at(b) - c.at(a)) / ((b - a) * len)
-                })
-                .fold(f64::INFINITY, f64::min);
-            let exact = min_slope((y1 - y0) / len, m0, m1);
-            // A chord of 1e-5 of the segment differs from the tangent by O(s'' · 1e-4 m).
-            assert!((sampled - exact).abs() < 1e-4, "{sampled} vs {exact}");
-        }
-    }
-
-    /// The Hermite segment interpolates heights at both ends and slopes at both ends.
-    #[test]
-    fn hermite_matches_ends() {
-        let c = Hermite {
-            y0: 2.0,
-            y1: -1.0,
-            m0: 0.3,
-            m1: -0.1,
-            len: 7.0,
-        };
-        assert!((c.at(0.0) - 2.0).abs() < 1e-15);
-        assert!((c.at(1.0) + 1.0).abs() < 1e-15);
-        let e = 1e-6;
-        assert!(((c.at(e) - c.at(0.0)) / (e * 7.0) - 0.3).abs() < 1e-5);
-        assert!(((c.at(1.0) - c.at(1.0 - e)) / (e * 7.0) + 0.1).abs() < 1e-5);
-    }
 
     #[test]
     fn parameters_are_validated() {

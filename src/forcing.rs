@@ -52,6 +52,17 @@ impl ConstantWind {
         })
     }
 
+    /// A constant wind of shear velocity `u_star` (m s⁻¹) blowing towards `direction` (rad
+    /// from +x towards +y).
+    ///
+    /// # Errors
+    /// [`Error::BadParameter`] if `u_star` is negative or a value is not finite.
+    pub fn towards(u_star: f64, direction: f64) -> Result<Self, Error> {
+        let wind = Wind { u_star, direction };
+        wind.validate()?;
+        Ok(ConstantWind { wind })
+    }
+
     /// The wind.
     pub fn wind(&self) -> Wind {
         self.wind
@@ -106,10 +117,9 @@ pub enum Interpolation {
 /// arc between two points (from 170° to −170° through 180°, not through 0°). The table is made
 /// once; looking a time up allocates nothing.
 ///
-/// The shear stress follows any direction on periodic grids; the separation bubble, and so the
-/// standard model, follows +x only and refuses any other direction with
-/// [`Error::BadParameter`] naming `wind.direction`. A component of your own reads
-/// [`State::wind`].
+/// On a grid periodic on both axes the standard model follows any direction; on a grid with an
+/// open axis it follows +x only and refuses any other direction with [`Error::BadParameter`]
+/// naming `wind.direction`. A component of your own reads [`State::wind`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct WindSeries {
     times: Vec<f64>,

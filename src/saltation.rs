@@ -101,11 +101,23 @@
 //! * Open y: nothing enters through an open y edge; sand moving out leaves.
 //!   Periodic y: the first and last y face are one face.
 //!
+//! # Wind direction
+//!
+//! The march runs along the axis nearest to the wind's direction (`State::wind`): along +x for
+//! a wind within 45° of it, the lateral transport above carrying the rest. For a wind nearer
+//! to −x, +y or −y the fields are mirrored or transposed into the frame of that axis, marched
+//! along the frame's +x and turned back, exactly (values are moved, signs flipped), so the run
+//! of a wind along +y is the transposed run of a wind along +x. That needs a grid periodic on
+//! both axes (on a square grid with equal spacings the fields are turned in place; otherwise
+//! [`Steady2D::new`] keeps a state and a march of the transposed grid); on other grids a wind
+//! more than 45° from +x is refused.
+//!
 //! # Limits
 //!
-//! The march runs downwind in +x, so grains must not move towards −x: where the balance gives
-//! `ux ≤ 0` (shear against the x direction, or an uphill slope steeper than `1/(2α)` ≈ 55°)
-//! the grains are stopped. The shear component never reverses the wind.
+//! The march runs downwind along its axis, so grains must not move against it: where the
+//! balance gives a component `≤ 0` along the march (shear against it, or an uphill slope
+//! steeper than `1/(2α)` ≈ 55°) the grains are stopped. The shear component never reverses
+//! the wind.
 
 mod cell;
 mod grain;

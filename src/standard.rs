@@ -135,6 +135,8 @@ pub struct StandardFlatBed {
     rho_sand: f64,
     dx: f64,
     dy: f64,
+    /// The direction of the wind last set, rad (the shear filter acts on the mode along it).
+    direction: f64,
     dispersion: Option<Dispersion>,
 }
 
@@ -150,6 +152,7 @@ impl StandardFlatBed {
             rho_sand: params.rho_sand,
             dx: grid.dx(),
             dy: grid.dy(),
+            direction: 0.0,
             dispersion: None,
         };
         bed.set_wind(&Wind::along_x(params.u_star)?)?;
@@ -160,6 +163,7 @@ impl StandardFlatBed {
 impl FlatBed for StandardFlatBed {
     fn set_wind(&mut self, wind: &Wind) -> Result<bool, Error> {
         wind.validate()?;
+        self.direction = wind.direction;
         if wind.u_star <= self.saltation.u_star_t {
             self.dispersion = None;
             return Ok(false);
@@ -174,7 +178,16 @@ impl FlatBed for StandardFlatBed {
     }
     fn sigma(&self, k: f64) -> num_complex::Complex64 {
         match &self.dispersion {
-            Some(d) => d.sigma_with_gain(k, self.shear.filter.factor(k, 0.0, self.dx, self.dy)),
+            Some(d) => {
+                // The shear filter's gain for the mode along the wind.
+                let (s, c) = if self.direction == 0.0 {
+                    (0.0, 1.0)
+                } else {
+                    self.direction.sin_cos()
+                };
+                let gain = self.shear.filter.factor(k * c, k * s, self.dx, self.dy);
+                d.sigma_with_gain(k, gain)
+            }
             None => num_complex::Complex64::new(0.0, 0.0),
         }
     }

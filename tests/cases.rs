@@ -513,37 +513,51 @@ fn output_times_follow_the_schedule() {
 }
 
 /// A periodic regime with directions in degrees reaches the forcing, round-trips through the
-/// TOML, and the standard model refuses the turned wind at its first step (its bubble), naming
-/// `wind.direction`, with the state left as it was.
+/// TOML and runs on the periodic profile (sand volume kept); on an open grid the standard
+/// model refuses the turned wind at its first step, naming `wind.direction`, with the state
+/// left as it was.
 #[test]
-fn a_regime_of_directions_reaches_the_wind_and_is_refused_by_the_model() {
+fn a_regime_of_directions_reaches_the_wind_and_runs_on_a_periodic_grid() {
     let regime = "{ u_star = [0.45, 0.45], direction_deg = [0.0, 30.0], durations = [\"5 d\", \"5 d\"], cycles = 2 }";
-    let c = Case::parse_with(SMALL, "s", &[("wind", regime)]).unwrap();
-    let again = Case::parse_with(&c.to_toml(), "again", &[]).unwrap();
-    assert_eq!(again, c);
-    let grid = c.grid().unwrap();
-    let mut model = c.model(&grid).unwrap();
-    let mut state = c.initial_state(&grid).unwrap();
-    model.init(&state).unwrap();
-    assert_eq!(state.wind.direction, 0.0);
-    // The first phase (along +x) runs; the second (30°) is refused.
-    model.run_until(&mut state, 4.0 * DAY).unwrap();
-    state.time = 5.0 * DAY;
-    model.sync(&mut state).unwrap();
-    assert!((state.wind.direction - 30f64.to_radians()).abs() < 1e-15);
-    let before = state.clone();
-    let err = model.step(&mut state, 3600.0).unwrap_err();
-    assert!(
-        matches!(
-            err,
-            dunefield::Error::BadParameter {
-                name: "wind.direction",
-                ..
-            }
-        ),
-        "{err}"
-    );
-    assert!(state.h == before.h && state.time == before.time);
+    for open in [false, true] {
+        let mut over = vec![("wind", regime)];
+        if open {
+            over.push(("grid.x", "\"open\""));
+        }
+        let c = Case::parse_with(SMALL, "s", &over).unwrap();
+        let again = Case::parse_with(&c.to_toml(), "again", &[]).unwrap();
+        assert_eq!(again, c);
+        let grid = c.grid().unwrap();
+        let mut model = c.model(&grid).unwrap();
+        let mut state = c.initial_state(&grid).unwrap();
+        model.init(&state).unwrap();
+        assert_eq!(state.wind.direction, 0.0);
+        // The first phase (along +x) runs; the second (30°) runs on the periodic grid only.
+        model.run_until(&mut state, 4.0 * DAY).unwrap();
+        state.time = 5.0 * DAY;
+        model.sync(&mut state).unwrap();
+        assert!((state.wind.direction - 30f64.to_radians()).abs() < 1e-15);
+        let before = state.clone();
+        if !open {
+            model.run_until(&mut state, 6.0 * DAY).unwrap();
+            assert!(state.h != before.h);
+            let (v0, v1) = (before.sand_volume(), state.sand_volume());
+            assert!((v1 - v0).abs() <= 1e-12 * v0, "{v0} -> {v1}");
+            continue;
+        }
+        let err = model.step(&mut state, 3600.0).unwrap_err();
+        assert!(
+            matches!(
+                err,
+                dunefield::Error::BadParameter {
+                    name: "wind.direction",
+                    ..
+                }
+            ),
+            "{err}"
+        );
+        assert!(state.h == before.h && state.time == before.time);
+    }
     // Unequal tables are refused with the key's path.
     let bad = "{ u_star = [0.45, 0.45], direction_deg = [0.0], durations = [\"5 d\", \"5 d\"] }";
     let e = Case::parse_with(SMALL, "s", &[("wind", bad)])

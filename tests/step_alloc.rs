@@ -4,6 +4,8 @@
 //! the steps run in a pool of one thread (the serial code) and of two (the parallel loops),
 //! counted on every thread of the pool ([`CountedThreads`]).
 
+use dunefield::Wind;
+use dunefield::forcing::ConstantWind;
 use dunefield::standard::{StandardParams, standard_model};
 use dunefield::surface::{BoundaryKind, Grid};
 use dunefield::testing::{CountedThreads, CountingAllocator, allocations};
@@ -69,6 +71,58 @@ fn standard_step_allocates_nothing_after_the_first() {
                 allocated,
                 0,
                 "{nx}x{ny} {bx:?}/{by:?}, {} thread(s): {allocated} allocations in 5 steps",
+                threads.threads()
+            );
+        }
+    }
+}
+
+#[test]
+fn a_turning_wind_steps_without_allocating() {
+    // A wind that turns between steps through every frame of the saltation and the bubble,
+    // on a grid that is copied onto its transpose (160 × 40) and on one turned in place.
+    for threads in CountedThreads::each() {
+        for (nx, ny) in [(160, 40), (64, 64)] {
+            let p = BoundaryKind::Periodic;
+            let grid = Grid::new(nx, ny, 1.0, 1.0, p, p).unwrap();
+            let dunes = [Dune {
+                crest_x: 30.0,
+                height: 3.0,
+                windward_slope: 0.1,
+                crest_slope_fraction: 0.3,
+                lee_angle_deg: 34.0,
+                sway: 2.0,
+            }];
+            let mut state = dune_field(&grid, 1.0, &dunes).unwrap();
+            let params = StandardParams::default();
+            let mut model = Moved(standard_model(&grid, &params).unwrap());
+            model
+                .0
+                .replace("wind", ConstantWind::new(0.45).unwrap())
+                .unwrap();
+            threads.run(|| {
+                let model = &mut model;
+                model.0.init(&state).unwrap();
+                model.0.step(&mut state, 1800.0).unwrap();
+            });
+            let before = threads.allocations();
+            threads.run(|| {
+                let model = &mut model;
+                for direction in [0.3, 2.0, 3.1, -1.2, -1.6, 1.57, -0.7] {
+                    let wind = model.0.part_mut::<ConstantWind>().unwrap();
+                    wind.set(Wind {
+                        u_star: 0.45,
+                        direction,
+                    })
+                    .unwrap();
+                    model.0.step(&mut state, 1800.0).unwrap();
+                }
+            });
+            let allocated = threads.allocations() - before;
+            assert_eq!(
+                allocated,
+                0,
+                "{nx}x{ny}, {} thread(s): {allocated} allocations while the wind turned",
                 threads.threads()
             );
         }

@@ -191,13 +191,49 @@ impl StepEstimate {
         scheme: Scheme,
         policy: &StepPolicy,
     ) -> Result<Self, Error> {
+        Self::along(flat_bed, grid, 0.0, scheme, policy)
+    }
+
+    /// [`StepEstimate::new`] for a wind blowing towards `direction` (rad from +x towards +y):
+    /// the modes along the wind, `k ŵ`, from the domain's length along the wind,
+    /// `min(Lx / |cos θ|, Ly / |sin θ|)`, up to the grid's Nyquist wavenumber along it,
+    /// `π / max(dx |cos θ|, dy |sin θ|)`. (`flat_bed` gives `σ(k)` for the wind it was set
+    /// to, direction included.) With `direction = 0` this is [`StepEstimate::new`].
+    ///
+    /// # Errors
+    /// As [`StepEstimate::new`]; [`Error::BadParameter`] for a non-finite `direction`.
+    pub fn along(
+        flat_bed: &dyn FlatBed,
+        grid: &Grid,
+        direction: f64,
+        scheme: Scheme,
+        policy: &StepPolicy,
+    ) -> Result<Self, Error> {
         policy.validate()?;
+        if !direction.is_finite() {
+            return Err(Error::param("wind.direction", direction, "finite"));
+        }
         let neutral = flat_bed.neutral_wavelength()?;
         let two_pi = 2.0 * std::f64::consts::PI;
-        // Resolved wavenumbers: from the domain length (at least the padded 2× of an open
-        // axis) up to the grid Nyquist, sampled densely on a log scale.
-        let k_min = two_pi / (2.0 * grid.length_x());
-        let k_max = std::f64::consts::PI / grid.dx();
+        // Resolved wavenumbers along the wind: from the domain length (at least the padded 2×
+        // of an open axis) up to the grid Nyquist, sampled densely on a log scale. Along an
+        // axis exactly that axis's length and spacing.
+        let (s, c) = if direction == 0.0 {
+            (0.0, 1.0)
+        } else {
+            let (s, c) = direction.sin_cos();
+            (s.abs(), c.abs())
+        };
+        let over = |length: f64, share: f64| {
+            if share > 0.0 {
+                length / share
+            } else {
+                f64::INFINITY
+            }
+        };
+        let length = over(grid.length_x(), c).min(over(grid.length_y(), s));
+        let k_min = two_pi / (2.0 * length);
+        let k_max = std::f64::consts::PI / (grid.dx() * c).max(grid.dy() * s);
         let mut sigmas = [(0.0, Complex64::new(0.0, 0.0)); SAMPLES + 1];
         for (n, slot) in sigmas.iter_mut().enumerate() {
             let k = k_min * (k_max / k_min).powf(n as f64 / SAMPLES as f64);

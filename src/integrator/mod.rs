@@ -337,7 +337,13 @@ impl Integrator {
             return Ok(());
         }
         let estimate = if flat_bed.set_wind(&wind)? {
-            StepEstimate::new(flat_bed.as_ref(), &self.grid, self.scheme, policy)?
+            StepEstimate::along(
+                flat_bed.as_ref(),
+                &self.grid,
+                wind.direction,
+                self.scheme,
+                policy,
+            )?
         } else {
             StepEstimate::at_rest(policy)?
         };

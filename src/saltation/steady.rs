@@ -8,7 +8,8 @@ use crate::error::Error;
 use crate::memory;
 use crate::model::{Field, Model, StepInfo};
 use crate::parallel;
-use crate::surface::{Grid, State, all_finite};
+use crate::state::Frame;
+use crate::surface::{Grid, State, Wind, all_finite};
 
 // The lateral coupling of a column: the (cyclic) tridiagonal solve, Thomas elimination.
 mod lateral;
@@ -33,7 +34,8 @@ pub const PERIODIC_FLUX_SCALE: f64 = 1e-3;
 /// Solves `div(ρ u) = Γ` with the grain velocity of [`super::grain_velocity`] in every cell and
 /// writes the face fluxes `qx`, `qy` (kg m⁻¹ s⁻¹), the cell-mean grain density
 /// `rho` (kg m⁻²) and the grain velocity `ux`, `uy` (m s⁻¹) into the [`State`]. It reads `h`,
-/// `ground`, `tau_x`, `tau_y` (Pa), `bubble` and, on an open x axis, `inflow`. The equations,
+/// `ground`, `tau_x`, `tau_y` (Pa), `bubble`, the wind's direction and, on an open x axis,
+/// `inflow`. It marches along the axis nearest to the wind (module docs, *Wind direction*). The equations,
 /// the exact per-cell integration, the lateral coupling and the boundary treatment are in the
 /// [module documentation](super).
 ///
@@ -93,6 +95,102 @@ pub struct Steady2D {
     /// On a profile (`ny = 1`), per cell what the march's downwind chain needs, computed for
     /// all cells ahead of it ([`ProfileCell`]); empty on a 2-D grid.
     profile: Vec<ProfileCell>,
+    /// On a grid periodic on both axes, the frames of a wind more than 45° from +x; `None`
+    /// on other grids (and inside a frame).
+    turned: Option<Box<Turned>>,
+}
+
+/// The march along the favoured axis of a wind more than 45° from +x: the state is turned into
+/// the frame of that axis ([`Frame`]: mirrored, or transposed), marched along the frame's +x and
+/// turned back. Where the frame's grid is the grid itself (mirrored frames; every frame on a
+/// square grid) the fields are turned in place; otherwise they are copied into a state on the
+/// transposed grid, marched by the component of that grid, and copied back.
+#[derive(Debug, Clone)]
+struct Turned {
+    /// On a grid that is not square: the state in the transposed frames and the component of
+    /// the transposed grid.
+    across: Option<(State, Steady2D)>,
+}
+
+impl Turned {
+    /// The frames of a grid periodic on both axes, `None` on other grids.
+    fn new(grid: &Grid, params: SaltationParams) -> Result<Option<Box<Turned>>, Error> {
+        if !turns(grid) {
+            return Ok(None);
+        }
+        let across = if Frame::AlongY.in_place(grid) {
+            None
+        } else {
+            let t = grid.transposed();
+            Some((State::flat(&t, 0.0)?, Steady2D::along_x(&t, params)?))
+        };
+        Ok(Some(Box::new(Turned { across })))
+    }
+
+    /// Bytes of [`Turned::new`]'s buffers.
+    fn memory_bytes(grid: &Grid) -> u128 {
+        if !turns(grid) || Frame::AlongY.in_place(grid) {
+            return 0;
+        }
+        let t = grid.transposed();
+        State::memory_bytes(&t).saturating_add(Steady2D::memory_bytes_along_x(&t))
+    }
+
+    /// [`Steady2D::flux_into`] in `frame` (not [`Frame::AlongX`]), where the wind blows
+    /// towards `angle`; `along` is the component of the grid itself.
+    fn flux_into(
+        &mut self,
+        along: &mut Steady2D,
+        state: &mut State,
+        frame: Frame,
+        angle: f64,
+    ) -> Result<StepInfo, Error> {
+        let wind = state.wind;
+        let frame_wind = Wind {
+            u_star: wind.u_star,
+            direction: angle,
+        };
+        match &mut self.across {
+            Some((f, across)) if !frame.in_place(&along.grid) => {
+                frame.to_frame(&state.h, &mut f.h);
+                frame.to_frame(&state.ground, &mut f.ground);
+                frame.to_frame(&state.bubble, &mut f.bubble);
+                frame.vector_to_frame((&state.tau_x, &state.tau_y), (&mut f.tau_x, &mut f.tau_y));
+                // The previous fluxes: the warm start of the periodic march.
+                frame.vector_to_frame((&state.qx, &state.qy), (&mut f.qx, &mut f.qy));
+                f.wind = frame_wind;
+                let result = across.flux_into(f);
+                frame.vector_to_grid((&f.qx, &f.qy), (&mut state.qx, &mut state.qy));
+                frame.vector_to_grid((&f.ux, &f.uy), (&mut state.ux, &mut state.uy));
+                frame.to_grid(&f.rho, &mut state.rho);
+                result
+            }
+            _ => {
+                // The inputs, and the previous fluxes (the warm start of the periodic march).
+                frame.turn(&mut state.h);
+                frame.turn(&mut state.ground);
+                frame.turn(&mut state.bubble);
+                frame.turn_vector(&mut state.tau_x, &mut state.tau_y);
+                frame.turn_vector(&mut state.qx, &mut state.qy);
+                state.wind = frame_wind;
+                let result = along.flux_into(state);
+                state.wind = wind;
+                frame.unturn(&mut state.h);
+                frame.unturn(&mut state.ground);
+                frame.unturn(&mut state.bubble);
+                frame.unturn_vector(&mut state.tau_x, &mut state.tau_y);
+                frame.unturn_vector(&mut state.qx, &mut state.qy);
+                frame.unturn_vector(&mut state.ux, &mut state.uy);
+                frame.unturn(&mut state.rho);
+                result
+            }
+        }
+    }
+}
+
+/// Whether a component on `grid` marches a wind along any axis: on a grid periodic on both.
+fn turns(grid: &Grid) -> bool {
+    grid.x_boundary().is_periodic() && grid.y_boundary().is_periodic()
 }
 
 /// The fields the downwind march reads and writes, stored **column-major** (`[[i, j]]`, shape
@@ -194,6 +292,13 @@ impl Steady2D {
     /// [`Error::BadParameter`] if a parameter is invalid ([`SaltationParams::validate`]);
     /// [`Error::OutOfMemory`] if its buffers cannot be allocated.
     pub fn new(grid: &Grid, params: SaltationParams) -> Result<Self, Error> {
+        let mut component = Self::along_x(grid, params)?;
+        component.turned = Turned::new(grid, params)?;
+        Ok(component)
+    }
+
+    /// The component without the frames of a turned wind.
+    fn along_x(grid: &Grid, params: SaltationParams) -> Result<Self, Error> {
         params.validate()?;
         let rows_per_leaf = rows_per_leaf(grid);
         let slopes = (0..parallel::leaf_count(grid.ny(), rows_per_leaf))
@@ -214,12 +319,20 @@ impl Steady2D {
                 profile_len(grid),
                 ProfileCell::default(),
             )?,
+            turned: None,
         })
     }
 
     /// Bytes of the grid-sized buffers [`Steady2D::new`] allocates on `grid`: the fields of the
-    /// downwind march, stored column-major, and the rows its leaves work in.
+    /// downwind march, stored column-major, and the rows its leaves work in; on a grid periodic
+    /// on both axes also the frames of a turned wind (a state on the grid and one on the
+    /// transposed grid, and the march of the transposed grid).
     pub fn memory_bytes(grid: &Grid) -> u128 {
+        Self::memory_bytes_along_x(grid).saturating_add(Turned::memory_bytes(grid))
+    }
+
+    /// [`Self::memory_bytes`] without the frames of a turned wind.
+    fn memory_bytes_along_x(grid: &Grid) -> u128 {
         let rows_per_leaf = rows_per_leaf(grid);
         let rows = memory::bytes_of::<f64>((2 + Row::LEN) * grid.nx())
             .saturating_mul(parallel::leaf_count(grid.ny(), rows_per_leaf) as u128);
@@ -247,12 +360,30 @@ impl Steady2D {
     /// # Errors
     /// [`Error::GridMismatch`], [`Error::ShapeMismatch`], [`Error::NonFinite`] for a
     /// non-finite `h`, `ground`, `tau_x`, `tau_y` or `inflow`, [`Error::BadParameter`] for a
-    /// negative `inflow`, [`Error::NotConverged`] if the periodic iteration did not converge —
+    /// negative `inflow`, or for a wind direction that is not finite or, on a grid not
+    /// periodic on both axes, more than 45° from +x, [`Error::NotConverged`] if the periodic iteration did not converge —
     /// the fluxes of the last pass are then in `state`.
     pub fn flux_into(&mut self, state: &mut State) -> Result<StepInfo, Error> {
         self.grid.ensure_same(state.grid())?;
         state.check_shapes()?;
         check_finite(state)?;
+        let direction = state.wind.direction;
+        if !direction.is_finite() {
+            return Err(Error::param("wind.direction", direction, "finite"));
+        }
+        let (frame, angle) = Frame::of(direction);
+        if frame != Frame::AlongX {
+            let Some(mut turned) = self.turned.take() else {
+                return Err(Error::param(
+                    "wind.direction",
+                    direction,
+                    "within 45° of +x (a wind along another axis needs a grid periodic on both axes)",
+                ));
+            };
+            let result = turned.flux_into(self, state, frame, angle);
+            self.turned = Some(turned);
+            return result;
+        }
         let mut m = std::mem::take(&mut self.cols);
         let mut slopes = std::mem::take(&mut self.slopes);
         let mut column = std::mem::take(&mut self.column);
@@ -365,6 +496,7 @@ impl Model for Steady2D {
             Field::Envelope,
             Field::Shear,
             Field::Inflow,
+            Field::Wind,
         ]
     }
 

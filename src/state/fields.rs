@@ -460,10 +460,11 @@ impl State {
 /// The wind that drives the model: the shear velocity `u*` of the undisturbed boundary layer
 /// over a flat bed, and the direction it blows towards.
 ///
-/// The direction is an angle in radians from the +x axis towards +y. The shear stress
-/// ([`crate::shear::WengFourier`]) follows any direction on periodic grids; the separation
-/// bubble, and so the standard model, supports the paper's wind along +x (`direction = 0`)
-/// only and reports an error for any other.
+/// The direction is an angle in radians from the +x axis towards +y. On a grid periodic on
+/// both axes every component of the standard model follows any direction (the shear kernel,
+/// the separation bubble and the saltation march along the wind or its favoured axis, the
+/// step estimate for the modes along it); on a grid with an open axis they support the
+/// paper's wind along +x (`direction = 0`) only and report an error for any other.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 #[cfg_attr(
     feature = "serde",

@@ -141,6 +141,18 @@ impl Grid {
     pub fn shape(&self) -> (usize, usize) {
         (self.ny, self.nx)
     }
+
+    /// The grid with its axes swapped (x ↔ y, with their spacings and boundary kinds).
+    pub(crate) fn transposed(&self) -> Grid {
+        Grid {
+            nx: self.ny,
+            ny: self.nx,
+            dx: self.dy,
+            dy: self.dx,
+            x_boundary: self.y_boundary,
+            y_boundary: self.x_boundary,
+        }
+    }
     /// Shape `(ny, nx + 1)` of the x-face flux field `qx`.
     pub fn x_faces_shape(&self) -> (usize, usize) {
         (self.ny, self.nx + 1)

@@ -4,9 +4,11 @@
 //! `dunefield::surface::{Grid, BoundaryKind, State, Wind}` and `dunefield::{State, Wind}`.
 
 mod fields;
+mod frame;
 mod grid;
 
 pub use fields::{State, Wind};
+pub(crate) use frame::Frame;
 #[cfg(feature = "serde")]
 pub use grid::GridSpec;
 pub(crate) use grid::faces;

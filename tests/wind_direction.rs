@@ -1,0 +1,198 @@
+//! The whole standard model follows the wind's direction on a periodic grid: a run with the
+//! wind along +y equals the transposed run with the wind along +x (on the transposed grid), a
+//! run with the wind along −x the mirrored run, and winds at +θ and −θ give mirror images —
+//! all to round-off, over steps in which dunes grow slip faces, separation bubbles and
+//! avalanches. Mass is exact under any direction (property test).
+
+use std::f64::consts::PI;
+
+use dunefield::forcing::ConstantWind;
+use dunefield::standard::{StandardParams, standard_model};
+use dunefield::surface::{BoundaryKind, Grid};
+use dunefield::{Error, State};
+use ndarray::{Array2, s};
+use proptest::prelude::*;
+
+const DT: f64 = 1800.0;
+
+fn grid(nx: usize, ny: usize) -> Grid {
+    Grid::new(
+        nx,
+        ny,
+        1.0,
+        1.0,
+        BoundaryKind::Periodic,
+        BoundaryKind::Periodic,
+    )
+    .unwrap()
+}
+
+/// A sand bed with two hills of no symmetry on a 40 × 32 grid.
+fn surface() -> Array2<f64> {
+    surface_on(40, 32)
+}
+
+/// The bed of [`surface`] on an `nx × ny` grid.
+fn surface_on(nx: usize, ny: usize) -> Array2<f64> {
+    let g = grid(nx, ny);
+    State::flat(&g, 0.5)
+        .unwrap()
+        .with_hill(12.0, 13.0, 3.0, 4.0)
+        .unwrap()
+        .with_hill(28.0, 22.0, 1.5, 3.0)
+        .unwrap()
+        .h
+}
+
+/// `steps` steps of the standard model at u* = 0.45 m/s towards `direction` from `h`.
+fn run(h: Array2<f64>, direction: f64, steps: usize) -> Result<State, Error> {
+    let (ny, nx) = h.dim();
+    let g = grid(nx, ny);
+    let mut state = State::from_arrays(&g, h, Array2::zeros((ny, nx)))?;
+    let params = StandardParams {
+        u_star: 0.45,
+        ..StandardParams::default()
+    };
+    let mut model = standard_model(&g, &params)?;
+    model.replace("wind", ConstantWind::towards(0.45, direction)?)?;
+    model.init(&state)?;
+    model.run(&mut state, DT, steps)?;
+    Ok(state)
+}
+
+/// Largest difference of two surfaces, m.
+fn max_diff(a: &Array2<f64>, b: &Array2<f64>) -> f64 {
+    assert_eq!(a.dim(), b.dim());
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
+}
+
+fn mirrored_x(a: &Array2<f64>) -> Array2<f64> {
+    a.slice(s![.., ..;-1]).to_owned()
+}
+
+fn mirrored_y(a: &Array2<f64>) -> Array2<f64> {
+    a.slice(s![..;-1, ..]).to_owned()
+}
+
+fn transposed(a: &Array2<f64>) -> Array2<f64> {
+    a.t().as_standard_layout().to_owned()
+}
+
+/// The surface moved: the run did something worth comparing.
+fn moved(before: &Array2<f64>, after: &State) -> f64 {
+    max_diff(before, &after.h)
+}
+
+const STEPS: usize = 12;
+/// Round-off allowed in the height after [`STEPS`] steps, m.
+const TOL: f64 = 1e-9;
+
+#[test]
+fn a_wind_along_y_is_the_transposed_run() {
+    let h = surface();
+    let along_x = run(h.clone(), 0.0, STEPS).unwrap();
+    let along_y = run(transposed(&h), PI / 2.0, STEPS).unwrap();
+    assert!(moved(&h, &along_x) > 1e-3);
+    assert!(along_x.bubble.iter().any(|&b| b), "no bubble formed");
+    let d = max_diff(&transposed(&along_y.h), &along_x.h);
+    assert!(d <= TOL, "transposed runs differ by {d:e} m");
+}
+
+#[test]
+fn on_a_square_grid_the_turned_runs_are_the_same() {
+    // Here the fields are turned in place rather than copied onto the transposed grid.
+    let h = surface_on(36, 36);
+    let along_x = run(h.clone(), 0.0, STEPS).unwrap();
+    assert!(along_x.bubble.iter().any(|&b| b), "no bubble formed");
+    let along_y = run(transposed(&h), PI / 2.0, STEPS).unwrap();
+    let d = max_diff(&transposed(&along_y.h), &along_x.h);
+    assert!(d <= TOL, "transposed runs differ by {d:e} m");
+    let against_y = run(transposed(&mirrored_x(&h)), -PI / 2.0, STEPS).unwrap();
+    let d = max_diff(&mirrored_x(&transposed(&against_y.h)), &along_x.h);
+    assert!(d <= TOL, "runs against y differ by {d:e} m");
+    let theta = 120f64.to_radians();
+    let plus = run(h.clone(), theta, STEPS).unwrap();
+    let minus = run(mirrored_y(&h), -theta, STEPS).unwrap();
+    let d = max_diff(&mirrored_y(&minus.h), &plus.h);
+    assert!(d <= TOL, "120°: mirror runs differ by {d:e} m");
+}
+
+#[test]
+fn a_wind_against_x_is_the_mirrored_run() {
+    let h = surface();
+    let along = run(h.clone(), 0.0, STEPS).unwrap();
+    let against = run(mirrored_x(&h), PI, STEPS).unwrap();
+    let d = max_diff(&mirrored_x(&against.h), &along.h);
+    assert!(d <= TOL, "mirrored runs differ by {d:e} m");
+    // And against y: the transposed and mirrored run.
+    let against_y = run(transposed(&mirrored_x(&h)), -PI / 2.0, STEPS).unwrap();
+    let d = max_diff(&mirrored_x(&transposed(&against_y.h)), &along.h);
+    assert!(d <= TOL, "runs against y differ by {d:e} m");
+}
+
+#[test]
+fn winds_at_plus_and_minus_theta_give_mirror_images() {
+    let h = surface();
+    for deg in [20.0, 45.0, 110.0, 160.0] {
+        let theta = deg * PI / 180.0;
+        let plus = run(h.clone(), theta, STEPS).unwrap();
+        let minus = run(mirrored_y(&h), -theta, STEPS).unwrap();
+        assert!(moved(&h, &plus) > 1e-3, "{deg}°: nothing moved");
+        assert!(plus.bubble.iter().any(|&b| b), "{deg}°: no bubble");
+        let d = max_diff(&mirrored_y(&minus.h), &plus.h);
+        assert!(d <= TOL, "{deg}°: mirror runs differ by {d:e} m");
+    }
+}
+
+#[test]
+fn an_oblique_wind_moves_the_hill_along_it() {
+    // The hill's centre of mass moves along the wind (within the lateral spread of a few
+    // degrees that its asymmetric shape gives), here towards 30°.
+    let g = grid(64, 64);
+    let h = State::flat(&g, 0.5)
+        .unwrap()
+        .with_hill(20.0, 20.0, 2.0, 6.0)
+        .unwrap()
+        .h;
+    let centre = |h: &Array2<f64>| {
+        let excess = h.mapv(|v| (v - 0.5).max(0.0));
+        let m: f64 = excess.sum();
+        let x: f64 = excess
+            .indexed_iter()
+            .map(|((_, i), v)| (i as f64 + 0.5) * v)
+            .sum();
+        let y: f64 = excess
+            .indexed_iter()
+            .map(|((j, _), v)| (j as f64 + 0.5) * v)
+            .sum();
+        (x / m, y / m)
+    };
+    let theta = 30f64.to_radians();
+    let (x0, y0) = centre(&h);
+    let after = run(h, theta, 48).unwrap();
+    let (x1, y1) = centre(&after.h);
+    let (dx, dy) = (x1 - x0, y1 - y0);
+    assert!(dx.hypot(dy) > 0.05, "the hill did not move: ({dx}, {dy})");
+    let angle = dy.atan2(dx).to_degrees();
+    assert!(
+        (angle - 30.0).abs() < 5.0,
+        "moved towards {angle}°, not 30°"
+    );
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 8, ..ProptestConfig::default() })]
+
+    #[test]
+    fn mass_is_exact_under_any_direction(direction in -PI..PI) {
+        let h = surface();
+        let g = grid(40, 32);
+        let v0 = State::from_arrays(&g, h.clone(), Array2::zeros(h.dim())).unwrap().sand_volume();
+        let after = run(h, direction, 4).unwrap();
+        let v1 = after.sand_volume();
+        prop_assert!((v1 - v0).abs() <= 1e-12 * v0, "volume {v0} -> {v1}");
+    }
+}
