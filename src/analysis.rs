@@ -87,6 +87,8 @@
 mod field;
 // Least-squares fit of Bagnold's law v = Φ / (h + C).
 mod fit;
+// The crests' orientation from the power spectrum of the relief.
+mod orientation;
 // Migration by the least-squares shift of a stretch of profile.
 mod shift;
 // Dune identification in one slice: crests, troughs, brinks, slip faces; crest spacing.
@@ -96,6 +98,7 @@ mod track;
 
 pub use field::{FieldStats, analyse};
 pub use fit::{BagnoldFit, bagnold_fit};
+pub use orientation::{Orientation, crest_orientation};
 pub use shift::profile_shift;
 pub use slice::{
     Bedforms, CrestFit, Dune, DuneParams, SlipFace, bedforms_in_slice, dunes_in_slice, spacings,

@@ -72,6 +72,14 @@
 //!   condition of the lateral coupling. Beyond it (grains crossing more than a cell
 //!   sideways per cell downwind) the solve is still carried out and its means clamped at
 //!   ≥ 0, but lateral transport is then under-resolved and the grid should be refined in x.
+//!   A cell that *grows* fast (far below saturation, a long travel time) can answer its gain
+//!   by more than the bound; there the response `∂ρ̄/∂c0` (and with it `∂q/∂c0`) is scaled
+//!   down so that the row's off-diagonal sum stays at most 0.9, which keeps the system
+//!   strictly diagonally dominant — else, with the lateral flow running one way around a
+//!   periodic column (an oblique wind), it can become nearly singular and the densities
+//!   diverge. The scaling is a partial lag of the gain in those cells only; on a flat bed
+//!   under an oblique wind downwind of a bubble the means stay within 0.5 % of `ρs`
+//!   (`tests/saltation_oblique.rs`).
 //!   The result is
 //!   exact where `F` is affine in the gain (transit without saturation, pure lateral
 //!   transport) and differs from the fully implicit solution by `O((c0 − c0*)²)` elsewhere —

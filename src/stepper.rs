@@ -419,8 +419,16 @@ impl Stepper {
                     "given by a component of the chain (add an integrator with an estimate)",
                 ));
             };
+            let dt0 = dt;
             let dt = step_towards(t_end - state.time, dt);
-            total.absorb(&self.step(state, dt)?);
+            let r = self.step(state, dt);
+            if r.is_err() {
+                eprintln!(
+                    "DEBUG time {:e} t_end {:e} dt {:e} dt0 {:e}",
+                    state.time, t_end, dt, dt0
+                );
+            }
+            total.absorb(&r?);
         }
         Ok(total)
     }

@@ -3,6 +3,16 @@
 
 use super::{Columns, Steady2D};
 
+/// The largest off-diagonal row sum of the lateral system: a cell's response to its lateral
+/// gain, `∂ρ̄/∂c0` and with it `∂q/∂c0`, is scaled down where
+/// `∂ρ̄/∂c0 (w⁺_{j−1} + w⁻_{j+1}) > DOMINANCE` (`w = |uy| / dy` of the neighbours feeding the
+/// cell). The system is then strictly diagonally dominant, so its solution is unique and at
+/// most `1 / (1 − DOMINANCE)` times its right-hand side. Without the bound, a cell that grows
+/// fast (far below saturation, with a long travel time) under a strong lateral inflow answers
+/// the linearised gain by more than it receives, and where the lateral flow runs one way
+/// around a periodic column the system becomes nearly singular.
+const DOMINANCE: f64 = 0.9;
+
 /// Per-column scratch of the linearised lateral coupling, allocated in [`Steady2D::new`].
 #[derive(Debug, Clone, Default)]
 pub(super) struct Column {
@@ -133,12 +143,19 @@ impl Steady2D {
             let [q, mean, dq, dmean] = self.cell_with(mm, j, i, c0, true);
             // Row j: ρ̄_j − dmean (w⁺_{j−1} ρ̄_{j−1} + w⁻_{j+1} ρ̄_{j+1}) / dy = mean − dmean c0*.
             let (below, above) = (self.grid.y_before(j), self.grid.y_after(j));
+            let w_below = below.map_or(0.0, |k| mm.uy[[i, k]].max(0.0) / dy);
+            let w_above = above.map_or(0.0, |k| -mm.uy[[i, k]].min(0.0) / dy);
+            // The response to the gain, at most DOMINANCE / (w⁺ + w⁻): the row's
+            // off-diagonal sum stays below 1 (module docs, "dominance").
+            let room = DOMINANCE / (w_below + w_above);
+            let s = if dmean > room { room / dmean } else { 1.0 };
+            let (dq, dmean) = (s * dq, s * dmean);
             [
                 c0,
                 q,
                 dq,
-                below.map_or(0.0, |k| -dmean * mm.uy[[i, k]].max(0.0) / dy),
-                above.map_or(0.0, |k| dmean * mm.uy[[i, k]].min(0.0) / dy),
+                -dmean * w_below,
+                -dmean * w_above,
                 mean - dmean * c0,
             ]
         });

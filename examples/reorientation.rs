@@ -1,0 +1,255 @@
+//! A transverse dune under a wind turned from its crest normal re-orients towards the new
+//! normal.
+//!
+//! A straight dune ridge of finite length (`--length`, its crest along y, a Gaussian cross
+//! section `--height` high) lies on bare non-erodible ground in a doubly periodic domain, and a
+//! constant wind blows at `--turn` degrees from its crest normal (+x). Every `--sample-days`
+//! the crest line is found (in each row of the dune's middle the highest point, refined by a
+//! parabola through its neighbours; rows whose crest is lower than half the dune's height are
+//! left out) and fitted by a straight line `x = a + b y` (least squares); the crest normal
+//! points at `atan(−b)` from +x. A dune that follows the wind turns that angle towards the
+//! wind's direction.
+//!
+//! ```sh
+//! cargo run --release --example reorientation                 # 20° turn, 1 year
+//! cargo run --release --example reorientation -- --quick      # a shorter run
+//! cargo run --release --example reorientation -- --help
+//! ```
+//!
+//! Writes into the output folder it names: `angle.csv` (day, crest normal, crest height,
+//! fitted rows) and `reorientation.png` (the reliefs at the start and the end, and the crest
+//! normal against time with the wind's direction).
+
+use std::error::Error as StdError;
+use std::fmt::Write as _;
+use std::fs;
+use std::path::PathBuf;
+
+use clap::Parser;
+use dunefield::forcing::ConstantWind;
+use dunefield::standard::{StandardParams, standard_model};
+use dunefield::surface::{BoundaryKind, Grid};
+use dunefield::{DAY, State};
+use ndarray::Array2;
+use plotters::prelude::*;
+
+mod common;
+
+/// A finite transverse dune under a wind turned from its crest normal.
+#[derive(Parser, Debug)]
+#[command(version)]
+struct Args {
+    /// Angle between the wind and the crest normal, degrees.
+    #[arg(long, default_value_t = 20.0)]
+    turn: f64,
+    /// Shear velocity, m/s.
+    #[arg(long, default_value_t = 0.45)]
+    u_star: f64,
+    /// Dune height, m.
+    #[arg(long, default_value_t = 3.0)]
+    height: f64,
+    /// Crest length, m.
+    #[arg(long, default_value_t = 80.0)]
+    length: f64,
+    /// Domain, m along x and y (periodic), with 1 m cells.
+    #[arg(long, value_delimiter = ',', default_values_t = vec![192.0, 128.0])]
+    domain: Vec<f64>,
+    /// Simulated days.
+    #[arg(long, default_value_t = 365.0)]
+    days: f64,
+    /// Days between samples.
+    #[arg(long, default_value_t = 5.0)]
+    sample_days: f64,
+    /// 120 days.
+    #[arg(long)]
+    quick: bool,
+    /// Output folder.
+    #[arg(long, default_value = "output/reorientation")]
+    out: PathBuf,
+}
+
+/// The crest normal (degrees from +x), the mean crest height and the number of rows fitted.
+fn crest_normal(state: &State) -> Option<(f64, f64, usize)> {
+    let g = state.grid();
+    let (ny, nx) = g.shape();
+    let top = state.h.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let mut pts = Vec::new();
+    for j in 0..ny {
+        let row = state.h.row(j);
+        let (i, &hmax) = row.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1))?;
+        if hmax < 0.5 * top {
+            continue;
+        }
+        let (l, r) = (row[(i + nx - 1) % nx], row[(i + 1) % nx]);
+        let curv = l - 2.0 * hmax + r;
+        let shift = if curv < 0.0 {
+            0.5 * (l - r) / curv
+        } else {
+            0.0
+        };
+        pts.push((g.y(j), g.x(i) + shift * g.dx(), hmax));
+    }
+    if pts.len() < 3 {
+        return None;
+    }
+    // The crest crosses the periodic x edge: unwrap around the first point.
+    let lx = g.length_x();
+    let x0 = pts[0].1;
+    for p in &mut pts {
+        p.1 -= lx * ((p.1 - x0) / lx).round();
+    }
+    let fit = common::linear_fit(&pts.iter().map(|p| (p.0, p.1)).collect::<Vec<_>>())?;
+    let mean_h = pts.iter().map(|p| p.2).sum::<f64>() / pts.len() as f64;
+    Some(((-fit.slope).atan().to_degrees(), mean_h, pts.len()))
+}
+
+fn main() -> Result<(), Box<dyn StdError>> {
+    let mut args = Args::parse();
+    if args.quick {
+        args.days = 120.0;
+    }
+    common::check_positive(&[
+        ("u-star", args.u_star),
+        ("height", args.height),
+        ("length", args.length),
+        ("days", args.days),
+        ("sample-days", args.sample_days),
+    ])?;
+    let [lx, ly] = args.domain[..] else {
+        return Err("--domain takes two lengths, x,y".into());
+    };
+    if !(lx.is_finite() && ly.is_finite()) || lx < 16.0 || args.length >= ly {
+        return Err(
+            "--domain must be finite, at least 16 m along x, and longer than --length along y"
+                .into(),
+        );
+    }
+    let p = BoundaryKind::Periodic;
+    let grid = Grid::new(lx.round() as usize, ly.round() as usize, 1.0, 1.0, p, p)?;
+    // The ridge: crest along y at x = lx/4, Gaussian across (σ = 2 h), its ends rounded.
+    let (xc, yc, sigma) = (0.25 * lx, 0.5 * ly, 2.0 * args.height);
+    let h = Array2::from_shape_fn(grid.shape(), |(j, i)| {
+        let (x, y) = (grid.x(i), grid.y(j));
+        let along = ((y - yc).abs() - 0.5 * args.length + 10.0).max(0.0) / 10.0;
+        let end = if along >= 1.0 {
+            0.0
+        } else {
+            (0.5 * std::f64::consts::PI * along).cos().powi(2)
+        };
+        args.height * (-(x - xc).powi(2) / (2.0 * sigma * sigma)).exp() * end
+    });
+    let mut state = State::from_arrays(&grid, h, Array2::zeros(grid.shape()))?;
+    let direction = args.turn.to_radians();
+    let params = StandardParams {
+        u_star: args.u_star,
+        ..StandardParams::default()
+    };
+    let mut model = standard_model(&grid, &params)?;
+    model.replace("wind", ConstantWind::towards(args.u_star, direction)?)?;
+    model.init(&state)?;
+    fs::create_dir_all(&args.out)?;
+    println!("writing into {}", args.out.display());
+    let start = state.h.clone();
+    let mut csv = String::from("day,crest_normal_deg,crest_height_m,rows\n");
+    let mut series = Vec::new();
+    let bar = common::time_bar(args.days * DAY)?;
+    let mut day = 0.0;
+    loop {
+        if let Some((angle, crest, rows)) = crest_normal(&state) {
+            writeln!(csv, "{day},{angle:.3},{crest:.4},{rows}")?;
+            series.push((day, angle));
+        }
+        if day >= args.days - 1e-9 {
+            break;
+        }
+        day = (day + args.sample_days).min(args.days);
+        model.run_until(&mut state, day * DAY)?;
+        bar.set_position(state.time.min(args.days * DAY) as u64);
+    }
+    bar.finish();
+    fs::write(args.out.join("angle.csv"), csv)?;
+    for (d, a) in series.iter().step_by((series.len() / 8).max(1)) {
+        println!(
+            "day {d:5.0}: crest normal {a:6.2}° (wind {:.1}°)",
+            args.turn
+        );
+    }
+    if let Some((d, a)) = series.last() {
+        println!(
+            "day {d:5.0}: crest normal {a:6.2}° (wind {:.1}°)",
+            args.turn
+        );
+    }
+    plot(&args, &start, &state, &series)?;
+    Ok(())
+}
+
+/// The reliefs at the start and the end, and the crest normal against time.
+fn plot(
+    args: &Args,
+    start: &Array2<f64>,
+    end: &State,
+    series: &[(f64, f64)],
+) -> Result<(), Box<dyn StdError>> {
+    let path = args.out.join("reorientation.png");
+    let root = BitMapBackend::new(&path, (1200, 420)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let (maps, right) = root.split_horizontally(760);
+    let (a, b) = maps.split_horizontally(380);
+    let g = *end.grid();
+    for (area, h, title) in [
+        (&a, start, "start".to_string()),
+        (&b, &end.h, format!("day {:.0}", args.days)),
+    ] {
+        let mut c = ChartBuilder::on(area)
+            .caption(title, ("sans-serif", 16))
+            .margin(8)
+            .x_label_area_size(28)
+            .y_label_area_size(36)
+            .build_cartesian_2d(0.0..g.length_x(), 0.0..g.length_y())?;
+        c.configure_mesh().disable_mesh().draw()?;
+        let top = args.height.max(h.iter().copied().fold(0.0, f64::max));
+        let (ny, nx) = g.shape();
+        c.draw_series(
+            (0..ny)
+                .flat_map(|j| (0..nx).map(move |i| (j, i)))
+                .map(|(j, i)| {
+                    let v = (h[[j, i]] / top).clamp(0.0, 1.0);
+                    let colour = if h[[j, i]] <= 1e-3 {
+                        RGBColor(235, 235, 235)
+                    } else {
+                        let c = |x: f64| (x * 255.0) as u8;
+                        RGBColor(c(0.95 - 0.45 * v), c(0.8 - 0.5 * v), c(0.5 - 0.35 * v))
+                    };
+                    let (x, y) = (g.x(i) - 0.5, g.y(j) - 0.5);
+                    Rectangle::new([(x, y), (x + 1.0, y + 1.0)], colour.filled())
+                }),
+        )?;
+    }
+    let mut t = ChartBuilder::on(&right)
+        .caption("Crest normal against time", ("sans-serif", 16))
+        .margin(12)
+        .x_label_area_size(36)
+        .y_label_area_size(46)
+        .build_cartesian_2d(0.0..args.days, -2.0..(args.turn * 1.3).max(5.0))?;
+    t.configure_mesh()
+        .x_desc("time (days)")
+        .y_desc("crest normal (° from +x)")
+        .draw()?;
+    t.draw_series(LineSeries::new(
+        [(0.0, args.turn), (args.days, args.turn)],
+        BLUE.stroke_width(1),
+    ))?
+    .label("wind direction")
+    .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE));
+    t.draw_series(LineSeries::new(series.iter().copied(), RED.stroke_width(2)))?
+        .label("crest normal")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED.stroke_width(2)));
+    t.configure_series_labels()
+        .position(SeriesLabelPosition::LowerRight)
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()?;
+    root.present()?;
+    Ok(())
+}
