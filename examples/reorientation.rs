@@ -11,8 +11,9 @@
 //! wind's direction.
 //!
 //! ```sh
-//! cargo run --release --example reorientation                 # 20° turn, 1 year
-//! cargo run --release --example reorientation -- --quick      # a shorter run
+//! cargo run --release --example reorientation                 # 20° turn, 120 days, bare ground
+//! cargo run --release --example reorientation -- --quick      # 40 days
+//! cargo run --release --example reorientation -- --bed 0.5    # the dune on a 0.5 m sand bed
 //! cargo run --release --example reorientation -- --help
 //! ```
 //!
@@ -51,16 +52,19 @@ struct Args {
     /// Crest length, m.
     #[arg(long, default_value_t = 80.0)]
     length: f64,
+    /// Depth of a flat sand bed under the dune, m (0: bare ground around it).
+    #[arg(long, default_value_t = 0.0)]
+    bed: f64,
     /// Domain, m along x and y (periodic), with 1 m cells.
     #[arg(long, value_delimiter = ',', default_values_t = vec![192.0, 128.0])]
     domain: Vec<f64>,
     /// Simulated days.
-    #[arg(long, default_value_t = 365.0)]
+    #[arg(long, default_value_t = 120.0)]
     days: f64,
     /// Days between samples.
     #[arg(long, default_value_t = 5.0)]
     sample_days: f64,
-    /// 120 days.
+    /// 40 days.
     #[arg(long)]
     quick: bool,
     /// Output folder.
@@ -72,12 +76,14 @@ struct Args {
 fn crest_normal(state: &State) -> Option<(f64, f64, usize)> {
     let g = state.grid();
     let (ny, nx) = g.shape();
+    // The level around the dune: the lowest point of the surface.
+    let bed = state.h.iter().copied().fold(f64::INFINITY, f64::min);
     let top = state.h.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     let mut pts = Vec::new();
     for j in 0..ny {
         let row = state.h.row(j);
         let (i, &hmax) = row.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1))?;
-        if hmax < 0.5 * top {
+        if hmax - bed < 0.5 * (top - bed) {
             continue;
         }
         let (l, r) = (row[(i + nx - 1) % nx], row[(i + 1) % nx]);
@@ -106,7 +112,10 @@ fn crest_normal(state: &State) -> Option<(f64, f64, usize)> {
 fn main() -> Result<(), Box<dyn StdError>> {
     let mut args = Args::parse();
     if args.quick {
-        args.days = 120.0;
+        args.days = 40.0;
+    }
+    if !(args.bed.is_finite() && args.bed >= 0.0) {
+        return Err("--bed must be finite and >= 0".into());
     }
     common::check_positive(&[
         ("u-star", args.u_star),
@@ -136,7 +145,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
         } else {
             (0.5 * std::f64::consts::PI * along).cos().powi(2)
         };
-        args.height * (-(x - xc).powi(2) / (2.0 * sigma * sigma)).exp() * end
+        args.bed + args.height * (-(x - xc).powi(2) / (2.0 * sigma * sigma)).exp() * end
     });
     let mut state = State::from_arrays(&grid, h, Array2::zeros(grid.shape()))?;
     let direction = args.turn.to_radians();

@@ -196,3 +196,56 @@ proptest! {
         prop_assert!((v1 - v0).abs() <= 1e-12 * v0, "volume {v0} -> {v1}");
     }
 }
+
+#[test]
+fn the_step_estimate_takes_the_modes_along_the_wind() {
+    use dunefield::Wind;
+    use dunefield::integrator::{FlatBed, StepEstimate};
+    use dunefield::standard::StandardFlatBed;
+    let p = BoundaryKind::Periodic;
+    let (a, t) = (
+        Grid::new(96, 12, 1.0, 8.0, p, p).unwrap(),
+        Grid::new(12, 96, 8.0, 1.0, p, p).unwrap(),
+    );
+    let params = StandardParams::default();
+    let estimate = |grid: &Grid, direction: f64| {
+        let mut bed = StandardFlatBed::new(grid, &params).unwrap();
+        bed.set_wind(&Wind {
+            u_star: 0.45,
+            direction,
+        })
+        .unwrap();
+        StepEstimate::along(&bed, grid, direction, params.scheme, &params.policy).unwrap()
+    };
+    let x = estimate(&a, 0.0);
+    assert_eq!(
+        x,
+        StepEstimate::new(
+            &StandardFlatBed::new(&a, &params).unwrap(),
+            &a,
+            params.scheme,
+            &params.policy
+        )
+        .unwrap()
+    );
+    // Along +y on the transposed grid: the same modes (to the round-off of cos 90°).
+    for y in [estimate(&t, PI / 2.0), estimate(&t, -PI / 2.0)] {
+        for (u, v) in [
+            (x.stable_dt, y.stable_dt),
+            (x.accurate_dt, y.accurate_dt),
+            (x.dt, y.dt),
+        ] {
+            assert!((u - v).abs() <= 1e-9 * u, "{u} vs {v}");
+        }
+    }
+    // Along the diagonal of square cells the shortest resolved wave is √2 shorter than along
+    // an axis, so the stability bound can only tighten.
+    let sq = Grid::new(64, 64, 1.0, 1.0, p, p).unwrap();
+    let (axis, diagonal) = (estimate(&sq, 0.0), estimate(&sq, PI / 4.0));
+    assert!(
+        diagonal.stable_dt <= axis.stable_dt,
+        "{} > {}",
+        diagonal.stable_dt,
+        axis.stable_dt
+    );
+}
