@@ -37,13 +37,14 @@ use criterion::{BatchSize, BenchmarkId, Criterion, Throughput, criterion_group, 
 use dunefield::HOUR;
 use dunefield::avalanche::Bouchaud;
 use dunefield::bubble::Separation;
+use dunefield::forcing::ConstantWind;
 use dunefield::integrator::Integrator;
 use dunefield::saltation::Steady2D;
 use dunefield::shear::WengFourier;
 use dunefield::standard::{
     StandardParams, shear_params, standard_model, step_estimate, transport_chain,
 };
-use dunefield::surface::Exner;
+use dunefield::surface::{BoundaryKind, Exner, Grid};
 use dunefield::testing::developed_field;
 use dunefield::{Model, State};
 
@@ -124,6 +125,54 @@ fn step_field_3d(c: &mut Criterion) {
     group.sample_size(20);
     bench_step(&mut group, state, &params, dt, "200x200");
     bench_step(&mut group, mature, &params, dt, "mature-200x200");
+    group.finish();
+}
+
+/// The standard step under a wind along +x, along +y (the field transposed, so the same
+/// physics) and at 30° on the developed field: the cost of the frames of a turned wind (fields
+/// turned in place on the square grid, copied onto the transposed grid on the other) and of
+/// the bubble's slices along an oblique wind.
+fn step_wind(c: &mut Criterion) {
+    let mut group = c.benchmark_group("step-wind");
+    let params = StandardParams::default();
+    for (nx, ny) in [(256, 256), (512, 64)] {
+        let (state, dt, label) = case(nx, ny);
+        let across = {
+            let grid = Grid::new(
+                ny,
+                nx,
+                1.0,
+                1.0,
+                BoundaryKind::Periodic,
+                BoundaryKind::Periodic,
+            )
+            .expect("valid grid");
+            let h = state.h.t().as_standard_layout().into_owned();
+            let ground = state.ground.t().as_standard_layout().into_owned();
+            State::from_arrays(&grid, h, ground).expect("valid state")
+        };
+        group.sample_size(20);
+        for (name, mut state, direction) in [
+            ("along-x", state.clone(), 0.0),
+            ("along-y", across, std::f64::consts::FRAC_PI_2),
+            ("towards-30deg", state, 30f64.to_radians()),
+        ] {
+            let grid = *state.grid();
+            let mut model = standard_model(&grid, &params).expect("valid parameters");
+            model
+                .replace(
+                    "wind",
+                    ConstantWind::towards(params.u_star, direction).expect("wind"),
+                )
+                .expect("a wind part");
+            model.init(&state).expect("valid state");
+            model.step(&mut state, dt).expect("step");
+            group.throughput(Throughput::Elements(grid.cells() as u64));
+            group.bench_function(BenchmarkId::new(name, &label), |b| {
+                b.iter(|| model.step(&mut state, dt).expect("step"))
+            });
+        }
+    }
     group.finish();
 }
 
@@ -288,5 +337,12 @@ fn step_parts(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, step, step_no_avalanche, step_field_3d, step_parts);
+criterion_group!(
+    benches,
+    step,
+    step_no_avalanche,
+    step_field_3d,
+    step_parts,
+    step_wind
+);
 criterion_main!(benches);
