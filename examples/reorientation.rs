@@ -4,9 +4,8 @@
 //! A straight dune ridge of finite length (`--length`, its crest along y, a Gaussian cross
 //! section `--height` high) lies on bare non-erodible ground in a doubly periodic domain, and a
 //! constant wind blows at `--turn` degrees from its crest normal (+x). Every `--sample-days`
-//! the crest line is found (in each row of the dune's middle the highest point, refined by a
-//! parabola through its neighbours; rows whose crest is lower than half the dune's height are
-//! left out) and fitted by a straight line `x = a + b y` (least squares); the crest normal
+//! the crest line is found (in each row the highest crest of `analysis::dunes_in_slice`, at
+//! its sub-cell position; rows whose crest is lower than half the dune's height are left out) and fitted by a straight line `x = a + b y` (least squares); the crest normal
 //! points at `atan(−b)` from +x. A dune that follows the wind turns that angle towards the
 //! wind's direction.
 //!
@@ -27,6 +26,7 @@ use std::fs;
 use std::path::PathBuf;
 
 use clap::Parser;
+use dunefield::analysis::{DuneParams, dunes_in_slice};
 use dunefield::forcing::ConstantWind;
 use dunefield::standard::{StandardParams, standard_model};
 use dunefield::surface::{BoundaryKind, Grid};
@@ -75,25 +75,21 @@ struct Args {
 /// The crest normal (degrees from +x), the mean crest height and the number of rows fitted.
 fn crest_normal(state: &State) -> Option<(f64, f64, usize)> {
     let g = state.grid();
-    let (ny, nx) = g.shape();
+    let ny = g.ny();
     // The level around the dune: the lowest point of the surface.
     let bed = state.h.iter().copied().fold(f64::INFINITY, f64::min);
     let top = state.h.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     let mut pts = Vec::new();
     for j in 0..ny {
-        let row = state.h.row(j);
-        let (i, &hmax) = row.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1))?;
-        if hmax - bed < 0.5 * (top - bed) {
+        // The row's highest crest, at its sub-cell position (`analysis`).
+        let dunes = dunes_in_slice(state.h.row(j), g.dx(), true, &DuneParams::default()).ok()?;
+        let Some(crest) = dunes.iter().max_by(|a, b| a.crest_h.total_cmp(&b.crest_h)) else {
+            continue;
+        };
+        if crest.crest_h - bed < 0.5 * (top - bed) {
             continue;
         }
-        let (l, r) = (row[(i + nx - 1) % nx], row[(i + 1) % nx]);
-        let curv = l - 2.0 * hmax + r;
-        let shift = if curv < 0.0 {
-            0.5 * (l - r) / curv
-        } else {
-            0.0
-        };
-        pts.push((g.y(j), g.x(i) + shift * g.dx(), hmax));
+        pts.push((g.y(j), crest.crest_x, crest.crest_h));
     }
     if pts.len() < 3 {
         return None;

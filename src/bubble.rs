@@ -99,7 +99,7 @@ use ndarray::ArrayRef2;
 
 use crate::error::{Error, positive};
 use crate::memory;
-use crate::state::{Grid, check_finite, check_shape};
+use crate::state::{Grid, check_finite, check_shape, turns_by_copy};
 
 // One slice: brinks, streamlines, envelope.
 mod slice;
@@ -304,7 +304,7 @@ impl Separation {
     /// square, the same component on the transposed grid.
     pub fn memory_bytes(grid: &Grid) -> u128 {
         let own = Self::memory_bytes_here(grid);
-        if wind::turns(grid) && !crate::state::Frame::AlongY.in_place(grid) {
+        if turns_by_copy(grid) {
             own.saturating_add(Self::memory_bytes_here(&grid.transposed()))
         } else {
             own
@@ -313,9 +313,10 @@ impl Separation {
 
     /// [`Self::memory_bytes`] of the component itself, without the transposed one.
     fn memory_bytes_here(grid: &Grid) -> u128 {
-        let len = wind::slice_len(grid, 0) as u128;
+        let len = wind::slice_len(grid, 0);
+        // Heights, envelope and flags of a row; slopes and filtered heights of the longest slice.
         let row = memory::bytes_of::<f64>(grid.nx()) * 2
-            + memory::bytes_of::<f64>(grid.nx()).max(memory::bytes_of::<f64>(1) * len) * 2
+            + memory::bytes_of::<f64>(len) * 2
             + memory::bytes_of::<bool>(grid.nx());
         memory::bytes_of::<Bubble>(max_bubbles(grid))
             .saturating_add(row)
@@ -329,7 +330,7 @@ impl Separation {
     /// [`Error::OutOfMemory`] if the list of bubbles cannot be allocated.
     pub fn new(grid: &Grid, params: SeparationParams) -> Result<Self, Error> {
         let mut component = Self::here(grid, params)?;
-        if wind::turns(grid) && !crate::state::Frame::AlongY.in_place(grid) {
+        if turns_by_copy(grid) {
             let across = grid.transposed();
             // A filter wider than the transposed domain leaves a wind across x unsupported.
             if params.validate(&across).is_ok() {

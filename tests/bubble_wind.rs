@@ -13,6 +13,9 @@ use dunefield::surface::{BoundaryKind, Grid};
 use dunefield::{Model, State, Wind};
 use ndarray::Array2;
 
+mod common;
+use common::periodic;
+
 /// A dune ridge along the coordinate `s` (m) with period `lambda`: a 10° windward slope up to
 /// `height`, a 34° slip face down, flat between.
 fn ridge(s: f64, lambda: f64, height: f64) -> f64 {
@@ -26,18 +29,6 @@ fn ridge(s: f64, lambda: f64, height: f64) -> f64 {
     } else {
         0.0
     }
-}
-
-fn periodic(nx: usize, ny: usize) -> Grid {
-    Grid::new(
-        nx,
-        ny,
-        1.0,
-        1.0,
-        BoundaryKind::Periodic,
-        BoundaryKind::Periodic,
-    )
-    .unwrap()
 }
 
 /// Ridges normal to the wind at 45°, of period `period` cells in `x + y`, on an `nx × ny`

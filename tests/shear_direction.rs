@@ -11,6 +11,9 @@ use dunefield::surface::{BoundaryKind, Grid};
 use dunefield::{Error, Wind};
 use ndarray::Array2;
 
+mod common;
+use common::periodic;
+
 const N: usize = 48;
 const TAU0: f64 = 1.225 * 0.4 * 0.4;
 
@@ -26,18 +29,6 @@ fn surface() -> Array2<f64> {
             + 0.2 * (x + 3.0 * y).cos()
             + 0.15 * (3.0 * y - 0.7).sin()
     })
-}
-
-fn periodic() -> Grid {
-    Grid::new(
-        N,
-        N,
-        1.0,
-        1.0,
-        BoundaryKind::Periodic,
-        BoundaryKind::Periodic,
-    )
-    .unwrap()
 }
 
 /// `(τx, τy)` of `h` under the wind towards `direction` (u* = 0.4 m/s, no bubble).
@@ -60,7 +51,7 @@ fn close(a: f64, b: f64) -> bool {
 
 #[test]
 fn a_wind_along_y_is_the_transposed_wind_along_x() {
-    let mut shear = WengFourier::new(&periodic(), ShearParams::default()).unwrap();
+    let mut shear = WengFourier::new(&periodic(N, N), ShearParams::default()).unwrap();
     let h = surface();
     let (tx, ty) = stress(&mut shear, &h, FRAC_PI_2);
     let (sx, sy) = stress(&mut shear, &h.t().to_owned(), 0.0);
@@ -80,7 +71,7 @@ fn a_wind_along_y_is_the_transposed_wind_along_x() {
 
 #[test]
 fn a_wind_along_minus_x_is_the_mirrored_wind_along_x() {
-    let mut shear = WengFourier::new(&periodic(), ShearParams::default()).unwrap();
+    let mut shear = WengFourier::new(&periodic(N, N), ShearParams::default()).unwrap();
     let h = surface();
     let mirrored = Array2::from_shape_fn((N, N), |(j, i)| h[[j, N - 1 - i]]);
     let (tx, ty) = stress(&mut shear, &h, PI);
@@ -95,7 +86,7 @@ fn a_wind_along_minus_x_is_the_mirrored_wind_along_x() {
 
 #[test]
 fn winds_at_plus_and_minus_theta_give_mirror_images() {
-    let mut shear = WengFourier::new(&periodic(), ShearParams::default()).unwrap();
+    let mut shear = WengFourier::new(&periodic(N, N), ShearParams::default()).unwrap();
     let h = surface();
     let mirrored = Array2::from_shape_fn((N, N), |(j, i)| h[[N - 1 - j, i]]);
     for theta in [0.35, 1.0, 2.5] {
@@ -121,7 +112,7 @@ fn winds_at_plus_and_minus_theta_give_mirror_images() {
 #[test]
 fn a_single_mode_under_an_oblique_wind_gets_the_turned_kernel() {
     let params = ShearParams::default();
-    let mut shear = WengFourier::new(&periodic(), params).unwrap();
+    let mut shear = WengFourier::new(&periodic(N, N), params).unwrap();
     let (a, mx, my) = (0.05, 3.0, 2.0);
     let (kx, ky) = (2.0 * PI * mx / N as f64, 2.0 * PI * my / N as f64);
     let h = Array2::from_shape_fn((N, N), |(j, i)| a * (kx * i as f64 + ky * j as f64).cos());
@@ -145,7 +136,7 @@ fn a_single_mode_under_an_oblique_wind_gets_the_turned_kernel() {
 
 #[test]
 fn along_x_it_is_shear_into_bit_for_bit_after_any_turn() {
-    let grid = periodic();
+    let grid = periodic(N, N);
     let h = surface();
     let bubble = Array2::from_elem(h.dim(), false);
     let mut plain = WengFourier::new(&grid, ShearParams::default()).unwrap();

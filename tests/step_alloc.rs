@@ -22,6 +22,19 @@ struct Moved<T>(T);
 // are `Send + Sync`); it is used by one thread at a time (`install` blocks the caller).
 unsafe impl<T> Send for Moved<T> {}
 
+/// A dune with its crest at `crest_x` (m), `height` (m) high, swaying `sway` m across the
+/// field: windward slope 0.1, brink slope 0.3 of it, a 34° slip face.
+fn dune(crest_x: f64, height: f64, sway: f64) -> Dune {
+    Dune {
+        crest_x,
+        height,
+        windward_slope: 0.1,
+        crest_slope_fraction: 0.3,
+        lee_angle_deg: 34.0,
+        sway,
+    }
+}
+
 #[test]
 fn standard_step_allocates_nothing_after_the_first() {
     // The counter is live: a vector allocates once.
@@ -38,14 +51,7 @@ fn standard_step_allocates_nothing_after_the_first() {
             (160, 40, BoundaryKind::Periodic, BoundaryKind::Periodic),
         ] {
             let grid = Grid::new(nx, ny, 1.0, 1.0, bx, by).unwrap();
-            let dunes = [Dune {
-                crest_x: 90.0,
-                height: 4.0,
-                windward_slope: 0.1,
-                crest_slope_fraction: 0.3,
-                lee_angle_deg: 34.0,
-                sway: if ny > 1 { 2.0 } else { 0.0 },
-            }];
+            let dunes = [dune(90.0, 4.0, if ny > 1 { 2.0 } else { 0.0 })];
             let params = StandardParams {
                 influx: 0.01,
                 ..StandardParams::default()
@@ -85,14 +91,7 @@ fn a_turning_wind_steps_without_allocating() {
         for (nx, ny) in [(160, 40), (64, 64)] {
             let p = BoundaryKind::Periodic;
             let grid = Grid::new(nx, ny, 1.0, 1.0, p, p).unwrap();
-            let dunes = [Dune {
-                crest_x: 30.0,
-                height: 3.0,
-                windward_slope: 0.1,
-                crest_slope_fraction: 0.3,
-                lee_angle_deg: 34.0,
-                sway: 2.0,
-            }];
+            let dunes = [dune(30.0, 3.0, 2.0)];
             let mut state = dune_field(&grid, 1.0, &dunes).unwrap();
             let params = StandardParams::default();
             let mut model = Moved(standard_model(&grid, &params).unwrap());

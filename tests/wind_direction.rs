@@ -13,19 +13,10 @@ use dunefield::{Error, State};
 use ndarray::{Array2, s};
 use proptest::prelude::*;
 
-const DT: f64 = 1800.0;
+mod common;
+use common::periodic;
 
-fn grid(nx: usize, ny: usize) -> Grid {
-    Grid::new(
-        nx,
-        ny,
-        1.0,
-        1.0,
-        BoundaryKind::Periodic,
-        BoundaryKind::Periodic,
-    )
-    .unwrap()
-}
+const DT: f64 = 1800.0;
 
 /// A sand bed with two hills of no symmetry on a 40 × 32 grid.
 fn surface() -> Array2<f64> {
@@ -34,7 +25,7 @@ fn surface() -> Array2<f64> {
 
 /// The bed of [`surface`] on an `nx × ny` grid.
 fn surface_on(nx: usize, ny: usize) -> Array2<f64> {
-    let g = grid(nx, ny);
+    let g = periodic(nx, ny);
     State::flat(&g, 0.5)
         .unwrap()
         .with_hill(12.0, 13.0, 3.0, 4.0)
@@ -47,7 +38,7 @@ fn surface_on(nx: usize, ny: usize) -> Array2<f64> {
 /// `steps` steps of the standard model at u* = 0.45 m/s towards `direction` from `h`.
 fn run(h: Array2<f64>, direction: f64, steps: usize) -> Result<State, Error> {
     let (ny, nx) = h.dim();
-    let g = grid(nx, ny);
+    let g = periodic(nx, ny);
     let mut state = State::from_arrays(&g, h, Array2::zeros((ny, nx)))?;
     let params = StandardParams {
         u_star: 0.45,
@@ -151,7 +142,7 @@ fn winds_at_plus_and_minus_theta_give_mirror_images() {
 fn an_oblique_wind_moves_the_hill_along_it() {
     // The hill's centre of mass moves along the wind (within the lateral spread of a few
     // degrees that its asymmetric shape gives), here towards 30°.
-    let g = grid(64, 64);
+    let g = periodic(64, 64);
     let h = State::flat(&g, 0.5)
         .unwrap()
         .with_hill(20.0, 20.0, 2.0, 6.0)
@@ -189,7 +180,7 @@ proptest! {
     #[test]
     fn mass_is_exact_under_any_direction(direction in -PI..PI) {
         let h = surface();
-        let g = grid(40, 32);
+        let g = periodic(40, 32);
         let v0 = State::from_arrays(&g, h.clone(), Array2::zeros(h.dim())).unwrap().sand_volume();
         let after = run(h, direction, 4).unwrap();
         let v1 = after.sand_volume();

@@ -24,13 +24,7 @@ use super::{Separation, Slice};
 use crate::error::Error;
 use crate::memory;
 use crate::model::{Field, Model, StepInfo};
-use crate::state::{Frame, Grid, State, check_finite};
-
-/// Whether a component on `grid` follows a wind along any direction: on a grid periodic on
-/// both axes.
-pub(super) fn turns(grid: &Grid) -> bool {
-    grid.x_boundary().is_periodic() && grid.y_boundary().is_periodic()
-}
+use crate::state::{Frame, Grid, State, check_finite, turns};
 
 /// Length of the longest slice on `grid` with a brink filter of half-width `w` cells: a row,
 /// or on a grid that follows the wind, a slice along an oblique wind (`w + 1` points upwind and
@@ -177,12 +171,7 @@ impl Separation {
         // Back onto the cells, from the slices passing each cell's column below and above it.
         let read = |excess: &[f64], flags: &[bool], j: usize, i: usize, m: usize| {
             let (ka, kb, w) = rows_around(j as f64 - m as f64 * shift, ny);
-            let (ea, eb) = (excess[ka * nx + i], excess[kb * nx + i]);
-            let e = if w == 0.0 {
-                ea
-            } else {
-                (1.0 - w) * ea + w * eb
-            };
+            let e = (1.0 - w) * excess[ka * nx + i] + w * excess[kb * nx + i];
             let inside = if w < 0.5 {
                 flags[ka * nx + i]
             } else {
@@ -194,12 +183,8 @@ impl Separation {
             for i in 0..nx {
                 let (e_near, in_near) = read(&along.near, &along.near_mask, j, i, i);
                 let (e_far, in_far) = read(&along.far, &along.far_mask, j, i, nx + i);
-                let excess = e_near.max(e_far);
-                h_sep[[j, i]] = if excess > 0.0 {
-                    h[[j, i]] + excess
-                } else {
-                    h[[j, i]]
-                };
+                // Zero outside every bubble (the envelope is the slice there): h_sep = h.
+                h_sep[[j, i]] = h[[j, i]] + e_near.max(e_far);
                 bubble[[j, i]] = in_near || in_far;
             }
         }
@@ -226,11 +211,8 @@ impl Model for Separation {
     /// other than +x (0) is refused.
     fn step(&mut self, state: &mut State, _dt: f64) -> Result<StepInfo, Error> {
         self.grid.ensure_same(state.grid())?;
+        let (frame, angle) = Frame::of_wind(&state.wind)?;
         let direction = state.wind.direction;
-        if !direction.is_finite() {
-            return Err(Error::param("wind.direction", direction, "finite"));
-        }
-        let (frame, angle) = Frame::of(direction);
         if frame == Frame::AlongX && angle == 0.0 {
             self.envelope_into(&state.h, &mut state.h_sep, &mut state.bubble)?;
             return Ok(StepInfo::default());

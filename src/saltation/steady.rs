@@ -8,7 +8,7 @@ use crate::error::Error;
 use crate::memory;
 use crate::model::{Field, Model, StepInfo};
 use crate::parallel;
-use crate::state::Frame;
+use crate::state::{Frame, turns, turns_by_copy};
 use crate::surface::{Grid, State, Wind, all_finite};
 
 // The lateral coupling of a column: the (cyclic) tridiagonal solve, Thomas elimination.
@@ -95,102 +95,10 @@ pub struct Steady2D {
     /// On a profile (`ny = 1`), per cell what the march's downwind chain needs, computed for
     /// all cells ahead of it ([`ProfileCell`]); empty on a 2-D grid.
     profile: Vec<ProfileCell>,
-    /// On a grid periodic on both axes, the frames of a wind more than 45° from +x; `None`
-    /// on other grids (and inside a frame).
-    turned: Option<Box<Turned>>,
-}
-
-/// The march along the favoured axis of a wind more than 45° from +x: the state is turned into
-/// the frame of that axis ([`Frame`]: mirrored, or transposed), marched along the frame's +x and
-/// turned back. Where the frame's grid is the grid itself (mirrored frames; every frame on a
-/// square grid) the fields are turned in place; otherwise they are copied into a state on the
-/// transposed grid, marched by the component of that grid, and copied back.
-#[derive(Debug, Clone)]
-struct Turned {
-    /// On a grid that is not square: the state in the transposed frames and the component of
-    /// the transposed grid.
-    across: Option<(State, Steady2D)>,
-}
-
-impl Turned {
-    /// The frames of a grid periodic on both axes, `None` on other grids.
-    fn new(grid: &Grid, params: SaltationParams) -> Result<Option<Box<Turned>>, Error> {
-        if !turns(grid) {
-            return Ok(None);
-        }
-        let across = if Frame::AlongY.in_place(grid) {
-            None
-        } else {
-            let t = grid.transposed();
-            Some((State::flat(&t, 0.0)?, Steady2D::along_x(&t, params)?))
-        };
-        Ok(Some(Box::new(Turned { across })))
-    }
-
-    /// Bytes of [`Turned::new`]'s buffers.
-    fn memory_bytes(grid: &Grid) -> u128 {
-        if !turns(grid) || Frame::AlongY.in_place(grid) {
-            return 0;
-        }
-        let t = grid.transposed();
-        State::memory_bytes(&t).saturating_add(Steady2D::memory_bytes_along_x(&t))
-    }
-
-    /// [`Steady2D::flux_into`] in `frame` (not [`Frame::AlongX`]), where the wind blows
-    /// towards `angle`; `along` is the component of the grid itself.
-    fn flux_into(
-        &mut self,
-        along: &mut Steady2D,
-        state: &mut State,
-        frame: Frame,
-        angle: f64,
-    ) -> Result<StepInfo, Error> {
-        let wind = state.wind;
-        let frame_wind = Wind {
-            u_star: wind.u_star,
-            direction: angle,
-        };
-        match &mut self.across {
-            Some((f, across)) if !frame.in_place(&along.grid) => {
-                frame.to_frame(&state.h, &mut f.h);
-                frame.to_frame(&state.ground, &mut f.ground);
-                frame.to_frame(&state.bubble, &mut f.bubble);
-                frame.vector_to_frame((&state.tau_x, &state.tau_y), (&mut f.tau_x, &mut f.tau_y));
-                // The previous fluxes: the warm start of the periodic march.
-                frame.vector_to_frame((&state.qx, &state.qy), (&mut f.qx, &mut f.qy));
-                f.wind = frame_wind;
-                let result = across.flux_into(f);
-                frame.vector_to_grid((&f.qx, &f.qy), (&mut state.qx, &mut state.qy));
-                frame.vector_to_grid((&f.ux, &f.uy), (&mut state.ux, &mut state.uy));
-                frame.to_grid(&f.rho, &mut state.rho);
-                result
-            }
-            _ => {
-                // The inputs, and the previous fluxes (the warm start of the periodic march).
-                frame.turn(&mut state.h);
-                frame.turn(&mut state.ground);
-                frame.turn(&mut state.bubble);
-                frame.turn_vector(&mut state.tau_x, &mut state.tau_y);
-                frame.turn_vector(&mut state.qx, &mut state.qy);
-                state.wind = frame_wind;
-                let result = along.flux_into(state);
-                state.wind = wind;
-                frame.unturn(&mut state.h);
-                frame.unturn(&mut state.ground);
-                frame.unturn(&mut state.bubble);
-                frame.unturn_vector(&mut state.tau_x, &mut state.tau_y);
-                frame.unturn_vector(&mut state.qx, &mut state.qy);
-                frame.unturn_vector(&mut state.ux, &mut state.uy);
-                frame.unturn(&mut state.rho);
-                result
-            }
-        }
-    }
-}
-
-/// Whether a component on `grid` marches a wind along any axis: on a grid periodic on both.
-fn turns(grid: &Grid) -> bool {
-    grid.x_boundary().is_periodic() && grid.y_boundary().is_periodic()
+    /// On a grid periodic on both axes that is not square, the state in the transposed frames
+    /// and the component of the transposed grid, for a wind more than 45° from the x axis
+    /// (module docs, *Wind direction*); `None` on other grids (and inside a frame).
+    across: Option<Box<(State, Steady2D)>>,
 }
 
 /// The fields the downwind march reads and writes, stored **column-major** (`[[i, j]]`, shape
@@ -293,7 +201,13 @@ impl Steady2D {
     /// [`Error::OutOfMemory`] if its buffers cannot be allocated.
     pub fn new(grid: &Grid, params: SaltationParams) -> Result<Self, Error> {
         let mut component = Self::along_x(grid, params)?;
-        component.turned = Turned::new(grid, params)?;
+        if turns_by_copy(grid) {
+            let t = grid.transposed();
+            component.across = Some(Box::new((
+                State::flat(&t, 0.0)?,
+                Self::along_x(&t, params)?,
+            )));
+        }
         Ok(component)
     }
 
@@ -319,16 +233,22 @@ impl Steady2D {
                 profile_len(grid),
                 ProfileCell::default(),
             )?,
-            turned: None,
+            across: None,
         })
     }
 
     /// Bytes of the grid-sized buffers [`Steady2D::new`] allocates on `grid`: the fields of the
     /// downwind march, stored column-major, and the rows its leaves work in; on a grid periodic
-    /// on both axes also the frames of a turned wind (a state on the grid and one on the
-    /// transposed grid, and the march of the transposed grid).
+    /// on both axes that is not square also a state and the march of the transposed grid (for
+    /// a turned wind).
     pub fn memory_bytes(grid: &Grid) -> u128 {
-        Self::memory_bytes_along_x(grid).saturating_add(Turned::memory_bytes(grid))
+        let own = Self::memory_bytes_along_x(grid);
+        if !turns_by_copy(grid) {
+            return own;
+        }
+        let t = grid.transposed();
+        own.saturating_add(State::memory_bytes(&t))
+            .saturating_add(Self::memory_bytes_along_x(&t))
     }
 
     /// [`Self::memory_bytes`] without the frames of a turned wind.
@@ -367,22 +287,17 @@ impl Steady2D {
         self.grid.ensure_same(state.grid())?;
         state.check_shapes()?;
         check_finite(state)?;
+        let (frame, angle) = Frame::of_wind(&state.wind)?;
         let direction = state.wind.direction;
-        if !direction.is_finite() {
-            return Err(Error::param("wind.direction", direction, "finite"));
-        }
-        let (frame, angle) = Frame::of(direction);
         if frame != Frame::AlongX {
-            let Some(mut turned) = self.turned.take() else {
+            if !turns(&self.grid) {
                 return Err(Error::param(
                     "wind.direction",
                     direction,
                     "within 45° of +x (a wind along another axis needs a grid periodic on both axes)",
                 ));
-            };
-            let result = turned.flux_into(self, state, frame, angle);
-            self.turned = Some(turned);
-            return result;
+            }
+            return self.flux_in_frame(state, frame, angle);
         }
         let mut m = std::mem::take(&mut self.cols);
         let mut slopes = std::mem::take(&mut self.slopes);
@@ -395,6 +310,64 @@ impl Steady2D {
         self.slopes = slopes;
         self.column = column;
         self.profile = profile;
+        result
+    }
+
+    /// [`Self::flux_into`] in `frame` (not [`Frame::AlongX`]), where the wind blows towards
+    /// `angle`: the state turned into the frame, marched along the frame's +x and turned back.
+    /// Where the frame's grid is the grid itself (mirrored frames; every frame on a square grid)
+    /// the fields are turned in place; otherwise they are copied into the state on the
+    /// transposed grid, marched by the component of that grid, and copied back.
+    fn flux_in_frame(
+        &mut self,
+        state: &mut State,
+        frame: Frame,
+        angle: f64,
+    ) -> Result<StepInfo, Error> {
+        let wind = state.wind;
+        let frame_wind = Wind {
+            u_star: wind.u_star,
+            direction: angle,
+        };
+        if !frame.in_place(&self.grid) {
+            // Built wherever a grid that turns cannot be turned in place.
+            let Some(across) = self.across.as_mut() else {
+                return Err(Error::param(
+                    "wind.direction",
+                    wind.direction,
+                    "within 45° of the x axis (no march of the transposed grid)",
+                ));
+            };
+            let (f, component) = &mut **across;
+            frame.to_frame(&state.h, &mut f.h);
+            frame.to_frame(&state.ground, &mut f.ground);
+            frame.to_frame(&state.bubble, &mut f.bubble);
+            frame.vector_to_frame((&state.tau_x, &state.tau_y), (&mut f.tau_x, &mut f.tau_y));
+            // The previous fluxes: the warm start of the periodic march.
+            frame.vector_to_frame((&state.qx, &state.qy), (&mut f.qx, &mut f.qy));
+            f.wind = frame_wind;
+            let result = component.flux_into(f);
+            frame.vector_to_grid((&f.qx, &f.qy), (&mut state.qx, &mut state.qy));
+            frame.vector_to_grid((&f.ux, &f.uy), (&mut state.ux, &mut state.uy));
+            frame.to_grid(&f.rho, &mut state.rho);
+            return result;
+        }
+        // The inputs, and the previous fluxes (the warm start of the periodic march).
+        frame.turn(&mut state.h);
+        frame.turn(&mut state.ground);
+        frame.turn(&mut state.bubble);
+        frame.turn_vector(&mut state.tau_x, &mut state.tau_y);
+        frame.turn_vector(&mut state.qx, &mut state.qy);
+        state.wind = frame_wind;
+        let result = self.flux_into(state);
+        state.wind = wind;
+        frame.unturn(&mut state.h);
+        frame.unturn(&mut state.ground);
+        frame.unturn(&mut state.bubble);
+        frame.unturn_vector(&mut state.tau_x, &mut state.tau_y);
+        frame.unturn_vector(&mut state.qx, &mut state.qy);
+        frame.unturn_vector(&mut state.ux, &mut state.uy);
+        frame.unturn(&mut state.rho);
         result
     }
 

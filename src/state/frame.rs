@@ -21,7 +21,20 @@
 
 use ndarray::{Array2, ArrayBase, Axis, Data, Ix2, RawData};
 
-use super::Grid;
+use super::{Grid, Wind};
+use crate::error::Error;
+
+/// Whether components on `grid` follow a wind of any direction: on a grid periodic on both
+/// axes (elsewhere the wind must blow along +x).
+pub(crate) fn turns(grid: &Grid) -> bool {
+    grid.x_boundary().is_periodic() && grid.y_boundary().is_periodic()
+}
+
+/// Whether a turned wind on `grid` needs a second component on the transposed grid: on a
+/// grid that [`turns`] but whose transposed frames cannot be turned in place (not square).
+pub(crate) fn turns_by_copy(grid: &Grid) -> bool {
+    turns(grid) && !Frame::AlongY.in_place(grid)
+}
 
 /// The frame of the favoured axis of a wind direction (module docs).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -61,6 +74,17 @@ impl Frame {
         // A wind given along an axis up to round-off of π/2 or π (e.g. 90° in radians).
         let angle = if angle.abs() < 1e-15 { 0.0 } else { angle };
         (frame, angle)
+    }
+
+    /// [`Frame::of`] the direction of `wind`.
+    ///
+    /// # Errors
+    /// [`Error::BadParameter`] for a direction that is not finite.
+    pub(crate) fn of_wind(wind: &Wind) -> Result<(Frame, f64), Error> {
+        if !wind.direction.is_finite() {
+            return Err(Error::param("wind.direction", wind.direction, "finite"));
+        }
+        Ok(Frame::of(wind.direction))
     }
 
     /// Whether the frame's axes are the grid's axes swapped.
@@ -156,12 +180,7 @@ impl Frame {
     /// transposes).
     pub(crate) fn turn<T>(self, a: &mut Array2<T>) {
         if self.transposes() {
-            let n = a.nrows();
-            for j in 0..n {
-                for i in j + 1..n {
-                    a.swap([j, i], [i, j]);
-                }
-            }
+            transpose_square(a);
         }
         if self.sign() < 0.0 {
             reverse_rows(a);
@@ -174,12 +193,7 @@ impl Frame {
             reverse_rows(a);
         }
         if self.transposes() {
-            let n = a.nrows();
-            for j in 0..n {
-                for i in j + 1..n {
-                    a.swap([j, i], [i, j]);
-                }
-            }
+            transpose_square(a);
         }
     }
 
@@ -205,6 +219,16 @@ impl Frame {
         }
         if self.transposes() {
             transpose_swap(vx, vy);
+        }
+    }
+}
+
+/// Transposes the square `a` in place.
+fn transpose_square<T>(a: &mut Array2<T>) {
+    let n = a.nrows();
+    for j in 0..n {
+        for i in j + 1..n {
+            a.swap([j, i], [i, j]);
         }
     }
 }

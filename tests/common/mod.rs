@@ -1,4 +1,5 @@
-//! Cases shared by the components' allocation tests (`mod common;` in each).
+//! Cases and grids shared by several test crates (`mod common;` in each; each uses a part).
+#![allow(dead_code)]
 
 use dunefield::State;
 use dunefield::surface::BoundaryKind::{self, Open, Periodic};
@@ -27,4 +28,9 @@ pub fn hill((nx, ny, bx, by): (usize, usize, BoundaryKind, BoundaryKind)) -> (Gr
         .with_hill(20.0, 5.0, 2.0, 5.0)
         .unwrap();
     (grid, state)
+}
+
+/// A grid of `nx × ny` cells of 1 m, periodic on both axes.
+pub fn periodic(nx: usize, ny: usize) -> Grid {
+    Grid::new(nx, ny, 1.0, 1.0, Periodic, Periodic).unwrap()
 }
