@@ -55,6 +55,13 @@ struct Args {
     /// Depth of a flat sand bed under the dune, m (0: bare ground around it).
     #[arg(long, default_value_t = 0.0)]
     bed: f64,
+    /// Open lateral edges (y): the ridge spans the domain's width, its ends at the open edges,
+    /// and sand enters through the edge the wind comes from with `--influx`.
+    #[arg(long)]
+    open_sides: bool,
+    /// With `--open-sides`: the influx along the wind through the upwind edges, kg/m/s.
+    #[arg(long, default_value_t = 0.0)]
+    influx: f64,
     /// Domain, m along x and y (periodic), with 1 m cells.
     #[arg(long, value_delimiter = ',', default_values_t = vec![192.0, 128.0])]
     domain: Vec<f64>,
@@ -113,6 +120,9 @@ fn main() -> Result<(), Box<dyn StdError>> {
     if !(args.bed.is_finite() && args.bed >= 0.0) {
         return Err("--bed must be finite and >= 0".into());
     }
+    if !(args.influx.is_finite() && args.influx >= 0.0) {
+        return Err("--influx must be finite and >= 0".into());
+    }
     common::check_positive(&[
         ("u-star", args.u_star),
         ("height", args.height),
@@ -123,19 +133,37 @@ fn main() -> Result<(), Box<dyn StdError>> {
     let [lx, ly] = args.domain[..] else {
         return Err("--domain takes two lengths, x,y".into());
     };
-    if !(lx.is_finite() && ly.is_finite()) || lx < 16.0 || args.length >= ly {
+    if !(lx.is_finite() && ly.is_finite()) || lx < 16.0 || (!args.open_sides && args.length >= ly) {
         return Err(
             "--domain must be finite, at least 16 m along x, and longer than --length along y"
                 .into(),
         );
     }
     let p = BoundaryKind::Periodic;
-    let grid = Grid::new(lx.round() as usize, ly.round() as usize, 1.0, 1.0, p, p)?;
+    let y_kind = if args.open_sides {
+        BoundaryKind::Open
+    } else {
+        p
+    };
+    let grid = Grid::new(
+        lx.round() as usize,
+        ly.round() as usize,
+        1.0,
+        1.0,
+        p,
+        y_kind,
+    )?;
+    // With open sides the ridge spans the domain: no rounded ends.
+    let length = if args.open_sides {
+        4.0 * ly
+    } else {
+        args.length
+    };
     // The ridge: crest along y at x = lx/4, Gaussian across (σ = 2 h), its ends rounded.
     let (xc, yc, sigma) = (0.25 * lx, 0.5 * ly, 2.0 * args.height);
     let h = Array2::from_shape_fn(grid.shape(), |(j, i)| {
         let (x, y) = (grid.x(i), grid.y(j));
-        let along = ((y - yc).abs() - 0.5 * args.length + 10.0).max(0.0) / 10.0;
+        let along = ((y - yc).abs() - 0.5 * length + 10.0).max(0.0) / 10.0;
         let end = if along >= 1.0 {
             0.0
         } else {
@@ -147,6 +175,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
     let direction = args.turn.to_radians();
     let params = StandardParams {
         u_star: args.u_star,
+        influx: args.influx,
         ..StandardParams::default()
     };
     let mut model = standard_model(&grid, &params)?;

@@ -13,7 +13,7 @@
 
 use crate::error::{Error, non_negative};
 use crate::model::Ledger;
-use crate::state::State;
+use crate::state::{Frame, Grid, State};
 
 /// A boundary condition, run by the [`crate::Stepper`] around its chain of components.
 ///
@@ -51,9 +51,30 @@ pub trait Boundary: Send {
     }
 }
 
-/// A constant sand influx `q_in` (kg m⁻¹ s⁻¹), uniform along y, through the open x inlet: the
-/// paper's boundary condition for its open-field runs. It sets `state.inflow` before every step;
-/// saltation takes it as the flux entering the first cell.
+/// A constant sand influx `q_in` (kg m⁻¹ s⁻¹): the paper's boundary condition for its
+/// open-field runs, and for a turned wind its continuation to every edge the wind comes from.
+///
+/// `q_in` is the flux along the wind of the sand arriving from upwind, uniform along the
+/// edges. Before every step it sets, for a wind towards θ, the flux through the open x edge
+/// the wind comes from to `q_in |cos θ|` (`state.inflow`, every row) and the flux through the
+/// open y edge it comes from to `q_in |sin θ|` (`state.inflow_y`, every column; not on a
+/// profile). Along +x this is `state.inflow = q_in` and nothing through the lateral edges;
+/// saltation takes them as the fluxes entering the edge cells.
+///
+/// ```
+/// use dunefield::surface::{BoundaryKind, Grid};
+/// use dunefield::{Boundary, ConstantInflux, State, Wind};
+///
+/// let grid = Grid::new(40, 20, 1.0, 1.0, BoundaryKind::Open, BoundaryKind::Open)?;
+/// let mut state = State::flat(&grid, 1.0)?;
+/// state.wind = Wind { u_star: 0.45, direction: 30f64.to_radians() };
+/// let mut influx = ConstantInflux::new(0.02)?;
+/// influx.init(&state)?;
+/// influx.before_step(&mut state, 60.0)?;
+/// assert!((state.inflow[0] - 0.02 * 30f64.to_radians().cos()).abs() < 1e-15);
+/// assert!((state.inflow_y[0] - 0.02 * 30f64.to_radians().sin()).abs() < 1e-15);
+/// # Ok::<(), dunefield::Error>(())
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ConstantInflux {
     q_in: f64,
@@ -73,6 +94,12 @@ impl ConstantInflux {
     pub fn q_in(&self) -> f64 {
         self.q_in
     }
+
+    /// Whether `grid` has an edge sand can enter through: an open x axis, or an open y axis
+    /// of more than one row.
+    pub fn has_edge(grid: &Grid) -> bool {
+        !grid.x_boundary().is_periodic() || (!grid.y_boundary().is_periodic() && grid.ny() > 1)
+    }
 }
 
 impl Boundary for ConstantInflux {
@@ -81,17 +108,25 @@ impl Boundary for ConstantInflux {
     }
 
     fn init(&mut self, state: &State) -> Result<(), Error> {
-        if state.grid().x_boundary().is_periodic() {
+        if !Self::has_edge(state.grid()) {
             return Err(Error::PlugIn {
                 name: self.name(),
-                message: "an influx needs an open x axis; this grid is periodic in x".into(),
+                message: "an influx needs an open edge; this grid is periodic on both axes".into(),
             });
         }
         Ok(())
     }
 
     fn before_step(&mut self, state: &mut State, _dt: f64) -> Result<Ledger, Error> {
-        state.inflow.fill(self.q_in);
+        let (s, c) = state.wind.direction.sin_cos();
+        // Exactly q_in along an axis (not a round-off of cos, sin).
+        let (along, across) = match Frame::of(state.wind.direction) {
+            (Frame::AlongX | Frame::AgainstX, 0.0) => (self.q_in, 0.0),
+            (Frame::AlongY | Frame::AgainstY, 0.0) => (0.0, self.q_in),
+            _ => (self.q_in * c.abs(), self.q_in * s.abs()),
+        };
+        state.inflow.fill(along);
+        state.inflow_y.fill(across);
         Ok(Ledger::default())
     }
 }
@@ -102,7 +137,7 @@ mod tests {
     use crate::state::{BoundaryKind, Grid};
 
     #[test]
-    fn influx_sets_the_inlet_and_needs_an_open_axis() {
+    fn influx_sets_the_inlet_and_needs_an_open_edge() {
         let open = Grid::new(8, 3, 1.0, 1.0, BoundaryKind::Open, BoundaryKind::Open).unwrap();
         let mut s = State::flat(&open, 1.0).unwrap();
         let mut b = ConstantInflux::new(0.017).unwrap();

@@ -3,9 +3,9 @@
 //! Downwind of a dune's brink the flow separates; the wind sees the *envelope* of the surface
 //! and of the separation streamline instead of the slip face. Each slice along the wind is
 //! treated on its own: below, a slice is one row `j` along +x (a wind along +x, and
-//! [`Separation::envelope_into`]); the step of the component follows the wind's direction on a
-//! grid periodic on both axes, with slices along the other axes or along an oblique wind
-//! (see *Wind direction* at the end).
+//! [`Separation::envelope_into`]); the step of the component follows the wind's direction,
+//! with slices along the other axes or along an oblique wind (see *Wind direction* at the
+//! end).
 //!
 //! **Brink.** With `f` the surface `h` of the slice, optionally low-pass filtered
 //! ([`BrinkFilter`]), and the downwind slope `d(i) = (f[i+1] − f[i]) / dx`, cell `i0` is a
@@ -90,7 +90,10 @@
 //! searched over the first, as a slice of an open axis. The excess `s − h` and the mask are read
 //! back at every cell from the two slices passing its column just below and above it (excess
 //! interpolated, mask of the nearer one), for both domain lengths, and `h_sep = h + max`.
-//! On a grid with an open axis the step refuses any direction other than +x.
+//! On an open x axis a slice runs from the inlet to the outlet (one domain length, nothing
+//! upwind of the inlet); on an open y axis the slices that enter through the upwind lateral
+//! edge start beyond it, where the field is taken as its edge row (as the shear's continuation
+//! does), and a slice that leaves through a lateral edge ends there.
 //!
 //! Source: Schwämmle & Herrmann, "Modelling transverse dunes" §2 (after Sauermann's thesis,
 //! 2001), with the procedure stated here so that it has one answer.
@@ -280,8 +283,8 @@ pub struct Separation {
     bubbles: Vec<Bubble>,
     /// Brinks of the last call left without a bubble (no reattachment point).
     unattached: usize,
-    /// On a grid periodic on both axes: the scratch of the slices along an oblique wind, and,
-    /// if the grid is not square, the component of the transposed grid (for a wind more than
+    /// The scratch of the slices along an oblique wind, and, if the grid's transposed frames
+    /// cannot be turned in place, the component of the transposed grid (for a wind more than
     /// 45° from the x axis); which of the two components found the last call's bubbles.
     along: Option<Box<wind::Along>>,
     across: Option<Box<Separation>>,
@@ -291,7 +294,9 @@ pub struct Separation {
 /// The most bubbles a surface on `grid` can have: two brinks of a row are at least two cells
 /// apart (d(i0 − 1) ≥ −tan θb > d(i0)).
 fn max_bubbles(grid: &Grid) -> usize {
-    grid.ny().saturating_mul(grid.nx() / 2 + 1)
+    wind::slices_max(grid, 0)
+        .max(grid.ny())
+        .saturating_mul(grid.nx() / 2 + 1)
 }
 
 impl Separation {
@@ -299,9 +304,10 @@ impl Separation {
     /// bubbles the grid can hold (reserved, written only as bubbles are found) and one row of
     /// slopes, heights and flags.
     ///
-    /// On a grid periodic on both axes also the scratch of a turned wind: the slices along the
-    /// wind (two of the grid's fields of heights and two of flags) and, if the grid is not
-    /// square, the same component on the transposed grid.
+    /// Also the scratch of a turned wind: the slices along the wind (on a periodic x axis two
+    /// fields of heights and two of flags per slice and column, one of each on an open x axis;
+    /// on an open y axis with the slices entering through the lateral edge) and, if the grid's
+    /// transposed frames cannot be turned in place, the same component on the transposed grid.
     pub fn memory_bytes(grid: &Grid) -> u128 {
         let own = Self::memory_bytes_here(grid);
         if turns_by_copy(grid) {
@@ -376,7 +382,7 @@ impl Separation {
             slopes: vec![0.0; len],
             bubbles: memory::with_capacity("separation bubbles", max_bubbles(grid))?,
             unattached: 0,
-            along: wind::Along::new(grid, kernel.len() / 2)?,
+            along: Some(wind::Along::new(grid, kernel.len() / 2)?),
             across: None,
             across_last: false,
             kernel,

@@ -164,8 +164,7 @@ pub struct WindSpec {
     /// Shear velocities, m s⁻¹.
     pub u_star: Vec<f64>,
     /// The direction each wind blows towards, degrees from +x towards +y, one per shear
-    /// velocity (default: all 0, along +x). On a grid with an open axis the standard model
-    /// follows a wind along +x only.
+    /// velocity (default: all 0, along +x).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub direction_deg: Option<Vec<f64>>,
     /// Times of the series' points (s, or with units).

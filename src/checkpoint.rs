@@ -2,7 +2,7 @@
 //!
 //! A checkpoint is a directory holding the complete [`State`] — one `.npy` array per field
 //! (`h.npy`, `ground.npy`, `h_sep.npy`, `bubble.npy`, `tau_x.npy`, `tau_y.npy`, `qx.npy`,
-//! `qy.npy`, `rho.npy`, `ux.npy`, `uy.npy`, `inflow.npy`) — and a TOML parameter file
+//! `qy.npy`, `rho.npy`, `ux.npy`, `uy.npy`, `inflow.npy`, `inflow_y.npy`) — and a TOML parameter file
 //! [`PARAMS_FILE`] with the format version, the [`Grid`], the state's `time`, `steps`, wind and
 //! `dt_next`, every field of [`StandardParams`] in the serde representation a case file's
 //! `[model]` uses, a checksum of each array and, last, of the file itself. Floating-point
@@ -136,6 +136,7 @@ pub fn write(dir: impl AsRef<Path>, state: &State, params: &StandardParams) -> R
     }
     write_file(&partial, "bubble.npy", |w| state.bubble.write_npy(w))?;
     write_file(&partial, "inflow.npy", |w| state.inflow.write_npy(w))?;
+    write_file(&partial, "inflow_y.npy", |w| state.inflow_y.write_npy(w))?;
     write_file(&partial, PARAMS_FILE, |w| w.write_all(text.as_bytes()))?;
     sync_dir(&partial)?;
     // Publish: move the old checkpoint aside, the new one in, then drop the old one. If `dir`
@@ -201,6 +202,10 @@ pub fn read(dir: impl AsRef<Path>) -> Result<Checkpoint, Error> {
     }
     state.bubble = read_array(&dir, "bubble", grid.shape(), sums["bubble"])?;
     state.inflow = read_array(&dir, "inflow", grid.ny(), sums["inflow"])?;
+    // Checkpoints written before the lateral inflow existed have none (zero).
+    if let Some(&sum) = sums.get("inflow_y") {
+        state.inflow_y = read_array(&dir, "inflow_y", grid.nx(), sum)?;
+    }
     state.time = time;
     state.steps = steps;
     state.wind = wind;

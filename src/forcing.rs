@@ -117,9 +117,9 @@ pub enum Interpolation {
 /// arc between two points (from 170° to −170° through 180°, not through 0°). The table is made
 /// once; looking a time up allocates nothing.
 ///
-/// On a grid periodic on both axes the standard model follows any direction; on a grid with an
-/// open axis it follows +x only and refuses any other direction with [`Error::BadParameter`]
-/// naming `wind.direction`. A component of your own reads [`State::wind`].
+/// The standard model follows any direction, on periodic and open axes (an open edge the wind
+/// comes from lets in the [`crate::ConstantInflux`]). A component of your own reads
+/// [`State::wind`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct WindSeries {
     times: Vec<f64>,

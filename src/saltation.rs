@@ -98,15 +98,18 @@
 //!
 //! # Boundaries
 //!
-//! * Open x: the flux through the inlet face is `state.inflow[j]` (set by a boundary plug-in
-//!   such as [`crate::ConstantInflux`]); what reaches the outlet face leaves.
+//! * Open x: the flux through the inlet face (the x edge the wind comes from) is
+//!   `state.inflow[j]` (set by a boundary plug-in such as [`crate::ConstantInflux`]); what
+//!   reaches the outlet face leaves.
 //! * Periodic x: the inlet flux is the outlet flux; the march is repeated from the previous
 //!   step's inlet flux until `max_j |q_out − q_in| / max(q_max, Q_REF) ≤ periodic_tolerance`
 //!   with `Q_REF` = [`PERIODIC_FLUX_SCALE`]; the passes and the final residual are in
 //!   [`crate::StepInfo`]. A repeated pass ends at the first column whose outgoing fluxes and
 //!   means equal the previous pass's bit for bit (everything downwind would repeat too), so
 //!   the confirming pass usually costs a few tens of columns.
-//! * Open y: nothing enters through an open y edge; sand moving out leaves.
+//! * Open y: under a wind with a y component, `state.inflow_y[i]` enters through the face of
+//!   the edge the wind comes from (as a gain of the edge cell, a constant of the lateral
+//!   system); nothing enters through the other edge, and sand moving out leaves.
 //!   Periodic y: the first and last y face are one face.
 //!
 //! # Wind direction
@@ -115,10 +118,10 @@
 //! a wind within 45° of it, the lateral transport above carrying the rest. For a wind nearer
 //! to −x, +y or −y the fields are mirrored or transposed into the frame of that axis, marched
 //! along the frame's +x and turned back, exactly (values are moved, signs flipped), so the run
-//! of a wind along +y is the transposed run of a wind along +x. That needs a grid periodic on
-//! both axes (on a square grid with equal spacings the fields are turned in place; otherwise
-//! [`Steady2D::new`] keeps a state and a march of the transposed grid); on other grids a wind
-//! more than 45° from +x is refused.
+//! of a wind along +y is the transposed run of a wind along +x. On a square grid with equal
+//! spacings and boundary kinds the fields are turned in place; otherwise [`Steady2D::new`]
+//! keeps a state and a march of the transposed grid. The inflows turn with the frame (the
+//! x edge's inflow becomes the y edge's).
 //!
 //! # Limits
 //!

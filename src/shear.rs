@@ -42,8 +42,9 @@
 //! (`ŵ = (cos θ, sin θ)`, `ŵ⊥ = (−sin θ, cos θ)`), the perturbation along and across the wind
 //! is turned back into x and y, and `τ = τ0 (ŵ + τ')`, zero where `τ·ŵ < 0`. A wind along +y
 //! thus gives the transposed stress of a wind along +x over the transposed surface
-//! (`tests/shear_direction.rs`). Only on periodic grids: the continuation of an open axis is
-//! built for a wind along x. [`ShearParams::l_from_mode`] still takes the mode along x.
+//! (`tests/shear_direction.rs`). On open axes the continuation into the pad follows the
+//! wind too (*Open axes under a turned wind* below). [`ShearParams::l_from_mode`] still takes
+//! the mode along x.
 //!
 //! # Open axes: padding and continuation
 //! The discrete transform is periodic. Along an **open** axis of `n` cells the transform length
@@ -85,6 +86,25 @@
 //!
 //! A periodic axis is transformed as it is, with no padding, at any length.
 //!
+//! # Open axes under a turned wind
+//! Removing each row's inlet-to-outlet line (step 2) is neutral only for a wind along the x
+//! axis (a function of y alone has `k·ŵ = 0` only then). For any other direction:
+//!
+//! * The domain's mean slope along each open axis is removed instead — `(h[nx − 1] − h[0]) /
+//!   (nx − 1)` averaged over the rows, and the same along y over the columns — a plane, which
+//!   acts on no wind, so a uniformly tilted bed gives exactly `τ0 ŵ`.
+//! * Along an open x axis each row continues towards its own mean `N(y)`, with its edge
+//!   value and slope tapered as in step 3: `N + (r_end − N) W(t/T) + s t W(t/T_s)`. This is the
+//!   x-axis counterpart of the lateral mean row of step 4: a field that does not depend on x
+//!   stays x-independent in the pad, so ridges along x run on past the inlet and outlet
+//!   (`tests/shear_direction.rs`: equal to the periodic grid's stress to 1e-12 τ0).
+//! * The y axis is continued as in step 4.
+//!
+//! A wind along −x keeps step 2 (the continuation is the same at both ends, so the stress is
+//! the mirror image of the wind along +x). A pattern with no row or column mean (so a flat
+//! continuation) in the middle of an open 96 m square gets, under winds at 30°, 120° and −45°,
+//! the stress of the same pattern on a periodic grid four times as wide to within 5e-5 τ0.
+//!
 //! # Spectral filter
 //! [`Filter::Exponential`] multiplies the transfer function by
 //! `exp(−α((|kx| dx/π)^p + (|ky| dy/π)^p))`, damping grid-scale modes of the stress. Off by
@@ -120,10 +140,10 @@ use crate::error::{Error, non_negative};
 use crate::memory;
 use crate::model::{Field, Model, StepInfo};
 use crate::parallel;
-use crate::state::{Grid, State, Wind, check_shape};
+use crate::state::{Frame, Grid, State, Wind, check_shape};
 
 pub use continuation::SLOPE_TAPER_LENGTH;
-use continuation::continue_row;
+use continuation::{continue_row, continue_row_to_mean};
 use transfer::{fill_transfer, follow_mode};
 
 /// The Fourier shear-stress model on one [`Grid`]: the seed's first-order
@@ -453,9 +473,7 @@ impl WengFourier {
     /// ```
     ///
     /// # Errors
-    /// As [`Self::shear_into`]; [`Error::BadParameter`] for a wind that is not valid, or for a
-    /// direction other than 0 on a grid with an open axis (the continuation into the padding
-    /// is built for a wind along x).
+    /// As [`Self::shear_into`]; [`Error::BadParameter`] for a wind that is not valid.
     pub fn shear_towards(
         &mut self,
         h_sep: &ArrayRef2<f64>,
@@ -466,15 +484,6 @@ impl WengFourier {
     ) -> Result<(), Error> {
         wind.validate()?;
         let (u_star, direction) = (wind.u_star, wind.direction);
-        let periodic = self.grid.x_boundary().is_periodic()
-            && (self.grid.y_boundary().is_periodic() || self.grid.ny() == 1);
-        if direction != 0.0 && !periodic {
-            return Err(Error::param(
-                "wind.direction",
-                direction,
-                "0 on a grid with an open axis (the shear turns with the wind on periodic grids)",
-            ));
-        }
         let shape = self.grid.shape();
         check_shape("h_sep", h_sep, shape)?;
         if bubble.dim() != shape {
@@ -517,9 +526,18 @@ impl WengFourier {
             sum += v;
         }
         let mean = sum / (nx * ny) as f64;
+        // A wind not along the x axis: on an open axis the mean slope across the domain is
+        // removed (a plane acts on no wind) and the rows continue towards their means.
+        let along_x_axis = matches!(Frame::of(direction), (Frame::AlongX | Frame::AgainstX, 0.0));
+        let open_x = self.nxp != nx;
+        let open_y = self.nyp != ny;
+        let (slope_x, slope_y) = if along_x_axis {
+            (0.0, 0.0)
+        } else {
+            plane_slopes(h_sep, open_x, open_y)
+        };
 
         let (nxp, nyp, nkx) = (self.nxp, self.nyp, self.nkx);
-        let open_x = nxp != nx;
         let self_rho_air = self.params.rho_air;
         let Self {
             grid,
@@ -563,11 +581,22 @@ impl WengFourier {
                     for jj in 0..rows_per_leaf.min(ny - k * rows_per_leaf) {
                         let j = k * rows_per_leaf + jj;
                         let row = &mut lane.row;
-                        for (r, &v) in row.iter_mut().zip(h_sep.row(j).iter()) {
-                            *r = v - mean;
-                        }
-                        if open_x {
-                            continue_row(row, nx, x_taper);
+                        if along_x_axis {
+                            for (r, &v) in row.iter_mut().zip(h_sep.row(j).iter()) {
+                                *r = v - mean;
+                            }
+                            if open_x {
+                                continue_row(row, nx, x_taper);
+                            }
+                        } else {
+                            let y = slope_y * (j as f64 - 0.5 * (ny - 1) as f64);
+                            for (i, (r, &v)) in row.iter_mut().zip(h_sep.row(j).iter()).enumerate()
+                            {
+                                *r = v - mean - y - slope_x * (i as f64 - 0.5 * (nx - 1) as f64);
+                            }
+                            if open_x {
+                                continue_row_to_mean(row, nx, x_taper);
+                            }
                         }
                         r2c.process_with_scratch(row, &mut lane.row_c, &mut lane.scratch)
                             .map_err(|e| Error::Internal(format!("forward real FFT: {e}")))?;
@@ -681,6 +710,29 @@ impl WengFourier {
             )
         })
     }
+}
+
+/// The mean slopes (m per cell) of `h` along an open x axis (`open_x`) and an open y axis
+/// (`open_y`): the mean over rows of `(h[nx − 1] − h[0]) / (nx − 1)`, and over columns of
+/// `(h[ny − 1] − h[0]) / (ny − 1)`; 0 along a periodic axis or a single cell.
+fn plane_slopes(h: &ArrayRef2<f64>, open_x: bool, open_y: bool) -> (f64, f64) {
+    let (ny, nx) = h.dim();
+    let x = if open_x && nx > 1 {
+        h.rows().into_iter().map(|r| r[nx - 1] - r[0]).sum::<f64>() / (ny * (nx - 1)) as f64
+    } else {
+        0.0
+    };
+    let y = if open_y && ny > 1 {
+        let (first, last) = (h.row(0), h.row(ny - 1));
+        last.iter()
+            .zip(first.iter())
+            .map(|(a, b)| a - b)
+            .sum::<f64>()
+            / (nx * (ny - 1)) as f64
+    } else {
+        0.0
+    };
+    (x, y)
 }
 
 /// What one leaf of the column transforms works on: the τx' and τy' spectra of its columns,

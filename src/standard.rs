@@ -323,7 +323,8 @@ pub fn avalanches(grid: &Grid, params: &StandardParams) -> Result<Bouchaud, Erro
 
 /// The standard chain on `grid`, as an open [`Stepper`]: the [`integrator`] (wind → bubble →
 /// shear → saltation, then the surface update) with its step estimate, followed by the
-/// [`avalanches`]; on an open x axis a [`ConstantInflux`] of `params.influx`. The parts are
+/// [`avalanches`]; on a grid with an open edge a [`ConstantInflux`] of `params.influx`
+/// through the edges the wind comes from. The parts are
 /// named (module docs) and can be reached, replaced and added to between steps.
 ///
 /// ```
@@ -368,7 +369,7 @@ pub fn standard_model(grid: &Grid, params: &StandardParams) -> Result<Stepper, E
     let mut stepper = Stepper::new()
         .with(integrator(grid, params)?)
         .with(avalanches(grid, params)?);
-    if !grid.x_boundary().is_periodic() {
+    if ConstantInflux::has_edge(grid) {
         stepper = stepper.with_boundary(ConstantInflux::new(params.influx)?);
     }
     Ok(stepper)

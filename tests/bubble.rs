@@ -343,9 +343,9 @@ fn the_model_adapter_matches_envelope_into() {
     assert_eq!(by_model.bubble, by_hand.bubble);
     assert_eq!(model.reads(), &[Field::Surface, Field::Wind]);
     assert_eq!(model.writes(), &[Field::Envelope]);
-    // A wind along any other direction than +x is refused, the state unchanged.
+    // A wind direction that is not finite is refused, the state unchanged.
     let mut turned = by_model.clone();
-    turned.wind.direction = 0.5;
+    turned.wind.direction = f64::NAN;
     let before = turned.clone();
     assert!(matches!(
         model.step(&mut turned, 3600.0),

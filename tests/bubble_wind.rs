@@ -125,17 +125,86 @@ fn a_wind_along_y_gives_the_transposed_bubble() {
     assert_eq!(b.bubble.t(), a.bubble);
 }
 
+/// A steep cone on flat ground, centred at `(x0, y0)` (cells).
+fn cone(shape: (usize, usize), x0: f64, y0: f64) -> Array2<f64> {
+    Array2::from_shape_fn(shape, |(j, i)| {
+        (4.0 - 0.6 * (i as f64 - x0).hypot(j as f64 - y0)).max(0.0)
+    })
+}
+
+/// On open axes the slices along an oblique wind start at the inlet (or beyond the upwind
+/// lateral edge, held at the edge row there) and end at the outlet. A dune on flat ground
+/// then has, cell by cell, the envelope and mask of the same dune on a periodic grid three
+/// times as wide, where the slices pass the dune at the same points (the offsets times the
+/// slices' sideways step are whole rows). The dunes sit where the slices through them enter
+/// through the lateral edge, and a second dune near the far lateral edge is where a slice
+/// wrapped around the open axis would see it; the 64 × 48 grid turns a wind near y by a
+/// second component.
 #[test]
-fn an_oblique_wind_on_an_open_grid_is_refused() {
-    let g = Grid::new(32, 8, 1.0, 1.0, BoundaryKind::Open, BoundaryKind::Periodic).unwrap();
-    let mut state = State::flat(&g, 1.0).unwrap();
-    state.wind = Wind {
-        u_star: 0.4,
-        direction: 0.2,
-    };
-    let mut sep = Separation::new(&g, SeparationParams::default()).unwrap();
-    let err = sep.step(&mut state, 1.0).unwrap_err();
-    assert!(err.to_string().contains("wind.direction"), "{err}");
+fn a_dune_on_open_axes_has_the_bubble_of_the_dune_on_a_wider_periodic_grid() {
+    let (o, p) = (BoundaryKind::Open, BoundaryKind::Periodic);
+    // Slices a third of a row to the side per column: no cell lies halfway between two.
+    let third = (1.0f64 / 3.0).atan().to_degrees();
+    for (nx, ny, bx, by, deg, at) in [
+        (64, 64, o, o, 45.0, (44.0, 18.0)),
+        (64, 64, o, o, -third, (40.0, 50.0)),
+        (64, 64, o, o, 180.0 - 45.0, (18.0, 40.0)),
+        (64, 48, o, o, 90.0 - third, (20.0, 34.0)),
+        (64, 48, o, o, -90.0 - third, (40.0, 12.0)),
+        (64, 48, p, o, 45.0, (44.0, 30.0)),
+        (48, 64, o, p, 90.0 + third, (30.0, 40.0)),
+    ] {
+        let grid = Grid::new(nx, ny, 1.0, 1.0, bx, by).unwrap();
+        let wide = (192, 192);
+        let (wnx, wny) = (
+            if bx == p { nx } else { wide.0 },
+            if by == p { ny } else { wide.1 },
+        );
+        let (ox, oy) = ((wnx - nx) / 2, (wny - ny) / 2);
+        let (ox, oy) = (ox - ox % 12, oy - oy % 12);
+        let reference = periodic(wnx, wny);
+        let wind = Wind {
+            u_star: 0.4,
+            direction: deg.to_radians(),
+        };
+        // A second dune near the far lateral edge, which the slices entering through the near
+        // one must not see (the field beyond an open edge is its edge row).
+        let second = (10.0, ny as f64 - 10.0);
+        let dunes = |shape, (dx, dy): (usize, usize)| {
+            let (d, e) = (dx as f64, dy as f64);
+            cone(shape, at.0 + d, at.1 + e) + cone(shape, second.0 + d, second.1 + e)
+        };
+        let mut a = State::flat(&grid, 0.0).unwrap();
+        a.h.assign(&dunes((ny, nx), (0, 0)));
+        let mut b = State::flat(&reference, 0.0).unwrap();
+        b.h.assign(&dunes((wny, wnx), (ox, oy)));
+        a.wind = wind;
+        b.wind = wind;
+        Separation::new(&grid, SeparationParams::default())
+            .unwrap()
+            .step(&mut a, 1.0)
+            .unwrap();
+        Separation::new(&reference, SeparationParams::default())
+            .unwrap()
+            .step(&mut b, 1.0)
+            .unwrap();
+        let label = format!("{nx}x{ny} {bx:?}/{by:?} {deg:.1}°");
+        let cells = a.bubble.iter().filter(|&&x| x).count();
+        assert!(cells > 10, "{label}: {cells} bubble cells");
+        let mut worst = 0.0f64;
+        for j in 0..ny {
+            for i in 0..nx {
+                let (jw, iw) = (j + oy, i + ox);
+                assert_eq!(
+                    a.bubble[[j, i]],
+                    b.bubble[[jw, iw]],
+                    "{label}: mask at ({j}, {i})"
+                );
+                worst = worst.max((a.h_sep[[j, i]] - b.h_sep[[jw, iw]]).abs());
+            }
+        }
+        assert!(worst <= 1e-12, "{label}: {worst:.2e} m");
+    }
 }
 
 /// Mean excess `mean(h_sep − h)` and area share of the bubbles of one ridge of period

@@ -513,11 +513,9 @@ fn output_times_follow_the_schedule() {
 }
 
 /// A periodic regime with directions in degrees reaches the forcing, round-trips through the
-/// TOML and runs on the periodic profile (sand volume kept); on an open grid the standard
-/// model refuses the turned wind at its first step, naming `wind.direction`, with the state
-/// left as it was.
+/// TOML and runs on the periodic profile (sand volume kept) and on an open one.
 #[test]
-fn a_regime_of_directions_reaches_the_wind_and_runs_on_a_periodic_grid() {
+fn a_regime_of_directions_reaches_the_wind_and_runs() {
     let regime = "{ u_star = [0.45, 0.45], direction_deg = [0.0, 30.0], durations = [\"5 d\", \"5 d\"], cycles = 2 }";
     for open in [false, true] {
         let mut over = vec![("wind", regime)];
@@ -538,25 +536,12 @@ fn a_regime_of_directions_reaches_the_wind_and_runs_on_a_periodic_grid() {
         model.sync(&mut state).unwrap();
         assert!((state.wind.direction - 30f64.to_radians()).abs() < 1e-15);
         let before = state.clone();
+        model.run_until(&mut state, 6.0 * DAY).unwrap();
+        assert!(state.h != before.h && state.time == 6.0 * DAY);
         if !open {
-            model.run_until(&mut state, 6.0 * DAY).unwrap();
-            assert!(state.h != before.h);
             let (v0, v1) = (before.sand_volume(), state.sand_volume());
             assert!((v1 - v0).abs() <= 1e-12 * v0, "{v0} -> {v1}");
-            continue;
         }
-        let err = model.step(&mut state, 3600.0).unwrap_err();
-        assert!(
-            matches!(
-                err,
-                dunefield::Error::BadParameter {
-                    name: "wind.direction",
-                    ..
-                }
-            ),
-            "{err}"
-        );
-        assert!(state.h == before.h && state.time == before.time);
     }
     // Unequal tables are refused with the key's path.
     let bad = "{ u_star = [0.45, 0.45], direction_deg = [0.0], durations = [\"5 d\", \"5 d\"] }";

@@ -481,16 +481,16 @@ fn the_shear_follows_the_states_wind() {
         .unwrap();
     assert_eq!((&tx, &ty), (&state.tau_x, &state.tau_y));
     assert!(ty.iter().any(|&t| t > 0.0));
-    // ... and refused on an open one.
+    // ... and on an open one.
     let (open_grid, mut open) = profile(BoundaryKind::Open);
     let mut open_shear = WengFourier::new(&open_grid, ShearParams::default()).unwrap();
     open.wind = state.wind;
-    assert!(matches!(
-        open_shear.step(&mut open, 1.0),
-        Err(Error::BadParameter {
-            name: "wind.direction",
-            ..
-        })
-    ));
+    open_shear.step(&mut open, 1.0).unwrap();
+    let (mut tx, mut ty) = (open.tau_x.clone(), open.tau_y.clone());
+    open_shear
+        .shear_towards(&open.h_sep, &open.bubble, open.wind, &mut tx, &mut ty)
+        .unwrap();
+    assert_eq!((&tx, &ty), (&open.tau_x, &open.tau_y));
+    assert!(ty.iter().any(|&t| t > 0.0));
     let _ = SaltationParams::default();
 }

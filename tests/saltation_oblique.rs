@@ -51,3 +51,66 @@ fn oblique_transport_downwind_of_a_bubble_stays_below_saturation() {
         assert!(state.rho[[0, grid.nx() - 1]] > state.rho[[0, 1]]);
     }
 }
+
+/// A flat open bed under a wind of any direction, fed through both edges the wind comes from
+/// with the saturated flux along the wind ([`ConstantInflux`]: `q_s |cos θ|` and `q_s |sin θ|`):
+/// every cell is saturated, and every face carries the saturated flux's component,
+/// `q_s cos θ` through the x faces and `q_s sin θ` through the y faces — also the faces of the
+/// edges the wind leaves through. Without the lateral inflow the cells along the upwind lateral
+/// edge lose sand.
+#[test]
+fn a_flat_open_bed_fed_through_its_upwind_edges_stays_saturated() {
+    use dunefield::{Boundary, ConstantInflux};
+    let params = SaltationParams::default();
+    let u_star = 0.45;
+    let sat = saturated(u_star, &params).unwrap();
+    let tau = params.rho_air * u_star * u_star;
+    let o = BoundaryKind::Open;
+    for (nx, ny, dx, dy, deg) in [
+        (24, 16, 1.0, 1.0, 30.0),
+        (24, 16, 1.0, 2.0, -20.0),
+        (24, 16, 2.0, 1.0, 150.0),
+        (20, 20, 1.0, 1.0, 100.0),
+        (24, 16, 1.0, 1.0, -120.0),
+        (24, 16, 1.0, 1.0, 90.0),
+    ] {
+        let grid = Grid::new(nx, ny, dx, dy, o, o).unwrap();
+        let mut state = State::flat(&grid, 1.0).unwrap();
+        let a = f64::to_radians(deg);
+        let (s, c) = a.sin_cos();
+        state.tau_x.fill(tau * c);
+        state.tau_y.fill(tau * s);
+        state.wind.u_star = u_star;
+        state.wind.direction = a;
+        let mut influx = ConstantInflux::new(sat.q_s).unwrap();
+        influx.init(&state).unwrap();
+        influx.before_step(&mut state, 1.0).unwrap();
+        let mut salt = Steady2D::new(&grid, params).unwrap();
+        salt.flux_into(&mut state).unwrap();
+        let label = format!("{nx}x{ny} {dx}/{dy} {deg}°");
+        let worst = |f: &ndarray::Array2<f64>, want: f64| {
+            f.iter().map(|v| (v - want).abs()).fold(0.0, f64::max)
+        };
+        assert!(
+            worst(&state.rho, sat.rho_s) <= 1e-12 * sat.rho_s,
+            "{label}: ρ {:.2e}",
+            worst(&state.rho, sat.rho_s)
+        );
+        assert!(
+            worst(&state.qx, sat.q_s * c) <= 1e-12 * sat.q_s,
+            "{label}: qx {:.2e}",
+            worst(&state.qx, sat.q_s * c)
+        );
+        assert!(
+            worst(&state.qy, sat.q_s * s) <= 1e-12 * sat.q_s,
+            "{label}: qy {:.2e}",
+            worst(&state.qy, sat.q_s * s)
+        );
+        // Without the lateral inflow (where the wind has a lateral part), the edge starves.
+        if (s * c).abs() > 1e-3 {
+            state.inflow_y.fill(0.0);
+            salt.flux_into(&mut state).unwrap();
+            assert!(worst(&state.rho, sat.rho_s) > 0.01 * sat.rho_s, "{label}");
+        }
+    }
+}

@@ -160,30 +160,185 @@ fn along_x_it_is_shear_into_bit_for_bit_after_any_turn() {
 }
 
 #[test]
-fn a_turned_wind_on_an_open_grid_is_refused() {
+fn a_wind_direction_that_is_not_finite_is_refused() {
     let grid = Grid::new(N, 8, 1.0, 1.0, BoundaryKind::Open, BoundaryKind::Periodic).unwrap();
     let mut shear = WengFourier::new(&grid, ShearParams::default()).unwrap();
     let h = Array2::zeros((8, N));
     let bubble = Array2::from_elem((8, N), false);
     let (mut tx, mut ty) = (Array2::zeros((8, N)), Array2::zeros((8, N)));
-    let wind = Wind {
-        u_star: 0.4,
-        direction: 0.2,
-    };
-    let err = shear
-        .shear_towards(&h, &bubble, wind, &mut tx, &mut ty)
-        .unwrap_err();
-    assert!(
-        matches!(err, Error::BadParameter { name: "wind.direction", value, .. } if value == 0.2),
-        "{err}"
-    );
-    let bad = Wind {
-        u_star: 0.4,
-        direction: f64::NAN,
-    };
-    assert!(
-        shear
+    for direction in [f64::NAN, f64::INFINITY] {
+        let bad = Wind {
+            u_star: 0.4,
+            direction,
+        };
+        let err = shear
             .shear_towards(&h, &bubble, bad, &mut tx, &mut ty)
-            .is_err()
-    );
+            .unwrap_err();
+        assert!(
+            matches!(
+                err,
+                Error::BadParameter {
+                    name: "wind.direction",
+                    ..
+                }
+            ),
+            "{err}"
+        );
+    }
+}
+
+// Open axes under a turned wind.
+
+const DEG: f64 = PI / 180.0;
+
+/// The largest `|a − b|` over two pairs of fields.
+fn largest_difference(a: &(Array2<f64>, Array2<f64>), b: &(Array2<f64>, Array2<f64>)) -> f64 {
+    a.0.iter()
+        .zip(&b.0)
+        .chain(a.1.iter().zip(&b.1))
+        .map(|(p, q)| (p - q).abs())
+        .fold(0.0, f64::max)
+}
+
+/// A tilted plane acts on no wind: on open grids the stress is τ0 ŵ for every direction.
+#[test]
+fn a_tilted_plane_on_open_axes_is_neutral_for_every_wind() {
+    let (o, p) = (BoundaryKind::Open, BoundaryKind::Periodic);
+    for (bx, by) in [(o, o), (o, p), (p, o)] {
+        let grid = Grid::new(40, 24, 1.0, 2.0, bx, by).unwrap();
+        let mut shear = WengFourier::new(&grid, ShearParams::default()).unwrap();
+        // Tilted only along the open axes (a periodic axis has no mean slope).
+        let (sx, sy) = (
+            if bx == o { 0.03 } else { 0.0 },
+            if by == o { -0.02 } else { 0.0 },
+        );
+        let h = Array2::from_shape_fn((24, 40), |(j, i)| 5.0 + sx * i as f64 + sy * 2.0 * j as f64);
+        for deg in [0.0, 30.0, 100.0, 180.0, 200.0, -70.0] {
+            let (tx, ty) = stress(&mut shear, &h, deg * DEG);
+            let (s, c) = (deg * DEG).sin_cos();
+            for (&x, &y) in tx.iter().zip(&ty) {
+                assert!(
+                    close(x, TAU0 * c) && close(y, TAU0 * s),
+                    "{bx:?}/{by:?} {deg}°: ({x}, {y}) against {:?}",
+                    (TAU0 * c, TAU0 * s)
+                );
+            }
+        }
+    }
+}
+
+/// A field that does not depend on x continues x-independent into the pad of an open x axis
+/// (and one that does not depend on y into that of an open y axis), so under any wind it gets
+/// the stress it gets on the periodic grid: the ridges run on past the edges.
+#[test]
+fn ridges_run_on_past_open_edges_under_any_wind() {
+    let (o, p) = (BoundaryKind::Open, BoundaryKind::Periodic);
+    let (nx, ny) = (40, 32);
+    let along_x = Array2::from_shape_fn((ny, nx), |(j, _)| {
+        let y = 2.0 * PI * j as f64 / ny as f64;
+        0.5 * (y + 0.4).cos() + 0.2 * (2.0 * y).sin()
+    });
+    let along_y = Array2::from_shape_fn((ny, nx), |(_, i)| {
+        let x = 2.0 * PI * i as f64 / nx as f64;
+        0.5 * (x - 0.3).sin() + 0.25 * (3.0 * x).cos()
+    });
+    let mut reference = WengFourier::new(&periodic(nx, ny), ShearParams::default()).unwrap();
+    for (open, h) in [((o, p), &along_x), ((p, o), &along_y)] {
+        let grid = Grid::new(nx, ny, 1.0, 1.0, open.0, open.1).unwrap();
+        let mut shear = WengFourier::new(&grid, ShearParams::default()).unwrap();
+        for deg in [30.0, 90.0, 135.0, -60.0] {
+            let got = stress(&mut shear, h, deg * DEG);
+            let want = stress(&mut reference, h, deg * DEG);
+            let d = largest_difference(&got, &want);
+            assert!(d <= 1e-12 * TAU0, "{open:?} {deg}°: {:.2e} τ0", d / TAU0);
+            // The ridge acts on the wind (not removed with the rows' lines).
+            let speed_up = got
+                .0
+                .iter()
+                .zip(&got.1)
+                .map(|(x, y)| x.hypot(*y))
+                .fold(0.0, f64::max);
+            let (s, c) = (deg * DEG).sin_cos();
+            let across = if open.0 == o { s } else { c };
+            if across.abs() > 0.1 {
+                assert!(speed_up > 1.05 * TAU0, "{open:?} {deg}°: {speed_up}");
+            }
+        }
+    }
+}
+
+/// A wind along −x on an open x axis gives the mirror image of the wind along +x over the
+/// mirrored surface (the continuation is the same at both ends).
+#[test]
+fn a_wind_along_minus_x_on_an_open_axis_is_the_mirrored_wind_along_x() {
+    let grid = Grid::new(N, 16, 1.0, 1.0, BoundaryKind::Open, BoundaryKind::Open).unwrap();
+    let mut shear = WengFourier::new(&grid, ShearParams::default()).unwrap();
+    let h = Array2::from_shape_fn((16, N), |(j, i)| {
+        let (x, y) = (i as f64, j as f64);
+        0.02 * x + 2.0 * (-((x - 30.0).powi(2) + (y - 6.0).powi(2)) / 40.0).exp()
+    });
+    let mirrored = Array2::from_shape_fn((16, N), |(j, i)| h[[j, N - 1 - i]]);
+    let (tx, ty) = stress(&mut shear, &h, PI);
+    let (mx, my) = stress(&mut shear, &mirrored, 0.0);
+    let mut moved = 0.0f64;
+    for j in 0..16 {
+        for i in 0..N {
+            let (a, b) = (
+                (tx[[j, i]], ty[[j, i]]),
+                (-mx[[j, N - 1 - i]], my[[j, N - 1 - i]]),
+            );
+            moved = moved.max((a.0 - b.0).abs()).max((a.1 - b.1).abs());
+        }
+    }
+    assert!(moved <= 1e-12 * TAU0, "{:.2e} τ0", moved / TAU0);
+}
+
+/// Four hills and hollows in the middle of an open grid (no row or column has a mean, so the
+/// continuation into the pads is flat) under an oblique wind get the stress of the same
+/// pattern on a periodic grid four times as wide: the turned kernel on the padded transform,
+/// with the domain's images only further away.
+#[test]
+fn a_pattern_on_an_open_grid_under_an_oblique_wind_matches_a_wide_periodic_grid() {
+    let (n, wide) = (96, 384);
+    let pattern = |n: usize| {
+        let (a, b) = ((n / 2 - 10) as f64, (n / 2 + 10) as f64);
+        let bump = |i: usize, j: usize, x0: f64, y0: f64| {
+            let r2 = (i as f64 - x0).powi(2) + (j as f64 - y0).powi(2);
+            (-r2 / (2.0 * 25.0)).exp()
+        };
+        Array2::from_shape_fn((n, n), |(j, i)| {
+            bump(i, j, a, a) - bump(i, j, b, a) - bump(i, j, a, b) + bump(i, j, b, b)
+        })
+    };
+    let open = Grid::new(n, n, 1.0, 1.0, BoundaryKind::Open, BoundaryKind::Open).unwrap();
+    let mut shear = WengFourier::new(&open, ShearParams::default()).unwrap();
+    let mut reference = WengFourier::new(&periodic(wide, wide), ShearParams::default()).unwrap();
+    let (h, h_wide) = (pattern(n), pattern(wide));
+    let off = (wide - n) / 2;
+    for deg in [30.0, 120.0, -45.0, 0.0] {
+        let (tx, ty) = stress(&mut shear, &h, deg * DEG);
+        let (wx, wy) = stress(&mut reference, &h_wide, deg * DEG);
+        let (mut worst, mut peak) = (0.0f64, 0.0f64);
+        let (s, c) = (deg * DEG).sin_cos();
+        for j in 0..n {
+            for i in 0..n {
+                let (a, b) = (
+                    (tx[[j, i]], ty[[j, i]]),
+                    (wx[[j + off, i + off]], wy[[j + off, i + off]]),
+                );
+                worst = worst.max((a.0 - b.0).abs()).max((a.1 - b.1).abs());
+                peak = peak.max((b.0 - TAU0 * c).abs()).max((b.1 - TAU0 * s).abs());
+            }
+        }
+        eprintln!(
+            "{deg}°: largest difference {:.2e} τ0, perturbation {:.3} τ0",
+            worst / TAU0,
+            peak / TAU0
+        );
+        assert!(peak > 0.1 * TAU0, "{deg}°: the pattern acts ({peak})");
+        assert!(
+            worst < 2e-4 * peak,
+            "{deg}°: {worst} against a perturbation of {peak}"
+        );
+    }
 }

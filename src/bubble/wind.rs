@@ -9,7 +9,11 @@
 //!   `dx / cos φ` apart. On a grid periodic in x a line does not close on itself after one
 //!   domain length (it comes back `Lx tan φ` to the side), so it is followed for two domain
 //!   lengths (plus the half-width of the brink filter upwind), and its brinks are searched
-//!   over the first. Each slice is treated as a slice of the row code on an open axis.
+//!   over the first. On an open x axis it runs once from the inlet to the outlet. On an open
+//!   y axis the field beyond a lateral edge is its edge row, and the slices start as far
+//!   beyond the upwind lateral edge as they move to the side over their length, so that every
+//!   cell has a slice below and above it. Each slice is treated as a slice of the row code on
+//!   an open axis.
 //! * **Back onto the grid**: the excess `s − h` of the envelope over the slice and the mask are
 //!   read at every cell from the two slices that pass its column just below and above it (the
 //!   excess linearly interpolated, the mask of the nearer one), once for the first domain
@@ -24,30 +28,56 @@ use super::{Separation, Slice};
 use crate::error::Error;
 use crate::memory;
 use crate::model::{Field, Model, StepInfo};
-use crate::state::{Frame, Grid, State, check_finite, turns};
+use crate::state::{Frame, Grid, State, check_finite};
 
-/// Length of the longest slice on `grid` with a brink filter of half-width `w` cells: a row,
-/// or on a grid that follows the wind, a slice along an oblique wind (`w + 1` points upwind and
-/// two domain lengths).
-pub(super) fn slice_len(grid: &Grid, w: usize) -> usize {
-    if turns(grid) {
-        w + 1 + 2 * grid.nx()
+/// Points upwind of the first column on a slice along an oblique wind with a brink filter of
+/// half-width `w` cells (the filter's half-width and one on a periodic x axis, none on an open
+/// one), and the domain lengths the slice follows (two on a periodic x axis, one on an open).
+fn slice_parts(grid: &Grid, w: usize) -> (usize, usize) {
+    if grid.x_boundary().is_periodic() {
+        (w + 1, 2)
     } else {
-        grid.nx()
+        (0, 1)
     }
+}
+
+/// Length of the longest slice on `grid` with a brink filter of half-width `w` cells: a slice
+/// along an oblique wind (module docs), at least a row.
+pub(super) fn slice_len(grid: &Grid, w: usize) -> usize {
+    let (pad, lengths) = slice_parts(grid, w);
+    pad + lengths * grid.nx()
+}
+
+/// Rows of the slices along an oblique wind: on a periodic y axis one slice per row; on an
+/// open one also the slices that enter the domain through its upwind lateral edge, `reach`
+/// rows beyond it (`shift` rows to the side per column over `len` points), and one more.
+fn slices(grid: &Grid, len: usize, shift: f64) -> (usize, usize) {
+    if grid.y_boundary().is_periodic() {
+        (grid.ny(), 0)
+    } else {
+        let reach = ((len.saturating_sub(1)) as f64 * shift.abs()).ceil() as usize;
+        (grid.ny() + reach + 1, reach)
+    }
+}
+
+/// The most slices along an oblique wind on `grid` with a filter of half-width `w` (the
+/// steepest slice, 45° from x).
+pub(super) fn slices_max(grid: &Grid, w: usize) -> usize {
+    slices(grid, slice_len(grid, w), grid.dx() / grid.dy()).0
 }
 
 /// The scratch of the slices along an oblique wind (module docs).
 #[derive(Debug, Clone)]
 pub(super) struct Along {
-    /// Points upwind of the first column on each slice (the filter's half-width and one).
+    /// Points upwind of the first column on each slice, and the domain lengths it follows.
     pad: usize,
+    lengths: usize,
     /// One slice: heights, envelope, mask.
     line: Vec<f64>,
     env: Vec<f64>,
     mask: Vec<bool>,
     /// Excess of the envelope over the slice and the mask, slice by slice (`k · nx + i`), at
-    /// the points of the first domain length (`near`) and of the second (`far`).
+    /// the points of the first domain length (`near`) and of the second (`far`; periodic x).
     near: Vec<f64>,
     far: Vec<f64>,
     near_mask: Vec<bool>,
@@ -55,43 +85,51 @@ pub(super) struct Along {
 }
 
 impl Along {
-    /// The scratch on `grid` with a filter of half-width `w` cells; `None` on a grid that does
-    /// not follow the wind.
-    pub(super) fn new(grid: &Grid, w: usize) -> Result<Option<Box<Along>>, Error> {
-        if !turns(grid) {
-            return Ok(None);
-        }
-        let (len, cells) = (slice_len(grid, w), grid.cells());
+    /// The scratch on `grid` with a filter of half-width `w` cells.
+    pub(super) fn new(grid: &Grid, w: usize) -> Result<Box<Along>, Error> {
+        let (pad, lengths) = slice_parts(grid, w);
+        let len = slice_len(grid, w);
+        let cells = slices_max(grid, w) * grid.nx();
+        let far = if lengths > 1 { cells } else { 0 };
         let what = "separation slices along the wind";
-        Ok(Some(Box::new(Along {
-            pad: w + 1,
+        Ok(Box::new(Along {
+            pad,
+            lengths,
             line: memory::filled(what, len, 0.0)?,
             env: memory::filled(what, len, 0.0)?,
             mask: memory::filled(what, len, false)?,
             near: memory::filled(what, cells, 0.0)?,
-            far: memory::filled(what, cells, 0.0)?,
+            far: memory::filled(what, far, 0.0)?,
             near_mask: memory::filled(what, cells, false)?,
-            far_mask: memory::filled(what, cells, false)?,
-        })))
+            far_mask: memory::filled(what, far, false)?,
+        }))
     }
 
     /// Bytes of [`Along::new`]'s buffers (without a filter's few extra points).
     pub(super) fn memory_bytes(grid: &Grid) -> u128 {
-        if !turns(grid) {
-            return 0;
-        }
-        let (len, cells) = (slice_len(grid, 0), grid.cells());
+        let len = slice_len(grid, 0);
+        let cells = slices_max(grid, 0) * grid.nx();
+        let stored = if slice_parts(grid, 0).1 > 1 { 2 } else { 1 };
         memory::bytes_of::<f64>(len)
             .saturating_mul(2)
             .saturating_add(memory::bytes_of::<bool>(len))
-            .saturating_add(memory::bytes_of::<f64>(cells).saturating_mul(2))
-            .saturating_add(memory::bytes_of::<bool>(cells).saturating_mul(2))
+            .saturating_add(memory::bytes_of::<f64>(cells).saturating_mul(stored))
+            .saturating_add(memory::bytes_of::<bool>(cells).saturating_mul(stored))
     }
 }
 
-/// The row `r` (a real number of rows) as the lower row of the two around it, wrapped onto
-/// `0..ny`, and the weight of the upper one.
-fn rows_around(r: f64, ny: usize) -> (usize, usize, f64) {
+/// The row `r` (a real number of rows) as the lower row of the two around it and the weight
+/// of the upper one: wrapped onto `0..ny` on a periodic y axis; on an open one held at the
+/// edge rows beyond them (the field continues as its edge row).
+fn rows_around(r: f64, ny: usize, periodic: bool) -> (usize, usize, f64) {
+    if !periodic {
+        if r <= 0.0 {
+            return (0, 0, 0.0);
+        }
+        if r >= (ny - 1) as f64 {
+            return (ny - 1, ny - 1, 0.0);
+        }
+    }
     let below = r.floor();
     let w = r - below;
     let j = (below as i64).rem_euclid(ny as i64) as usize;
@@ -113,7 +151,9 @@ impl Separation {
         }
         check_finite("h", &h)?;
         let Some(mut along) = self.along.take() else {
-            return Err(unsupported(angle));
+            return Err(Error::Internal(
+                "the slices along the wind are missing".into(),
+            ));
         };
         let result = self.oblique(&mut along, h, h_sep, bubble, angle);
         self.along = Some(along);
@@ -134,22 +174,27 @@ impl Separation {
         self.across_last = false;
         let (ny, nx) = self.grid.shape();
         let (dx, dy) = (self.grid.dx(), self.grid.dy());
+        let py = self.grid.y_boundary().is_periodic();
         let tan = angle.tan();
         // Rows the slice moves to the side per column.
         let shift = dx * tan / dy;
-        let pad = along.pad;
-        let n = pad + 2 * nx;
+        let (pad, lengths) = (along.pad, along.lengths);
+        let n = pad + lengths * nx;
         let geo = Slice {
             n,
             dx: dx * (1.0 + tan * tan).sqrt(),
             periodic: false,
             brinks: pad..pad + nx,
         };
-        for k in 0..ny {
+        // On an open y axis the slices start `reach` rows beyond the upwind lateral edge.
+        let (count, reach) = slices(&self.grid, n, shift);
+        let first_row = if shift > 0.0 { -(reach as i64) } else { 0 };
+        for k in 0..count {
+            let row = (first_row + k as i64) as f64;
             for (p, v) in along.line[..n].iter_mut().enumerate() {
                 let m = p as i64 - pad as i64;
                 let i = m.rem_euclid(nx as i64) as usize;
-                let (ja, jb, w) = rows_around(k as f64 + m as f64 * shift, ny);
+                let (ja, jb, w) = rows_around(row + m as f64 * shift, ny, py);
                 *v = (1.0 - w) * h[[ja, i]] + w * h[[jb, i]];
             }
             let first = self.bubbles.len();
@@ -161,16 +206,26 @@ impl Separation {
                 b.reattachment -= pad;
             }
             for i in 0..nx {
-                let (a, b) = (pad + i, pad + nx + i);
+                let a = pad + i;
                 along.near[k * nx + i] = env[a] - line[a];
                 along.near_mask[k * nx + i] = mask[a];
-                along.far[k * nx + i] = env[b] - line[b];
-                along.far_mask[k * nx + i] = mask[b];
+                if lengths > 1 {
+                    let b = pad + nx + i;
+                    along.far[k * nx + i] = env[b] - line[b];
+                    along.far_mask[k * nx + i] = mask[b];
+                }
             }
         }
         // Back onto the cells, from the slices passing each cell's column below and above it.
         let read = |excess: &[f64], flags: &[bool], j: usize, i: usize, m: usize| {
-            let (ka, kb, w) = rows_around(j as f64 - m as f64 * shift, ny);
+            let r = j as f64 - m as f64 * shift;
+            let (ka, kb, w) = if py {
+                rows_around(r, ny, true)
+            } else {
+                let below = r.floor();
+                let k = (below as i64 - first_row) as usize;
+                (k, (k + 1).min(count - 1), r - below)
+            };
             let e = (1.0 - w) * excess[ka * nx + i] + w * excess[kb * nx + i];
             let inside = if w < 0.5 {
                 flags[ka * nx + i]
@@ -181,24 +236,19 @@ impl Separation {
         };
         for j in 0..ny {
             for i in 0..nx {
-                let (e_near, in_near) = read(&along.near, &along.near_mask, j, i, i);
-                let (e_far, in_far) = read(&along.far, &along.far_mask, j, i, nx + i);
+                let (mut e, mut inside) = read(&along.near, &along.near_mask, j, i, i);
+                if lengths > 1 {
+                    let (e_far, in_far) = read(&along.far, &along.far_mask, j, i, nx + i);
+                    e = e.max(e_far);
+                    inside |= in_far;
+                }
                 // Zero outside every bubble (the envelope is the slice there): h_sep = h.
-                h_sep[[j, i]] = h[[j, i]] + e_near.max(e_far);
-                bubble[[j, i]] = in_near || in_far;
+                h_sep[[j, i]] = h[[j, i]] + e;
+                bubble[[j, i]] = inside;
             }
         }
         Ok(self.bubbles.len())
     }
-}
-
-/// The error for a wind the component cannot follow on its grid.
-fn unsupported(direction: f64) -> Error {
-    Error::param(
-        "wind.direction",
-        direction,
-        "0 (along +x) on a grid not periodic on both axes",
-    )
 }
 
 impl Model for Separation {
@@ -207,8 +257,7 @@ impl Model for Separation {
     }
 
     /// Writes `state.h_sep` and `state.bubble` from `state.h` along the wind's direction
-    /// (module docs); `dt` is not used. On a grid not periodic on both axes, a wind direction
-    /// other than +x (0) is refused.
+    /// (module docs); `dt` is not used.
     fn step(&mut self, state: &mut State, _dt: f64) -> Result<StepInfo, Error> {
         self.grid.ensure_same(state.grid())?;
         let (frame, angle) = Frame::of_wind(&state.wind)?;
@@ -216,9 +265,6 @@ impl Model for Separation {
         if frame == Frame::AlongX && angle == 0.0 {
             self.envelope_into(&state.h, &mut state.h_sep, &mut state.bubble)?;
             return Ok(StepInfo::default());
-        }
-        if !turns(&self.grid) {
-            return Err(unsupported(direction));
         }
         let h = frame.orient(state.h.view());
         let h_sep = frame.orient(state.h_sep.view_mut());

@@ -59,6 +59,7 @@ pub(super) fn params_text(state: &State, params: &StandardParams) -> Result<Stri
     }
     checksum.insert("bubble".into(), format!("{:016x}", state.bubble.sum()));
     checksum.insert("inflow".into(), format!("{:016x}", state.inflow.sum()));
+    checksum.insert("inflow_y".into(), format!("{:016x}", state.inflow_y.sum()));
     let file = File {
         format: FORMAT_NAME.into(),
         version: FORMAT_VERSION,
@@ -241,8 +242,12 @@ pub(super) fn parse_params(text: &str, path: &Path) -> Result<Parsed, Error> {
         return Err(fail(path, format!("checksum.{TEXT_CHECKSUM} is missing")));
     };
     let mut sums = BTreeMap::new();
-    for name in F64_FIELDS.iter().chain(&["bubble", "inflow"]) {
+    for name in F64_FIELDS.iter().chain(&["bubble", "inflow", "inflow_y"]) {
         let Some(sum) = checksum.remove(*name) else {
+            // Written before the lateral inflow existed: read as zero.
+            if *name == "inflow_y" {
+                continue;
+            }
             return Err(fail(path, format!("checksum.{name} is missing")));
         };
         let sum = u64::from_str_radix(&sum, 16)

@@ -400,6 +400,7 @@ impl Integrator {
                 if s == 0 || self.stages_write_inputs {
                     self.stage.ground.assign(&state.ground);
                     self.stage.inflow.assign(&state.inflow);
+                    self.stage.inflow_y.assign(&state.inflow_y);
                 }
                 self.stage.wind = state.wind;
                 self.stage.time = state.time + times[s + 1] * dt;

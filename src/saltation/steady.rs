@@ -8,7 +8,7 @@ use crate::error::Error;
 use crate::memory;
 use crate::model::{Field, Model, StepInfo};
 use crate::parallel;
-use crate::state::{Frame, turns, turns_by_copy};
+use crate::state::{Frame, turns_by_copy};
 use crate::surface::{Grid, State, Wind, all_finite};
 
 // The lateral coupling of a column: the (cyclic) tridiagonal solve, Thomas elimination.
@@ -123,6 +123,11 @@ struct Columns {
     qx: Array2<f64>,
     qy: Array2<f64>,
     rho: Array2<f64>,
+    /// Per column, the flux entering through the y edge the wind comes from, kg m⁻¹ s⁻¹
+    /// (`State::inflow_y` on an open y axis under a wind with a y component; else 0), and
+    /// whether that edge is the last one (`y = ny dy`, a wind towards −y).
+    edge_in: Vec<f64>,
+    edge_top: bool,
 }
 
 impl Columns {
@@ -139,6 +144,8 @@ impl Columns {
             qx: memory::array(what, (nx + 1, ny), 0.0)?,
             qy: memory::array(what, (nx, ny + 1), 0.0)?,
             rho: cell()?,
+            edge_in: memory::filled(what, nx, 0.0)?,
+            edge_top: false,
         })
     }
 
@@ -150,6 +157,7 @@ impl Columns {
         memory::bytes_of::<f64>(cells)
             .saturating_mul(6)
             .saturating_add(memory::bytes_of::<f64>(faces))
+            .saturating_add(memory::bytes_of::<f64>(nx))
     }
 
     /// Copies the march's fluxes and means into `state` (row-major).
@@ -179,6 +187,36 @@ fn check_finite(state: &State) -> Result<(), Error> {
                 return Err(Error::NonFinite { field, j, i, value });
             }
         }
+    }
+    Ok(())
+}
+
+/// Fills the march's lateral inflow ([`Columns::edge_in`]) from `state.inflow_y` for a wind at
+/// `angle` (rad, within 45° of +x): on an open y axis of more than one row, through the edge
+/// the wind comes from; zero elsewhere.
+///
+/// # Errors
+/// [`Error::NonFinite`] (at `[0, i]`) or [`Error::BadParameter`] for an inflow that is not
+/// finite or negative, where it is read.
+fn lateral_inflow(grid: &Grid, state: &State, angle: f64, m: &mut Columns) -> Result<(), Error> {
+    m.edge_top = angle < 0.0;
+    if grid.y_boundary().is_periodic() || grid.ny() < 2 || angle == 0.0 {
+        m.edge_in.fill(0.0);
+        return Ok(());
+    }
+    for (i, (e, &q)) in m.edge_in.iter_mut().zip(&state.inflow_y).enumerate() {
+        if !q.is_finite() {
+            return Err(Error::NonFinite {
+                field: "inflow_y",
+                j: 0,
+                i,
+                value: q,
+            });
+        }
+        if q < 0.0 {
+            return Err(Error::param("inflow_y", q, "finite and >= 0"));
+        }
+        *e = q;
     }
     Ok(())
 }
@@ -288,15 +326,7 @@ impl Steady2D {
         state.check_shapes()?;
         check_finite(state)?;
         let (frame, angle) = Frame::of_wind(&state.wind)?;
-        let direction = state.wind.direction;
         if frame != Frame::AlongX {
-            if !turns(&self.grid) {
-                return Err(Error::param(
-                    "wind.direction",
-                    direction,
-                    "within 45° of +x (a wind along another axis needs a grid periodic on both axes)",
-                ));
-            }
             return self.flux_in_frame(state, frame, angle);
         }
         let mut m = std::mem::take(&mut self.cols);
@@ -304,8 +334,9 @@ impl Steady2D {
         let mut column = std::mem::take(&mut self.column);
         let mut profile = std::mem::take(&mut self.profile);
         let this = &*self;
-        let result =
-            parallel::on_pool(|| this.solve(state, &mut m, &mut slopes, &mut column, &mut profile));
+        let result = parallel::on_pool(|| {
+            this.solve(state, angle, &mut m, &mut slopes, &mut column, &mut profile)
+        });
         self.cols = m;
         self.slopes = slopes;
         self.column = column;
@@ -345,6 +376,10 @@ impl Steady2D {
             frame.vector_to_frame((&state.tau_x, &state.tau_y), (&mut f.tau_x, &mut f.tau_y));
             // The previous fluxes: the warm start of the periodic march.
             frame.vector_to_frame((&state.qx, &state.qy), (&mut f.qx, &mut f.qy));
+            frame.inflows_to_frame(
+                (&state.inflow, &state.inflow_y),
+                (&mut f.inflow, &mut f.inflow_y),
+            );
             f.wind = frame_wind;
             let result = component.flux_into(f);
             frame.vector_to_grid((&f.qx, &f.qy), (&mut state.qx, &mut state.qy));
@@ -358,6 +393,7 @@ impl Steady2D {
         frame.turn(&mut state.bubble);
         frame.turn_vector(&mut state.tau_x, &mut state.tau_y);
         frame.turn_vector(&mut state.qx, &mut state.qy);
+        frame.turn_inflows(&mut state.inflow, &mut state.inflow_y);
         state.wind = frame_wind;
         let result = self.flux_into(state);
         state.wind = wind;
@@ -366,6 +402,7 @@ impl Steady2D {
         frame.unturn(&mut state.bubble);
         frame.unturn_vector(&mut state.tau_x, &mut state.tau_y);
         frame.unturn_vector(&mut state.qx, &mut state.qy);
+        frame.unturn_inflows(&mut state.inflow, &mut state.inflow_y);
         frame.unturn_vector(&mut state.ux, &mut state.uy);
         frame.unturn(&mut state.rho);
         result
@@ -375,12 +412,14 @@ impl Steady2D {
     fn solve(
         &self,
         state: &mut State,
+        angle: f64,
         m: &mut Columns,
         slopes: &mut [Vec<f64>],
         column: &mut Column,
         profile: &mut [ProfileCell],
     ) -> Result<StepInfo, Error> {
         self.prepare(state, m, slopes)?;
+        lateral_inflow(&self.grid, state, angle, m)?;
         // A profile without lateral exchange marches its cells from precomputed parts.
         let coupled = self.lateral && m.uy.iter().any(|&u| u != 0.0);
         let mut profile = if profile.is_empty() || coupled {

@@ -70,7 +70,8 @@ pub(super) fn y_weights(ny: usize, nyp: usize) -> Vec<[f64; 5]> {
 }
 
 /// Open x: removes from `row[..nx]` the straight line through its first and last cell and
-/// continues it into the pad `row[nx..]` with the taper weights `x_taper` (module docs).
+/// continues it into the pad `row[nx..]` with the taper weights `x_taper` (module docs). For a
+/// wind along the x axis.
 pub(super) fn continue_row(row: &mut [f64], nx: usize, x_taper: &[[f64; 4]]) {
     let first = row[0];
     let ramp = if nx > 1 {
@@ -81,7 +82,28 @@ pub(super) fn continue_row(row: &mut [f64], nx: usize, x_taper: &[[f64; 4]]) {
     for (i, r) in row[..nx].iter_mut().enumerate() {
         *r -= first + ramp * i as f64;
     }
-    let (r_out, s_out, r_in, s_in) = if nx > 1 {
+    let (r_out, s_out, r_in, s_in) = edges(row, nx);
+    for (r, w) in row[nx..].iter_mut().zip(x_taper) {
+        *r = r_out * w[0] + s_out * w[1] + r_in * w[2] + s_in * w[3];
+    }
+}
+
+/// Open x, for a wind not along the x axis: continues `row[..nx]` into the pad `row[nx..]`
+/// towards the row's mean `N`, with its edge values and slopes tapered by `x_taper`:
+/// `N + (r_end − N) W(t / T) + s t W(t / T_s)` (module docs, *Open axes under a turned
+/// wind*). A row of constant height continues at that height, so a field that does not depend
+/// on x stays x-independent in the pad.
+pub(super) fn continue_row_to_mean(row: &mut [f64], nx: usize, x_taper: &[[f64; 4]]) {
+    let mean = row[..nx].iter().sum::<f64>() / nx as f64;
+    let (r_out, s_out, r_in, s_in) = edges(row, nx);
+    for (r, w) in row[nx..].iter_mut().zip(x_taper) {
+        *r = mean + (r_out - mean) * w[0] + s_out * w[1] + (r_in - mean) * w[2] + s_in * w[3];
+    }
+}
+
+/// The outlet's value and slope and the inlet's value and slope of `row[..nx]`.
+fn edges(row: &[f64], nx: usize) -> (f64, f64, f64, f64) {
+    if nx > 1 {
         (
             row[nx - 1],
             row[nx - 1] - row[nx - 2],
@@ -90,8 +112,5 @@ pub(super) fn continue_row(row: &mut [f64], nx: usize, x_taper: &[[f64; 4]]) {
         )
     } else {
         (row[0], 0.0, row[0], 0.0)
-    };
-    for (r, w) in row[nx..].iter_mut().zip(x_taper) {
-        *r = r_out * w[0] + s_out * w[1] + r_in * w[2] + s_in * w[3];
     }
 }

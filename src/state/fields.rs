@@ -9,12 +9,13 @@ use crate::memory;
 /// Bytes of the fields of a [`State`] on an `nx × ny` grid (cells, faces and the inlet row),
 /// saturating instead of overflowing.
 pub(crate) fn state_bytes(nx: usize, ny: usize) -> u128 {
-    // h, ground, h_sep, τx, τy, ρ, ux, uy; the bubble mask; qx, qy; the inflow.
+    // h, ground, h_sep, τx, τy, ρ, ux, uy; the bubble mask; qx, qy; the inflows.
     let cells = (nx as u128).saturating_mul(ny as u128);
     cells
         .saturating_mul(8 * 8 + 1)
         .saturating_add(memory::bytes_of::<f64>(super::faces(nx, ny)))
         .saturating_add(memory::bytes_of::<f64>(ny))
+        .saturating_add(memory::bytes_of::<f64>(nx))
 }
 
 /// All fields of the dune model on one [`Grid`], and the model time.
@@ -34,7 +35,8 @@ pub(crate) fn state_bytes(nx: usize, ny: usize) -> u128 {
 /// | `qy` | `(ny + 1, nx)` | kg m⁻¹ s⁻¹ | sand flux through the y faces; `qy[[j, i]]` is the face at `y = j dy` |
 /// | `rho` | `(ny, nx)` | kg m⁻² | saltating grain density (height-integrated) |
 /// | `ux`, `uy` | `(ny, nx)` | m s⁻¹ | grain velocity |
-/// | `inflow` | `(ny)` | kg m⁻¹ s⁻¹ | flux entering through the open x inlet (set by a boundary plug-in) |
+/// | `inflow` | `(ny)` | kg m⁻¹ s⁻¹ | flux entering through the open x edge the wind comes from, per row (set by a boundary plug-in) |
+/// | `inflow_y` | `(nx)` | kg m⁻¹ s⁻¹ | flux entering through the open y edge the wind comes from, per column (set by a boundary plug-in) |
 /// | `wind` | – | m s⁻¹, rad | the wind forcing: shear velocity and direction ([`Wind`]; calm until a forcing sets it) |
 ///
 /// On a periodic axis the first and last face are the same face; components keep them equal.
@@ -63,8 +65,14 @@ pub struct State {
     pub ux: Array2<f64>,
     /// Grain velocity along y, m s⁻¹.
     pub uy: Array2<f64>,
-    /// Flux entering through the open x inlet, per row, kg m⁻¹ s⁻¹ (ignored on a periodic x).
+    /// Flux entering through the open x edge the wind comes from (the inlet: `x = 0` for a
+    /// wind with a component along +x, `x = nx dx` for one along −x), per row, kg m⁻¹ s⁻¹ ≥ 0
+    /// (ignored on a periodic x axis and under a wind along y).
     pub inflow: Array1<f64>,
+    /// Flux entering through the open y edge the wind comes from (`y = 0` for a wind with a
+    /// component along +y, `y = ny dy` for one along −y), per column, kg m⁻¹ s⁻¹ ≥ 0 (ignored
+    /// on a periodic y axis, on a profile and under a wind along x).
+    pub inflow_y: Array1<f64>,
     /// The wind: shear velocity of the undisturbed wind and its direction. Set by a forcing
     /// component ([`crate::forcing`]) from `time`, or by hand; read by the shear stress.
     /// Calm ([`Wind::default`]) in a new state.
@@ -207,6 +215,7 @@ impl State {
             ux: cell("State::ux")?,
             uy: cell("State::uy")?,
             inflow: Array1::from(memory::filled("State::inflow", shape.0, 0.0)?),
+            inflow_y: Array1::from(memory::filled("State::inflow_y", shape.1, 0.0)?),
             wind: Wind::default(),
             time: 0.0,
             steps: 0,
@@ -291,6 +300,13 @@ impl State {
                 found: (self.inflow.len(), 1),
             });
         }
+        if self.inflow_y.len() != cell.1 {
+            return Err(Error::ShapeMismatch {
+                field: "inflow_y",
+                expected: (cell.1, 1),
+                found: (self.inflow_y.len(), 1),
+            });
+        }
         Ok(())
     }
 
@@ -300,7 +316,7 @@ impl State {
     ///
     /// # Errors
     /// The first problem found, as [`Error::ShapeMismatch`], [`Error::NonFinite`] (naming the
-    /// field and index; `inflow[j]` is reported at `[j, 0]`), [`Error::BadParameter`] for a
+    /// field and index; `inflow[j]` is reported at `[j, 0]`, `inflow_y[i]` at `[0, i]`), [`Error::BadParameter`] for a
     /// non-finite `time`, or [`Error::SandBelowGround`].
     pub fn validate(&self) -> Result<(), Error> {
         self.check_shapes()?;
@@ -334,6 +350,7 @@ impl State {
             ux,
             uy,
             inflow,
+            inflow_y,
             wind,
             time,
             steps,
@@ -352,6 +369,7 @@ impl State {
         ux.assign(&other.ux);
         uy.assign(&other.uy);
         inflow.assign(&other.inflow);
+        inflow_y.assign(&other.inflow_y);
         *wind = other.wind;
         *time = other.time;
         *steps = other.steps;
@@ -377,6 +395,7 @@ impl State {
             ux,
             uy,
             inflow: _,
+            inflow_y: _,
             wind: _,
             time: _,
             steps: _,
@@ -431,7 +450,7 @@ impl State {
     }
 
     /// The first non-finite value of the `f64` fields (in [`State::f64_fields`] order) or of
-    /// `inflow` (reported at `[j, 0]`), as `(field, j, i, value)`. Each field is first scanned
+    /// `inflow` (reported at `[j, 0]`) or `inflow_y` (at `[0, i]`), as `(field, j, i, value)`. Each field is first scanned
     /// without an early exit ([`all_finite`]); the index is looked for only where that fails.
     pub(crate) fn first_non_finite(&self) -> Option<(&'static str, usize, usize, f64)> {
         for (field, a) in self.f64_fields() {
@@ -450,6 +469,12 @@ impl State {
             .find(|(_, v)| !v.is_finite())
             .map(|(j, &value)| ("inflow", j, 0, value))
             .or_else(|| {
+                self.inflow_y
+                    .indexed_iter()
+                    .find(|(_, v)| !v.is_finite())
+                    .map(|(i, &value)| ("inflow_y", 0, i, value))
+            })
+            .or_else(|| {
                 wind.into_iter()
                     .find(|(_, v)| !v.is_finite())
                     .map(|(field, value)| (field, 0, 0, value))
@@ -460,11 +485,11 @@ impl State {
 /// The wind that drives the model: the shear velocity `u*` of the undisturbed boundary layer
 /// over a flat bed, and the direction it blows towards.
 ///
-/// The direction is an angle in radians from the +x axis towards +y. On a grid periodic on
-/// both axes every component of the standard model follows any direction (the shear kernel,
-/// the separation bubble and the saltation march along the wind or its favoured axis, the
-/// step estimate for the modes along it); on a grid with an open axis they support the
-/// paper's wind along +x (`direction = 0`) only and report an error for any other.
+/// The direction is an angle in radians from the +x axis towards +y. Every component of the
+/// standard model follows any direction (the shear kernel, the separation bubble and the
+/// saltation march along the wind or its favoured axis, the step estimate for the modes along
+/// it), on periodic and open axes; sand enters through the open edges the wind comes from
+/// (`State::inflow`, `State::inflow_y`).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 #[cfg_attr(
     feature = "serde",

@@ -19,21 +19,16 @@
 //! images map onto one another: the frames of `θ` and of `−θ` (or of `π − θ`) see the same
 //! field, so a result mapped back is the exact mirror image.
 
-use ndarray::{Array2, ArrayBase, Axis, Data, Ix2, RawData};
+use ndarray::{Array1, Array2, ArrayBase, Axis, Data, Ix2, RawData};
 
 use super::{Grid, Wind};
 use crate::error::Error;
 
-/// Whether components on `grid` follow a wind of any direction: on a grid periodic on both
-/// axes (elsewhere the wind must blow along +x).
-pub(crate) fn turns(grid: &Grid) -> bool {
-    grid.x_boundary().is_periodic() && grid.y_boundary().is_periodic()
-}
-
 /// Whether a turned wind on `grid` needs a second component on the transposed grid: on a
-/// grid that [`turns`] but whose transposed frames cannot be turned in place (not square).
+/// grid whose transposed frames cannot be turned in place (not square, or with different
+/// spacings or boundary kinds on its axes).
 pub(crate) fn turns_by_copy(grid: &Grid) -> bool {
-    turns(grid) && !Frame::AlongY.in_place(grid)
+    !Frame::AlongY.in_place(grid)
 }
 
 /// The frame of the favoured axis of a wind direction (module docs).
@@ -160,6 +155,59 @@ impl Frame {
             .and(fx)
             .for_each(|o, &v| *o = sign * v);
         self.to_grid(fy, across);
+    }
+}
+
+/// The inflows: `inflow` (per row, through the x edge the wind comes from) and `inflow_y` (per
+/// column, through the y edge it comes from). In a transposed frame they exchange roles; in a
+/// mirrored frame the columns run backwards.
+impl Frame {
+    /// Copies the grid's inflows `(inflow, inflow_y)` into the frame's.
+    pub(crate) fn inflows_to_frame(
+        self,
+        (ix, iy): (&Array1<f64>, &Array1<f64>),
+        (out_x, out_y): (&mut Array1<f64>, &mut Array1<f64>),
+    ) {
+        let (x, y) = if self.transposes() {
+            (iy, ix)
+        } else {
+            (ix, iy)
+        };
+        out_x.assign(x);
+        if self.sign() < 0.0 {
+            out_y.assign(&y.slice(ndarray::s![..;-1]));
+        } else {
+            out_y.assign(y);
+        }
+    }
+
+    /// Turns the grid's inflows into the frame's in place (of equal length if the frame
+    /// transposes).
+    pub(crate) fn turn_inflows(self, ix: &mut Array1<f64>, iy: &mut Array1<f64>) {
+        if self.transposes() {
+            std::mem::swap(ix, iy);
+        }
+        if self.sign() < 0.0 {
+            reverse(iy);
+        }
+    }
+
+    /// The inverse of [`Frame::turn_inflows`].
+    pub(crate) fn unturn_inflows(self, ix: &mut Array1<f64>, iy: &mut Array1<f64>) {
+        if self.sign() < 0.0 {
+            reverse(iy);
+        }
+        if self.transposes() {
+            std::mem::swap(ix, iy);
+        }
+    }
+}
+
+/// Reverses `a` in place.
+fn reverse(a: &mut Array1<f64>) {
+    let n = a.len();
+    for k in 0..n / 2 {
+        a.swap(k, n - 1 - k);
     }
 }
 

@@ -8,7 +8,7 @@ mod frame;
 mod grid;
 
 pub use fields::{State, Wind};
-pub(crate) use frame::{Frame, turns, turns_by_copy};
+pub(crate) use frame::{Frame, turns_by_copy};
 #[cfg(feature = "serde")]
 pub use grid::GridSpec;
 pub(crate) use grid::faces;

@@ -141,7 +141,8 @@ impl Steady2D {
                 })
             };
             let [q, mean, dq, dmean] = self.cell_with(mm, j, i, c0, true);
-            // Row j: ρ̄_j − dmean (w⁺_{j−1} ρ̄_{j−1} + w⁻_{j+1} ρ̄_{j+1}) / dy = mean − dmean c0*.
+            // Row j: ρ̄_j − dmean (w⁺_{j−1} ρ̄_{j−1} + w⁻_{j+1} ρ̄_{j+1}) / dy
+            //   = mean − dmean (c0* − e), with e the gain through an edge (a constant).
             let (below, above) = (self.grid.y_before(j), self.grid.y_after(j));
             let w_below = below.map_or(0.0, |k| mm.uy[[i, k]].max(0.0) / dy);
             let w_above = above.map_or(0.0, |k| -mm.uy[[i, k]].min(0.0) / dy);
@@ -156,7 +157,7 @@ impl Steady2D {
                 dq,
                 -dmean * w_below,
                 -dmean * w_above,
-                mean - dmean * c0,
+                mean - dmean * (c0 - self.edge_gain(mm, j, i)),
             ]
         });
         for (j, c) in col.cells.iter().enumerate() {

@@ -139,7 +139,23 @@ impl Steady2D {
         if let Some(k) = above {
             gain -= rho(k) * m.uy[[i, k]].min(0.0);
         }
-        gain / self.grid.dy()
+        gain / self.grid.dy() + self.edge_gain(m, j, i)
+    }
+
+    /// The part of cell `(j, i)`'s lateral gain that enters through the y edge the wind comes
+    /// from ([`Columns::edge_in`]), kg m⁻² s⁻¹: a constant of the lateral system.
+    #[inline(always)]
+    pub(super) fn edge_gain(&self, m: &Columns, j: usize, i: usize) -> f64 {
+        let edge = if m.edge_top {
+            self.grid.y_after(j)
+        } else {
+            self.grid.y_before(j)
+        };
+        if edge.is_none() {
+            m.edge_in[i] / self.grid.dy()
+        } else {
+            0.0
+        }
     }
 
     /// One downwind pass over all columns from the inlet faces `qx[[·, 0]]`. Returns the
@@ -174,7 +190,8 @@ impl Steady2D {
                 }
             }
             // On a single periodic row the lateral exchange is with the cell itself: zero net.
-            let lateral = self.lateral && (0..ny).any(|j| m.uy[[i, j]] != 0.0);
+            let lateral =
+                self.lateral && (m.edge_in[i] > 0.0 || (0..ny).any(|j| m.uy[[i, j]] != 0.0));
             if lateral {
                 self.lateral_column(m, i, column, len);
             } else {
@@ -246,8 +263,14 @@ impl Steady2D {
             m.qy[[i, 0]] = q;
             m.qy[[i, ny]] = q;
         } else {
-            m.qy[[i, 0]] = down(m, 0);
-            m.qy[[i, ny]] = up(m, ny - 1);
+            // Sand enters through the edge the wind comes from (`Columns::edge_in`).
+            let (bottom, top) = if m.edge_top {
+                (0.0, m.edge_in[i])
+            } else {
+                (m.edge_in[i], 0.0)
+            };
+            m.qy[[i, 0]] = bottom + down(m, 0);
+            m.qy[[i, ny]] = up(m, ny - 1) - top;
         }
     }
 }
