@@ -3,7 +3,11 @@
 //!
 //! A straight dune ridge of finite length (`--length`, its crest along y, a Gaussian cross
 //! section `--height` high) lies on bare non-erodible ground in a doubly periodic domain, and a
-//! constant wind blows at `--turn` degrees from its crest normal (+x). Every `--sample-days`
+//! constant wind blows at `--turn` degrees from its crest normal (+x). With `--open-sides` the
+//! domain is open in y and the ridge spans it, its ends at the open edges; sand enters through
+//! the upwind edges at `--influx` (kg/m/s along the wind), or with `--recycle` the sand that
+//! leaves through the downwind lateral edge comes back through the upwind one (a boundary
+//! condition written in this example). Every `--sample-days`
 //! the crest line is found (in each row the highest crest of `analysis::dunes_in_slice`, at
 //! its sub-cell position; rows whose crest is lower than half the dune's height are left out) and fitted by a straight line `x = a + b y` (least squares); the crest normal
 //! points at `atan(−b)` from +x. A dune that follows the wind turns that angle towards the
@@ -13,11 +17,13 @@
 //! cargo run --release --example reorientation                 # 20° turn, 120 days, bare ground
 //! cargo run --release --example reorientation -- --quick      # 40 days
 //! cargo run --release --example reorientation -- --bed 0.5    # the dune on a 0.5 m sand bed
+//! cargo run --release --example reorientation -- --open-sides # across a channel open in y
 //! cargo run --release --example reorientation -- --help
 //! ```
 //!
 //! Writes into the output folder it names: `angle.csv` (day, crest normal, crest height,
-//! fitted rows) and `reorientation.png` (the reliefs at the start and the end, and the crest
+//! fitted rows, and the crest normal and coherence of the relief's spectrum,
+//! `analysis::crest_orientation`) and `reorientation.png` (the reliefs at the start and the end, and the crest
 //! normal against time with the wind's direction).
 
 use std::error::Error as StdError;
@@ -26,11 +32,11 @@ use std::fs;
 use std::path::PathBuf;
 
 use clap::Parser;
-use dunefield::analysis::{DuneParams, dunes_in_slice};
+use dunefield::analysis::{DuneParams, crest_orientation, dunes_in_slice};
 use dunefield::forcing::ConstantWind;
 use dunefield::standard::{StandardParams, standard_model};
 use dunefield::surface::{BoundaryKind, Grid};
-use dunefield::{DAY, State};
+use dunefield::{Boundary, DAY, Ledger, State};
 use ndarray::Array2;
 use plotters::prelude::*;
 
@@ -62,6 +68,11 @@ struct Args {
     /// With `--open-sides`: the influx along the wind through the upwind edges, kg/m/s.
     #[arg(long, default_value_t = 0.0)]
     influx: f64,
+    /// With `--open-sides`: the sand that leaves through the downwind lateral edge enters
+    /// through the upwind one, column by column (the ridge is fed as a longer ridge would be,
+    /// while its two ends move freely).
+    #[arg(long)]
+    recycle: bool,
     /// Domain, m along x and y (periodic), with 1 m cells.
     #[arg(long, value_delimiter = ',', default_values_t = vec![192.0, 128.0])]
     domain: Vec<f64>,
@@ -77,6 +88,31 @@ struct Args {
     /// Output folder.
     #[arg(long, default_value = "output/reorientation")]
     out: PathBuf,
+}
+
+/// A boundary written outside the crate: the flux that left through the y edge the wind blows
+/// towards in the last step enters, in each column, through the edge it comes from.
+struct Recycle;
+
+impl Boundary for Recycle {
+    fn name(&self) -> &'static str {
+        "recycled lateral flux"
+    }
+
+    fn before_step(&mut self, state: &mut State, _dt: f64) -> Result<Ledger, dunefield::Error> {
+        let ny = state.grid().ny();
+        let towards_top = state.wind.direction.sin() >= 0.0;
+        for i in 0..state.grid().nx() {
+            let out = if towards_top {
+                state.qy[[ny, i]]
+            } else {
+                -state.qy[[0, i]]
+            };
+            state.inflow_y[i] = out.max(0.0);
+        }
+        // Sand entering through `inflow_y` is counted by the surface update.
+        Ok(Ledger::default())
+    }
 }
 
 /// The crest normal (degrees from +x), the mean crest height and the number of rows fitted.
@@ -179,19 +215,34 @@ fn main() -> Result<(), Box<dyn StdError>> {
         ..StandardParams::default()
     };
     let mut model = standard_model(&grid, &params)?;
+    if args.recycle {
+        if !args.open_sides {
+            return Err("--recycle needs --open-sides".into());
+        }
+        model = model.with_boundary(Recycle);
+    }
     model.replace("wind", ConstantWind::towards(args.u_star, direction)?)?;
     model.init(&state)?;
     fs::create_dir_all(&args.out)?;
     println!("writing into {}", args.out.display());
     let start = state.h.clone();
-    let mut csv = String::from("day,crest_normal_deg,crest_height_m,rows\n");
+    let mut csv =
+        String::from("day,crest_normal_deg,crest_height_m,rows,spectral_normal_deg,coherence\n");
     let mut series = Vec::new();
+    let mut spectral = Vec::new();
     let bar = common::time_bar(args.days * DAY)?;
     let mut day = 0.0;
     loop {
         if let Some((angle, crest, rows)) = crest_normal(&state) {
-            writeln!(csv, "{day},{angle:.3},{crest:.4},{rows}")?;
+            // The orientation of the relief as a whole (all its crests, whatever their shape).
+            let o = crest_orientation(&state.h, &grid)?;
+            writeln!(
+                csv,
+                "{day},{angle:.3},{crest:.4},{rows},{:.3},{:.3}",
+                o.normal_deg, o.coherence
+            )?;
             series.push((day, angle));
+            spectral.push((day, o.normal_deg));
         }
         if day >= args.days - 1e-9 {
             break;
@@ -214,7 +265,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
             args.turn
         );
     }
-    plot(&args, &start, &state, &series)?;
+    plot(&args, &start, &state, &series, &spectral)?;
     Ok(())
 }
 
@@ -224,6 +275,7 @@ fn plot(
     start: &Array2<f64>,
     end: &State,
     series: &[(f64, f64)],
+    spectral: &[(f64, f64)],
 ) -> Result<(), Box<dyn StdError>> {
     let path = args.out.join("reorientation.png");
     let root = BitMapBackend::new(&path, (1200, 420)).into_drawing_area();
@@ -260,12 +312,15 @@ fn plot(
                 }),
         )?;
     }
+    let angles = series.iter().chain(spectral).map(|p| p.1);
+    let lo = angles.clone().fold(-2.0f64, f64::min) - 2.0;
+    let hi = angles.fold((args.turn * 1.3).max(5.0), f64::max) + 2.0;
     let mut t = ChartBuilder::on(&right)
         .caption("Crest normal against time", ("sans-serif", 16))
         .margin(12)
         .x_label_area_size(36)
         .y_label_area_size(46)
-        .build_cartesian_2d(0.0..args.days, -2.0..(args.turn * 1.3).max(5.0))?;
+        .build_cartesian_2d(0.0..args.days, lo..hi)?;
     t.configure_mesh()
         .x_desc("time (days)")
         .y_desc("crest normal (° from +x)")
@@ -277,8 +332,14 @@ fn plot(
     .label("wind direction")
     .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE));
     t.draw_series(LineSeries::new(series.iter().copied(), RED.stroke_width(2)))?
-        .label("crest normal")
+        .label("crest normal (fitted crest line)")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED.stroke_width(2)));
+    t.draw_series(LineSeries::new(
+        spectral.iter().copied(),
+        GREEN.stroke_width(1),
+    ))?
+    .label("crest normal (spectrum of the relief)")
+    .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], GREEN));
     t.configure_series_labels()
         .position(SeriesLabelPosition::LowerRight)
         .background_style(WHITE.mix(0.8))
