@@ -73,6 +73,10 @@ struct Args {
     /// while its two ends move freely).
     #[arg(long)]
     recycle: bool,
+    /// The same turn in the other frame: the wind along +x and the ridge turned by `--turn`
+    /// (its crest normal at −turn from +x). Angles are then reported against the wind too.
+    #[arg(long)]
+    turn_ridge: bool,
     /// Domain, m along x and y (periodic), with 1 m cells.
     #[arg(long, value_delimiter = ',', default_values_t = vec![192.0, 128.0])]
     domain: Vec<f64>,
@@ -195,10 +199,23 @@ fn main() -> Result<(), Box<dyn StdError>> {
     } else {
         args.length
     };
-    // The ridge: crest along y at x = lx/4, Gaussian across (σ = 2 h), its ends rounded.
+    if args.turn_ridge && args.open_sides {
+        return Err("--turn-ridge takes a finite ridge (no --open-sides)".into());
+    }
+    // The wind's direction and the crest normal's, from +x.
+    let (wind_deg, normal_deg) = if args.turn_ridge {
+        (0.0, -args.turn)
+    } else {
+        (args.turn, 0.0)
+    };
+    // The ridge: crest normal at `normal_deg`, centred at (lx/4, ly/2), Gaussian across
+    // (σ = 2 h), its ends rounded.
     let (xc, yc, sigma) = (0.25 * lx, 0.5 * ly, 2.0 * args.height);
+    let (sn, cn) = normal_deg.to_radians().sin_cos();
     let h = Array2::from_shape_fn(grid.shape(), |(j, i)| {
-        let (x, y) = (grid.x(i), grid.y(j));
+        let (dx, dy) = (grid.x(i) - xc, grid.y(j) - yc);
+        // Across the crest (along its normal) and along it.
+        let (x, y) = (xc + dx * cn + dy * sn, yc - dx * sn + dy * cn);
         let along = ((y - yc).abs() - 0.5 * length + 10.0).max(0.0) / 10.0;
         let end = if along >= 1.0 {
             0.0
@@ -208,7 +225,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
         args.bed + args.height * (-(x - xc).powi(2) / (2.0 * sigma * sigma)).exp() * end
     });
     let mut state = State::from_arrays(&grid, h, Array2::zeros(grid.shape()))?;
-    let direction = args.turn.to_radians();
+    let direction = wind_deg.to_radians();
     let params = StandardParams {
         u_star: args.u_star,
         influx: args.influx,
@@ -255,23 +272,24 @@ fn main() -> Result<(), Box<dyn StdError>> {
     fs::write(args.out.join("angle.csv"), csv)?;
     for (d, a) in series.iter().step_by((series.len() / 8).max(1)) {
         println!(
-            "day {d:5.0}: crest normal {a:6.2}° (wind {:.1}°)",
-            args.turn
+            "day {d:5.0}: crest normal {a:6.2}° (wind {wind_deg:.1}°, {:+.2}° from it)",
+            a - wind_deg
         );
     }
     if let Some((d, a)) = series.last() {
         println!(
-            "day {d:5.0}: crest normal {a:6.2}° (wind {:.1}°)",
-            args.turn
+            "day {d:5.0}: crest normal {a:6.2}° (wind {wind_deg:.1}°, {:+.2}° from it)",
+            a - wind_deg
         );
     }
-    plot(&args, &start, &state, &series, &spectral)?;
+    plot(&args, wind_deg, &start, &state, &series, &spectral)?;
     Ok(())
 }
 
 /// The reliefs at the start and the end, and the crest normal against time.
 fn plot(
     args: &Args,
+    wind_deg: f64,
     start: &Array2<f64>,
     end: &State,
     series: &[(f64, f64)],
@@ -314,7 +332,7 @@ fn plot(
     }
     let angles = series.iter().chain(spectral).map(|p| p.1);
     let lo = angles.clone().fold(-2.0f64, f64::min) - 2.0;
-    let hi = angles.fold((args.turn * 1.3).max(5.0), f64::max) + 2.0;
+    let hi = angles.fold((wind_deg * 1.3).max(5.0), f64::max) + 2.0;
     let mut t = ChartBuilder::on(&right)
         .caption("Crest normal against time", ("sans-serif", 16))
         .margin(12)
@@ -326,7 +344,7 @@ fn plot(
         .y_desc("crest normal (° from +x)")
         .draw()?;
     t.draw_series(LineSeries::new(
-        [(0.0, args.turn), (args.days, args.turn)],
+        [(0.0, wind_deg), (args.days, wind_deg)],
         BLUE.stroke_width(1),
     ))?
     .label("wind direction")

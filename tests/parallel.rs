@@ -9,7 +9,7 @@ use dunefield::surface::{BoundaryKind, Grid};
 use dunefield::testing::{Dune, developed_field, dune_field};
 
 /// The state after `steps` standard steps from `start`, every call inside a pool of `threads`.
-fn run(threads: usize, start: &State, influx: f64, steps: usize) -> State {
+fn run(threads: usize, start: &State, influx: f64, direction: f64, steps: usize) -> State {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
@@ -22,6 +22,8 @@ fn run(threads: usize, start: &State, influx: f64, steps: usize) -> State {
             ..StandardParams::default()
         };
         let mut model = standard_model(state.grid(), &params).unwrap();
+        let wind = dunefield::forcing::ConstantWind::towards(params.u_star, direction).unwrap();
+        model.replace("wind", wind).unwrap();
         model.init(&state).unwrap();
         let dt = model.stable_dt(&state).unwrap();
         for _ in 0..steps {
@@ -65,21 +67,33 @@ fn parallel_steps_are_bit_identical_to_serial() {
         lee_angle_deg: 34.0,
         sway: 3.0,
     }];
+    let on_open = dune_field(&open, 1.0, &dunes).unwrap();
     let cases = [
         (
             "developed 256x64",
             developed_field(256, 64, 1.0).unwrap(),
             0.0,
+            0.0,
         ),
-        ("open 200x37", dune_field(&open, 1.0, &dunes).unwrap(), 0.01),
+        ("open 200x37", on_open.clone(), 0.01, 0.0),
+        // Turned winds on open axes: the influx through both upwind edges, an oblique bubble,
+        // and a wind near +y (the state copied onto the transposed grid).
+        (
+            "open 200x37 at 30°",
+            on_open.clone(),
+            0.01,
+            std::f64::consts::FRAC_PI_6,
+        ),
+        ("open 200x37 at 100°", on_open, 0.01, 100f64.to_radians()),
         (
             "developed 512x1",
             developed_field(512, 1, 1.0).unwrap(),
             0.0,
+            0.0,
         ),
     ];
-    for (case, start, influx) in &cases {
-        let serial = run(1, start, *influx, 4);
+    for (case, start, influx, direction) in &cases {
+        let serial = run(1, start, *influx, *direction, 4);
         // The steps did move sand, laterally too in 2-D (the comparison is not of zeros).
         assert!(serial.qx.iter().any(|&q| q > 1e-3), "{case}");
         assert!(serial.h != start.h, "{case}");
@@ -88,7 +102,7 @@ fn parallel_steps_are_bit_identical_to_serial() {
             assert!(serial.tau_y.iter().any(|&t| t.abs() > 1e-4), "{case}");
         }
         for threads in [2, 3] {
-            let parallel = run(threads, start, *influx, 4);
+            let parallel = run(threads, start, *influx, *direction, 4);
             assert_identical(&format!("{case}, {threads} threads"), &serial, &parallel);
         }
     }

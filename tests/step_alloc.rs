@@ -86,14 +86,24 @@ fn standard_step_allocates_nothing_after_the_first() {
 #[test]
 fn a_turning_wind_steps_without_allocating() {
     // A wind that turns between steps through every frame of the saltation and the bubble,
-    // on a grid that is copied onto its transpose (160 × 40) and on one turned in place.
+    // on a grid that is copied onto its transpose (160 × 40) and on one turned in place, and
+    // on open axes (with the influx through the edges upwind).
+    let (p, o) = (BoundaryKind::Periodic, BoundaryKind::Open);
     for threads in CountedThreads::each() {
-        for (nx, ny) in [(160, 40), (64, 64)] {
-            let p = BoundaryKind::Periodic;
-            let grid = Grid::new(nx, ny, 1.0, 1.0, p, p).unwrap();
+        for (nx, ny, bx, by) in [
+            (160, 40, p, p),
+            (64, 64, p, p),
+            (96, 40, o, o),
+            (64, 64, p, o),
+            (64, 64, o, o),
+        ] {
+            let grid = Grid::new(nx, ny, 1.0, 1.0, bx, by).unwrap();
             let dunes = [dune(30.0, 3.0, 2.0)];
             let mut state = dune_field(&grid, 1.0, &dunes).unwrap();
-            let params = StandardParams::default();
+            let params = StandardParams {
+                influx: 0.01,
+                ..StandardParams::default()
+            };
             let mut model = Moved(standard_model(&grid, &params).unwrap());
             model
                 .0
@@ -121,7 +131,7 @@ fn a_turning_wind_steps_without_allocating() {
             assert_eq!(
                 allocated,
                 0,
-                "{nx}x{ny}, {} thread(s): {allocated} allocations while the wind turned",
+                "{nx}x{ny} {bx:?}/{by:?}, {} thread(s): {allocated} allocations while the wind turned",
                 threads.threads()
             );
         }

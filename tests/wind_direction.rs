@@ -2,7 +2,8 @@
 //! wind along +y equals the transposed run with the wind along +x (on the transposed grid), a
 //! run with the wind along −x the mirrored run, and winds at +θ and −θ give mirror images —
 //! all to round-off, over steps in which dunes grow slip faces, separation bubbles and
-//! avalanches. Mass is exact under any direction (property test).
+//! avalanches. Mass is exact under any direction (property test). On open axes the mirror
+//! symmetries hold too, and the volume changes by what the ledger counts through the edges.
 
 use std::f64::consts::PI;
 
@@ -37,18 +38,31 @@ fn surface_on(nx: usize, ny: usize) -> Array2<f64> {
 
 /// `steps` steps of the standard model at u* = 0.45 m/s towards `direction` from `h`.
 fn run(h: Array2<f64>, direction: f64, steps: usize) -> Result<State, Error> {
+    let p = BoundaryKind::Periodic;
+    run_on(h, (p, p), direction, steps).map(|(state, _)| state)
+}
+
+/// [`run`] on a grid of the boundary kinds `(x, y)`, with an influx of 0.01 kg m⁻¹ s⁻¹
+/// through the open edges upwind; also the sand volume the run's ledger counts in, net.
+fn run_on(
+    h: Array2<f64>,
+    (bx, by): (BoundaryKind, BoundaryKind),
+    direction: f64,
+    steps: usize,
+) -> Result<(State, f64), Error> {
     let (ny, nx) = h.dim();
-    let g = periodic(nx, ny);
+    let g = Grid::new(nx, ny, 1.0, 1.0, bx, by)?;
     let mut state = State::from_arrays(&g, h, Array2::zeros((ny, nx)))?;
     let params = StandardParams {
         u_star: 0.45,
+        influx: 0.01,
         ..StandardParams::default()
     };
     let mut model = standard_model(&g, &params)?;
     model.replace("wind", ConstantWind::towards(0.45, direction)?)?;
     model.init(&state)?;
-    model.run(&mut state, DT, steps)?;
-    Ok(state)
+    let info = model.run(&mut state, DT, steps)?;
+    Ok((state, info.ledger.net()))
 }
 
 /// Largest difference of two surfaces, m.
@@ -138,6 +152,33 @@ fn winds_at_plus_and_minus_theta_give_mirror_images() {
     }
 }
 
+/// On open axes (sand entering through the edges upwind): a wind along −x is the mirrored run
+/// of a wind along +x, and winds at ±θ give mirror images (the continuations of the shear, the
+/// bubble's slices and the inflows are the same at both ends of an axis).
+#[test]
+fn on_open_axes_mirrored_winds_give_mirrored_runs() {
+    let h = surface();
+    let (o, p) = (BoundaryKind::Open, BoundaryKind::Periodic);
+    for kinds in [(o, o), (p, o), (o, p)] {
+        let (along, _) = run_on(h.clone(), kinds, 0.0, STEPS).unwrap();
+        let (against, _) = run_on(mirrored_x(&h), kinds, PI, STEPS).unwrap();
+        assert!(moved(&h, &along) > 1e-3, "{kinds:?}: nothing moved");
+        let d = max_diff(&mirrored_x(&against.h), &along.h);
+        assert!(d <= TOL, "{kinds:?}: mirrored runs differ by {d:e} m");
+        for deg in [20.0, 110.0] {
+            let theta = deg * PI / 180.0;
+            let (plus, _) = run_on(h.clone(), kinds, theta, STEPS).unwrap();
+            let (minus, _) = run_on(mirrored_y(&h), kinds, -theta, STEPS).unwrap();
+            assert!(
+                plus.bubble.iter().any(|&b| b),
+                "{kinds:?} {deg}°: no bubble"
+            );
+            let d = max_diff(&mirrored_y(&minus.h), &plus.h);
+            assert!(d <= TOL, "{kinds:?} {deg}°: mirror runs differ by {d:e} m");
+        }
+    }
+}
+
 #[test]
 fn an_oblique_wind_moves_the_hill_along_it() {
     // The hill's centre of mass moves along the wind (within the lateral spread of a few
@@ -185,6 +226,21 @@ proptest! {
         let after = run(h, direction, 4).unwrap();
         let v1 = after.sand_volume();
         prop_assert!((v1 - v0).abs() <= 1e-12 * v0, "volume {v0} -> {v1}");
+    }
+
+    /// On open axes the sand volume changes by what the ledger counts through the edges
+    /// (the influx upwind, the outflux downwind), whatever the direction.
+    #[test]
+    fn on_open_axes_the_volume_changes_by_the_ledger(direction in -PI..PI, y_open in any::<bool>()) {
+        let h = surface();
+        let (o, p) = (BoundaryKind::Open, BoundaryKind::Periodic);
+        let kinds = (o, if y_open { o } else { p });
+        let g = Grid::new(40, 32, 1.0, 1.0, kinds.0, kinds.1).unwrap();
+        let v0 = State::from_arrays(&g, h.clone(), Array2::zeros(h.dim())).unwrap().sand_volume();
+        let (after, net) = run_on(h, kinds, direction, 4).unwrap();
+        let v1 = after.sand_volume();
+        prop_assert!(net != 0.0, "nothing crossed an edge");
+        prop_assert!((v1 - v0 - net).abs() <= 1e-12 * v0, "volume {v0} -> {v1}, ledger {net}");
     }
 }
 
