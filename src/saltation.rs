@@ -106,7 +106,13 @@
 //!   with `Q_REF` = [`PERIODIC_FLUX_SCALE`]; the passes and the final residual are in
 //!   [`crate::StepInfo`]. A repeated pass ends at the first column whose outgoing fluxes and
 //!   means equal the previous pass's bit for bit (everything downwind would repeat too), so
-//!   the confirming pass usually costs a few tens of columns.
+//!   the confirming pass usually costs a few tens of columns. An iteration that has not
+//!   converged after 24 passes is accelerated: every third pass each row's next inlet flux is
+//!   extrapolated to the fixed point of a linear inlet-to-outlet map from its last two
+//!   changes (where their ratio is in `(0, 0.999]`); the residual is still that of a plain
+//!   pass. Over bare ground, where a flux changes only where it passes sand, this turns
+//!   iterations of many hundred passes into a few tens; a flux that must first grow from
+//!   nearly nothing, or spread sideways row by row around a sand source, still needs many.
 //! * Open y: under a wind with a y component, `state.inflow_y[i]` enters through the face of
 //!   the edge the wind comes from (as a gain of the edge cell, a constant of the lateral
 //!   system); nothing enters through the other edge, and sand moving out leaves.

@@ -419,16 +419,8 @@ impl Stepper {
                     "given by a component of the chain (add an integrator with an estimate)",
                 ));
             };
-            let dt0 = dt;
             let dt = step_towards(t_end - state.time, dt);
-            let r = self.step(state, dt);
-            if r.is_err() {
-                eprintln!(
-                    "DEBUG time {:e} t_end {:e} dt {:e} dt0 {:e}",
-                    state.time, t_end, dt, dt0
-                );
-            }
-            total.absorb(&r?);
+            total.absorb(&self.step(state, dt)?);
         }
         Ok(total)
     }

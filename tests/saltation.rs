@@ -297,6 +297,27 @@ fn periodic_flat_bed_converges_to_saturation_and_reports_its_iterations() {
     assert!(rel(s.rho[[0, 7]], rho_s) <= 1e-9 && rel(s.ux[[0, 7]], u_s) <= 1e-12);
 }
 
+/// A periodic profile under a sand cover 10 µm deep (1 % of the erodible depth): each pass of
+/// the periodic iteration brings the flux only a few per cent closer to saturation, so 500
+/// plain passes end short of the tolerance. Extrapolated to the fixed point of each row's
+/// inlet-to-outlet map, the iteration reaches the saturated flux, the closed form.
+#[test]
+fn a_slowly_contracting_periodic_iteration_is_accelerated_to_saturation() {
+    let (_, _, _, qs, _, _) = closed_form(0.45);
+    let mut s = flat_profile(64, 1.0, Periodic, 1e-5, 0.45);
+    let p = SaltationParams::default();
+    let info = Steady2D::new(s.grid(), p)
+        .unwrap()
+        .flux_into(&mut s)
+        .unwrap();
+    assert!(
+        info.iterations < 150 && info.residual <= p.periodic_tolerance,
+        "{info:?}"
+    );
+    let worst = s.qx.iter().map(|&q| rel(q, qs)).fold(0.0, f64::max);
+    assert!(worst <= 1e-7, "{worst:e} from saturation after {info:?}");
+}
+
 #[test]
 fn no_flux_leaves_a_bubble_and_the_floor_restarts_transport_behind_it() {
     let u_star = 0.5;

@@ -191,6 +191,29 @@ fn check_finite(state: &State) -> Result<(), Error> {
     Ok(())
 }
 
+/// Passes of the periodic-x iteration after which it is accelerated ([`extrapolated`]). Runs
+/// that converge within them are not touched.
+const ACCELERATE_AFTER: usize = 24;
+
+/// The inlet flux of a row for the next pass of the periodic-x iteration, extrapolated to the
+/// fixed point of a linear map from the last two changes: a row whose outlet flux follows its
+/// inlet flux as `q_out = a q_in + b` changes by `a` times its previous change each pass, and
+/// its fixed point is `q_out + change · a / (1 − a)`. Used only where the last two passes were
+/// plain iterations, the ratio `a = change / previous` is in `(0, 0.999]` and the previous
+/// change is above round-off (relative to the flux `scale`); the result is held at ≥ 0. The
+/// iteration's residual is still that of a plain pass, so the accepted fluxes meet the same
+/// tolerance.
+fn extrapolated(q_out: f64, change: f64, previous: f64, scale: f64) -> f64 {
+    if previous.abs() <= 1e-13 * scale {
+        return q_out;
+    }
+    let a = change / previous;
+    if !(a > 0.0 && a <= 0.999) {
+        return q_out;
+    }
+    (q_out + change * (a / (1.0 - a))).max(0.0)
+}
+
 /// Fills the march's lateral inflow ([`Columns::edge_in`]) from `state.inflow_y` for a wind at
 /// `angle` (rad, within 45° of +x): on an open y axis of more than one row, through the edge
 /// the wind comes from; zero elsewhere.
@@ -462,11 +485,21 @@ impl Steady2D {
                 let qmax = self.march(m, column, profile.as_deref_mut(), passes > 0);
                 passes += 1;
                 let mut diff: f64 = 0.0;
+                let extrapolate = passes > ACCELERATE_AFTER && passes % 3 == 0;
+                let scale = qmax.max(PERIODIC_FLUX_SCALE);
                 for j in 0..ny {
-                    diff = diff.max((m.qx[[nx, j]] - m.qx[[0, j]]).abs());
-                    m.qx[[0, j]] = m.qx[[nx, j]];
+                    let (q_in, q_out) = (m.qx[[0, j]], m.qx[[nx, j]]);
+                    let change = q_out - q_in;
+                    diff = diff.max(change.abs());
+                    let previous = column.change[j];
+                    column.change[j] = change;
+                    m.qx[[0, j]] = if extrapolate {
+                        extrapolated(q_out, change, previous, scale)
+                    } else {
+                        q_out
+                    };
                 }
-                residual = diff / qmax.max(PERIODIC_FLUX_SCALE);
+                residual = diff / scale;
                 if residual <= self.params.periodic_tolerance {
                     break;
                 }

@@ -38,6 +38,9 @@ pub(super) struct Column {
     /// (the repeated march's early end).
     pub(super) prev_q: Vec<f64>,
     pub(super) prev_rho: Vec<f64>,
+    /// Per row, the change `q_out − q_in` of the last pass of the periodic-x iteration,
+    /// kg m⁻¹ s⁻¹ (its acceleration).
+    pub(super) change: Vec<f64>,
 }
 
 impl Column {
@@ -57,6 +60,7 @@ impl Column {
             z: v(),
             prev_q: v(),
             prev_rho: v(),
+            change: v(),
         }
     }
 }
