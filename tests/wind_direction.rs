@@ -296,3 +296,33 @@ fn the_step_estimate_takes_the_modes_along_the_wind() {
         axis.stable_dt
     );
 }
+
+/// A profile (`ny = 1`) is a slice of a field uniform in y: under a wind along x or beyond
+/// 45° from it (turned into the transposed frame) its run equals, in every row, the run of the
+/// same field spread over a 2-D grid periodic in y. (Under a wind within 45° of x and oblique to
+/// it the 2-D grid's lateral exchange, computed from cell means, differs from the profile, which
+/// has none: by 0.7 % of the change at 30° and 4.3 % at 160° here.)
+#[test]
+fn a_profile_under_a_turned_wind_is_a_field_uniform_in_y() {
+    let (o, p) = (BoundaryKind::Open, BoundaryKind::Periodic);
+    for bx in [o, p] {
+        let line = Grid::new(96, 1, 1.0, 1.0, bx, p).unwrap();
+        let profile = State::flat(&line, 1.0)
+            .unwrap()
+            .with_hill(40.0, 0.0, 3.0, 8.0)
+            .unwrap()
+            .h;
+        let field = Array2::from_shape_fn((6, 96), |(_, i)| profile[[0, i]]);
+        for deg in [0.0, 100.0, -90.0, 180.0] {
+            let theta = deg * PI / 180.0;
+            let (a, _) = run_on(profile.clone(), (bx, p), theta, 4).unwrap();
+            let (b, _) = run_on(field.clone(), (bx, p), theta, 4).unwrap();
+            assert!(moved(&profile, &a) > 1e-4, "{bx:?} {deg}°: nothing moved");
+            for j in 0..6 {
+                let row = b.h.slice(s![j..j + 1, ..]).to_owned();
+                let d = max_diff(&row, &a.h);
+                assert!(d <= TOL, "{bx:?} {deg}°, row {j}: {d:e} m");
+            }
+        }
+    }
+}
