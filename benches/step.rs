@@ -131,7 +131,7 @@ fn step_field_3d(c: &mut Criterion) {
 /// The standard step under a wind along +x, along +y (the field transposed, so the same
 /// physics) and at 30° on the developed field: the cost of the frames of a turned wind (fields
 /// turned in place on the square grid, copied onto the transposed grid on the other) and of
-/// the bubble's slices along an oblique wind.
+/// the bubble's slices along an oblique wind; and on the field's grid opened on both axes.
 fn step_wind(c: &mut Criterion) {
     let mut group = c.benchmark_group("step-wind");
     let params = StandardParams::default();
@@ -172,6 +172,32 @@ fn step_wind(c: &mut Criterion) {
                 b.iter(|| model.step(&mut state, dt).expect("step"))
             });
         }
+    }
+    // The same field on a grid open on both axes (no influx): the continuations of the shear,
+    // the slices from the inlet and beyond the lateral edge, the inflows.
+    let (periodic, dt, label) = case(512, 64);
+    let open =
+        Grid::new(512, 64, 1.0, 1.0, BoundaryKind::Open, BoundaryKind::Open).expect("valid grid");
+    let on_open = State::from_arrays(&open, periodic.h.clone(), periodic.ground.clone())
+        .expect("valid state");
+    for (name, direction) in [
+        ("open-along-x", 0.0),
+        ("open-towards-30deg", 30f64.to_radians()),
+    ] {
+        let mut state = on_open.clone();
+        let mut model = standard_model(&open, &params).expect("valid parameters");
+        model
+            .replace(
+                "wind",
+                ConstantWind::towards(params.u_star, direction).expect("wind"),
+            )
+            .expect("a wind part");
+        model.init(&state).expect("valid state");
+        model.step(&mut state, dt).expect("step");
+        group.throughput(Throughput::Elements(open.cells() as u64));
+        group.bench_function(BenchmarkId::new(name, &label), |b| {
+            b.iter(|| model.step(&mut state, dt).expect("step"))
+        });
     }
     group.finish();
 }
