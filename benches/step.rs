@@ -65,19 +65,45 @@ fn case(nx: usize, ny: usize) -> (State, f64, String) {
 /// bubbles and fluxes and scratch is warm); the state evolves from step to step.
 fn bench_step<M: criterion::measurement::Measurement>(
     group: &mut criterion::BenchmarkGroup<'_, M>,
-    mut state: State,
+    state: State,
     params: &StandardParams,
     dt: f64,
     label: &str,
 ) {
+    bench_step_as(
+        group,
+        BenchmarkId::from_parameter(label),
+        state,
+        params,
+        dt,
+        None,
+    );
+}
+
+/// [`bench_step`] under `id`, with the standard model's wind replaced by one blowing towards
+/// `direction` (rad) if given.
+fn bench_step_as<M: criterion::measurement::Measurement>(
+    group: &mut criterion::BenchmarkGroup<'_, M>,
+    id: BenchmarkId,
+    mut state: State,
+    params: &StandardParams,
+    dt: f64,
+    direction: Option<f64>,
+) {
     let grid = *state.grid();
     let mut model = standard_model(&grid, params).expect("valid parameters");
+    if let Some(direction) = direction {
+        model
+            .replace(
+                "wind",
+                ConstantWind::towards(params.u_star, direction).expect("wind"),
+            )
+            .expect("a wind part");
+    }
     model.init(&state).expect("valid state");
     model.step(&mut state, dt).expect("step");
     group.throughput(Throughput::Elements(grid.cells() as u64));
-    group.bench_function(BenchmarkId::from_parameter(label), |b| {
-        b.iter(|| model.step(&mut state, dt).expect("step"))
-    });
+    group.bench_function(id, |b| b.iter(|| model.step(&mut state, dt).expect("step")));
 }
 
 fn step(c: &mut Criterion) {
@@ -152,25 +178,13 @@ fn step_wind(c: &mut Criterion) {
             State::from_arrays(&grid, h, ground).expect("valid state")
         };
         group.sample_size(20);
-        for (name, mut state, direction) in [
+        for (name, state, direction) in [
             ("along-x", state.clone(), 0.0),
             ("along-y", across, std::f64::consts::FRAC_PI_2),
             ("towards-30deg", state, 30f64.to_radians()),
         ] {
-            let grid = *state.grid();
-            let mut model = standard_model(&grid, &params).expect("valid parameters");
-            model
-                .replace(
-                    "wind",
-                    ConstantWind::towards(params.u_star, direction).expect("wind"),
-                )
-                .expect("a wind part");
-            model.init(&state).expect("valid state");
-            model.step(&mut state, dt).expect("step");
-            group.throughput(Throughput::Elements(grid.cells() as u64));
-            group.bench_function(BenchmarkId::new(name, &label), |b| {
-                b.iter(|| model.step(&mut state, dt).expect("step"))
-            });
+            let id = BenchmarkId::new(name, &label);
+            bench_step_as(&mut group, id, state, &params, dt, Some(direction));
         }
     }
     // The same field on a grid open on both axes (no influx): the continuations of the shear,
@@ -178,26 +192,20 @@ fn step_wind(c: &mut Criterion) {
     let (periodic, dt, label) = case(512, 64);
     let open =
         Grid::new(512, 64, 1.0, 1.0, BoundaryKind::Open, BoundaryKind::Open).expect("valid grid");
-    let on_open = State::from_arrays(&open, periodic.h.clone(), periodic.ground.clone())
-        .expect("valid state");
+    let on_open = State::from_arrays(&open, periodic.h, periodic.ground).expect("valid state");
     for (name, direction) in [
         ("open-along-x", 0.0),
         ("open-towards-30deg", 30f64.to_radians()),
     ] {
-        let mut state = on_open.clone();
-        let mut model = standard_model(&open, &params).expect("valid parameters");
-        model
-            .replace(
-                "wind",
-                ConstantWind::towards(params.u_star, direction).expect("wind"),
-            )
-            .expect("a wind part");
-        model.init(&state).expect("valid state");
-        model.step(&mut state, dt).expect("step");
-        group.throughput(Throughput::Elements(open.cells() as u64));
-        group.bench_function(BenchmarkId::new(name, &label), |b| {
-            b.iter(|| model.step(&mut state, dt).expect("step"))
-        });
+        let id = BenchmarkId::new(name, &label);
+        bench_step_as(
+            &mut group,
+            id,
+            on_open.clone(),
+            &params,
+            dt,
+            Some(direction),
+        );
     }
     group.finish();
 }

@@ -157,12 +157,7 @@ fn main() -> Result<(), Box<dyn StdError>> {
     if args.quick {
         args.days = 40.0;
     }
-    if !(args.bed.is_finite() && args.bed >= 0.0) {
-        return Err("--bed must be finite and >= 0".into());
-    }
-    if !(args.influx.is_finite() && args.influx >= 0.0) {
-        return Err("--influx must be finite and >= 0".into());
-    }
+    common::check_non_negative(&[("bed", args.bed), ("influx", args.influx)])?;
     common::check_positive(&[
         ("u-star", args.u_star),
         ("height", args.height),

@@ -118,15 +118,17 @@ impl Boundary for ConstantInflux {
     }
 
     fn before_step(&mut self, state: &mut State, _dt: f64) -> Result<Ledger, Error> {
-        let (s, c) = state.wind.direction.sin_cos();
-        // Exactly q_in along an axis (not a round-off of cos, sin).
-        let (along, across) = match Frame::of(state.wind.direction) {
-            (Frame::AlongX | Frame::AgainstX, 0.0) => (self.q_in, 0.0),
-            (Frame::AlongY | Frame::AgainstY, 0.0) => (0.0, self.q_in),
-            _ => (self.q_in * c.abs(), self.q_in * s.abs()),
+        // The components along and across the favoured axis, from the angle in its frame
+        // (exactly q_in and 0 along an axis).
+        let (frame, angle) = Frame::of(state.wind.direction);
+        let (along, across) = (self.q_in * angle.cos(), self.q_in * angle.sin().abs());
+        let (x, y) = if frame.transposes() {
+            (across, along)
+        } else {
+            (along, across)
         };
-        state.inflow.fill(along);
-        state.inflow_y.fill(across);
+        state.inflow.fill(x);
+        state.inflow_y.fill(y);
         Ok(Ledger::default())
     }
 }

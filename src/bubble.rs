@@ -294,9 +294,8 @@ pub struct Separation {
 /// The most bubbles a surface on `grid` can have: two brinks of a row are at least two cells
 /// apart (d(i0 − 1) ≥ −tan θb > d(i0)).
 fn max_bubbles(grid: &Grid) -> usize {
-    wind::slices_max(grid, 0)
-        .max(grid.ny())
-        .saturating_mul(grid.nx() / 2 + 1)
+    // At least a row per slice, and on an open y axis the slices entering from beyond it.
+    wind::slices_max(grid, 0).saturating_mul(grid.nx() / 2 + 1)
 }
 
 impl Separation {

@@ -16,6 +16,16 @@ use ndarray::Array2;
 mod common;
 use common::periodic;
 
+/// Writes the envelope and mask of `state`'s surface for its wind (the component's step on a
+/// component made for the state's grid).
+fn envelope(state: &mut State) {
+    let grid = *state.grid();
+    Separation::new(&grid, SeparationParams::default())
+        .unwrap()
+        .step(state, 1.0)
+        .unwrap();
+}
+
 /// A dune ridge along the coordinate `s` (m) with period `lambda`: a 10° windward slope up to
 /// `height`, a 34° slip face down, flat between.
 fn ridge(s: f64, lambda: f64, height: f64) -> f64 {
@@ -105,10 +115,7 @@ fn a_wind_along_y_gives_the_transposed_bubble() {
     });
     let mut a = State::from_arrays(&g, h.clone(), Array2::zeros(g.shape())).unwrap();
     a.wind = Wind::along_x(0.4).unwrap();
-    Separation::new(&g, SeparationParams::default())
-        .unwrap()
-        .step(&mut a, 1.0)
-        .unwrap();
+    envelope(&mut a);
     let t = periodic(ny, nx);
     let ht = h.t().as_standard_layout().to_owned();
     let mut b = State::from_arrays(&t, ht, Array2::zeros(t.shape())).unwrap();
@@ -116,10 +123,7 @@ fn a_wind_along_y_gives_the_transposed_bubble() {
         u_star: 0.4,
         direction: FRAC_PI_2,
     };
-    Separation::new(&t, SeparationParams::default())
-        .unwrap()
-        .step(&mut b, 1.0)
-        .unwrap();
+    envelope(&mut b);
     assert!(a.bubble.iter().any(|&x| x));
     assert_eq!(b.h_sep.t(), a.h_sep);
     assert_eq!(b.bubble.t(), a.bubble);
@@ -180,14 +184,8 @@ fn a_dune_on_open_axes_has_the_bubble_of_the_dune_on_a_wider_periodic_grid() {
         b.h.assign(&dunes((wny, wnx), (ox, oy)));
         a.wind = wind;
         b.wind = wind;
-        Separation::new(&grid, SeparationParams::default())
-            .unwrap()
-            .step(&mut a, 1.0)
-            .unwrap();
-        Separation::new(&reference, SeparationParams::default())
-            .unwrap()
-            .step(&mut b, 1.0)
-            .unwrap();
+        envelope(&mut a);
+        envelope(&mut b);
         let label = format!("{nx}x{ny} {bx:?}/{by:?} {deg:.1}°");
         let cells = a.bubble.iter().filter(|&&x| x).count();
         assert!(cells > 10, "{label}: {cells} bubble cells");
@@ -248,10 +246,7 @@ fn slices_between_cell_centres_give_the_bubble_of_the_profile_along_the_wind() {
         u_star: 0.4,
         direction: phi,
     };
-    Separation::new(&g, SeparationParams::default())
-        .unwrap()
-        .step(&mut state, 1.0)
-        .unwrap();
+    envelope(&mut state);
     let cells = (n * n) as f64;
     let excess = (&state.h_sep - &state.h).sum() / cells;
     let area = state.bubble.iter().filter(|&&b| b).count() as f64 / cells;

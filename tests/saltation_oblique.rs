@@ -9,21 +9,28 @@ use dunefield::State;
 use dunefield::saltation::{SaltationParams, Steady2D, saturated};
 use dunefield::surface::{BoundaryKind, Grid};
 
+/// A flat sand bed 1 m deep on `grid` under the undisturbed stress of a wind of `u_star`
+/// (m/s) towards `deg` degrees, with that wind in the state.
+fn flat_bed(grid: &Grid, params: &SaltationParams, u_star: f64, deg: f64) -> State {
+    let mut state = State::flat(grid, 1.0).unwrap();
+    let tau = params.rho_air * u_star * u_star;
+    let (s, c) = deg.to_radians().sin_cos();
+    state.tau_x.fill(tau * c);
+    state.tau_y.fill(tau * s);
+    state.wind.u_star = u_star;
+    state.wind.direction = deg.to_radians();
+    state
+}
+
 #[test]
 fn oblique_transport_downwind_of_a_bubble_stays_below_saturation() {
     let params = SaltationParams::default();
     let u_star = 0.5;
     let sat = saturated(u_star, &params).unwrap();
-    let tau = params.rho_air * u_star * u_star;
     let p = BoundaryKind::Periodic;
     for (dx, deg) in [(1.0, 10.0), (1.0, 30.0), (2.0, 40.0), (0.5, 44.0)] {
         let grid = Grid::new(24, 16, dx, 1.0, p, p).unwrap();
-        let mut state = State::flat(&grid, 1.0).unwrap();
-        let a = f64::to_radians(deg);
-        state.tau_x.fill(tau * a.cos());
-        state.tau_y.fill(tau * a.sin());
-        state.wind.u_star = u_star;
-        state.wind.direction = a;
+        let mut state = flat_bed(&grid, &params, u_star, deg);
         state.bubble.column_mut(0).fill(true);
         let mut s = Steady2D::new(&grid, params).unwrap();
         s.flux_into(&mut state).unwrap();
@@ -64,7 +71,6 @@ fn a_flat_open_bed_fed_through_its_upwind_edges_stays_saturated() {
     let params = SaltationParams::default();
     let u_star = 0.45;
     let sat = saturated(u_star, &params).unwrap();
-    let tau = params.rho_air * u_star * u_star;
     let o = BoundaryKind::Open;
     for (nx, ny, dx, dy, deg) in [
         (24, 16, 1.0, 1.0, 30.0),
@@ -75,13 +81,8 @@ fn a_flat_open_bed_fed_through_its_upwind_edges_stays_saturated() {
         (24, 16, 1.0, 1.0, 90.0),
     ] {
         let grid = Grid::new(nx, ny, dx, dy, o, o).unwrap();
-        let mut state = State::flat(&grid, 1.0).unwrap();
-        let a = f64::to_radians(deg);
-        let (s, c) = a.sin_cos();
-        state.tau_x.fill(tau * c);
-        state.tau_y.fill(tau * s);
-        state.wind.u_star = u_star;
-        state.wind.direction = a;
+        let mut state = flat_bed(&grid, &params, u_star, deg);
+        let (s, c) = f64::to_radians(deg).sin_cos();
         let mut influx = ConstantInflux::new(sat.q_s).unwrap();
         influx.init(&state).unwrap();
         influx.before_step(&mut state, 1.0).unwrap();

@@ -59,6 +59,16 @@ pub fn check_positive(options: &[(&str, f64)]) -> Result<(), String> {
     Ok(())
 }
 
+/// `Err` naming the first of `options` (flag name, value) that is not finite and ≥ 0.
+pub fn check_non_negative(options: &[(&str, f64)]) -> Result<(), String> {
+    for &(name, v) in options {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(format!("--{name} must be finite and >= 0, got {v}"));
+        }
+    }
+    Ok(())
+}
+
 /// Wall time between two plain progress lines.
 const LOG_EVERY: Duration = Duration::from_secs(30);
 

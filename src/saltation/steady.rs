@@ -228,20 +228,28 @@ fn lateral_inflow(grid: &Grid, state: &State, angle: f64, m: &mut Columns) -> Re
         return Ok(());
     }
     for (i, (e, &q)) in m.edge_in.iter_mut().zip(&state.inflow_y).enumerate() {
-        if !q.is_finite() {
-            return Err(Error::NonFinite {
-                field: "inflow_y",
-                j: 0,
-                i,
-                value: q,
-            });
-        }
-        if q < 0.0 {
-            return Err(Error::param("inflow_y", q, "finite and >= 0"));
-        }
-        *e = q;
+        *e = checked_inflow("inflow_y", 0, i, q)?;
     }
     Ok(())
+}
+
+/// An inflow `q` (kg m⁻¹ s⁻¹) of `field` at `[j, i]`, if it is finite and ≥ 0.
+///
+/// # Errors
+/// [`Error::NonFinite`] or [`Error::BadParameter`].
+fn checked_inflow(field: &'static str, j: usize, i: usize, q: f64) -> Result<f64, Error> {
+    if !q.is_finite() {
+        return Err(Error::NonFinite {
+            field,
+            j,
+            i,
+            value: q,
+        });
+    }
+    if q < 0.0 {
+        return Err(Error::param(field, q, "finite and >= 0"));
+    }
+    Ok(q)
 }
 
 /// Rows per leaf: whole cache lines of the column-major fields (8 f64).
@@ -455,19 +463,7 @@ impl Steady2D {
         let mut info = StepInfo::default();
         if !self.grid.x_boundary().is_periodic() {
             for j in 0..ny {
-                let q = state.inflow[j];
-                if !q.is_finite() {
-                    return Err(Error::NonFinite {
-                        field: "inflow",
-                        j,
-                        i: 0,
-                        value: q,
-                    });
-                }
-                if q < 0.0 {
-                    return Err(Error::param("inflow", q, "finite and >= 0"));
-                }
-                m.qx[[0, j]] = q;
+                m.qx[[0, j]] = checked_inflow("inflow", j, 0, state.inflow[j])?;
             }
             self.march(m, column, profile.as_deref_mut(), false);
             info.iterations = 1;

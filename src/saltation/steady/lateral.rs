@@ -161,7 +161,7 @@ impl Steady2D {
                 dq,
                 -dmean * w_below,
                 -dmean * w_above,
-                mean - dmean * (c0 - self.edge_gain(mm, j, i)),
+                mean - dmean * (c0 - self.edge_gain(mm, i, (below, above))),
             ]
         });
         for (j, c) in col.cells.iter().enumerate() {

@@ -139,18 +139,20 @@ impl Steady2D {
         if let Some(k) = above {
             gain -= rho(k) * m.uy[[i, k]].min(0.0);
         }
-        gain / self.grid.dy() + self.edge_gain(m, j, i)
+        gain / self.grid.dy() + self.edge_gain(m, i, (below, above))
     }
 
-    /// The part of cell `(j, i)`'s lateral gain that enters through the y edge the wind comes
-    /// from ([`Columns::edge_in`]), kg m⁻² s⁻¹: a constant of the lateral system.
+    /// The part of a lateral gain in column `i` that enters through the y edge the wind comes
+    /// from ([`Columns::edge_in`]), kg m⁻² s⁻¹, for a cell with the y neighbours
+    /// `(below, above)`: a constant of the lateral system, nonzero only at that edge.
     #[inline(always)]
-    pub(super) fn edge_gain(&self, m: &Columns, j: usize, i: usize) -> f64 {
-        let edge = if m.edge_top {
-            self.grid.y_after(j)
-        } else {
-            self.grid.y_before(j)
-        };
+    pub(super) fn edge_gain(
+        &self,
+        m: &Columns,
+        i: usize,
+        (below, above): (Option<usize>, Option<usize>),
+    ) -> f64 {
+        let edge = if m.edge_top { above } else { below };
         if edge.is_none() {
             m.edge_in[i] / self.grid.dy()
         } else {
