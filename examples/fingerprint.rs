@@ -10,8 +10,10 @@
 //! ```
 
 use clap::Parser;
+use dunefield::forcing::ConstantWind;
 use dunefield::standard::{StandardParams, standard_model};
 use dunefield::surface::{BoundaryKind, Grid};
+use dunefield::testing::developed_field;
 use dunefield::{Error, State};
 
 /// FNV-1a over the bits of every value of `arrays`.
@@ -35,6 +37,8 @@ struct Case {
     state: State,
     params: StandardParams,
     steps: usize,
+    /// The direction the wind blows towards, rad from +x (u* of `params`).
+    direction: f64,
 }
 
 fn cases() -> Result<Vec<Case>, Error> {
@@ -47,6 +51,7 @@ fn cases() -> Result<Vec<Case>, Error> {
         grid: g,
         params: StandardParams::default(),
         steps: 40,
+        direction: 0.0,
     });
     let g = Grid::profile(256, 1.0, Open)?;
     out.push(Case {
@@ -59,6 +64,7 @@ fn cases() -> Result<Vec<Case>, Error> {
             ..StandardParams::default()
         },
         steps: 40,
+        direction: 0.0,
     });
     let g = Grid::new(64, 16, 1.0, 1.0, Periodic, Periodic)?;
     out.push(Case {
@@ -67,6 +73,7 @@ fn cases() -> Result<Vec<Case>, Error> {
         grid: g,
         params: StandardParams::default(),
         steps: 15,
+        direction: 0.0,
     });
     let g = Grid::new(64, 16, 1.0, 1.0, Open, Open)?;
     out.push(Case {
@@ -78,6 +85,30 @@ fn cases() -> Result<Vec<Case>, Error> {
             ..StandardParams::default()
         },
         steps: 15,
+        direction: 0.0,
+    });
+    // A wind turned by 30° on a grid open on both axes: sand enters through two edges.
+    let g = Grid::new(64, 48, 1.0, 1.0, Open, Open)?;
+    out.push(Case {
+        name: "field-open-30deg",
+        state: State::flat(&g, 0.3)?.with_hill(24.0, 20.0, 2.0, 6.0)?,
+        grid: g,
+        params: StandardParams {
+            influx: 0.005,
+            ..StandardParams::default()
+        },
+        steps: 12,
+        direction: 30f64.to_radians(),
+    });
+    // The developed transverse-dune field: slip faces and bubbles on every dune.
+    let g = Grid::new(256, 16, 1.0, 1.0, Periodic, Periodic)?;
+    out.push(Case {
+        name: "field-developed",
+        state: developed_field(256, 16, 1.0)?,
+        grid: g,
+        params: StandardParams::default(),
+        steps: 8,
+        direction: 0.0,
     });
     Ok(out)
 }
@@ -91,6 +122,12 @@ fn main() -> Result<(), Error> {
     Args::parse();
     for mut case in cases()? {
         let mut model = standard_model(&case.grid, &case.params)?;
+        if case.direction != 0.0 {
+            model.replace(
+                "wind",
+                ConstantWind::towards(case.params.u_star, case.direction)?,
+            )?;
+        }
         model.init(&case.state)?;
         let s = &mut case.state;
         for _ in 0..case.steps {

@@ -32,19 +32,22 @@ fn phi2(c: f64, t: f64) -> f64 {
 /// times cheaper than its `expm1`.
 const EXP_DIRECT: f64 = 0.5;
 
-/// `(e^{−λ t}, (1 − e^{−λ t})/λ)` for `λ ≥ 0`, the second stable as `λ → 0`.
+/// `(e^{−λ t}, (1 − e^{−λ t})/λ, 1/λ)` for `λ ≥ 0`, the second stable as `λ → 0` (and the
+/// third infinite at `λ = 0`): the division by `λ` is made once, for the callers that need
+/// `1/λ` again.
 #[inline]
-fn exp_and_one_minus_exp_over(lambda: f64, t: f64) -> (f64, f64) {
+fn exp_and_one_minus_exp_over(lambda: f64, t: f64) -> (f64, f64, f64) {
     let z = lambda * t;
     let e = (-z).exp();
+    let inv = 1.0 / lambda;
     let h = if z > EXP_DIRECT {
-        (1.0 - e) / lambda
+        (1.0 - e) * inv
     } else if z < 1e-8 {
         t * (1.0 - z / 2.0)
     } else {
-        -(-z).exp_m1() / lambda
+        -(-z).exp_m1() * inv
     };
-    (e, h)
+    (e, h, inv)
 }
 
 /// `ln(1 + x)` for `x > −1` from one `ln` (cheaper than the library's `ln_1p`): with
@@ -102,7 +105,7 @@ impl RiccatiParts {
             (c1 * c1 + 4.0 * c0 * c2).sqrt()
         };
         let plus = stable_root(c0, c1, c2, lambda);
-        let (e, h) = exp_and_one_minus_exp_over(lambda, t);
+        let (e, h, _) = exp_and_one_minus_exp_over(lambda, t);
         RiccatiParts { plus, e, h }
     }
 
@@ -135,13 +138,14 @@ fn stable_root(c0: f64, c1: f64, c2: f64, lambda: f64) -> f64 {
     }
 }
 
-/// `d/dλ (1 − e^{−λ t})/λ`, given `e = e^{−λ t}` and `h = (1 − e)/λ`; stable as `λ → 0`.
-fn d_one_minus_exp_over(lambda: f64, t: f64, e: f64, h: f64) -> f64 {
+/// `d/dλ (1 − e^{−λ t})/λ`, given `e = e^{−λ t}`, `h = (1 − e)/λ` and `inv = 1/λ`; stable as
+/// `λ → 0`.
+fn d_one_minus_exp_over(lambda: f64, t: f64, e: f64, h: f64, inv: f64) -> f64 {
     let z = lambda * t;
     if z < 1e-3 {
         t * t * (-0.5 + z / 3.0 - z * z / 8.0)
     } else {
-        (t * e - h) / lambda
+        (t * e - h) * inv
     }
 }
 
@@ -165,19 +169,22 @@ pub(super) fn riccati_d(c0: f64, c1: f64, c2: f64, rho0: f64, t: f64) -> [f64; 4
     }
     let plus = stable_root(c0, c1, c2, lambda);
     let y0 = rho0 - plus;
-    let (e, h) = exp_and_one_minus_exp_over(lambda, t);
+    let (e, h, inv) = exp_and_one_minus_exp_over(lambda, t);
     let denom = 1.0 + c2 * y0 * h;
     let end = plus + y0 * e / denom;
     let integral = plus * t + ln_1p(c2 * y0 * h) / c2;
     // ρ+ is a root of c2 ρ² − c1 ρ − c0, so ∂ρ+/∂c0 = 1/(2 c2 ρ+ − c1) = 1/λ; ∂λ/∂c0 = 2c2/λ.
-    let d_lambda = 2.0 * c2 / lambda;
-    let d_plus = 1.0 / lambda;
+    let d_lambda = 2.0 * c2 * inv;
+    let d_plus = inv;
     let d_y0 = -d_plus;
-    let d_h = d_one_minus_exp_over(lambda, t, e, h) * d_lambda;
+    let d_h = d_one_minus_exp_over(lambda, t, e, h, inv) * d_lambda;
     let d_e = -t * e * d_lambda;
     let d_c2y0h = c2 * (d_y0 * h + y0 * d_h);
-    let d_end = d_plus + (d_y0 * e + y0 * d_e) / denom - y0 * e * d_c2y0h / (denom * denom);
-    let d_integral = d_plus * t + d_c2y0h / (c2 * denom);
+    // The derivatives with one more division, by the denominator, instead of three.
+    let inv_denom = 1.0 / denom;
+    let d_end =
+        d_plus + (d_y0 * e + y0 * d_e) * inv_denom - y0 * e * d_c2y0h * (inv_denom * inv_denom);
+    let d_integral = d_plus * t + d_c2y0h * inv_denom / c2;
     [end.max(0.0), integral.max(0.0), d_end, d_integral]
 }
 
@@ -274,7 +281,7 @@ mod tests {
                 10f64.powf(-3.0 + 2.0 * next()),
             );
             let lambda = (c1 * c1 + 4.0 * c0 * c2).sqrt();
-            let (e, h) = exp_and_one_minus_exp_over(lambda, t);
+            let (e, h, _) = exp_and_one_minus_exp_over(lambda, t);
             let want = [stable_root(c0, c1, c2, lambda), e, h];
             let got = RiccatiParts::new(c0, c1, c2, t);
             assert_eq!(
@@ -311,7 +318,7 @@ mod tests {
         // Goldberg's ln(1 + x) against the library's ln_1p, over many decades of both signs.
         for k in 0..=2200 {
             let z = 10f64.powf(-10.0 + 12.0 * f64::from(k) / 2200.0);
-            let (e, h) = exp_and_one_minus_exp_over(z, 1.0);
+            let (e, h, _) = exp_and_one_minus_exp_over(z, 1.0);
             assert_eq!(e.to_bits(), (-z).exp().to_bits());
             let want = -(-z).exp_m1() / z;
             assert!(

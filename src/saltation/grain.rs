@@ -253,7 +253,8 @@ impl GrainBalance {
     #[inline(always)]
     fn at_direction<L: Lane>(&self, e: [L; 2], v: [L; 2], big_g: [L; 2]) -> ([L; 2], L) {
         let (r, _, big_s) = self.reaction(e, big_g);
-        let u = [v[0] - r[0] / big_s, v[1] - r[1] / big_s];
+        let k = L::splat(1.0) / big_s;
+        let u = [v[0] - r[0] * k, v[1] - r[1] * k];
         (u, u[0] * e[0] + u[1] * e[1])
     }
 
@@ -265,9 +266,11 @@ impl GrainBalance {
         let (ev, eg) = (e[0] * v[1] - e[1] * v[0], e[0] * big_g[1] - e[1] * big_g[0]);
         let (dv, dg) = (e[0] * v[0] + e[1] * v[1], e[0] * big_g[0] + e[1] * big_g[1]);
         let f = big_s * ev - eg;
-        // d/dφ of (e × v, e × G, S) is (−e·v, −e·G, s (e × G) S / (2|R|²)).
-        let df = big_s * (L::splat(self.friction) * eg * ev / (L::splat(2.0) * r2) - dv) + dg;
-        let delta = -(f / df);
+        // d/dφ of (e × v, e × G, S) is (−e·v, −e·G, s (e × G) S / (2|R|²)); the correction
+        // −f/f' with numerator and denominator times 2|R|², so that it takes one division.
+        let r2_2 = L::splat(2.0) * r2;
+        let df = big_s * (L::splat(self.friction) * eg * ev - r2_2 * dv) + r2_2 * dg;
+        let delta = -(r2_2 * f / df);
         // Turn e by atan(δ): e + δ e⊥, normalised.
         let t = [e[0] - delta * e[1], e[1] + delta * e[0]];
         let k = L::splat(1.0) / norm(t[0], t[1]);
@@ -292,7 +295,8 @@ impl GrainBalance {
         if !(gn > 0.0 && gn.is_finite()) {
             return (None, 0);
         }
-        let mut e = [guess[0] / gn, guess[1] / gn];
+        let k = 1.0 / gn;
+        let mut e = [guess[0] * k, guess[1] * k];
         for n in 0..ROTATION_ITERATIONS {
             let (next, delta) = self.turn(e, v, big_g);
             if !delta.is_finite() {

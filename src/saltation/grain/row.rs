@@ -1,6 +1,7 @@
 //! The grain velocities of a row of cells, four cells in lockstep ([`GrainBalance::solve_row`]):
-//! the balance of each as [`GrainBalance::solve_with_norms`] solves it, a few Newton
-//! corrections of the direction for every cell with no branch, the unsettled ones alone.
+//! the balance of each as [`GrainBalance::solve_with_norms`] solves it, up to a few Newton
+//! corrections of the direction for four cells at a time with no branch within them, the
+//! unsettled ones alone.
 
 use super::{GrainBalance, LANES, SETTLED, admissible, exact_square_root, norm, stops};
 #[cfg(target_arch = "x86_64")]
@@ -45,10 +46,12 @@ impl<'a> Row<'a> {
 
 impl GrainBalance {
     /// Grain velocities of a row of cells, the balance of each solved as by
-    /// [`Self::solve_with_norms`] but [`LANES`] cells in lockstep: [`ROW_CORRECTIONS`] Newton
-    /// corrections of the direction for every cell, with no branch, so that the work
-    /// vectorises and the cells' dependency chains (square roots, divisions) overlap. A cell
-    /// that has not settled by then (its last correction above [`SETTLED`]) continues alone.
+    /// [`Self::solve_with_norms`] but [`LANES`] cells in lockstep: up to [`ROW_CORRECTIONS`]
+    /// Newton corrections of the direction for the four cells together, with no branch within
+    /// them, so that the work vectorises and the cells' dependency chains (square roots,
+    /// divisions) overlap. The four stop after the first correction that leaves each of them
+    /// settled (at most [`SETTLED`]), the criterion of the one-cell solve; a cell that has not
+    /// settled by the last one continues alone.
     /// On entry `row.{tx, ty, sx, sy}` hold each cell's stress (Pa) and slope; on return
     /// `row.{ux, uy, tau, speed}` hold `u`, `|τ|` and `|u|`. Cells where `skip` is set get
     /// zeros.
@@ -139,10 +142,14 @@ impl GrainBalance {
         let (u, along) = if corrections == 0 {
             (st.along, Q::splat(1.0))
         } else {
-            let en = norm(st.along[0], st.along[1]);
-            let mut e = [st.along[0] / en, st.along[1] / en];
+            let k = Q::splat(1.0) / norm(st.along[0], st.along[1]);
+            let mut e = [st.along[0] * k, st.along[1] * k];
             for _ in 0..corrections {
                 (e, delta) = self.turn(e, st.v, st.big_g);
+                // Once every lane has settled, it stops as the one-cell solve does.
+                if delta.lanes().into_iter().all(|d| d.abs() <= SETTLED) {
+                    break;
+                }
             }
             self.at_direction(e, st.v, st.big_g)
         };

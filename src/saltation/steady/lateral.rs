@@ -1,6 +1,7 @@
 //! The lateral coupling of a column, linearly implicit: the linearised cell means solved as
 //! one (cyclic) tridiagonal system by Thomas elimination (Sherman–Morrison for the corners).
 
+use super::march::{span, span_mut};
 use super::{Columns, Steady2D};
 
 /// The largest off-diagonal row sum of the lateral system: a cell's response to its lateral
@@ -29,6 +30,8 @@ pub(super) struct Column {
     pub(super) up: Vec<f64>,
     /// Right-hand side in, solution (the cell means) out.
     pub(super) x: Vec<f64>,
+    /// The incoming densities of the inlet column, kg m⁻².
+    pub(super) upwind: Vec<f64>,
     /// Elimination scratch.
     pub(super) cp: Vec<f64>,
     pub(super) bb: Vec<f64>,
@@ -54,6 +57,7 @@ impl Column {
             lo: v(),
             up: v(),
             x: v(),
+            upwind: v(),
             cp: v(),
             bb: v(),
             den: v(),
@@ -132,24 +136,27 @@ impl Steady2D {
     /// `O((c0 − c0*)²)`, second order in the column-to-column change.
     pub(super) fn lateral_column(&self, m: &mut Columns, i: usize, col: &mut Column, len: usize) {
         let ny = self.grid.ny();
-        let dy = self.grid.dy();
+        let per_dy = 1.0 / self.grid.dy();
         let py = self.grid.y_boundary().is_periodic();
-        let mm = &*m;
+        let c = m.column(i);
+        // The upwind densities the gain reads: the means of column i − 1, or at the inlet the
+        // incoming densities.
+        let upwind: &[f64] = if i > 0 {
+            span(&m.rho, i - 1)
+        } else {
+            for ((r, &q), &ux) in col.upwind.iter_mut().zip(c.q_in).zip(c.ux) {
+                *r = if ux > 0.0 { q / ux } else { 0.0 };
+            }
+            &col.upwind
+        };
         self.each_cell(&mut col.cells, len, |j| {
-            let c0 = if i > 0 {
-                self.gain(mm, j, i, |k| mm.rho[[i - 1, k]])
-            } else {
-                self.gain(mm, j, i, |k| {
-                    let ux = mm.ux[[0, k]];
-                    if ux > 0.0 { mm.qx[[0, k]] / ux } else { 0.0 }
-                })
-            };
-            let [q, mean, dq, dmean] = self.cell_with(mm, j, i, c0, true);
+            let c0 = self.gain(&c, j, upwind);
+            let [q, mean, dq, dmean] = self.cell_with(&c, j, c0, true);
             // Row j: ρ̄_j − dmean (w⁺_{j−1} ρ̄_{j−1} + w⁻_{j+1} ρ̄_{j+1}) / dy
             //   = mean − dmean (c0* − e), with e the gain through an edge (a constant).
-            let (below, above) = (self.grid.y_before(j), self.grid.y_after(j));
-            let w_below = below.map_or(0.0, |k| mm.uy[[i, k]].max(0.0) / dy);
-            let w_above = above.map_or(0.0, |k| -mm.uy[[i, k]].min(0.0) / dy);
+            let (below, above) = self.neighbours(j);
+            let w_below = below.map_or(0.0, |k| c.uy[k].max(0.0) * per_dy);
+            let w_above = above.map_or(0.0, |k| -c.uy[k].min(0.0) * per_dy);
             // The response to the gain, at most DOMINANCE / (w⁺ + w⁻): the row's
             // off-diagonal sum stays below 1 (module docs, "dominance").
             let room = DOMINANCE / (w_below + w_above);
@@ -161,7 +168,7 @@ impl Steady2D {
                 dq,
                 -dmean * w_below,
                 -dmean * w_above,
-                mean - dmean * (c0 - self.edge_gain(mm, i, (below, above))),
+                mean - dmean * (c0 - self.edge_gain(&c, (below, above))),
             ]
         });
         for (j, c) in col.cells.iter().enumerate() {
@@ -212,14 +219,16 @@ impl Steady2D {
                 }
             }
         }
-        for j in 0..ny {
-            m.rho[[i, j]] = col.x[j].max(0.0);
+        for (r, &x) in span_mut(&mut m.rho, i).iter_mut().zip(&col.x) {
+            *r = x.max(0.0);
         }
+        let (c, rho) = (m.column(i), span(&m.rho, i));
         for j in 0..ny {
-            let c0 = self.gain(m, j, i, |k| m.rho[[i, k]]);
+            let c0 = self.gain(&c, j, rho);
             let q = col.end[j] + col.d_end[j] * (c0 - col.gain[j]);
-            m.qx[[i + 1, j]] = q.max(0.0);
+            col.end[j] = q.max(0.0);
         }
+        span_mut(&mut m.qx, i + 1).copy_from_slice(&col.end);
     }
 }
 

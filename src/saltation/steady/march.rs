@@ -34,21 +34,92 @@ pub(super) struct CellSetup {
     pub(super) erodibility: f64,
 }
 
+/// The values of column `i` of a column-major field of [`Columns`] (contiguous in y).
+#[inline(always)]
+pub(super) fn span(a: &ndarray::Array2<f64>, i: usize) -> &[f64] {
+    let n = a.ncols();
+    &a.as_slice().expect("standard layout")[i * n..(i + 1) * n]
+}
+
+/// [`span`], mutable.
+#[inline(always)]
+pub(super) fn span_mut(a: &mut ndarray::Array2<f64>, i: usize) -> &mut [f64] {
+    let n = a.ncols();
+    &mut a.as_slice_mut().expect("standard layout")[i * n..(i + 1) * n]
+}
+
+/// What the integration of the cells of one column reads from the setup ([`Columns`]), as
+/// contiguous slices in y ([`Columns::column`]).
+#[derive(Debug, Clone, Copy)]
+pub(super) struct ColumnSetup<'a> {
+    /// Grain velocity, m s⁻¹.
+    pub(super) ux: &'a [f64],
+    pub(super) uy: &'a [f64],
+    /// Rates and erodible shares ([`Columns`]).
+    a: &'a [f64],
+    b: &'a [f64],
+    erode: &'a [f64],
+    /// The incoming x face fluxes, kg m⁻¹ s⁻¹.
+    pub(super) q_in: &'a [f64],
+    /// The flux entering through the y edge the wind comes from ([`Columns::edge_in`]) and
+    /// whether that edge is the last one.
+    edge_in: f64,
+    edge_top: bool,
+}
+
+impl Columns {
+    /// Column `i` of the setup, with its incoming faces `qx[[i, ·]]`.
+    #[inline]
+    pub(super) fn column(&self, i: usize) -> ColumnSetup<'_> {
+        ColumnSetup {
+            ux: span(&self.ux, i),
+            uy: span(&self.uy, i),
+            a: span(&self.a, i),
+            b: span(&self.b, i),
+            erode: span(&self.erode, i),
+            q_in: span(&self.qx, i),
+            edge_in: self.edge_in[i],
+            edge_top: self.edge_top,
+        }
+    }
+
+    /// On a profile (`ny = 1`), all its cells as one column: the cell index `i` as the row.
+    /// What [`Steady2D::cell`] reads of cell `i` is then that of column `i`; the lateral
+    /// edge is not part of it (`edge_in` is zero).
+    #[inline]
+    pub(super) fn profile(&self) -> ColumnSetup<'_> {
+        fn all(a: &ndarray::Array2<f64>) -> &[f64] {
+            a.as_slice().expect("standard layout")
+        }
+        debug_assert_eq!(self.ux.ncols(), 1);
+        ColumnSetup {
+            ux: all(&self.ux),
+            uy: all(&self.uy),
+            a: all(&self.a),
+            b: all(&self.b),
+            erode: all(&self.erode),
+            q_in: all(&self.qx),
+            edge_in: 0.0,
+            edge_top: false,
+        }
+    }
+}
+
 impl Steady2D {
-    /// Exact integration across cell `(j, i)` with lateral gain `c0` (kg m⁻² s⁻¹): returns
-    /// the outgoing face flux and the cell-mean density.
-    pub(super) fn cell(&self, m: &Columns, j: usize, i: usize, c0: f64) -> (f64, f64) {
-        let [q, mean, _, _] = self.cell_with(m, j, i, c0, false);
+    /// Exact integration across cell `j` of column `c` with lateral gain `c0` (kg m⁻² s⁻¹):
+    /// returns the outgoing face flux and the cell-mean density.
+    pub(super) fn cell(&self, c: &ColumnSetup<'_>, j: usize, c0: f64) -> (f64, f64) {
+        let [q, mean, _, _] = self.cell_with(c, j, c0, false);
         (q, mean)
     }
 
     /// As [`Self::cell`], returning `[q, mean, ∂q/∂c0, ∂mean/∂c0]`; the derivatives only if
     /// `derivative` (else zero).
+    #[inline]
     pub(super) fn cell_with(
         &self,
-        m: &Columns,
+        c: &ColumnSetup<'_>,
         j: usize,
-        i: usize,
         c0: f64,
         derivative: bool,
     ) -> [f64; 4] {
@@ -61,11 +132,11 @@ impl Steady2D {
             floor,
             bare_branches,
             erodibility,
-        }) = self.cell_setup(m, j, i)
+        }) = self.cell_setup(c, j)
         else {
             return [0.0; 4];
         };
-        let rho_in = m.qx[[i, j]] / ux;
+        let rho_in = c.q_in[j] / ux;
         let sand = |derivative: bool| {
             let rho0 = rho_in.max(floor);
             if derivative {
@@ -97,24 +168,24 @@ impl Steady2D {
         [end * ux, integral / t, d_end * ux, d_integral / t]
     }
 
-    /// What the integration of cell `(j, i)` takes from the setup, before the incoming flux and
-    /// the lateral gain: `None` where no grains move (a blocked cell).
+    /// What the integration of cell `j` of column `c` takes from the setup, before the
+    /// incoming flux and the lateral gain: `None` where no grains move (a blocked cell).
     #[inline(always)]
-    pub(super) fn cell_setup(&self, m: &Columns, j: usize, i: usize) -> Option<CellSetup> {
+    pub(super) fn cell_setup(&self, c: &ColumnSetup<'_>, j: usize) -> Option<CellSetup> {
         // The setup leaves ux = 0 where no grains move, and ux > 0 elsewhere.
-        let ux = m.ux[[i, j]];
+        let ux = c.ux[j];
         if ux <= 0.0 {
             return None;
         }
-        let (a, b) = (m.a[[i, j]], m.b[[i, j]]);
-        let erodibility = m.erode[[i, j]];
+        let (a, b) = (c.a[j], c.b[j]);
+        let erodibility = c.erode[j];
         Some(CellSetup {
             ux,
             t: self.grid.dx() / ux,
             a,
             b,
             loss: if self.lateral {
-                m.uy[[i, j]].abs() / self.grid.dy()
+                c.uy[j].abs() / self.grid.dy()
             } else {
                 0.0
             },
@@ -128,33 +199,45 @@ impl Steady2D {
         })
     }
 
-    /// Lateral gain of cell `(j, i)` from its y neighbours, kg m⁻² s⁻¹, with the neighbours'
-    /// densities `rho(k)` (kg m⁻²) and the lateral grain velocities of column `i`.
-    pub(super) fn gain(&self, m: &Columns, j: usize, i: usize, rho: impl Fn(usize) -> f64) -> f64 {
-        let (below, above) = (self.grid.y_before(j), self.grid.y_after(j));
-        let mut gain = 0.0;
-        if let Some(k) = below {
-            gain += rho(k) * m.uy[[i, k]].max(0.0);
+    /// The y neighbours `(below, above)` of row `j`: wrapped on a periodic y, `None` beyond an
+    /// open edge ([`crate::surface::Grid::y_before`], [`crate::surface::Grid::y_after`]).
+    #[inline(always)]
+    pub(super) fn neighbours(&self, j: usize) -> (Option<usize>, Option<usize>) {
+        let ny = self.grid.ny();
+        if j > 0 && j + 1 < ny {
+            (Some(j - 1), Some(j + 1))
+        } else {
+            (self.grid.y_before(j), self.grid.y_after(j))
         }
-        if let Some(k) = above {
-            gain -= rho(k) * m.uy[[i, k]].min(0.0);
-        }
-        gain / self.grid.dy() + self.edge_gain(m, i, (below, above))
     }
 
-    /// The part of a lateral gain in column `i` that enters through the y edge the wind comes
+    /// Lateral gain of cell `j` of column `c` from its y neighbours, kg m⁻² s⁻¹, with the
+    /// neighbours' densities `rho` (kg m⁻²) and the lateral grain velocities of the column.
+    #[inline(always)]
+    pub(super) fn gain(&self, c: &ColumnSetup<'_>, j: usize, rho: &[f64]) -> f64 {
+        let (below, above) = self.neighbours(j);
+        let mut gain = 0.0;
+        if let Some(k) = below {
+            gain += rho[k] * c.uy[k].max(0.0);
+        }
+        if let Some(k) = above {
+            gain -= rho[k] * c.uy[k].min(0.0);
+        }
+        gain / self.grid.dy() + self.edge_gain(c, (below, above))
+    }
+
+    /// The part of a lateral gain in column `c` that enters through the y edge the wind comes
     /// from ([`Columns::edge_in`]), kg m⁻² s⁻¹, for a cell with the y neighbours
     /// `(below, above)`: a constant of the lateral system, nonzero only at that edge.
     #[inline(always)]
     pub(super) fn edge_gain(
         &self,
-        m: &Columns,
-        i: usize,
+        c: &ColumnSetup<'_>,
         (below, above): (Option<usize>, Option<usize>),
     ) -> f64 {
-        let edge = if m.edge_top { above } else { below };
+        let edge = if c.edge_top { above } else { below };
         if edge.is_none() {
-            m.edge_in[i] / self.grid.dy()
+            c.edge_in / self.grid.dy()
         } else {
             0.0
         }
@@ -186,36 +269,42 @@ impl Steady2D {
         let len = ny.div_ceil(parallel::threads()).max(CELLS_PER_LEAF);
         for i in 0..nx {
             if repeat {
-                for j in 0..ny {
-                    column.prev_q[j] = m.qx[[i + 1, j]];
-                    column.prev_rho[j] = m.rho[[i, j]];
-                }
+                column.prev_q.copy_from_slice(span(&m.qx, i + 1));
+                column.prev_rho.copy_from_slice(span(&m.rho, i));
             }
             // On a single periodic row the lateral exchange is with the cell itself: zero net.
             let lateral =
-                self.lateral && (m.edge_in[i] > 0.0 || (0..ny).any(|j| m.uy[[i, j]] != 0.0));
+                self.lateral && (m.edge_in[i] > 0.0 || span(&m.uy, i).iter().any(|&u| u != 0.0));
             if lateral {
                 self.lateral_column(m, i, column, len);
             } else {
-                let mm = &*m;
+                let c = m.column(i);
                 self.each_cell(&mut column.cells, len, |j| {
-                    let (q, mean) = self.cell(mm, j, i, 0.0);
+                    let (q, mean) = self.cell(&c, j, 0.0);
                     [q, mean, 0.0, 0.0, 0.0, 0.0]
                 });
-                for (j, c) in column.cells.iter().enumerate() {
-                    m.qx[[i + 1, j]] = c[0];
-                    m.rho[[i, j]] = c[1];
+                for ((q, r), cell) in span_mut(&mut m.qx, i + 1)
+                    .iter_mut()
+                    .zip(span_mut(&mut m.rho, i))
+                    .zip(&column.cells)
+                {
+                    (*q, *r) = (cell[0], cell[1]);
                 }
             }
             self.lateral_faces(m, i);
-            for j in 0..ny {
-                qmax = qmax.max(m.qx[[i + 1, j]]);
+            let out = span(&m.qx, i + 1);
+            for &q in out {
+                qmax = qmax.max(q);
             }
             if repeat
-                && (0..ny).all(|j| {
-                    m.qx[[i + 1, j]].to_bits() == column.prev_q[j].to_bits()
-                        && m.rho[[i, j]].to_bits() == column.prev_rho[j].to_bits()
-                })
+                && out
+                    .iter()
+                    .zip(&column.prev_q)
+                    .all(|(q, p)| q.to_bits() == p.to_bits())
+                && span(&m.rho, i)
+                    .iter()
+                    .zip(&column.prev_rho)
+                    .all(|(r, p)| r.to_bits() == p.to_bits())
             {
                 // The rest of the pass is the previous one's.
                 for q in m.qx.slice(ndarray::s![i + 2.., ..]) {
@@ -255,15 +344,17 @@ impl Steady2D {
     pub(super) fn lateral_faces(&self, m: &mut Columns, i: usize) {
         let ny = self.grid.ny();
         let py = self.grid.y_boundary().is_periodic();
-        let up = |m: &Columns, k: usize| upwind(m.rho[[i, k]], m.uy[[i, k]]).0;
-        let down = |m: &Columns, k: usize| upwind(m.rho[[i, k]], m.uy[[i, k]]).1;
-        for j in 1..ny {
-            m.qy[[i, j]] = up(m, j - 1) + down(m, j);
+        let (rho, uy) = (span(&m.rho, i), span(&m.uy, i));
+        let qy = span_mut(&mut m.qy, i);
+        let up = |k: usize| upwind(rho[k], uy[k]).0;
+        let down = |k: usize| upwind(rho[k], uy[k]).1;
+        for (j, q) in qy.iter_mut().enumerate().take(ny).skip(1) {
+            *q = up(j - 1) + down(j);
         }
         if py {
-            let q = up(m, ny - 1) + down(m, 0);
-            m.qy[[i, 0]] = q;
-            m.qy[[i, ny]] = q;
+            let q = up(ny - 1) + down(0);
+            qy[0] = q;
+            qy[ny] = q;
         } else {
             // Sand enters through the edge the wind comes from (`Columns::edge_in`).
             let (bottom, top) = if m.edge_top {
@@ -271,8 +362,8 @@ impl Steady2D {
             } else {
                 (m.edge_in[i], 0.0)
             };
-            m.qy[[i, 0]] = bottom + down(m, 0);
-            m.qy[[i, ny]] = up(m, ny - 1) - top;
+            qy[0] = bottom + down(0);
+            qy[ny] = up(ny - 1) - top;
         }
     }
 }

@@ -41,8 +41,9 @@ impl Steady2D {
     /// depend on the incoming flux ([`ProfileCell`]), from the setup in `m`: what
     /// [`Self::cell_with`] computes before it reads the incoming flux.
     pub(super) fn prepare_profile(&self, m: &Columns, cells: &mut [ProfileCell]) {
+        let all = m.profile();
         for (i, c) in cells.iter_mut().enumerate() {
-            *c = match self.cell_setup(m, 0, i) {
+            *c = match self.cell_setup(&all, i) {
                 None => ProfileCell::default(),
                 Some(s) if s.bare_branches || s.b == 0.0 => ProfileCell {
                     how: ProfileHow::General,
@@ -95,7 +96,7 @@ impl Steady2D {
                     }
                 }
                 ProfileHow::General => {
-                    let (q, mean) = self.cell(m, 0, i, 0.0);
+                    let (q, mean) = self.cell(&m.profile(), i, 0.0);
                     c.x_or_mean = mean;
                     q
                 }
