@@ -120,6 +120,16 @@ impl RiccatiParts {
         (end.max(0.0), x)
     }
 
+    /// `e^{−λ t}`.
+    pub(super) fn decay(&self) -> f64 {
+        self.e
+    }
+
+    /// `(1 − e^{−λ t})/λ` (`t` at `λ = 0`).
+    pub(super) fn one_minus_decay_over(&self) -> f64 {
+        self.h
+    }
+
     /// The integral over `[0, t]` (clamped at ≥ 0) from the `x` of [`Self::end`]:
     /// ∫ y = ln(1 + c2 y0 H)/c2.
     #[inline]

@@ -21,25 +21,36 @@ enum ProfileHow {
 /// One cell of a profile's march without lateral exchange: its integration split into the part
 /// that does not depend on the incoming flux (`exp` included), computed for every cell before
 /// the downwind chain, and the part that does, so that the chain — serial by nature: each cell
-/// waits for its upwind neighbour — carries a few multiplications and divisions per cell
-/// instead of an `exp` and a `ln`. The same operations as [`Steady2D::cell`], bit for bit.
+/// waits for its upwind neighbour — carries a multiplication, an addition and a minimum per
+/// cell.
+///
+/// Without lateral gain the density obeys the logistic `ρ' = c1 ρ − c2 ρ²` (`c1 = a`,
+/// `c2 = b`), whose reciprocal is affine: `1/ρ(t) = E/ρ0 + D` with `E = e^{−c1 t}` and
+/// `D = c2 (1 − E)/c1` (`c2 t` at `c1 = 0`). In the reciprocal of the face flux,
+/// `Y = 1/q = 1/(ρ ux)`, with the entrainment floor `ρ0 = max(q/ux, floor)`:
+/// `Y_out = E min(Y_in, y_floor) + d`, `d = D/ux`, `y_floor = 1/(floor ux)`. A zero flux is
+/// `Y = ∞`, the fixed point. The mean follows after the chain, from `ρ0 = 1/(min(Y_in,
+/// y_floor) ux)` as the general march takes it ([`RiccatiParts::integral`]).
 #[derive(Debug, Clone, Copy, Default)]
 pub(super) struct ProfileCell {
     how: ProfileHow,
     /// Travel time across the cell, `dx / ux`, s.
     t: f64,
-    /// The entrainment floor of the incoming density (−∞ where none applies).
-    floor: f64,
+    /// `E`, `d` and `y_floor` of the chain (`y_floor = ∞` where no floor applies), and `1/ux`.
+    e: f64,
+    d: f64,
+    y_floor: f64,
+    per_ux: f64,
+    /// The parts of the general integration, for the mean.
     parts: RiccatiParts,
-    /// For a Riccati cell the `x` of [`RiccatiParts::end`], from which the mean follows
-    /// (NaN where the incoming density was zero: the mean is then zero); else the mean itself.
-    x_or_mean: f64,
+    /// For a Riccati cell the reciprocal `min(Y_in, y_floor)` of its incoming flux after the
+    /// floor, from which the mean follows; else the mean itself.
+    y0_or_mean: f64,
 }
 
 impl Steady2D {
     /// The parts of every cell of a profile (`ny = 1`) without lateral exchange that do not
-    /// depend on the incoming flux ([`ProfileCell`]), from the setup in `m`: what
-    /// [`Self::cell_with`] computes before it reads the incoming flux.
+    /// depend on the incoming flux ([`ProfileCell`]), from the setup in `m`.
     pub(super) fn prepare_profile(&self, m: &Columns, cells: &mut [ProfileCell]) {
         let all = m.profile();
         for (i, c) in cells.iter_mut().enumerate() {
@@ -49,23 +60,44 @@ impl Steady2D {
                     how: ProfileHow::General,
                     ..ProfileCell::default()
                 },
-                Some(s) => ProfileCell {
-                    how: ProfileHow::Riccati,
-                    t: s.t,
-                    floor: s.floor,
-                    parts: RiccatiParts::new(0.0, s.a - s.loss, s.b, s.t),
-                    x_or_mean: 0.0,
-                },
+                Some(s) => {
+                    let (c1, c2) = (s.a - s.loss, s.b);
+                    // e^{−|c1| t} and (1 − e^{−|c1| t})/|c1| (t at c1 = 0), without cancellation.
+                    let parts = RiccatiParts::new(0.0, c1, c2, s.t);
+                    let (ex, h) = (parts.decay(), parts.one_minus_decay_over());
+                    // c1 < 0: E = e^{|c1| t} = 1/ex and (1 − E)/c1 = h/ex.
+                    let (e, one_minus_over_c1) = if c1 >= 0.0 {
+                        (ex, h)
+                    } else {
+                        (1.0 / ex, h / ex)
+                    };
+                    let per_ux = 1.0 / s.ux;
+                    let y_floor = if s.floor > 0.0 {
+                        per_ux / s.floor
+                    } else {
+                        f64::INFINITY
+                    };
+                    ProfileCell {
+                        how: ProfileHow::Riccati,
+                        t: s.t,
+                        e,
+                        d: c2 * one_minus_over_c1 * per_ux,
+                        y_floor,
+                        per_ux,
+                        parts,
+                        y0_or_mean: 0.0,
+                    }
+                }
             };
         }
     }
 
     /// [`Self::march`] on a profile without lateral exchange, from the parts of
-    /// [`Self::prepare_profile`]: the downwind chain of the face fluxes first, then the cell
-    /// means (and the y faces) of the cells it reached. The same numbers as the general march,
-    /// bit for bit, including the early end of a repeated pass: the means of the previous pass
-    /// stay in `m.rho` until the chain is done, so a cell's new mean is compared with them
-    /// where its outgoing flux repeats.
+    /// [`Self::prepare_profile`]: the downwind chain of the reciprocal face fluxes, with the
+    /// fluxes, then the cell means (and the y faces) of the cells it reached. The same
+    /// solution as the general march to round-off, including the early end of a repeated pass:
+    /// the means of the previous pass stay in `m.rho` until the chain is done, so a cell's new
+    /// mean is compared with them where its outgoing flux repeats.
     pub(super) fn march_profile(
         &self,
         m: &mut Columns,
@@ -75,29 +107,25 @@ impl Steady2D {
         let nx = self.grid.nx();
         let mut qmax: f64 = 0.0;
         let mut reached = nx;
+        let mut y = reciprocal(m.qx[[0, 0]]);
         for (i, c) in cells.iter_mut().enumerate() {
             let previous = m.qx[[i + 1, 0]];
             let q = match c.how {
                 ProfileHow::Blocked => {
-                    c.x_or_mean = 0.0;
+                    c.y0_or_mean = 0.0;
+                    y = f64::INFINITY;
                     0.0
                 }
                 ProfileHow::Riccati => {
-                    let ux = m.ux[[i, 0]];
-                    let rho0 = (m.qx[[i, 0]] / ux).max(c.floor);
-                    if rho0 == 0.0 {
-                        // ρ = 0 is an exact fixed point ([`riccati`]).
-                        c.x_or_mean = f64::NAN;
-                        0.0 * ux
-                    } else {
-                        let (end, x) = c.parts.end(m.b[[i, 0]], rho0);
-                        c.x_or_mean = x;
-                        end * ux
-                    }
+                    let y0 = y.min(c.y_floor);
+                    c.y0_or_mean = y0;
+                    y = c.e * y0 + c.d;
+                    1.0 / y
                 }
                 ProfileHow::General => {
                     let (q, mean) = self.cell(&m.profile(), i, 0.0);
-                    c.x_or_mean = mean;
+                    c.y0_or_mean = mean;
+                    y = reciprocal(q);
                     q
                 }
             };
@@ -141,13 +169,26 @@ impl Steady2D {
     }
 }
 
+/// `1/q` for a face flux `q` of the chain, `∞` for no flux (either zero).
+#[inline]
+fn reciprocal(q: f64) -> f64 {
+    if q > 0.0 { 1.0 / q } else { f64::INFINITY }
+}
+
 /// The cell mean of a profile cell after the chain of [`Steady2D::march_profile`] (`b` its
-/// quadratic rate): as [`Steady2D::cell`] returns it.
+/// quadratic rate): for a Riccati cell that of the general march from `ρ0 = 1/(y0 ux)` (0
+/// where `y0 = ∞`, the fixed point, as in [`crate::saltation::cell::riccati`]).
 fn profile_mean(c: &ProfileCell, b: f64) -> f64 {
     match c.how {
-        ProfileHow::Riccati if c.x_or_mean.is_nan() => 0.0 / c.t,
-        ProfileHow::Riccati => c.parts.integral(b, c.x_or_mean, c.t) / c.t,
-        _ => c.x_or_mean,
+        ProfileHow::Riccati => {
+            let rho0 = c.per_ux / c.y0_or_mean;
+            if rho0 == 0.0 {
+                // ρ = 0 is an exact fixed point ([`riccati`]).
+                return 0.0 / c.t;
+            }
+            c.parts.integral(b, c.parts.end(b, rho0).1, c.t) / c.t
+        }
+        _ => c.y0_or_mean,
     }
 }
 
@@ -195,6 +236,8 @@ mod profile_tests {
                     .map_collect(|&a, &b| a.max(b));
                 let mut state = State::from_arrays(&grid, h, ground).unwrap();
                 state.inflow.fill(influx);
+                // A periodic march starts from the previous fluxes; a turned frame leaves −0.
+                state.qx.fill(-0.0);
                 let mut params = SaltationParams::default();
                 if let Some(f) = floor {
                     params.entrainment_floor = f;
@@ -212,16 +255,32 @@ mod profile_tests {
                 out.push((state, params));
             }
         }
+        // A gentle periodic hill: no bubble and no blocked cell to restart the chain.
+        let grid = Grid::profile(200, 1.0, BoundaryKind::Periodic).unwrap();
+        let mut state = State::flat(&grid, 1.0)
+            .unwrap()
+            .with_hill(80.0, 0.0, 1.0, 20.0)
+            .unwrap();
+        state.wind = crate::surface::Wind::along_x(0.45).unwrap();
+        WengFourier::new(&grid, ShearParams::default())
+            .unwrap()
+            .step(&mut state, 1.0)
+            .unwrap();
+        state.qx.fill(-0.0);
+        out.push((state, SaltationParams::default()));
         out
     }
 
-    /// The profile march (its parts computed ahead of the downwind chain) gives the general
-    /// march's fluxes, means and grain velocities bit for bit, and the same passes.
+    /// The profile march (its parts computed ahead of the downwind chain, the chain in the
+    /// reciprocal of the flux) gives the general march's fluxes and means to round-off (on a
+    /// periodic x, where both end within the iteration's tolerance of the fixed point, within
+    /// that tolerance), its grain velocities bit for bit, and the same passes.
     #[test]
-    fn the_profile_march_gives_the_bits_of_the_general_march() {
+    fn the_profile_march_gives_the_solution_of_the_general_march() {
         let bits = |a: &Array2<f64>| a.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
         let mut kinds = [0usize; 3];
         let mut repeated = 0;
+        let mut worst = [0.0f64; 2];
         for (state, params) in cases() {
             let grid = *state.grid();
             let mut fast = Steady2D::new(&grid, params).unwrap();
@@ -234,19 +293,32 @@ mod profile_tests {
             if info_a.iterations > 1 {
                 repeated += 1;
             }
-            assert_eq!(info_a.residual.to_bits(), info_b.residual.to_bits());
-            for (f, g) in [
-                (&a.qx, &b.qx),
-                (&a.qy, &b.qy),
-                (&a.rho, &b.rho),
-                (&a.ux, &b.ux),
-            ] {
-                assert_eq!(bits(f), bits(g));
+            let periodic = grid.x_boundary().is_periodic();
+            // The general march's `1 + c2 y0 H` cancels where the incoming density is far
+            // below saturation and the cell long: a few hundred ulp there.
+            let bound = if periodic {
+                params.periodic_tolerance
+            } else {
+                1e-12
+            };
+            for (f, g) in [(&a.qx, &b.qx), (&a.qy, &b.qy), (&a.rho, &b.rho)] {
+                let scale = g.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                for (x, y) in f.iter().zip(g) {
+                    let d = (x - y).abs();
+                    let w = &mut worst[usize::from(periodic)];
+                    *w = w.max(d / scale.max(f64::MIN_POSITIVE));
+                    assert!(d <= bound * scale, "{x} vs {y} (largest {scale})");
+                }
             }
+            assert_eq!(bits(&a.ux), bits(&b.ux));
             for c in &fast.profile {
                 kinds[c.how as usize] += 1;
             }
         }
+        println!(
+            "largest difference of the field's largest value: open {:e}, periodic {:e}",
+            worst[0], worst[1]
+        );
         // Every kind of cell was met, and repeated passes (with their early end) were run.
         assert!(kinds.iter().all(|&k| k > 100), "{kinds:?}");
         assert!(repeated >= 2, "{repeated} cases with repeated passes");
