@@ -30,10 +30,10 @@ fn fnv(arrays: &[&ndarray::Array2<f64>]) -> u64 {
     h
 }
 
-/// One case: a grid, its initial surface, the wind and influx, and the number of steps.
+/// One case: its initial surface (on its grid), the parameters (wind speed, influx), the wind's
+/// direction and the number of steps.
 struct Case {
     name: &'static str,
-    grid: Grid,
     state: State,
     params: StandardParams,
     steps: usize,
@@ -41,76 +41,78 @@ struct Case {
     direction: f64,
 }
 
+impl Case {
+    /// A case under a wind along +x.
+    fn new(name: &'static str, state: State, params: StandardParams, steps: usize) -> Self {
+        Case {
+            name,
+            state,
+            params,
+            steps,
+            direction: 0.0,
+        }
+    }
+
+    /// The case under a wind towards `direction` (rad from +x).
+    fn towards(self, direction: f64) -> Self {
+        Case { direction, ..self }
+    }
+}
+
 fn cases() -> Result<Vec<Case>, Error> {
     use BoundaryKind::{Open, Periodic};
-    let mut out = Vec::new();
-    let g = Grid::profile(256, 1.0, Periodic)?;
-    out.push(Case {
-        name: "profile-periodic",
-        state: State::flat(&g, 0.5)?.with_hill(80.0, 0.0, 3.0, 12.0)?,
-        grid: g,
-        params: StandardParams::default(),
-        steps: 40,
-        direction: 0.0,
-    });
-    let g = Grid::profile(256, 1.0, Open)?;
-    out.push(Case {
-        name: "profile-open-influx",
-        state: State::flat(&g, 0.2)?.with_hill(80.0, 0.0, 2.5, 10.0)?,
-        grid: g,
-        params: StandardParams {
-            u_star: 0.5,
-            influx: 0.01,
-            ..StandardParams::default()
-        },
-        steps: 40,
-        direction: 0.0,
-    });
-    let g = Grid::new(64, 16, 1.0, 1.0, Periodic, Periodic)?;
-    out.push(Case {
-        name: "field-periodic",
-        state: State::flat(&g, 0.5)?.with_random_hills(12, 0.5, 3.0, 7)?,
-        grid: g,
-        params: StandardParams::default(),
-        steps: 15,
-        direction: 0.0,
-    });
-    let g = Grid::new(64, 16, 1.0, 1.0, Open, Open)?;
-    out.push(Case {
-        name: "field-open",
-        state: State::flat(&g, 0.3)?.with_hill(30.0, 8.0, 2.0, 6.0)?,
-        grid: g,
-        params: StandardParams {
-            influx: 0.005,
-            ..StandardParams::default()
-        },
-        steps: 15,
-        direction: 0.0,
-    });
-    // A wind turned by 30° on a grid open on both axes: sand enters through two edges.
-    let g = Grid::new(64, 48, 1.0, 1.0, Open, Open)?;
-    out.push(Case {
-        name: "field-open-30deg",
-        state: State::flat(&g, 0.3)?.with_hill(24.0, 20.0, 2.0, 6.0)?,
-        grid: g,
-        params: StandardParams {
-            influx: 0.005,
-            ..StandardParams::default()
-        },
-        steps: 12,
-        direction: 30f64.to_radians(),
-    });
-    // The developed transverse-dune field: slip faces and bubbles on every dune.
-    let g = Grid::new(256, 16, 1.0, 1.0, Periodic, Periodic)?;
-    out.push(Case {
-        name: "field-developed",
-        state: developed_field(256, 16, 1.0)?,
-        grid: g,
-        params: StandardParams::default(),
-        steps: 8,
-        direction: 0.0,
-    });
-    Ok(out)
+    let default = StandardParams::default;
+    let influx = |q: f64| StandardParams {
+        influx: q,
+        ..default()
+    };
+    let profile = |x| Grid::profile(256, 1.0, x);
+    let field = |x, y| Grid::new(64, 16, 1.0, 1.0, x, y);
+    Ok(vec![
+        Case::new(
+            "profile-periodic",
+            State::flat(&profile(Periodic)?, 0.5)?.with_hill(80.0, 0.0, 3.0, 12.0)?,
+            default(),
+            40,
+        ),
+        Case::new(
+            "profile-open-influx",
+            State::flat(&profile(Open)?, 0.2)?.with_hill(80.0, 0.0, 2.5, 10.0)?,
+            StandardParams {
+                u_star: 0.5,
+                ..influx(0.01)
+            },
+            40,
+        ),
+        Case::new(
+            "field-periodic",
+            State::flat(&field(Periodic, Periodic)?, 0.5)?.with_random_hills(12, 0.5, 3.0, 7)?,
+            default(),
+            15,
+        ),
+        Case::new(
+            "field-open",
+            State::flat(&field(Open, Open)?, 0.3)?.with_hill(30.0, 8.0, 2.0, 6.0)?,
+            influx(0.005),
+            15,
+        ),
+        // A wind turned by 30° on a grid open on both axes: sand enters through two edges.
+        Case::new(
+            "field-open-30deg",
+            State::flat(&Grid::new(64, 48, 1.0, 1.0, Open, Open)?, 0.3)?
+                .with_hill(24.0, 20.0, 2.0, 6.0)?,
+            influx(0.005),
+            12,
+        )
+        .towards(30f64.to_radians()),
+        // The developed transverse-dune field: slip faces and bubbles on every dune.
+        Case::new(
+            "field-developed",
+            developed_field(256, 16, 1.0)?,
+            default(),
+            8,
+        ),
+    ])
 }
 
 /// Bit-level fingerprints of the standard model on a fixed set of small runs.
@@ -121,7 +123,7 @@ struct Args {}
 fn main() -> Result<(), Error> {
     Args::parse();
     for mut case in cases()? {
-        let mut model = standard_model(&case.grid, &case.params)?;
+        let mut model = standard_model(case.state.grid(), &case.params)?;
         if case.direction != 0.0 {
             model.replace(
                 "wind",

@@ -114,10 +114,15 @@ impl RiccatiParts {
     /// y' = −c2 y (y + ρ+ − ρ−), so y(ξ) = y0 e^{−λξ} / (1 + c2 y0 H(ξ)).
     #[inline]
     pub(super) fn end(&self, c2: f64, rho0: f64) -> (f64, f64) {
-        let y0 = rho0 - self.plus;
-        let x = c2 * y0 * self.h;
-        let end = self.plus + y0 * self.e / (1.0 + x);
+        let x = self.gain_term(c2, rho0);
+        let end = self.plus + (rho0 - self.plus) * self.e / (1.0 + x);
         (end.max(0.0), x)
+    }
+
+    /// The `x = c2 y0 H` of [`Self::end`] alone, which [`Self::integral`] needs.
+    #[inline]
+    pub(super) fn gain_term(&self, c2: f64, rho0: f64) -> f64 {
+        c2 * (rho0 - self.plus) * self.h
     }
 
     /// `e^{−λ t}`.

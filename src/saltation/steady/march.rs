@@ -34,18 +34,30 @@ pub(super) struct CellSetup {
     pub(super) erodibility: f64,
 }
 
-/// The values of column `i` of a column-major field of [`Columns`] (contiguous in y).
+/// All values of a field of [`Columns`], in memory order (column-major: contiguous in y).
+#[inline(always)]
+pub(super) fn values(a: &ndarray::Array2<f64>) -> &[f64] {
+    a.as_slice().expect("standard layout")
+}
+
+/// [`values`], mutable.
+#[inline(always)]
+pub(super) fn values_mut(a: &mut ndarray::Array2<f64>) -> &mut [f64] {
+    a.as_slice_mut().expect("standard layout")
+}
+
+/// The values of column `i` of a field of [`Columns`].
 #[inline(always)]
 pub(super) fn span(a: &ndarray::Array2<f64>, i: usize) -> &[f64] {
     let n = a.ncols();
-    &a.as_slice().expect("standard layout")[i * n..(i + 1) * n]
+    &values(a)[i * n..(i + 1) * n]
 }
 
 /// [`span`], mutable.
 #[inline(always)]
 pub(super) fn span_mut(a: &mut ndarray::Array2<f64>, i: usize) -> &mut [f64] {
     let n = a.ncols();
-    &mut a.as_slice_mut().expect("standard layout")[i * n..(i + 1) * n]
+    &mut values_mut(a)[i * n..(i + 1) * n]
 }
 
 /// What the integration of the cells of one column reads from the setup ([`Columns`]), as
@@ -71,16 +83,8 @@ impl Columns {
     /// Column `i` of the setup, with its incoming faces `qx[[i, ·]]`.
     #[inline]
     pub(super) fn column(&self, i: usize) -> ColumnSetup<'_> {
-        ColumnSetup {
-            ux: span(&self.ux, i),
-            uy: span(&self.uy, i),
-            a: span(&self.a, i),
-            b: span(&self.b, i),
-            erode: span(&self.erode, i),
-            q_in: span(&self.qx, i),
-            edge_in: self.edge_in[i],
-            edge_top: self.edge_top,
-        }
+        let ny = self.ux.ncols();
+        self.cells(i * ny..(i + 1) * ny, self.edge_in[i])
     }
 
     /// On a profile (`ny = 1`), all its cells as one column: the cell index `i` as the row.
@@ -88,19 +92,24 @@ impl Columns {
     /// edge is not part of it (`edge_in` is zero).
     #[inline]
     pub(super) fn profile(&self) -> ColumnSetup<'_> {
-        fn all(a: &ndarray::Array2<f64>) -> &[f64] {
-            a.as_slice().expect("standard layout")
-        }
         debug_assert_eq!(self.ux.ncols(), 1);
+        self.cells(0..self.ux.nrows(), 0.0)
+    }
+
+    /// The setup of the cells at `range` in memory order, with the x faces entering them
+    /// (`qx` has the cells' layout, one column more) and the lateral inflow `edge_in`.
+    #[inline(always)]
+    fn cells(&self, range: std::ops::Range<usize>, edge_in: f64) -> ColumnSetup<'_> {
+        let at = |a| &values(a)[range.clone()];
         ColumnSetup {
-            ux: all(&self.ux),
-            uy: all(&self.uy),
-            a: all(&self.a),
-            b: all(&self.b),
-            erode: all(&self.erode),
-            q_in: all(&self.qx),
-            edge_in: 0.0,
-            edge_top: false,
+            ux: at(&self.ux),
+            uy: at(&self.uy),
+            a: at(&self.a),
+            b: at(&self.b),
+            erode: at(&self.erode),
+            q_in: at(&self.qx),
+            edge_in,
+            edge_top: self.edge_top,
         }
     }
 }

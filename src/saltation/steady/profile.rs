@@ -2,7 +2,7 @@
 //! integration that do not depend on the incoming flux computed ahead of the downwind chain,
 //! bit for bit the general march.
 
-use super::march::upwind;
+use super::march::{upwind, values, values_mut};
 use super::{Columns, Steady2D};
 use crate::saltation::cell::RiccatiParts;
 
@@ -154,9 +154,8 @@ impl Steady2D {
     /// loop over the contiguous arrays: the same arithmetic, so the same bits.
     fn profile_faces(&self, m: &mut Columns, cells: usize) {
         let py = self.grid.y_boundary().is_periodic();
-        let (rho, uy) = (&m.rho.as_slice().expect("standard layout")[..cells], &m.uy);
-        let uy = &uy.as_slice().expect("standard layout")[..cells];
-        let qy = &mut m.qy.as_slice_mut().expect("standard layout")[..2 * cells];
+        let (rho, uy) = (&values(&m.rho)[..cells], &values(&m.uy)[..cells]);
+        let qy = &mut values_mut(&mut m.qy)[..2 * cells];
         for ((q, &r), &u) in qy.chunks_exact_mut(2).zip(rho).zip(uy) {
             let (up, down) = upwind(r, u);
             if py {
@@ -186,7 +185,7 @@ fn profile_mean(c: &ProfileCell, b: f64) -> f64 {
                 // ρ = 0 is an exact fixed point ([`riccati`]).
                 return 0.0 / c.t;
             }
-            c.parts.integral(b, c.parts.end(b, rho0).1, c.t) / c.t
+            c.parts.integral(b, c.parts.gain_term(b, rho0), c.t) / c.t
         }
         _ => c.y0_or_mean,
     }
