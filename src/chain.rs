@@ -8,7 +8,8 @@ use std::any::Any;
 
 use crate::error::Error;
 use crate::model::{Field, Ledger, Model, Role, StepInfo};
-use crate::state::State;
+use crate::parallel;
+use crate::state::{State, all_finite, all_finite_slice};
 
 /// Where a chain runs, which decides the roles it accepts.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -405,8 +406,13 @@ fn no_such(name: &str) -> Error {
     }
 }
 
+/// Cells per block of an [`Audit`]'s pass. The blocks depend on the grid alone, and their sums
+/// are combined in a fixed tree ([`parallel::reduce`]), so the volume is the same number for
+/// any number of threads.
+const AUDIT_BLOCK: usize = 1 << 14;
+
 /// One pass over `h` and `ground`: the sand volume, the scale of its round-off, and the first
-/// cell below the ground.
+/// cell below the ground; with [`Audit::checked`], over every `f64` field of the state too.
 pub(crate) struct Audit {
     /// Sand volume, m³.
     pub volume: f64,
@@ -416,50 +422,117 @@ pub(crate) struct Audit {
     pub below: Option<(usize, usize, f64, f64)>,
 }
 
-impl Audit {
-    pub(crate) fn of(state: &State) -> Audit {
-        let area = state.grid().cell_area();
-        // Eight independent partial sums, so the pass vectorises; `below` without an early exit.
+/// What one block of an audit's pass found.
+#[derive(Clone, Copy)]
+struct Tally {
+    /// `Σ(h − ground)` and `Σ(|h| + |ground|)` over the block's cells.
+    sum: f64,
+    abs: f64,
+    /// Some cell has `h < ground`.
+    below: bool,
+    /// Every value of the fields examined is finite.
+    finite: bool,
+}
+
+impl Tally {
+    fn join(a: Tally, b: Tally) -> Tally {
+        Tally {
+            sum: a.sum + b.sum,
+            abs: a.abs + b.abs,
+            below: a.below | b.below,
+            finite: a.finite & b.finite,
+        }
+    }
+
+    /// The sums of `h` and `g` (one block) in eight independent lanes, so that the pass
+    /// vectorises; `below` without an early exit.
+    fn of(h: &[f64], g: &[f64]) -> Tally {
         const LANES: usize = 8;
         let (mut sum, mut abs, mut below) = ([0.0; LANES], [0.0; LANES], false);
-        let mut add = |h: &[f64], g: &[f64]| {
-            let (hc, gc) = (h.chunks_exact(LANES), g.chunks_exact(LANES));
-            let (hr, gr) = (hc.remainder(), gc.remainder());
-            for (h, g) in hc.zip(gc) {
-                for k in 0..LANES {
-                    sum[k] += h[k] - g[k];
-                    abs[k] += h[k].abs() + g[k].abs();
-                    below |= h[k] < g[k];
-                }
-            }
-            for (k, (&h, &g)) in hr.iter().zip(gr).enumerate() {
-                sum[k] += h - g;
-                abs[k] += h.abs() + g.abs();
-                below |= h < g;
-            }
-        };
-        match (state.h.as_slice(), state.ground.as_slice()) {
-            (Some(h), Some(g)) => add(h, g),
-            _ => {
-                for (&h, &g) in state.h.iter().zip(state.ground.iter()) {
-                    sum[0] += h - g;
-                    abs[0] += h.abs() + g.abs();
-                    below |= h < g;
-                }
+        let (hc, gc) = (h.chunks_exact(LANES), g.chunks_exact(LANES));
+        let (hr, gr) = (hc.remainder(), gc.remainder());
+        for (h, g) in hc.zip(gc) {
+            for k in 0..LANES {
+                sum[k] += h[k] - g[k];
+                abs[k] += h[k].abs() + g[k].abs();
+                below |= h[k] < g[k];
             }
         }
-        let sum: f64 = sum.iter().sum();
-        let abs: f64 = abs.iter().sum();
-        let below = if below {
+        for (k, (&h, &g)) in hr.iter().zip(gr).enumerate() {
+            sum[k] += h - g;
+            abs[k] += h.abs() + g.abs();
+            below |= h < g;
+        }
+        Tally {
+            sum: sum.iter().sum(),
+            abs: abs.iter().sum(),
+            below,
+            finite: true,
+        }
+    }
+}
+
+impl Audit {
+    /// The volume, its scale and the first cell below the ground.
+    pub(crate) fn of(state: &State) -> Audit {
+        Self::pass(state, false).0
+    }
+
+    /// [`Audit::of`], and whether every `f64` field of the state is finite, in the same pass
+    /// (each block of cells read once, for all the fields).
+    pub(crate) fn checked(state: &State) -> (Audit, bool) {
+        Self::pass(state, true)
+    }
+
+    fn pass(state: &State, fields: bool) -> (Audit, bool) {
+        let area = state.grid().cell_area();
+        let all = state.f64_fields().map(|(_, a)| a.as_slice());
+        let tally = if all.iter().all(Option::is_some) {
+            // In blocks of values (in parallel with threads): the fields are in standard layout
+            // (`State::check_shapes`), so block `b` is the range `b · AUDIT_BLOCK ..` of each
+            // slice, clipped to its length (the face fields are a row or column longer).
+            let slices = all.map(Option::unwrap_or_default);
+            let longest = slices.iter().map(|s| s.len()).max().unwrap_or(0);
+            fn of(s: &[f64], b: usize) -> &[f64] {
+                &s[(b * AUDIT_BLOCK).min(s.len())..((b + 1) * AUDIT_BLOCK).min(s.len())]
+            }
+            let block = |b: usize| {
+                let mut t = Tally::of(of(slices[0], b), of(slices[1], b));
+                t.finite = !fields || slices.iter().all(|&s| all_finite_slice(of(s, b)));
+                t
+            };
+            parallel::reduce(
+                0..longest.div_ceil(AUDIT_BLOCK).max(1),
+                &block,
+                &Tally::join,
+            )
+        } else {
+            // A field a component left in another layout: element by element.
+            let (mut sum, mut abs, mut below) = (0.0, 0.0, false);
+            for (&h, &g) in state.h.iter().zip(state.ground.iter()) {
+                sum += h - g;
+                abs += h.abs() + g.abs();
+                below |= h < g;
+            }
+            let finite = !fields || state.f64_fields().iter().all(|(_, a)| all_finite(a));
+            Tally {
+                sum,
+                abs,
+                below,
+                finite,
+            }
+        };
+        let below = if tally.below {
             state.first_below_ground()
         } else {
             None
         };
-        Audit {
-            volume: sum * area,
-            scale: abs * area,
+        let audit = Audit {
+            volume: tally.sum * area,
+            scale: tally.abs * area,
             below,
-        }
+        };
+        (audit, tally.finite)
     }
 }
 
@@ -477,8 +550,8 @@ pub(crate) fn audit(
         volume_in,
         volume_out,
     } = *ledger;
-    check_all_finite(state, name)?;
-    let a = Audit::of(state);
+    let (a, finite) = Audit::checked(state);
+    check_all_finite(state, name, finite)?;
     if let Some((j, i, h, ground)) = a.below {
         return Err(Error::BelowGroundInStep {
             component: name,
@@ -522,9 +595,18 @@ fn check_ledger(name: &'static str, role: Role, ledger: &Ledger) -> Result<(), E
 
 /// Every `f64` field, the inlet flux and the time of `state` are finite, and the wind valid;
 /// else the first offending value as [`Error::NonFiniteInStep`] or [`Error::BadWind`] naming
-/// `name`.
-pub(crate) fn check_all_finite(state: &State, name: &'static str) -> Result<(), Error> {
-    if let Some((field, j, i, value)) = state.first_non_finite() {
+/// `name`. The fields are searched only unless `fields_finite` (a pass found them finite).
+pub(crate) fn check_all_finite(
+    state: &State,
+    name: &'static str,
+    fields_finite: bool,
+) -> Result<(), Error> {
+    let first = if fields_finite {
+        state.first_non_finite_forcing()
+    } else {
+        state.first_non_finite()
+    };
+    if let Some((field, j, i, value)) = first {
         return Err(Error::NonFiniteInStep {
             component: name,
             field,
@@ -551,4 +633,94 @@ pub(crate) fn check_all_finite(state: &State, name: &'static str) -> Result<(), 
         });
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::surface::{BoundaryKind, Grid};
+    use ndarray::{Array2, ShapeBuilder};
+
+    /// A state over three blocks of the audit's pass (the last one short), with sand of
+    /// varying depth on a varying ground.
+    fn state() -> State {
+        let grid = Grid::new(
+            211,
+            200,
+            1.5,
+            0.5,
+            BoundaryKind::Periodic,
+            BoundaryKind::Open,
+        )
+        .expect("valid grid");
+        assert!(grid.cells() > 2 * AUDIT_BLOCK && grid.cells() < 3 * AUDIT_BLOCK);
+        let mut s = State::flat(&grid, 0.0).expect("valid");
+        for ((j, i), g) in s.ground.indexed_iter_mut() {
+            *g = 0.3 * ((j as f64) * 0.01).sin() - 0.1 * ((i as f64) * 0.02).cos();
+        }
+        s.h = &s.ground + &s.ground.mapv(|g| 2.0 + g * g);
+        s
+    }
+
+    /// The blocked pass gives the volume and its scale of a direct sum, the first cell below
+    /// the ground wherever it lies, and finds a non-finite value in any field and any block,
+    /// with the field and cell then named as before; also for a field left in column-major
+    /// layout by a component (the element-by-element path).
+    #[test]
+    fn the_audit_pass_finds_what_a_direct_scan_finds() {
+        let s = state();
+        let area = s.grid().cell_area();
+        let direct: f64 = s.h.iter().zip(s.ground.iter()).map(|(h, g)| h - g).sum();
+        let scale: f64 =
+            s.h.iter()
+                .zip(s.ground.iter())
+                .map(|(h, g)| h.abs() + g.abs())
+                .sum();
+        let (a, finite) = Audit::checked(&s);
+        assert!(finite && a.below.is_none());
+        assert!((a.volume - direct * area).abs() <= 1e-13 * scale * area);
+        assert!((a.scale - scale * area).abs() <= 1e-13 * scale * area);
+        assert_eq!(Audit::of(&s).volume.to_bits(), a.volume.to_bits());
+        // Below the ground in the last block, then also in the first: the first is reported.
+        let (ny, nx) = s.h.dim();
+        let mut b = s.clone();
+        b.h[[ny - 1, nx - 3]] = b.ground[[ny - 1, nx - 3]] - 1e-9;
+        assert_eq!(
+            Audit::of(&b).below.map(|x| (x.0, x.1)),
+            Some((ny - 1, nx - 3))
+        );
+        b.h[[2, 5]] = b.ground[[2, 5]] - 1e-9;
+        assert_eq!(Audit::of(&b).below.map(|x| (x.0, x.1)), Some((2, 5)));
+        // A non-finite value in each field, in the last block.
+        for field in 0..10 {
+            for value in [f64::NAN, f64::INFINITY] {
+                let mut b = s.clone();
+                let (name, a) = &mut b.f64_fields_mut()[field];
+                let name = *name;
+                let (rows, cols) = a.dim();
+                a[[rows - 1, cols - 1]] = value;
+                let (_, finite) = Audit::checked(&b);
+                assert!(!finite, "{name}");
+                assert!(Audit::of(&b).below.is_none() || field < 2);
+                match check_all_finite(&b, "test", finite) {
+                    Err(Error::NonFiniteInStep { field: f, j, i, .. }) => {
+                        assert_eq!((f, j, i), (name, rows - 1, cols - 1));
+                    }
+                    other => panic!("{name}: {other:?}"),
+                }
+            }
+        }
+        // A field in column-major layout: the element-by-element path, the same findings.
+        let mut c = s.clone();
+        let (rows, cols) = c.tau_x.dim();
+        let mut t = Array2::zeros((rows, cols).f());
+        t.assign(&c.tau_x);
+        c.tau_x = t;
+        assert!(c.tau_x.as_slice().is_none());
+        let (a, finite) = Audit::checked(&c);
+        assert!(finite);
+        assert!((a.volume - direct * area).abs() <= 1e-13 * scale * area);
+        c.tau_x[[rows - 1, 0]] = f64::NAN;
+        assert!(!Audit::checked(&c).1);
+    }
 }

@@ -77,6 +77,46 @@ where
     recurse(part, leaves, split, leaf, parallel)
 }
 
+/// `combine` of `leaf(k)` over every `k` in `leaves` (not empty), in a binary tree fixed by the
+/// range alone: each range is halved as in [`for_each_leaf`] and the lower half's value is the
+/// left argument. So a floating-point reduction gives the same number for any number of
+/// threads, as long as the leaves themselves do not depend on it. Halves run in parallel
+/// (`rayon::join`) when [`enabled`].
+///
+/// # Panics
+/// If `leaves` is empty.
+pub(crate) fn reduce<T: Send>(
+    leaves: Range<usize>,
+    leaf: &(impl Fn(usize) -> T + Sync),
+    combine: &(impl Fn(T, T) -> T + Sync),
+) -> T {
+    assert!(!leaves.is_empty(), "a reduction over no leaves");
+    reduce_in(leaves, leaf, combine, enabled())
+}
+
+fn reduce_in<T: Send>(
+    leaves: Range<usize>,
+    leaf: &(impl Fn(usize) -> T + Sync),
+    combine: &(impl Fn(T, T) -> T + Sync),
+    parallel: bool,
+) -> T {
+    if leaves.len() == 1 {
+        return leaf(leaves.start);
+    }
+    let mid = leaves.start + leaves.len() / 2;
+    #[cfg(feature = "rayon")]
+    if parallel {
+        let (a, b) = rayon::join(
+            || reduce_in(leaves.start..mid, leaf, combine, true),
+            || reduce_in(mid..leaves.end, leaf, combine, true),
+        );
+        return combine(a, b);
+    }
+    let _ = parallel;
+    let a = reduce_in(leaves.start..mid, leaf, combine, false);
+    combine(a, reduce_in(mid..leaves.end, leaf, combine, false))
+}
+
 fn recurse<P, E>(
     part: P,
     leaves: Range<usize>,
@@ -142,6 +182,21 @@ mod tests {
             .unwrap();
             assert!(data.iter().enumerate().all(|(i, &v)| v == i), "n = {n}");
         }
+    }
+
+    /// A reduction follows the tree of halves whatever the threads: a combination that shows
+    /// its brackets gives the same string (run under both builds, and in the test pool with
+    /// `rayon`).
+    #[test]
+    fn a_reduction_has_a_fixed_tree() {
+        let leaf = |k: usize| k.to_string();
+        let combine = |a: String, b: String| format!("({a}{b})");
+        assert_eq!(reduce(3..4, &leaf, &combine), "3");
+        assert_eq!(reduce(0..5, &leaf, &combine), "((01)(2(34)))");
+        assert_eq!(
+            reduce(0..5, &leaf, &combine),
+            reduce_in(0..5, &leaf, &combine, false)
+        );
     }
 
     /// Errors come back (the lowest failing leaf's).

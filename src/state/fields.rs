@@ -453,6 +453,12 @@ impl State {
     /// `inflow` (reported at `[j, 0]`) or `inflow_y` (at `[0, i]`), as `(field, j, i, value)`. Each field is first scanned
     /// without an early exit ([`all_finite`]); the index is looked for only where that fails.
     pub(crate) fn first_non_finite(&self) -> Option<(&'static str, usize, usize, f64)> {
+        self.first_non_finite_field()
+            .or_else(|| self.first_non_finite_forcing())
+    }
+
+    /// [`State::first_non_finite`] of the `f64` fields alone.
+    pub(crate) fn first_non_finite_field(&self) -> Option<(&'static str, usize, usize, f64)> {
         for (field, a) in self.f64_fields() {
             if !all_finite(a)
                 && let Some(((j, i), &value)) = a.indexed_iter().find(|(_, v)| !v.is_finite())
@@ -460,6 +466,11 @@ impl State {
                 return Some((field, j, i, value));
             }
         }
+        None
+    }
+
+    /// [`State::first_non_finite`] of `inflow`, `inflow_y` and the wind alone.
+    pub(crate) fn first_non_finite_forcing(&self) -> Option<(&'static str, usize, usize, f64)> {
         let wind = [
             ("wind.u_star", self.wind.u_star),
             ("wind.direction", self.wind.direction),
@@ -560,26 +571,29 @@ pub(crate) fn finite_fast(v: f64) -> bool {
 /// early exit, so that the pass vectorises. It sums `v − v` in eight independent lanes: the
 /// sum stays exactly 0 while every value is finite and becomes NaN at the first that is not
 /// (`∞ − ∞` and `NaN − NaN` are NaN, and NaN absorbs every later addition).
-#[allow(clippy::eq_op)]
 pub(crate) fn all_finite(a: &ArrayRef2<f64>) -> bool {
     match a.as_slice_memory_order() {
-        Some(s) => {
-            const LANES: usize = 8;
-            let mut acc = [0.0f64; LANES];
-            let chunks = s.chunks_exact(LANES);
-            let tail = chunks.remainder();
-            for c in chunks {
-                for k in 0..LANES {
-                    acc[k] += c[k] - c[k];
-                }
-            }
-            for (k, &v) in tail.iter().enumerate() {
-                acc[k] += v - v;
-            }
-            acc.iter().all(|&x| x == 0.0)
-        }
+        Some(s) => all_finite_slice(s),
         None => !a.iter().fold(false, |bad, v| bad | !finite_fast(*v)),
     }
+}
+
+/// [`all_finite`] of a slice.
+#[allow(clippy::eq_op)]
+pub(crate) fn all_finite_slice(s: &[f64]) -> bool {
+    const LANES: usize = 8;
+    let mut acc = [0.0f64; LANES];
+    let chunks = s.chunks_exact(LANES);
+    let tail = chunks.remainder();
+    for c in chunks {
+        for k in 0..LANES {
+            acc[k] += c[k] - c[k];
+        }
+    }
+    for (k, &v) in tail.iter().enumerate() {
+        acc[k] += v - v;
+    }
+    acc.iter().all(|&x| x == 0.0)
 }
 
 /// Returns the first non-finite value of `a` as an error.

@@ -15,4 +15,4 @@ pub(crate) use grid::faces;
 pub use grid::{BoundaryKind, Grid, MAX_SPACING, MIN_SPACING};
 
 #[allow(unused_imports)] // used by the components
-pub(crate) use fields::{all_finite, check_finite, check_shape, finite_fast};
+pub(crate) use fields::{all_finite, all_finite_slice, check_finite, check_shape, finite_fast};
