@@ -225,9 +225,13 @@ pub struct Bouchaud {
     /// With the `rayon` feature, the planned moves of a round's listed cells, in list order,
     /// planned in parallel (`rounds::PARALLEL_PLANS`); empty without it.
     plans: Vec<Option<[f64; 4]>>,
+    /// With the `rayon` feature, the scales and then the new heights of a round's changing
+    /// cells, in list order, computed in parallel; empty without it.
+    values: Vec<f64>,
 }
 
-/// Cells of [`Bouchaud::plans`] on `grid`: one per cell with the `rayon` feature, else none.
+/// Cells of [`Bouchaud::plans`] and [`Bouchaud::values`] on `grid`: one per cell with the
+/// `rayon` feature, else none.
 fn plan_len(grid: &Grid) -> usize {
     if cfg!(feature = "rayon") {
         grid.cells()
@@ -280,6 +284,7 @@ impl Bouchaud {
             dirty_blocks: memory::with_capacity(what, blocks)?,
             row_sq: vec![0.0; grid.nx()],
             plans: memory::filled(what, plan_len(grid), None)?,
+            values: memory::filled(what, plan_len(grid), 0.0)?,
         })
     }
 
@@ -288,7 +293,7 @@ impl Bouchaud {
     pub fn memory_bytes(grid: &Grid) -> u128 {
         let n = grid.cells();
         // active, next, touched, changed; listed, is_touched, is_changed; checked; out;
-        // lowered, scale, saved, h_buf, ground_buf; with `rayon`, plans.
+        // lowered, scale, saved, h_buf, ground_buf; with `rayon`, plans and values.
         let per_cell = 4 * size_of::<usize>()
             + 3 * size_of::<bool>()
             + size_of::<u64>()
@@ -297,6 +302,7 @@ impl Bouchaud {
         memory::bytes_of::<u8>(n)
             .saturating_mul(per_cell as u128)
             .saturating_add(memory::bytes_of::<Option<[f64; 4]>>(plan_len(grid)))
+            .saturating_add(memory::bytes_of::<f64>(plan_len(grid)))
     }
 
     /// The parameters.

@@ -8,11 +8,12 @@ use crate::error::Error;
 use crate::parallel;
 use crate::surface::finite_fast;
 
-/// Listed cells from which a round's plans are made in parallel (with threads): below it the
-/// fork costs more than the plans.
+/// Listed (or changing) cells from which a round's plans (or its receivers' scales and new
+/// heights) are computed in parallel (with threads): below it the fork costs more than the
+/// work.
 pub(super) const PARALLEL_PLANS: usize = 256;
 
-/// Fewest plans per leaf of the parallel planning.
+/// Fewest cells per leaf of the parallel plans, scales and heights.
 const PLANS_PER_LEAF: usize = 64;
 
 impl Bouchaud {
@@ -93,23 +94,38 @@ impl Bouchaud {
                 self.active.clear();
                 // Several givers into one receiver: scale its inflows so that it does not
                 // rise above the lowest of them (each plan alone keeps it below its giver).
-                for idx in 0..self.touched.len() {
-                    let k = self.touched[idx];
-                    let (inflow, lowest) = self.inflow(k);
-                    self.scale[k] = if inflow <= 0.0 || h[k] + inflow <= lowest {
-                        1.0
+                // Each scale reads the plans and `h`, each new height the plans, the scales
+                // and its own cell of `h`: with threads, for many changing cells, both are
+                // computed in parallel first (the same numbers), then written in list order.
+                let spread = parallel::enabled() && self.touched.len() >= PARALLEL_PLANS;
+                let mut values = std::mem::take(&mut self.values);
+                if spread {
+                    map_cells(&self.touched, &mut values, &|k| self.scale_of(h, k));
+                }
+                for (idx, &k) in self.touched.iter().enumerate() {
+                    let scale = if spread {
+                        values[idx]
                     } else {
-                        ((lowest - h[k]) / inflow).clamp(0.0, 1.0)
+                        self.scale_of(h, k)
                     };
+                    self.scale[k] = scale;
                 }
                 // Apply all moves together (each cell's new height depends only on the plans).
-                for idx in 0..self.touched.len() {
-                    let k = self.touched[idx];
-                    let new = self.settled(h, g, k);
+                if spread {
+                    map_cells(&self.touched, &mut values, &|k| self.settled(h, g, k));
+                }
+                let touched = std::mem::take(&mut self.touched);
+                for (idx, &k) in touched.iter().enumerate() {
+                    let new = if spread {
+                        values[idx]
+                    } else {
+                        self.settled(h, g, k)
+                    };
                     self.remember(h, k);
                     self.lowered[k] = h[k];
                     h[k] = new;
                 }
+                (self.touched, self.values) = (touched, values);
                 // Only the changed cells and their neighbours can have become steeper; and a
                 // neighbour only of cells that rose cannot: its slope takes the lowest
                 // neighbour on each axis, which a rise does not lower. So the neighbours of a
@@ -166,26 +182,24 @@ impl Bouchaud {
         }
     }
 
-    /// `plans[idx]` = the planned move of `active[idx]` for every listed cell, in leaves of at
-    /// least [`PLANS_PER_LEAF`] cells on the current pool ([`crate::parallel`]).
+    /// `plans[idx]` = the planned move of `active[idx]` for every listed cell ([`map_cells`]).
     fn plan_listed(&mut self, h: &[f64], g: &[f64]) {
-        let n = self.active.len();
         let mut plans = std::mem::take(&mut self.plans);
-        let len = parallel::leaf_len(n, PLANS_PER_LEAF);
-        let this = &*self;
-        let done: Result<(), std::convert::Infallible> = parallel::for_each_leaf(
-            &mut plans[..n],
-            0..parallel::leaf_count(n, len),
-            &|p: &mut [Option<[f64; 4]>], m| p.split_at_mut((m * len).min(p.len())),
-            &|p, leaf| {
-                for (o, idx) in p.iter_mut().zip(leaf * len..) {
-                    *o = this.plan_of(h, g, this.active[idx]);
-                }
-                Ok(())
-            },
-        );
-        let Ok(()) = done;
+        map_cells(&self.active, &mut plans, &|k| self.plan_of(h, g, k));
         self.plans = plans;
+    }
+
+    /// The factor on every inflow of receiver `k` in this round: 1 unless the planned inflows
+    /// would raise it above the lowest planned height of its givers, else the share that
+    /// brings it to that height.
+    #[inline]
+    fn scale_of(&self, h: &[f64], k: usize) -> f64 {
+        let (inflow, lowest) = self.inflow(k);
+        if inflow <= 0.0 || h[k] + inflow <= lowest {
+            1.0
+        } else {
+            ((lowest - h[k]) / inflow).clamp(0.0, 1.0)
+        }
     }
 
     /// Puts back the heights saved before the first change of each cell.
@@ -308,4 +322,24 @@ impl Bouchaud {
         }
         None
     }
+}
+
+/// `out[idx] = f(cells[idx])` for every cell of `cells`, in leaves of at least
+/// [`PLANS_PER_LEAF`] cells on the current pool ([`crate::parallel`]); `out` is at least as
+/// long as `cells`.
+fn map_cells<T: Send>(cells: &[usize], out: &mut [T], f: &(impl Fn(usize) -> T + Sync)) {
+    let n = cells.len();
+    let len = parallel::leaf_len(n, PLANS_PER_LEAF);
+    let done: Result<(), std::convert::Infallible> = parallel::for_each_leaf(
+        &mut out[..n],
+        0..parallel::leaf_count(n, len),
+        &|p: &mut [T], m| p.split_at_mut((m * len).min(p.len())),
+        &|p, leaf| {
+            for (o, &k) in p.iter_mut().zip(&cells[leaf * len..]) {
+                *o = f(k);
+            }
+            Ok(())
+        },
+    );
+    let Ok(()) = done;
 }
