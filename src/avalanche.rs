@@ -223,7 +223,7 @@ pub struct Bouchaud {
     /// The squared slopes of one row, for the sweeps.
     row_sq: Vec<f64>,
     /// With the `rayon` feature, the planned moves of a round's listed cells, in list order,
-    /// planned in parallel (`rounds::PARALLEL_PLANS`); empty without it.
+    /// planned in parallel (`rounds::PARALLEL_CELLS`); empty without it.
     plans: Vec<Option<[f64; 4]>>,
     /// With the `rayon` feature, the scales and then the new heights of a round's changing
     /// cells, in list order, computed in parallel; empty without it.

@@ -486,12 +486,15 @@ impl Audit {
 
     fn pass(state: &State, fields: bool) -> (Audit, bool) {
         let area = state.grid().cell_area();
+        // The arrays the pass reads: `h` and `ground` (the first two), and with `fields` all.
         let all = state.f64_fields().map(|(_, a)| a.as_slice());
-        let tally = if all.iter().all(Option::is_some) {
+        let read = if fields { &all[..] } else { &all[..2] };
+        let tally = if read.iter().all(Option::is_some) {
             // In blocks of values (in parallel with threads): the fields are in standard layout
             // (`State::check_shapes`), so block `b` is the range `b · AUDIT_BLOCK ..` of each
             // slice, clipped to its length (the face fields are a row or column longer).
             let slices = all.map(Option::unwrap_or_default);
+            let slices = &slices[..read.len()];
             let longest = slices.iter().map(|s| s.len()).max().unwrap_or(0);
             fn of(s: &[f64], b: usize) -> &[f64] {
                 &s[(b * AUDIT_BLOCK).min(s.len())..((b + 1) * AUDIT_BLOCK).min(s.len())]
@@ -507,7 +510,7 @@ impl Audit {
                 &Tally::join,
             )
         } else {
-            // A field a component left in another layout: element by element.
+            // An array a component left in another layout: element by element.
             let (mut sum, mut abs, mut below) = (0.0, 0.0, false);
             for (&h, &g) in state.h.iter().zip(state.ground.iter()) {
                 sum += h - g;
@@ -717,6 +720,11 @@ mod tests {
         t.assign(&c.tau_x);
         c.tau_x = t;
         assert!(c.tau_x.as_slice().is_none());
+        // The volume alone reads `h` and `ground`, whose layout is unchanged: the blocked pass.
+        assert_eq!(
+            Audit::of(&c).volume.to_bits(),
+            Audit::of(&s).volume.to_bits()
+        );
         let (a, finite) = Audit::checked(&c);
         assert!(finite);
         assert!((a.volume - direct * area).abs() <= 1e-13 * scale * area);

@@ -11,10 +11,10 @@ use crate::surface::finite_fast;
 /// Listed (or changing) cells from which a round's plans (or its receivers' scales and new
 /// heights) are computed in parallel (with threads): below it the fork costs more than the
 /// work.
-pub(super) const PARALLEL_PLANS: usize = 256;
+pub(super) const PARALLEL_CELLS: usize = 256;
 
 /// Fewest cells per leaf of the parallel plans, scales and heights.
-const PLANS_PER_LEAF: usize = 64;
+const CELLS_PER_LEAF: usize = 64;
 
 impl Bouchaud {
     /// [`Bouchaud::relax`] on contiguous slices: the detection sweep, the rounds until no cell
@@ -63,7 +63,7 @@ impl Bouchaud {
                 }
                 // Each plan reads `h` and `g` alone: with threads, a long list is planned in
                 // parallel first (the same numbers), then recorded in list order.
-                let planned = parallel::enabled() && self.active.len() >= PARALLEL_PLANS;
+                let planned = parallel::enabled() && self.active.len() >= PARALLEL_CELLS;
                 if planned {
                     self.plan_listed(h, g);
                 }
@@ -97,12 +97,13 @@ impl Bouchaud {
                 // Each scale reads the plans and `h`, each new height the plans, the scales
                 // and its own cell of `h`: with threads, for many changing cells, both are
                 // computed in parallel first (the same numbers), then written in list order.
-                let spread = parallel::enabled() && self.touched.len() >= PARALLEL_PLANS;
+                let touched = std::mem::take(&mut self.touched);
                 let mut values = std::mem::take(&mut self.values);
+                let spread = parallel::enabled() && touched.len() >= PARALLEL_CELLS;
                 if spread {
-                    map_cells(&self.touched, &mut values, &|k| self.scale_of(h, k));
+                    map_cells(&touched, &mut values, &|k| self.scale_of(h, k));
                 }
-                for (idx, &k) in self.touched.iter().enumerate() {
+                for (idx, &k) in touched.iter().enumerate() {
                     let scale = if spread {
                         values[idx]
                     } else {
@@ -112,9 +113,8 @@ impl Bouchaud {
                 }
                 // Apply all moves together (each cell's new height depends only on the plans).
                 if spread {
-                    map_cells(&self.touched, &mut values, &|k| self.settled(h, g, k));
+                    map_cells(&touched, &mut values, &|k| self.settled(h, g, k));
                 }
-                let touched = std::mem::take(&mut self.touched);
                 for (idx, &k) in touched.iter().enumerate() {
                     let new = if spread {
                         values[idx]
@@ -325,11 +325,11 @@ impl Bouchaud {
 }
 
 /// `out[idx] = f(cells[idx])` for every cell of `cells`, in leaves of at least
-/// [`PLANS_PER_LEAF`] cells on the current pool ([`crate::parallel`]); `out` is at least as
+/// [`CELLS_PER_LEAF`] cells on the current pool ([`crate::parallel`]); `out` is at least as
 /// long as `cells`.
 fn map_cells<T: Send>(cells: &[usize], out: &mut [T], f: &(impl Fn(usize) -> T + Sync)) {
     let n = cells.len();
-    let len = parallel::leaf_len(n, PLANS_PER_LEAF);
+    let len = parallel::leaf_len(n, CELLS_PER_LEAF);
     let done: Result<(), std::convert::Infallible> = parallel::for_each_leaf(
         &mut out[..n],
         0..parallel::leaf_count(n, len),
