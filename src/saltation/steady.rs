@@ -3,7 +3,7 @@
 use ndarray::Array2;
 
 use super::SaltationParams;
-use super::grain::{GrainBalance, Row};
+use super::grain::GrainBalance;
 use crate::error::Error;
 use crate::memory;
 use crate::model::{Field, Model, StepInfo};
@@ -88,8 +88,8 @@ pub struct Steady2D {
     /// Column scratch (length ny) of the linearised lateral solve.
     column: Column,
     /// Rows per leaf of the setup (see [`crate::parallel`]), and per leaf the slopes
-    /// ∂h/∂x, ∂h/∂y of one row and the row scratch of the grain balance ([`Row`]; length
-    /// `(2 + Row::LEN) nx`).
+    /// ∂h/∂x, ∂h/∂y of one row, the row scratch of the grain balance ([`Row`](super::grain::Row)) and the rows
+    /// gathered for the column-major fields (length `setup::LEAF_ROWS · nx`).
     rows_per_leaf: usize,
     slopes: Vec<Vec<f64>>,
     /// On a profile (`ny = 1`), per cell what the march's downwind chain needs, computed for
@@ -162,9 +162,34 @@ impl Columns {
 
     /// Copies the march's fluxes and means into `state` (row-major).
     fn write_back(&self, state: &mut State) {
-        state.qx.assign(&self.qx.t());
-        state.qy.assign(&self.qy.t());
-        state.rho.assign(&self.rho.t());
+        transpose_into(&mut state.qx, &self.qx);
+        transpose_into(&mut state.qy, &self.qy);
+        transpose_into(&mut state.rho, &self.rho);
+    }
+}
+
+/// Side of the square tiles of [`transpose_into`].
+const TILE: usize = 16;
+
+/// `dest = srcᵀ` (`dest` of shape `(m, n)`, `src` of shape `(n, m)`): tile by tile where both
+/// are in standard layout, so that the reads of a tile's rows stay within a few cache lines
+/// instead of one line per value; else element by element.
+fn transpose_into(dest: &mut Array2<f64>, src: &Array2<f64>) {
+    let (m, n) = dest.dim();
+    debug_assert_eq!(src.dim(), (n, m));
+    let (Some(d), Some(s)) = (dest.as_slice_mut(), src.as_slice()) else {
+        dest.assign(&src.t());
+        return;
+    };
+    for i0 in (0..m).step_by(TILE) {
+        for j0 in (0..n).step_by(TILE) {
+            for i in i0..(i0 + TILE).min(m) {
+                let row = &mut d[i * n..(i + 1) * n];
+                for j in j0..(j0 + TILE).min(n) {
+                    row[j] = s[j * m + i];
+                }
+            }
+        }
     }
 }
 
@@ -285,7 +310,7 @@ impl Steady2D {
         params.validate()?;
         let rows_per_leaf = rows_per_leaf(grid);
         let slopes = (0..parallel::leaf_count(grid.ny(), rows_per_leaf))
-            .map(|_| memory::filled("saltation rows", (2 + Row::LEN) * grid.nx(), 0.0))
+            .map(|_| memory::filled("saltation rows", setup::LEAF_ROWS * grid.nx(), 0.0))
             .collect::<Result<_, _>>()?;
         Ok(Steady2D {
             grid: *grid,
@@ -323,7 +348,7 @@ impl Steady2D {
     /// [`Self::memory_bytes`] without the frames of a turned wind.
     fn memory_bytes_along_x(grid: &Grid) -> u128 {
         let rows_per_leaf = rows_per_leaf(grid);
-        let rows = memory::bytes_of::<f64>((2 + Row::LEN) * grid.nx())
+        let rows = memory::bytes_of::<f64>(setup::LEAF_ROWS * grid.nx())
             .saturating_mul(parallel::leaf_count(grid.ny(), rows_per_leaf) as u128);
         Columns::memory_bytes(grid)
             .saturating_add(rows)
@@ -499,6 +524,11 @@ impl Steady2D {
                 if residual <= self.params.periodic_tolerance {
                     break;
                 }
+            }
+            // The first face is the last one (the next inlet flux may have been extrapolated
+            // in the last pass).
+            for j in 0..ny {
+                m.qx[[0, j]] = m.qx[[nx, j]];
             }
             info.iterations = passes;
             info.residual = residual;

@@ -2,13 +2,26 @@
 //! fraction of a cell downwind ([`sampling_shift`]), the grain velocity of every cell and its
 //! linear and quadratic rates and erodible share.
 
-use ndarray::{Array2, ArrayViewMut2, Axis};
+use ndarray::{Array2, ArrayViewMut2, Axis, s};
 
 use super::{Columns, Steady2D};
 use crate::error::Error;
 use crate::parallel;
 use crate::saltation::grain::{Row, ShiftArgs};
 use crate::surface::State;
+
+/// Rows of a leaf whose column-major values ([`GATHERED`] fields) are gathered in the leaf's
+/// scratch before they are written: a column's values of consecutive rows are adjacent in
+/// memory, so writing each row's values one by one, `ny` values apart, would take a cache line
+/// per value.
+const GROUP: usize = 8;
+
+/// Column-major fields the setup writes: `a`, `b`, `erode`, `ux`, `uy` of [`Columns`].
+const GATHERED: usize = 5;
+
+/// Slices of `nx` values in the scratch of a leaf of the setup: the slopes along x and y, the
+/// row of the grain balance ([`Row`]) and the gathered rows ([`GROUP`] per gathered field).
+pub(super) const LEAF_ROWS: usize = 2 + Row::LEN + GATHERED * GROUP;
 
 /// The fields the setup reads (row-major, the whole grid).
 struct SetupInput<'a> {
@@ -145,97 +158,123 @@ impl Steady2D {
         };
         let (raw, rest) = part.slopes[0].split_at_mut(2 * nx);
         let (sx, sy) = raw.split_at_mut(nx);
+        let (rest, gathered) = rest.split_at_mut(Row::LEN * nx);
         let mut row = Row::new(rest, nx);
-        for jj in 0..part.ux.nrows() {
-            let j = j0 + jj;
-            let span = |j: usize| j * nx..(j + 1) * nx;
-            let h = &input.h[span(j)];
-            // Central differences; one-sided at an open edge; zero along an axis of one cell.
-            if nx == 1 {
-                sx[0] = 0.0;
-            } else {
-                sx[0] = if px {
-                    (h[1] - h[nx - 1]) / (2.0 * dx)
+        let rows = part.ux.nrows();
+        for g0 in (0..rows).step_by(GROUP) {
+            let group = GROUP.min(rows - g0);
+            for r in 0..group {
+                let (jj, j) = (g0 + r, j0 + g0 + r);
+                let span = |j: usize| j * nx..(j + 1) * nx;
+                let h = &input.h[span(j)];
+                // Central differences; one-sided at an open edge; zero along an axis of one cell.
+                if nx == 1 {
+                    sx[0] = 0.0;
                 } else {
-                    (h[1] - h[0]) / dx
-                };
-                for i in 1..nx - 1 {
-                    sx[i] = (h[i + 1] - h[i - 1]) / (2.0 * dx);
-                }
-                sx[nx - 1] = if px {
-                    (h[0] - h[nx - 2]) / (2.0 * dx)
-                } else {
-                    (h[nx - 1] - h[nx - 2]) / dx
-                };
-            }
-            if ny == 1 {
-                sy.fill(0.0);
-            } else {
-                let (lo, hi, d) = if j == 0 {
-                    if py {
-                        (ny - 1, 1, 2.0 * dy)
+                    sx[0] = if px {
+                        (h[1] - h[nx - 1]) / (2.0 * dx)
                     } else {
-                        (0, 1, dy)
+                        (h[1] - h[0]) / dx
+                    };
+                    for i in 1..nx - 1 {
+                        sx[i] = (h[i + 1] - h[i - 1]) / (2.0 * dx);
                     }
-                } else if j == ny - 1 {
-                    if py {
-                        (ny - 2, 0, 2.0 * dy)
+                    sx[nx - 1] = if px {
+                        (h[0] - h[nx - 2]) / (2.0 * dx)
                     } else {
-                        (ny - 2, ny - 1, dy)
+                        (h[nx - 1] - h[nx - 2]) / dx
+                    };
+                }
+                if ny == 1 {
+                    sy.fill(0.0);
+                } else {
+                    let (lo, hi, d) = if j == 0 {
+                        if py {
+                            (ny - 1, 1, 2.0 * dy)
+                        } else {
+                            (0, 1, dy)
+                        }
+                    } else if j == ny - 1 {
+                        if py {
+                            (ny - 2, 0, 2.0 * dy)
+                        } else {
+                            (ny - 2, ny - 1, dy)
+                        }
+                    } else {
+                        (j - 1, j + 1, 2.0 * dy)
+                    };
+                    let (below, above) = (&input.h[span(lo)], &input.h[span(hi)]);
+                    for ((s, &a), &b) in sy.iter_mut().zip(above).zip(below) {
+                        *s = (a - b) / d;
                     }
-                } else {
-                    (j - 1, j + 1, 2.0 * dy)
-                };
-                let (below, above) = (&input.h[span(lo)], &input.h[span(hi)]);
-                for ((s, &a), &b) in sy.iter_mut().zip(above).zip(below) {
-                    *s = (a - b) / d;
+                }
+                let ground = &input.ground[span(j)];
+                let (tau_x, tau_y) = (&input.tau_x[span(j)], &input.tau_y[span(j)]);
+                let bubble = &input.bubble[span(j)];
+                // Sample the cell's coefficients a fraction θ of a cell downwind of its centre
+                // (see `sampling_shift`), towards the next cell unless that one is in a bubble or
+                // beyond an open outlet. (Bubble cells get no grain velocity.) First, for every
+                // cell, the argument `dx / ls` of the shift, with the saturation length of the flat
+                // bed at the cell's stress (slope ignored), NaN below the threshold, four cells per
+                // instruction (`GrainBalance::shift_arguments`); `row.speed` is scratch until the
+                // grain balance.
+                let (tx_row, ty_row) = (tau_x, tau_y);
+                self.balance
+                    .shift_arguments(row.speed, tx_row, ty_row, &shift);
+                for i in 0..nx {
+                    let (mut tx, mut ty) = (tau_x[i], tau_y[i]);
+                    let (mut sxi, mut syi) = (sx[i], sy[i]);
+                    let next = g.x_after(i).filter(|&n| !bubble[i] && !bubble[n]);
+                    let r = row.speed[i];
+                    if let Some(n) = next.filter(|_| !r.is_nan()) {
+                        let theta = sampling_shift(r);
+                        tx += theta * (tau_x[n] - tx);
+                        ty += theta * (tau_y[n] - ty);
+                        sxi += theta * (sx[n] - sxi);
+                        syi += theta * (sy[n] - syi);
+                    }
+                    (row.tx[i], row.ty[i], row.sx[i], row.sy[i]) = (tx, ty, sxi, syi);
+                }
+                // The grain velocity with |τ| (of the sampled stress) and |u|, the row in lockstep.
+                self.balance.solve_row(&mut row, bubble);
+                // Row r of each field's block of `gathered`, and the state's rows.
+                let mut out = gathered
+                    .chunks_mut(GROUP * nx)
+                    .map(|f| &mut f[r * nx..][..nx]);
+                let mut next = || out.next().expect("a block per gathered field");
+                let (fa, fb, fe, fux, fuy) = (next(), next(), next(), next(), next());
+                let (mut ux_row, mut uy_row) = (part.ux.row_mut(jj), part.uy.row_mut(jj));
+                for i in 0..nx {
+                    let (u, tau, speed) = ([row.ux[i], row.uy[i]], row.tau[i], row.speed[i]);
+                    let moving = u[0] > 0.0 && u[0].is_finite() && u[1].is_finite();
+                    // Where no grains move, ux = 0 marks the cell as blocked for the march.
+                    let (a, b, f, u) = if moving {
+                        let common = rate / speed;
+                        let f = erodibility(h[i] - ground[i], p.erodible_depth);
+                        (common * (tau - self.tau_t), common * friction, f, u)
+                    } else {
+                        (0.0, 0.0, 0.0, [0.0, 0.0])
+                    };
+                    (fa[i], fb[i], fe[i], fux[i], fuy[i]) = (a, b, f, u[0], u[1]);
+                    (ux_row[i], uy_row[i]) = (u[0], u[1]);
                 }
             }
-            let ground = &input.ground[span(j)];
-            let (tau_x, tau_y) = (&input.tau_x[span(j)], &input.tau_y[span(j)]);
-            let bubble = &input.bubble[span(j)];
-            // Sample the cell's coefficients a fraction θ of a cell downwind of its centre
-            // (see `sampling_shift`), towards the next cell unless that one is in a bubble or
-            // beyond an open outlet. (Bubble cells get no grain velocity.) First, for every
-            // cell, the argument `dx / ls` of the shift, with the saturation length of the flat
-            // bed at the cell's stress (slope ignored), NaN below the threshold, four cells per
-            // instruction (`GrainBalance::shift_arguments`); `row.speed` is scratch until the
-            // grain balance.
-            let (tx_row, ty_row) = (tau_x, tau_y);
-            self.balance
-                .shift_arguments(row.speed, tx_row, ty_row, &shift);
-            for i in 0..nx {
-                let (mut tx, mut ty) = (tau_x[i], tau_y[i]);
-                let (mut sxi, mut syi) = (sx[i], sy[i]);
-                let next = g.x_after(i).filter(|&n| !bubble[i] && !bubble[n]);
-                let r = row.speed[i];
-                if let Some(n) = next.filter(|_| !r.is_nan()) {
-                    let theta = sampling_shift(r);
-                    tx += theta * (tau_x[n] - tx);
-                    ty += theta * (tau_y[n] - ty);
-                    sxi += theta * (sx[n] - sxi);
-                    syi += theta * (sy[n] - syi);
+            // The group's column-major values: per column, one run of `group` rows (a cache
+            // line where the group is aligned) instead of one value per row.
+            let fields = [
+                &mut part.a,
+                &mut part.b,
+                &mut part.erode,
+                &mut part.col_ux,
+                &mut part.col_uy,
+            ];
+            for (dest, src) in fields.into_iter().zip(gathered.chunks(GROUP * nx)) {
+                let mut dest = dest.slice_mut(s![.., g0..g0 + group]);
+                for (i, mut run) in dest.outer_iter_mut().enumerate() {
+                    for (r, v) in run.iter_mut().enumerate() {
+                        *v = src[r * nx + i];
+                    }
                 }
-                (row.tx[i], row.ty[i], row.sx[i], row.sy[i]) = (tx, ty, sxi, syi);
-            }
-            // The grain velocity with |τ| (of the sampled stress) and |u|, the row in lockstep.
-            self.balance.solve_row(&mut row, bubble);
-            for i in 0..nx {
-                let (u, tau, speed) = ([row.ux[i], row.uy[i]], row.tau[i], row.speed[i]);
-                let moving = u[0] > 0.0 && u[0].is_finite() && u[1].is_finite();
-                // Where no grains move, ux = 0 marks the cell as blocked for the march.
-                let (a, b, f, u) = if moving {
-                    let common = rate / speed;
-                    let f = erodibility(h[i] - ground[i], p.erodible_depth);
-                    (common * (tau - self.tau_t), common * friction, f, u)
-                } else {
-                    (0.0, 0.0, 0.0, [0.0, 0.0])
-                };
-                part.a[[i, jj]] = a;
-                part.b[[i, jj]] = b;
-                part.erode[[i, jj]] = f;
-                (part.ux[[jj, i]], part.uy[[jj, i]]) = (u[0], u[1]);
-                (part.col_ux[[i, jj]], part.col_uy[[i, jj]]) = (u[0], u[1]);
             }
         }
     }
