@@ -46,7 +46,8 @@
 //!   direction of the solution where `f(e) = S (e × v_eff) − e × g∇h = 0` with `e·u(e) > 0`.
 //!   Newton on the angle of `e` settles in 2–3 corrections; [`Steady2D`] solves a row of cells
 //!   four at a time in lockstep (three corrections each, no branches: SSE2 vector
-//!   instructions on x86-64, each lane computing the bits of the one-cell code), and a cell
+//!   instructions on x86-64, AVX where the processor has it, two groups of four to a register
+//!   with AVX-512F; each lane computing the bits of the one-cell code), and a cell
 //!   whose last correction exceeds 1e-7 rad continues alone. Damped Newton on Φ remains as
 //!   the fallback where the direction iteration does not settle. The solutions agree with
 //!   the descent on Φ to 7e-15 v_eff (unit tests in `saltation/grain.rs`).

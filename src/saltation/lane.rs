@@ -1,7 +1,7 @@
-//! The arithmetic of the grain balance over one cell (`f64`) or four cells at once ([`F4`]),
-//! so that one piece of code serves the single-cell solve and the lockstep row solve of
-//! [`super::grain::GrainBalance::solve_row`]. Only IEEE-exact operations (`+ − × ÷ √`,
-//! comparisons): each lane of an [`F4`] computes the same bits as the `f64` code.
+//! The arithmetic of the grain balance over one cell (`f64`), four cells at once ([`F4`],
+//! [`F4Avx`]) or eight ([`F8Avx512`]), so that one piece of code serves the single-cell solve
+//! and the lockstep row solve of [`super::grain::GrainBalance::solve_row`]. Only IEEE-exact
+//! operations (`+ − × ÷ √`, comparisons): each lane computes the same bits as the `f64` code.
 
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
@@ -52,6 +52,17 @@ pub(super) trait Quad: Lane {
     fn lanes(self) -> [f64; 4];
 }
 
+/// Four or eight lanes, read and written through arrays of eight (the first [`Pack::N`] used):
+/// the lanes of the row solve's lockstep groups.
+pub(super) trait Pack: Lane {
+    /// Number of lanes, a multiple of four.
+    const N: usize;
+    /// The lanes `x[..N]`.
+    fn load8(x: [f64; 8]) -> Self;
+    /// The lanes in `[..N]` (the rest zero).
+    fn lanes8(self) -> [f64; 8];
+}
+
 /// A four-lane type over the module `$imp` of its instructions (`V`, `load`, `store`, `add`,
 /// `sub`, `mul`, `div`, `neg`, `sqrt`, `abs`, `if_gt`): the operators and [`Lane`], [`Quad`].
 macro_rules! quad {
@@ -66,10 +77,30 @@ macro_rules! quad {
                 $imp::store(self.0)
             }
         }
-        quad!(@op $ty, $imp, Add, add);
-        quad!(@op $ty, $imp, Sub, sub);
-        quad!(@op $ty, $imp, Mul, mul);
-        quad!(@op $ty, $imp, Div, div);
+        impl Pack for $ty {
+            const N: usize = 4;
+            #[inline(always)]
+            fn load8(x: [f64; 8]) -> Self {
+                $ty($imp::load([x[0], x[1], x[2], x[3]]))
+            }
+            #[inline(always)]
+            fn lanes8(self) -> [f64; 8] {
+                let x = $imp::store(self.0);
+                [x[0], x[1], x[2], x[3], 0.0, 0.0, 0.0, 0.0]
+            }
+        }
+        lanes!(@ops $ty, $imp);
+    };
+}
+
+/// The operators and [`Lane`] of a lane type over the module `$imp` of its instructions
+/// (`V`, `splat`, `add`, `sub`, `mul`, `div`, `neg`, `sqrt`, `abs`, `if_gt`).
+macro_rules! lanes {
+    (@ops $ty:ident, $imp:ident) => {
+        lanes!(@op $ty, $imp, Add, add);
+        lanes!(@op $ty, $imp, Sub, sub);
+        lanes!(@op $ty, $imp, Mul, mul);
+        lanes!(@op $ty, $imp, Div, div);
         impl Neg for $ty {
             type Output = $ty;
             #[inline(always)]
@@ -80,7 +111,7 @@ macro_rules! quad {
         impl Lane for $ty {
             #[inline(always)]
             fn splat(x: f64) -> Self {
-                <$ty as Quad>::new([x; 4])
+                $ty($imp::splat(x))
             }
             #[inline(always)]
             fn sqrt(self) -> Self {
@@ -138,6 +169,11 @@ mod avx {
     pub type V = __m256d;
 
     #[inline(always)]
+    pub fn splat(x: f64) -> V {
+        // SAFETY: AVX is available (module docs).
+        unsafe { _mm256_set1_pd(x) }
+    }
+    #[inline(always)]
     pub fn load(x: [f64; 4]) -> V {
         // SAFETY: AVX is available (module docs); reads four f64 from a local array.
         unsafe { _mm256_loadu_pd(x.as_ptr()) }
@@ -185,6 +221,97 @@ mod avx {
     }
 }
 
+/// Eight lanes of `f64` in one AVX-512 register, under the contract of [`F4Avx`] with AVX-512F
+/// in place of AVX: made and used only in code compiled for AVX-512F where it is available. The
+/// same IEEE operations as [`F4`], eight lanes at a time: the same bits.
+#[cfg(target_arch = "x86_64")]
+#[derive(Debug, Clone, Copy)]
+pub(super) struct F8Avx512(avx512::V);
+#[cfg(target_arch = "x86_64")]
+impl Pack for F8Avx512 {
+    const N: usize = 8;
+    #[inline(always)]
+    fn load8(x: [f64; 8]) -> Self {
+        F8Avx512(avx512::load(x))
+    }
+    #[inline(always)]
+    fn lanes8(self) -> [f64; 8] {
+        avx512::store(self.0)
+    }
+}
+#[cfg(target_arch = "x86_64")]
+lanes!(@ops F8Avx512, avx512);
+
+/// The AVX-512F instructions of [`F8Avx512`]. Every `unsafe` block here relies on the type's
+/// contract: an `F8Avx512` exists only where AVX-512F is available.
+#[cfg(target_arch = "x86_64")]
+mod avx512 {
+    use std::arch::x86_64::{
+        __m512d, _CMP_GT_OQ, _mm512_abs_pd, _mm512_add_pd, _mm512_castpd_si512,
+        _mm512_castsi512_pd, _mm512_cmp_pd_mask, _mm512_div_pd, _mm512_loadu_pd,
+        _mm512_mask_blend_pd, _mm512_mul_pd, _mm512_set1_epi64, _mm512_set1_pd, _mm512_sqrt_pd,
+        _mm512_storeu_pd, _mm512_sub_pd, _mm512_xor_si512,
+    };
+
+    pub type V = __m512d;
+
+    #[inline(always)]
+    pub fn splat(x: f64) -> V {
+        // SAFETY: AVX-512F is available (module docs).
+        unsafe { _mm512_set1_pd(x) }
+    }
+    #[inline(always)]
+    pub fn load(x: [f64; 8]) -> V {
+        // SAFETY: AVX-512F is available (module docs); reads eight f64 from a local array.
+        unsafe { _mm512_loadu_pd(x.as_ptr()) }
+    }
+    #[inline(always)]
+    pub fn store(v: V) -> [f64; 8] {
+        let mut x = [0.0; 8];
+        // SAFETY: AVX-512F is available (module docs); writes eight f64 into a local array.
+        unsafe { _mm512_storeu_pd(x.as_mut_ptr(), v) };
+        x
+    }
+    macro_rules! binary {
+        ($name:ident, $intr:ident) => {
+            #[inline(always)]
+            pub fn $name(a: V, b: V) -> V {
+                // SAFETY: AVX-512F is available (module docs).
+                unsafe { $intr(a, b) }
+            }
+        };
+    }
+    binary!(add, _mm512_add_pd);
+    binary!(sub, _mm512_sub_pd);
+    binary!(mul, _mm512_mul_pd);
+    binary!(div, _mm512_div_pd);
+    #[inline(always)]
+    pub fn neg(a: V) -> V {
+        // SAFETY: AVX-512F is available (module docs). The sign bit flipped (an integer xor:
+        // the floating-point one is AVX-512DQ).
+        unsafe {
+            let sign = _mm512_set1_epi64(i64::MIN);
+            _mm512_castsi512_pd(_mm512_xor_si512(_mm512_castpd_si512(a), sign))
+        }
+    }
+    #[inline(always)]
+    pub fn sqrt(a: V) -> V {
+        // SAFETY: AVX-512F is available (module docs).
+        unsafe { _mm512_sqrt_pd(a) }
+    }
+    #[inline(always)]
+    pub fn abs(a: V) -> V {
+        // SAFETY: AVX-512F is available (module docs).
+        unsafe { _mm512_abs_pd(a) }
+    }
+    #[inline(always)]
+    pub fn if_gt(x: V, y: V, a: V, b: V) -> V {
+        // SAFETY: AVX-512F is available (module docs). Ordered `>` (false where either is
+        // NaN), as SSE2's `cmpgt`.
+        unsafe { _mm512_mask_blend_pd(_mm512_cmp_pd_mask::<_CMP_GT_OQ>(x, y), b, a) }
+    }
+}
+
 #[cfg(target_arch = "x86_64")]
 #[allow(unused_unsafe)] // the SSE2 intrinsics are `unsafe fn` before Rust 1.87, safe after
 mod imp {
@@ -195,6 +322,10 @@ mod imp {
 
     pub type V = [__m128d; 2];
 
+    #[inline(always)]
+    pub fn splat(x: f64) -> V {
+        load([x; 4])
+    }
     #[inline(always)]
     pub fn load(x: [f64; 4]) -> V {
         // SAFETY: reads two f64 from each half of a local array.
@@ -261,6 +392,10 @@ mod imp {
 mod imp {
     pub type V = [f64; 4];
 
+    #[inline(always)]
+    pub fn splat(x: f64) -> V {
+        [x; 4]
+    }
     #[inline(always)]
     pub fn load(x: [f64; 4]) -> V {
         x

@@ -4,9 +4,9 @@
 //! unsettled ones alone.
 
 use super::{GrainBalance, LANES, SETTLED, admissible, exact_square_root, norm, stops};
+use crate::saltation::lane::{F4, Pack, Quad};
 #[cfg(target_arch = "x86_64")]
-use crate::saltation::lane::F4Avx;
-use crate::saltation::lane::{F4, Quad};
+use crate::saltation::lane::{F4Avx, F8Avx512};
 
 /// ([`GrainBalance::solve_row`]).
 const ROW_CORRECTIONS: usize = 3;
@@ -57,10 +57,17 @@ impl GrainBalance {
     /// zeros.
     pub(in crate::saltation) fn solve_row(&self, row: &mut Row<'_>, skip: &[bool]) {
         #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx") {
-            // SAFETY: AVX is available (checked just above).
-            unsafe { self.solve_row_avx(row, skip) };
-            return;
+        {
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                // SAFETY: AVX-512F is available (checked just above).
+                unsafe { self.solve_row_avx512(row, skip) };
+                return;
+            }
+            if std::arch::is_x86_feature_detected!("avx") {
+                // SAFETY: AVX is available (checked just above).
+                unsafe { self.solve_row_avx(row, skip) };
+                return;
+            }
         }
         self.solve_row_in::<F4>(row, skip);
     }
@@ -75,30 +82,85 @@ impl GrainBalance {
         self.solve_row_in::<F4Avx>(row, skip);
     }
 
+    /// [`Self::solve_row`] in AVX-512 registers: two lockstep groups of four in the eight lanes
+    /// of one register (each group stopping as if alone), the same bits.
+    ///
+    /// # Safety
+    /// Only where AVX-512F is available.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn solve_row_avx512(&self, row: &mut Row<'_>, skip: &[bool]) {
+        let n = row.tx.len();
+        let pairs = n / (2 * LANES) * (2 * LANES);
+        for i0 in (0..pairs).step_by(2 * LANES) {
+            // The two groups in one register where both take the same start (both along x
+            // or neither), else each in four lanes.
+            let (a, b) = (
+                self.corrections(row, i0, LANES),
+                self.corrections(row, i0 + LANES, LANES),
+            );
+            if a == b {
+                self.solve_chunk::<F8Avx512>(row, i0, 2 * LANES, a);
+            } else {
+                self.solve_chunk::<F4Avx>(row, i0, LANES, a);
+                self.solve_chunk::<F4Avx>(row, i0 + LANES, LANES, b);
+            }
+        }
+        for i0 in (pairs..n).step_by(LANES) {
+            let m = LANES.min(n - i0);
+            let c = self.corrections(row, i0, m);
+            self.solve_chunk::<F4Avx>(row, i0, m, c);
+        }
+        self.finish_row(row, skip);
+    }
+
     /// [`Self::solve_row`] with the lanes of `Q`.
     #[inline(always)]
-    fn solve_row_in<Q: Quad>(&self, row: &mut Row<'_>, skip: &[bool]) {
+    fn solve_row_in<Q: Quad + Pack>(&self, row: &mut Row<'_>, skip: &[bool]) {
         let n = row.tx.len();
-        let mut i0 = 0;
-        while i0 < n {
+        for i0 in (0..n).step_by(LANES) {
             let m = LANES.min(n - i0);
-            // The lanes past the end repeat the first cell of the chunk.
-            let at = |l: usize| i0 + if l < m { l } else { 0 };
-            // Along x only (a profile, or a uniform-in-y stretch): the explicit solution, with
-            // no corrections.
-            let along_x = (0..m).all(|l| row.ty[i0 + l] == 0.0 && row.sy[i0 + l] == 0.0);
-            let lanes = self.solve_lanes(
-                Q::new(std::array::from_fn(|l| row.tx[at(l)])),
-                Q::new(std::array::from_fn(|l| row.ty[at(l)])),
-                Q::new(std::array::from_fn(|l| row.sx[at(l)])),
-                Q::new(std::array::from_fn(|l| row.sy[at(l)])),
-                if along_x { 0 } else { ROW_CORRECTIONS },
-            );
-            row.ux[i0..i0 + m].copy_from_slice(&lanes[0][..m]);
-            row.uy[i0..i0 + m].copy_from_slice(&lanes[1][..m]);
-            row.tau[i0..i0 + m].copy_from_slice(&lanes[2][..m]);
-            i0 += LANES;
+            let c = self.corrections(row, i0, m);
+            self.solve_chunk::<Q>(row, i0, m, c);
         }
+        self.finish_row(row, skip);
+    }
+
+    /// The corrections of the group of the `m` cells from `i0`: none where they all lie along
+    /// x only (a profile, or a uniform-in-y stretch: the explicit solution), else
+    /// [`ROW_CORRECTIONS`].
+    #[inline(always)]
+    fn corrections(&self, row: &Row<'_>, i0: usize, m: usize) -> usize {
+        let along_x = (i0..i0 + m).all(|i| row.ty[i] == 0.0 && row.sy[i] == 0.0);
+        if along_x { 0 } else { ROW_CORRECTIONS }
+    }
+
+    /// The `m` cells from `i0` (`m ≤ P::N`) in the lanes of `P`, with `corrections`; the lanes
+    /// past the end repeat the first cell of the chunk.
+    #[inline(always)]
+    fn solve_chunk<P: Pack>(&self, row: &mut Row<'_>, i0: usize, m: usize, corrections: usize) {
+        // (Closures return plain arrays only: a closure does not inherit the target features of
+        // the function it is written in, so the lanes' operations stay outside them.)
+        let at = |l: usize| i0 + if l < m && l < P::N { l } else { 0 };
+        let lanes = |f: &[f64]| -> [f64; 8] { std::array::from_fn(|l| f[at(l)]) };
+        let (tx, ty, sx, sy) = (lanes(row.tx), lanes(row.ty), lanes(row.sx), lanes(row.sy));
+        let solved = self.solve_lanes(
+            P::load8(tx),
+            P::load8(ty),
+            P::load8(sx),
+            P::load8(sy),
+            corrections,
+        );
+        row.ux[i0..i0 + m].copy_from_slice(&solved[0][..m]);
+        row.uy[i0..i0 + m].copy_from_slice(&solved[1][..m]);
+        row.tau[i0..i0 + m].copy_from_slice(&solved[2][..m]);
+    }
+
+    /// After the lockstep groups: zeros where `skip`, the cells that did not settle solved
+    /// alone, and `|u|`.
+    #[inline(always)]
+    fn finish_row(&self, row: &mut Row<'_>, skip: &[bool]) {
+        let n = row.tx.len();
         for (i, &skipped) in skip.iter().enumerate().take(n) {
             if skipped {
                 (row.ux[i], row.uy[i], row.tau[i], row.speed[i]) = (0.0, 0.0, 0.0, 0.0);
@@ -113,24 +175,29 @@ impl GrainBalance {
         }
     }
 
-    /// [`LANES`] cells' balances in lockstep: `[ux, uy, |τ|]`, with `ux = NaN` where the cell
-    /// has not settled after `corrections` Newton corrections of the direction (0 where every
-    /// lane is along x: those take the explicit solution whatever the corrections).
+    /// The balances of the lanes of `P` in lockstep, each group of [`LANES`] lanes as if
+    /// alone: `[ux, uy, |τ|]` (in `[..P::N]`), with `ux = NaN` where the cell has not settled
+    /// after `corrections` Newton corrections of the direction (0 where every lane is along x:
+    /// those take the explicit solution whatever the corrections). A group stops after the
+    /// first correction that leaves each of its lanes settled; in a register of two groups the
+    /// one that stopped keeps its direction while the other goes on.
     #[inline(always)]
-    fn solve_lanes<Q: Quad>(
+    fn solve_lanes<P: Pack>(
         &self,
-        tx: Q,
-        ty: Q,
-        sx: Q,
-        sy: Q,
+        tx: P,
+        ty: P,
+        sx: P,
+        sy: P,
         corrections: usize,
-    ) -> [[f64; LANES]; 3] {
+    ) -> [[f64; 8]; 3] {
+        let n = P::N;
         let st = if corrections == 0 {
             let (st, squared) = self.start_along_x(tx, ty, sx, sy);
-            if squared
-                .iter()
-                .all(|x| x.lanes().into_iter().all(exact_square_root))
-            {
+            let mut exact = true;
+            for x in squared {
+                exact &= x.lanes8()[..n].iter().all(|&x| exact_square_root(x));
+            }
+            if exact {
                 st
             } else {
                 self.start(tx, ty, sx, sy)
@@ -138,27 +205,52 @@ impl GrainBalance {
         } else {
             self.start(tx, ty, sx, sy)
         };
-        let mut delta = Q::splat(0.0);
+        let mut delta = P::splat(0.0);
         let (u, along) = if corrections == 0 {
-            (st.along, Q::splat(1.0))
+            (st.along, P::splat(1.0))
         } else {
-            let k = Q::splat(1.0) / norm(st.along[0], st.along[1]);
+            let k = P::splat(1.0) / norm(st.along[0], st.along[1]);
             let mut e = [st.along[0] * k, st.along[1] * k];
+            let groups = n / LANES;
+            let mut done = [false; 2];
+            // 1 in the lanes of the groups still turning.
+            let mut turning = P::splat(1.0);
+            let zero = P::splat(0.0);
             for _ in 0..corrections {
-                (e, delta) = self.turn(e, st.v, st.big_g);
-                // Once every lane has settled, it stops as the one-cell solve does.
-                if delta.lanes().into_iter().all(|d| d.abs() <= SETTLED) {
+                let (turned, d) = self.turn(e, st.v, st.big_g);
+                if groups == 1 {
+                    (e, delta) = (turned, d);
+                } else {
+                    e = [
+                        turning.if_gt(zero, turned[0], e[0]),
+                        turning.if_gt(zero, turned[1], e[1]),
+                    ];
+                    delta = turning.if_gt(zero, d, delta);
+                }
+                // Once every lane of a group has settled, it stops as the one-cell solve does.
+                let d = delta.lanes8();
+                for (g, done) in done.iter_mut().enumerate().take(groups) {
+                    *done |= d[g * LANES..(g + 1) * LANES]
+                        .iter()
+                        .all(|d| d.abs() <= SETTLED);
+                }
+                if done[..groups].iter().all(|&d| d) {
                     break;
+                }
+                if groups > 1 {
+                    turning = P::load8(std::array::from_fn(|l| {
+                        if l < n && !done[l / LANES] { 1.0 } else { 0.0 }
+                    }));
                 }
             }
             self.at_direction(e, st.v, st.big_g)
         };
-        let (delta, along, pn) = (delta.lanes(), along.lanes(), st.pn.lanes());
-        let (ux, uy, tau) = (u[0].lanes(), u[1].lanes(), st.tau.lanes());
-        let (ax, ay) = (st.along[0].lanes(), st.along[1].lanes());
-        let (ty, sy) = (ty.lanes(), sy.lanes());
-        let mut out = [[0.0; LANES]; 3];
-        for l in 0..LANES {
+        let (delta, along, pn) = (delta.lanes8(), along.lanes8(), st.pn.lanes8());
+        let (ux, uy, tau) = (u[0].lanes8(), u[1].lanes8(), st.tau.lanes8());
+        let (ax, ay) = (st.along[0].lanes8(), st.along[1].lanes8());
+        let (ty, sy) = (ty.lanes8(), sy.lanes8());
+        let mut out = [[0.0; 8]; 3];
+        for l in 0..n {
             let ok = delta[l].abs() <= SETTLED && admissible(along[l]);
             let u = if stops(pn[l], self.friction) {
                 [0.0, 0.0]
@@ -252,33 +344,63 @@ mod tests {
         );
     }
 
-    /// On x86-64 with AVX the row solve runs in AVX registers ([`F4Avx`]): every output bit
-    /// equals that of the SSE2 code ([`F4`]), on [`mixed_cells`] with skipped ones among them.
+    /// On x86-64 the row solve runs in AVX registers ([`F4Avx`]) or, with AVX-512F, two groups
+    /// to a register ([`F8Avx512`]): every output bit equals that of the SSE2 code ([`F4`]), on
+    /// [`mixed_cells`] with skipped ones among them, and on a row whose groups of four lie
+    /// along x and not in turn (so that a register's two groups take different starts, and
+    /// are solved apart) with a remainder after the pairs of groups, and on gentle cells whose
+    /// groups settle after different numbers of corrections.
     #[cfg(target_arch = "x86_64")]
     #[test]
-    fn the_avx_row_solve_computes_the_bits_of_the_sse2_one() {
-        if !std::arch::is_x86_feature_detected!("avx") {
-            eprintln!("no AVX on this machine: nothing to compare");
-            return;
-        }
+    fn the_avx_row_solves_compute_the_bits_of_the_sse2_one() {
         let b = GrainBalance::new(&SaltationParams::default());
-        let cells = mixed_cells();
-        let n = cells.len();
-        let skip: Vec<bool> = (0..n).map(|i| i % 13 == 5).collect();
-        let solved = |avx: bool| {
-            let mut buffer = Vec::new();
-            let mut row = row_of(&mut buffer, &cells);
-            if avx {
-                // SAFETY: AVX is available (checked above).
-                unsafe { b.solve_row_avx(&mut row, &skip) };
-            } else {
-                b.solve_row_in::<F4>(&mut row, &skip);
+        let mut alternating = sample(8 * 61 + 6);
+        for (k, c) in alternating.iter_mut().enumerate() {
+            if (k / LANES) % 3 == 1 {
+                (c[1], c[3]) = (0.0, 0.0);
             }
-            buffer.iter().map(|x| x.to_bits()).collect::<Vec<u64>>()
-        };
-        let (sse2, avx) = (solved(false), solved(true));
-        let differ = sse2.iter().zip(&avx).filter(|(a, b)| a != b).count();
-        assert_eq!(differ, 0, "{differ} of {} values differ", sse2.len());
+        }
+        // Stresses near x and gentle slopes, as over dunes: most groups settle after two or
+        // three corrections, so the two groups of a register often stop apart.
+        let gentle: Vec<[f64; 4]> = sample(4003)
+            .into_iter()
+            .map(|[tx, ty, sx, sy]| [tx.abs() + 0.05, 0.1 * ty, 0.2 * sx, 0.1 * sy])
+            .collect();
+        for cells in [mixed_cells(), alternating, gentle] {
+            let n = cells.len();
+            let skip: Vec<bool> = (0..n).map(|i| i % 13 == 5).collect();
+            let solved = |path: usize| {
+                let mut buffer = Vec::new();
+                let mut row = row_of(&mut buffer, &cells);
+                match path {
+                    // SAFETY: AVX is available (checked below before this path is taken).
+                    1 => unsafe { b.solve_row_avx(&mut row, &skip) },
+                    // SAFETY: AVX-512F is available (checked below before this path is taken).
+                    2 => unsafe { b.solve_row_avx512(&mut row, &skip) },
+                    _ => b.solve_row_in::<F4>(&mut row, &skip),
+                }
+                buffer.iter().map(|x| x.to_bits()).collect::<Vec<u64>>()
+            };
+            let sse2 = solved(0);
+            let available = [
+                std::arch::is_x86_feature_detected!("avx"),
+                std::arch::is_x86_feature_detected!("avx512f"),
+            ];
+            for (path, name) in [(1, "AVX"), (2, "AVX-512F")] {
+                if !available[path - 1] {
+                    eprintln!("no {name} on this machine: not compared");
+                    continue;
+                }
+                let other = solved(path);
+                let differ = sse2.iter().zip(&other).filter(|(a, b)| a != b).count();
+                assert_eq!(
+                    differ,
+                    0,
+                    "{name}: {differ} of {} values differ",
+                    sse2.len()
+                );
+            }
+        }
     }
 
     /// A row along x only (a profile) takes the explicit solution in lockstep, without
