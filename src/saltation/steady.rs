@@ -181,6 +181,11 @@ fn transpose_into(dest: &mut Array2<f64>, src: &Array2<f64>) {
         dest.assign(&src.t());
         return;
     };
+    if m == 1 || n == 1 {
+        // A single row or column: the same values in the same order.
+        d.copy_from_slice(s);
+        return;
+    }
     for i0 in (0..m).step_by(TILE) {
         for j0 in (0..n).step_by(TILE) {
             for i in i0..(i0 + TILE).min(m) {

@@ -471,6 +471,15 @@ impl State {
 
     /// [`State::first_non_finite`] of `inflow`, `inflow_y` and the wind alone.
     pub(crate) fn first_non_finite_forcing(&self) -> Option<(&'static str, usize, usize, f64)> {
+        // One vectorised pass first (the search below walks the arrays value by value).
+        let finite = |a: &ndarray::Array1<f64>| a.as_slice().is_some_and(all_finite_slice);
+        if finite(&self.inflow)
+            && finite(&self.inflow_y)
+            && self.wind.u_star.is_finite()
+            && self.wind.direction.is_finite()
+        {
+            return None;
+        }
         let wind = [
             ("wind.u_star", self.wind.u_star),
             ("wind.direction", self.wind.direction),
