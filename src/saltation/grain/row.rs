@@ -4,7 +4,7 @@
 //! unsettled ones alone.
 
 use super::{GrainBalance, LANES, SETTLED, admissible, exact_square_root, norm, stops};
-use crate::saltation::lane::{F4, Pack, Quad};
+use crate::saltation::lane::{F4, Pack};
 #[cfg(target_arch = "x86_64")]
 use crate::saltation::lane::{F4Avx, F8Avx512};
 
@@ -106,24 +106,27 @@ impl GrainBalance {
                 self.solve_chunk::<F4Avx>(row, i0 + LANES, LANES, b);
             }
         }
-        for i0 in (pairs..n).step_by(LANES) {
-            let m = LANES.min(n - i0);
-            let c = self.corrections(row, i0, m);
-            self.solve_chunk::<F4Avx>(row, i0, m, c);
-        }
+        self.solve_fours::<F4Avx>(row, pairs);
         self.finish_row(row, skip);
     }
 
     /// [`Self::solve_row`] with the lanes of `Q`.
     #[inline(always)]
-    fn solve_row_in<Q: Quad + Pack>(&self, row: &mut Row<'_>, skip: &[bool]) {
+    fn solve_row_in<Q: Pack>(&self, row: &mut Row<'_>, skip: &[bool]) {
+        self.solve_fours::<Q>(row, 0);
+        self.finish_row(row, skip);
+    }
+
+    /// The cells from `from` to the end of the row in groups of [`LANES`] (the last one
+    /// shorter), each in the lanes of `Q`.
+    #[inline(always)]
+    fn solve_fours<Q: Pack>(&self, row: &mut Row<'_>, from: usize) {
         let n = row.tx.len();
-        for i0 in (0..n).step_by(LANES) {
+        for i0 in (from..n).step_by(LANES) {
             let m = LANES.min(n - i0);
             let c = self.corrections(row, i0, m);
             self.solve_chunk::<Q>(row, i0, m, c);
         }
-        self.finish_row(row, skip);
     }
 
     /// The corrections of the group of the `m` cells from `i0`: none where they all lie along
