@@ -9,7 +9,7 @@ use std::any::Any;
 use crate::error::Error;
 use crate::model::{Field, Ledger, Model, Role, StepInfo};
 use crate::parallel;
-use crate::state::{State, all_finite, all_finite_slice};
+use crate::state::{State, all_finite, all_finite_slice, volume_sums};
 
 /// Where a chain runs, which decides the roles it accepts.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -444,28 +444,12 @@ impl Tally {
         }
     }
 
-    /// The sums of `h` and `g` (one block) in eight independent lanes, so that the pass
-    /// vectorises; `below` without an early exit.
+    /// The sums of `h` and `g` (one block) ([`volume_sums`]).
     fn of(h: &[f64], g: &[f64]) -> Tally {
-        const LANES: usize = 8;
-        let (mut sum, mut abs, mut below) = ([0.0; LANES], [0.0; LANES], false);
-        let (hc, gc) = (h.chunks_exact(LANES), g.chunks_exact(LANES));
-        let (hr, gr) = (hc.remainder(), gc.remainder());
-        for (h, g) in hc.zip(gc) {
-            for k in 0..LANES {
-                sum[k] += h[k] - g[k];
-                abs[k] += h[k].abs() + g[k].abs();
-                below |= h[k] < g[k];
-            }
-        }
-        for (k, (&h, &g)) in hr.iter().zip(gr).enumerate() {
-            sum[k] += h - g;
-            abs[k] += h.abs() + g.abs();
-            below |= h < g;
-        }
+        let (sum, abs, below) = volume_sums(h, g);
         Tally {
-            sum: sum.iter().sum(),
-            abs: abs.iter().sum(),
+            sum,
+            abs,
             below,
             finite: true,
         }

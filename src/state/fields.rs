@@ -1,5 +1,6 @@
 //! The model state: every field on the grid, and the model time.
 
+use super::scan::all_finite_slice;
 use ndarray::{Array1, Array2, ArrayRef2};
 
 use super::Grid;
@@ -577,32 +578,12 @@ pub(crate) fn finite_fast(v: f64) -> bool {
 }
 
 /// Whether every value of `a` is finite: one contiguous pass in the usual case, without an
-/// early exit, so that the pass vectorises. It sums `v − v` in eight independent lanes: the
-/// sum stays exactly 0 while every value is finite and becomes NaN at the first that is not
-/// (`∞ − ∞` and `NaN − NaN` are NaN, and NaN absorbs every later addition).
+/// early exit, so that the pass vectorises ([`all_finite_slice`]).
 pub(crate) fn all_finite(a: &ArrayRef2<f64>) -> bool {
     match a.as_slice_memory_order() {
         Some(s) => all_finite_slice(s),
         None => !a.iter().fold(false, |bad, v| bad | !finite_fast(*v)),
     }
-}
-
-/// [`all_finite`] of a slice.
-#[allow(clippy::eq_op)]
-pub(crate) fn all_finite_slice(s: &[f64]) -> bool {
-    const LANES: usize = 8;
-    let mut acc = [0.0f64; LANES];
-    let chunks = s.chunks_exact(LANES);
-    let tail = chunks.remainder();
-    for c in chunks {
-        for k in 0..LANES {
-            acc[k] += c[k] - c[k];
-        }
-    }
-    for (k, &v) in tail.iter().enumerate() {
-        acc[k] += v - v;
-    }
-    acc.iter().all(|&x| x == 0.0)
 }
 
 /// Returns the first non-finite value of `a` as an error.

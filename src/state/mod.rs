@@ -6,6 +6,8 @@
 mod fields;
 mod frame;
 mod grid;
+// Vectorised passes of the checks: finiteness and the volume sums.
+mod scan;
 
 pub use fields::{State, Wind};
 pub(crate) use frame::{Frame, turns_by_copy};
@@ -15,4 +17,5 @@ pub(crate) use grid::faces;
 pub use grid::{BoundaryKind, Grid, MAX_SPACING, MIN_SPACING};
 
 #[allow(unused_imports)] // used by the components
-pub(crate) use fields::{all_finite, all_finite_slice, check_finite, check_shape, finite_fast};
+pub(crate) use fields::{all_finite, check_finite, check_shape, finite_fast};
+pub(crate) use scan::{all_finite_slice, volume_sums};

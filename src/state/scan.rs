@@ -1,0 +1,164 @@
+//! Passes over contiguous values that the chain's checks make after every component: whether
+//! all are finite, and the sums of the sand-volume audit. Each is a loop without an early exit
+//! over independent lanes, which the compiler vectorises; where the processor has AVX or
+//! AVX-512F (detected at run time) the same loop is compiled for those registers.
+
+/// Whether every value of `s` is finite. It sums `v − v` in independent lanes: a sum stays
+/// exactly 0 while every value is finite and becomes NaN at the first that is not (`∞ − ∞` and
+/// `NaN − NaN` are NaN, and NaN absorbs every later addition). The answer does not depend on
+/// the lanes, so each instruction set takes as many as keep its adders busy.
+pub(crate) fn all_finite_slice(s: &[f64]) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: AVX-512F is present (detected above).
+            return unsafe { x86::finite_avx512(s) };
+        }
+        if std::arch::is_x86_feature_detected!("avx") {
+            // SAFETY: AVX is present (detected above).
+            return unsafe { x86::finite_avx(s) };
+        }
+    }
+    finite_lanes::<8>(s)
+}
+
+/// [`all_finite_slice`] in `N` lanes.
+#[inline(always)]
+#[allow(clippy::eq_op)]
+fn finite_lanes<const N: usize>(s: &[f64]) -> bool {
+    let mut acc = [0.0f64; N];
+    let chunks = s.chunks_exact(N);
+    let tail = chunks.remainder();
+    for c in chunks {
+        for k in 0..N {
+            acc[k] += c[k] - c[k];
+        }
+    }
+    for (k, &v) in tail.iter().enumerate() {
+        acc[k] += v - v;
+    }
+    acc.iter().all(|&x| x == 0.0)
+}
+
+/// Lanes of [`volume_sums`]: the same on every instruction set, so that its sums are the same
+/// numbers on every machine.
+const SUM_LANES: usize = 16;
+
+/// `(Σ(h − g), Σ(|h| + |g|), whether some h < g)` over the pairs of `h` and `g` (the shorter
+/// length), summed in [`SUM_LANES`] lanes (lane `k` takes the pairs `k, k + 16, …` in order),
+/// then the lanes in order.
+pub(crate) fn volume_sums(h: &[f64], g: &[f64]) -> (f64, f64, bool) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: AVX-512F is present (detected above).
+            return unsafe { x86::sums_avx512(h, g) };
+        }
+        if std::arch::is_x86_feature_detected!("avx") {
+            // SAFETY: AVX is present (detected above).
+            return unsafe { x86::sums_avx(h, g) };
+        }
+    }
+    sums_lanes(h, g)
+}
+
+/// [`volume_sums`], portable.
+#[inline(always)]
+fn sums_lanes(h: &[f64], g: &[f64]) -> (f64, f64, bool) {
+    const N: usize = SUM_LANES;
+    let n = h.len().min(g.len());
+    let (h, g) = (&h[..n], &g[..n]);
+    let (mut sum, mut abs, mut below) = ([0.0; N], [0.0; N], false);
+    let (hc, gc) = (h.chunks_exact(N), g.chunks_exact(N));
+    let (hr, gr) = (hc.remainder(), gc.remainder());
+    for (h, g) in hc.zip(gc) {
+        for k in 0..N {
+            sum[k] += h[k] - g[k];
+            abs[k] += h[k].abs() + g[k].abs();
+            below |= h[k] < g[k];
+        }
+    }
+    for (k, (&h, &g)) in hr.iter().zip(gr).enumerate() {
+        sum[k] += h - g;
+        abs[k] += h.abs() + g.abs();
+        below |= h < g;
+    }
+    (sum.iter().sum(), abs.iter().sum(), below)
+}
+
+/// The loops above compiled for AVX and AVX-512F registers (the same arithmetic).
+#[cfg(target_arch = "x86_64")]
+mod x86 {
+    #[target_feature(enable = "avx512f")]
+    pub(super) fn finite_avx512(s: &[f64]) -> bool {
+        super::finite_lanes::<32>(s)
+    }
+
+    #[target_feature(enable = "avx")]
+    pub(super) fn finite_avx(s: &[f64]) -> bool {
+        super::finite_lanes::<32>(s)
+    }
+
+    #[target_feature(enable = "avx512f")]
+    pub(super) fn sums_avx512(h: &[f64], g: &[f64]) -> (f64, f64, bool) {
+        super::sums_lanes(h, g)
+    }
+
+    #[target_feature(enable = "avx")]
+    pub(super) fn sums_avx(h: &[f64], g: &[f64]) -> (f64, f64, bool) {
+        super::sums_lanes(h, g)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A non-finite value anywhere (in the lanes' body or the tail, at every length up to past
+    /// two rounds of the widest lanes) is found by every path; finite values pass.
+    #[test]
+    fn every_path_finds_a_non_finite_value_anywhere() {
+        let paths: [fn(&[f64]) -> bool; 2] = [finite_lanes::<8>, all_finite_slice];
+        for n in 0..80 {
+            let v: Vec<f64> = (0..n).map(|i| (i as f64 - 30.0) * 1e300).collect();
+            for f in paths {
+                assert!(f(&v), "finite, n {n}");
+            }
+            for at in 0..n {
+                for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+                    let mut w = v.clone();
+                    w[at] = bad;
+                    for f in paths {
+                        assert!(!f(&w), "n {n}, {bad} at {at}");
+                    }
+                }
+            }
+        }
+    }
+
+    /// The dispatched sums are the portable loop's, bit for bit, and agree with a plain sum to
+    /// round-off; `below` is found at every position.
+    #[test]
+    fn the_sums_are_the_same_numbers_on_every_path() {
+        for n in [0, 1, 15, 16, 17, 100, 1000, 4099] {
+            let h: Vec<f64> = (0..n).map(|i| 1.5 + (i as f64 * 0.37).sin()).collect();
+            let g: Vec<f64> = (0..n).map(|i| 0.2 * (i as f64 * 0.11).cos()).collect();
+            let (s, a, b) = volume_sums(&h, &g);
+            let (s0, a0, b0) = sums_lanes(&h, &g);
+            assert_eq!(
+                (s.to_bits(), a.to_bits(), b),
+                (s0.to_bits(), a0.to_bits(), b0)
+            );
+            assert!(!b);
+            let plain: f64 = h.iter().zip(&g).map(|(h, g)| h - g).sum();
+            let plain_abs: f64 = h.iter().zip(&g).map(|(h, g)| h.abs() + g.abs()).sum();
+            assert!((s - plain).abs() <= 1e-12 * plain_abs.max(1.0), "n {n}");
+            assert!((a - plain_abs).abs() <= 1e-12 * plain_abs.max(1.0), "n {n}");
+            for at in 0..n.min(40) {
+                let mut low = h.clone();
+                low[at] = g[at] - 1e-3;
+                assert!(volume_sums(&low, &g).2, "n {n}, below at {at}");
+            }
+        }
+    }
+}
