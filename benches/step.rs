@@ -24,7 +24,8 @@
 //!   `shear` (`shear_into`), `saltation` (`flux_into`), `exner` (the flux-form update at `dt` with the
 //!   fluxes of that state) and `avalanche` (the relaxation of the surface that update leaves,
 //!   with the parameters of the final relaxation; the surface copied back outside the timed
-//!   routine) — and `fft`: the transforms one shear call needs and nothing else (the
+//!   routine), `avalanche-stage` (the same surface relaxed at the stage tolerance of the
+//!   integrator's stage surfaces, `standard::stage_avalanche`) — and `fft`: the transforms one shear call needs and nothing else (the
 //!   rows forward, real to complex, the columns forward and two inverse, the rows of the two
 //!   stresses back, and the one copy of the spectrum the second stress needs; `realfft` and
 //!   `rustfft` planned once, as `WengFourier` does), the floor of
@@ -42,7 +43,7 @@ use dunefield::integrator::Integrator;
 use dunefield::saltation::Steady2D;
 use dunefield::shear::WengFourier;
 use dunefield::standard::{
-    StandardParams, shear_params, standard_model, step_estimate, transport_chain,
+    StandardParams, shear_params, stage_avalanche, standard_model, step_estimate, transport_chain,
 };
 use dunefield::surface::{BoundaryKind, Exner, Grid};
 use dunefield::testing::developed_field;
@@ -364,6 +365,14 @@ fn step_parts(c: &mut Criterion) {
             b.iter_batched_ref(
                 || h1.clone(),
                 |h| relax.relax(h, &ground).expect("relaxes"),
+                BatchSize::LargeInput,
+            )
+        });
+        let mut stage = Bouchaud::new(&grid, stage_avalanche(&params)).expect("valid");
+        group.bench_function(BenchmarkId::new("avalanche-stage", &label), |b| {
+            b.iter_batched_ref(
+                || h1.clone(),
+                |h| stage.relax(h, &ground).expect("relaxes"),
                 BatchSize::LargeInput,
             )
         });
