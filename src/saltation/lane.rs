@@ -156,6 +156,19 @@ pub(super) struct F4Avx(avx::V);
 #[cfg(target_arch = "x86_64")]
 quad!(F4Avx, avx);
 
+/// `pub fn $name(args) -> V` calling the intrinsic `$intr` with them, in a module of
+/// instructions (`avx`, `avx512`) whose lane type exists only where they are available.
+#[cfg(target_arch = "x86_64")]
+macro_rules! intrinsic {
+    ($name:ident($($arg:ident: $t:ty),+) = $intr:ident) => {
+        #[inline(always)]
+        pub fn $name($($arg: $t),+) -> V {
+            // SAFETY: the module's instruction set is available (the contract of its lane type).
+            unsafe { $intr($($arg),+) }
+        }
+    };
+}
+
 /// The AVX instructions of [`F4Avx`]. Every `unsafe` block here relies on the type's contract:
 /// an `F4Avx` exists only where AVX is available.
 #[cfg(target_arch = "x86_64")]
@@ -168,11 +181,7 @@ mod avx {
 
     pub type V = __m256d;
 
-    #[inline(always)]
-    pub fn splat(x: f64) -> V {
-        // SAFETY: AVX is available (module docs).
-        unsafe { _mm256_set1_pd(x) }
-    }
+    intrinsic!(splat(x: f64) = _mm256_set1_pd);
     #[inline(always)]
     pub fn load(x: [f64; 4]) -> V {
         // SAFETY: AVX is available (module docs); reads four f64 from a local array.
@@ -185,28 +194,15 @@ mod avx {
         unsafe { _mm256_storeu_pd(x.as_mut_ptr(), v) };
         x
     }
-    macro_rules! binary {
-        ($name:ident, $intr:ident) => {
-            #[inline(always)]
-            pub fn $name(a: V, b: V) -> V {
-                // SAFETY: AVX is available (module docs).
-                unsafe { $intr(a, b) }
-            }
-        };
-    }
-    binary!(add, _mm256_add_pd);
-    binary!(sub, _mm256_sub_pd);
-    binary!(mul, _mm256_mul_pd);
-    binary!(div, _mm256_div_pd);
+    intrinsic!(add(a: V, b: V) = _mm256_add_pd);
+    intrinsic!(sub(a: V, b: V) = _mm256_sub_pd);
+    intrinsic!(mul(a: V, b: V) = _mm256_mul_pd);
+    intrinsic!(div(a: V, b: V) = _mm256_div_pd);
+    intrinsic!(sqrt(a: V) = _mm256_sqrt_pd);
     #[inline(always)]
     pub fn neg(a: V) -> V {
         // SAFETY: AVX is available (module docs).
         unsafe { _mm256_xor_pd(a, _mm256_set1_pd(-0.0)) }
-    }
-    #[inline(always)]
-    pub fn sqrt(a: V) -> V {
-        // SAFETY: AVX is available (module docs).
-        unsafe { _mm256_sqrt_pd(a) }
     }
     #[inline(always)]
     pub fn abs(a: V) -> V {
@@ -255,11 +251,7 @@ mod avx512 {
 
     pub type V = __m512d;
 
-    #[inline(always)]
-    pub fn splat(x: f64) -> V {
-        // SAFETY: AVX-512F is available (module docs).
-        unsafe { _mm512_set1_pd(x) }
-    }
+    intrinsic!(splat(x: f64) = _mm512_set1_pd);
     #[inline(always)]
     pub fn load(x: [f64; 8]) -> V {
         // SAFETY: AVX-512F is available (module docs); reads eight f64 from a local array.
@@ -272,19 +264,12 @@ mod avx512 {
         unsafe { _mm512_storeu_pd(x.as_mut_ptr(), v) };
         x
     }
-    macro_rules! binary {
-        ($name:ident, $intr:ident) => {
-            #[inline(always)]
-            pub fn $name(a: V, b: V) -> V {
-                // SAFETY: AVX-512F is available (module docs).
-                unsafe { $intr(a, b) }
-            }
-        };
-    }
-    binary!(add, _mm512_add_pd);
-    binary!(sub, _mm512_sub_pd);
-    binary!(mul, _mm512_mul_pd);
-    binary!(div, _mm512_div_pd);
+    intrinsic!(add(a: V, b: V) = _mm512_add_pd);
+    intrinsic!(sub(a: V, b: V) = _mm512_sub_pd);
+    intrinsic!(mul(a: V, b: V) = _mm512_mul_pd);
+    intrinsic!(div(a: V, b: V) = _mm512_div_pd);
+    intrinsic!(sqrt(a: V) = _mm512_sqrt_pd);
+    intrinsic!(abs(a: V) = _mm512_abs_pd);
     #[inline(always)]
     pub fn neg(a: V) -> V {
         // SAFETY: AVX-512F is available (module docs). The sign bit flipped (an integer xor:
@@ -293,16 +278,6 @@ mod avx512 {
             let sign = _mm512_set1_epi64(i64::MIN);
             _mm512_castsi512_pd(_mm512_xor_si512(_mm512_castpd_si512(a), sign))
         }
-    }
-    #[inline(always)]
-    pub fn sqrt(a: V) -> V {
-        // SAFETY: AVX-512F is available (module docs).
-        unsafe { _mm512_sqrt_pd(a) }
-    }
-    #[inline(always)]
-    pub fn abs(a: V) -> V {
-        // SAFETY: AVX-512F is available (module docs).
-        unsafe { _mm512_abs_pd(a) }
     }
     #[inline(always)]
     pub fn if_gt(x: V, y: V, a: V, b: V) -> V {

@@ -218,9 +218,8 @@ impl Steady2D {
                 // bed at the cell's stress (slope ignored), NaN below the threshold, four cells per
                 // instruction (`GrainBalance::shift_arguments`); `row.speed` is scratch until the
                 // grain balance.
-                let (tx_row, ty_row) = (tau_x, tau_y);
                 self.balance
-                    .shift_arguments(row.speed, tx_row, ty_row, &shift);
+                    .shift_arguments(row.speed, tau_x, tau_y, &shift);
                 for i in 0..nx {
                     let (mut tx, mut ty) = (tau_x[i], tau_y[i]);
                     let (mut sxi, mut syi) = (sx[i], sy[i]);
