@@ -138,6 +138,8 @@
 //! the wind.
 
 mod cell;
+// exp and ln computed by the crate: the same bits everywhere, a slice at a time.
+mod elementary;
 mod grain;
 mod lane;
 mod steady;

@@ -56,12 +56,15 @@ fn exp_and_one_minus_exp_over(lambda: f64, t: f64) -> (f64, f64, f64) {
 /// arithmetic*, Theorem 4), within a few ulp.
 #[inline]
 fn ln_1p(x: f64) -> f64 {
+    ln_1p_from(x, (1.0 + x).ln())
+}
+
+/// [`ln_1p`] from `ln_u`, the logarithm of `u = 1 + x` rounded, computed elsewhere (e.g. a
+/// slice at a time).
+#[inline]
+pub(super) fn ln_1p_from(x: f64, ln_u: f64) -> f64 {
     let u = 1.0 + x;
-    if u == 1.0 {
-        x
-    } else {
-        u.ln() * (x / (u - 1.0))
-    }
+    if u == 1.0 { x } else { ln_u * (x / (u - 1.0)) }
 }
 
 /// Value at `t` and integral over `[0, t]` of the solution of `ρ' = c0 + c1 ρ − c2 ρ²`,
@@ -97,6 +100,14 @@ pub(super) struct RiccatiParts {
 
 impl RiccatiParts {
     pub(super) fn new(c0: f64, c1: f64, c2: f64, t: f64) -> Self {
+        let (lambda, plus) = Self::rate_and_root(c0, c1, c2);
+        let (e, h, _) = exp_and_one_minus_exp_over(lambda, t);
+        RiccatiParts { plus, e, h }
+    }
+
+    /// `λ = c2 (ρ+ − ρ−)` and the stable root `ρ+` of [`Self::new`].
+    #[inline]
+    pub(super) fn rate_and_root(c0: f64, c1: f64, c2: f64) -> (f64, f64) {
         // Roots of c2 ρ² − c1 ρ − c0: ρ+ ≥ 0 (stable) and ρ− ≤ 0; λ = c2 (ρ+ − ρ−).
         let lambda = if c0 == 0.0 && c2.is_finite() && exact_square_root(c1) {
             // No gain: 4 c0 c2 is a zero and c1² + 0 = c1², whose root is |c1|, bit for bit.
@@ -104,8 +115,20 @@ impl RiccatiParts {
         } else {
             (c1 * c1 + 4.0 * c0 * c2).sqrt()
         };
-        let plus = stable_root(c0, c1, c2, lambda);
-        let (e, h, _) = exp_and_one_minus_exp_over(lambda, t);
+        (lambda, stable_root(c0, c1, c2, lambda))
+    }
+
+    /// [`Self::new`] from [`Self::rate_and_root`] and the decay over the cell computed
+    /// elsewhere: `e = e^{−λt}` and `one_minus = 1 − e^{−λt}` without cancellation (the
+    /// library's `exp` and `expm1` in [`Self::new`]; a slice at a time on a profile).
+    #[inline]
+    pub(super) fn from_decay(plus: f64, lambda: f64, t: f64, e: f64, one_minus: f64) -> Self {
+        let z = lambda * t;
+        let h = if z < 1e-8 {
+            t * (1.0 - z / 2.0)
+        } else {
+            one_minus * (1.0 / lambda)
+        };
         RiccatiParts { plus, e, h }
     }
 
@@ -139,7 +162,13 @@ impl RiccatiParts {
     /// ∫ y = ln(1 + c2 y0 H)/c2.
     #[inline]
     pub(super) fn integral(&self, c2: f64, x: f64, t: f64) -> f64 {
-        (self.plus * t + ln_1p(x) / c2).max(0.0)
+        self.integral_from(c2, t, ln_1p(x))
+    }
+
+    /// [`Self::integral`] from `ln(1 + x)` computed elsewhere.
+    #[inline]
+    pub(super) fn integral_from(&self, c2: f64, t: f64, ln_1p_x: f64) -> f64 {
+        (self.plus * t + ln_1p_x / c2).max(0.0)
     }
 }
 

@@ -21,7 +21,7 @@ mod profile;
 mod setup;
 
 use lateral::Column;
-use profile::ProfileCell;
+use profile::Profile;
 
 /// Flux scale (kg m⁻¹ s⁻¹) below which the periodic-x residual is measured absolutely: the
 /// residual is `max_j |q_out − q_in| / max(q_max, PERIODIC_FLUX_SCALE)`, so a field whose flux
@@ -93,8 +93,8 @@ pub struct Steady2D {
     rows_per_leaf: usize,
     slopes: Vec<Vec<f64>>,
     /// On a profile (`ny = 1`), per cell what the march's downwind chain needs, computed for
-    /// all cells ahead of it ([`ProfileCell`]); empty on a 2-D grid.
-    profile: Vec<ProfileCell>,
+    /// all cells ahead of it ([`Profile`]); empty on a 2-D grid.
+    profile: Profile,
     /// On a grid periodic on both axes that is not square, the state in the transposed frames
     /// and the component of the transposed grid, for a wind more than 45° from the x axis
     /// (module docs, *Wind direction*); `None` on other grids (and inside a frame).
@@ -327,11 +327,7 @@ impl Steady2D {
             column: Column::new(grid.ny()),
             rows_per_leaf,
             slopes,
-            profile: memory::filled(
-                "saltation profile",
-                profile_len(grid),
-                ProfileCell::default(),
-            )?,
+            profile: Profile::new(profile_len(grid))?,
             across: None,
         })
     }
@@ -357,7 +353,7 @@ impl Steady2D {
             .saturating_mul(parallel::leaf_count(grid.ny(), rows_per_leaf) as u128);
         Columns::memory_bytes(grid)
             .saturating_add(rows)
-            .saturating_add(memory::bytes_of::<ProfileCell>(profile_len(grid)))
+            .saturating_add(Profile::memory_bytes(profile_len(grid)))
     }
 
     /// The parameters.
@@ -477,7 +473,7 @@ impl Steady2D {
         m: &mut Columns,
         slopes: &mut [Vec<f64>],
         column: &mut Column,
-        profile: &mut [ProfileCell],
+        profile: &mut Profile,
     ) -> Result<StepInfo, Error> {
         self.prepare(state, m, slopes)?;
         lateral_inflow(&self.grid, state, angle, m)?;

@@ -2,7 +2,7 @@
 //! length from the incoming flux ([`Steady2D::cell`]), and the y faces of a column.
 
 use super::lateral::Column;
-use super::profile::ProfileCell;
+use super::profile::Profile;
 use super::{Columns, Steady2D};
 use crate::parallel;
 use crate::saltation::cell::{bare, bare_d, riccati, riccati_d};
@@ -264,11 +264,11 @@ impl Steady2D {
         &self,
         m: &mut Columns,
         column: &mut Column,
-        profile: Option<&mut [ProfileCell]>,
+        profile: Option<&mut Profile>,
         repeat: bool,
     ) -> f64 {
-        if let Some(cells) = profile {
-            return self.march_profile(m, cells, repeat);
+        if let Some(profile) = profile {
+            return self.march_profile(m, profile, repeat);
         }
         let (ny, nx) = self.grid.shape();
         let mut qmax: f64 = 0.0;

@@ -1,10 +1,14 @@
 //! The march of a profile (`ny = 1`) without lateral exchange: the parts of each cell's
 //! integration that do not depend on the incoming flux computed ahead of the downwind chain,
-//! bit for bit the general march.
+//! their exponentials and logarithms a slice at a time (`saltation::elementary`), the general
+//! march's solution to round-off.
 
 use super::march::{upwind, values, values_mut};
 use super::{Columns, Steady2D};
-use crate::saltation::cell::RiccatiParts;
+use crate::error::Error;
+use crate::memory;
+use crate::saltation::cell::{RiccatiParts, ln_1p_from};
+use crate::saltation::elementary::{decay_slice, ln, ln_slice};
 
 /// How a profile's march treats a cell ([`ProfileCell::how`]).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -48,12 +52,63 @@ pub(super) struct ProfileCell {
     y0_or_mean: f64,
 }
 
+/// The record of a profile's march ([`ProfileCell`] per cell) and the scratch in which its
+/// exponentials and logarithms are computed a slice at a time: empty on a 2-D grid.
+#[derive(Debug, Clone, Default)]
+pub(super) struct Profile {
+    pub(super) cells: Vec<ProfileCell>,
+    /// Per cell: the decay argument `λ t` and then the logarithm's argument; `e^{−λt}`;
+    /// `1 − e^{−λt}`; `λ` and `ρ+` ([`RiccatiParts::rate_and_root`]).
+    arg: Vec<f64>,
+    decay: Vec<f64>,
+    one_minus: Vec<f64>,
+    lambda: Vec<f64>,
+    plus: Vec<f64>,
+}
+
+impl Profile {
+    /// The record of a profile of `len` cells (0 on a 2-D grid).
+    pub(super) fn new(len: usize) -> Result<Self, Error> {
+        let scratch = || memory::filled("saltation profile", len, 0.0);
+        Ok(Profile {
+            cells: memory::filled("saltation profile", len, ProfileCell::default())?,
+            arg: scratch()?,
+            decay: scratch()?,
+            one_minus: scratch()?,
+            lambda: scratch()?,
+            plus: scratch()?,
+        })
+    }
+
+    /// Bytes [`Profile::new`] allocates for `len` cells.
+    pub(super) fn memory_bytes(len: usize) -> u128 {
+        memory::bytes_of::<ProfileCell>(len)
+            .saturating_add(memory::bytes_of::<f64>(len).saturating_mul(5))
+    }
+
+    /// Whether this is the empty record of a 2-D grid.
+    pub(super) fn is_empty(&self) -> bool {
+        self.cells.is_empty()
+    }
+}
+
 impl Steady2D {
     /// The parts of every cell of a profile (`ny = 1`) without lateral exchange that do not
-    /// depend on the incoming flux ([`ProfileCell`]), from the setup in `m`.
-    pub(super) fn prepare_profile(&self, m: &Columns, cells: &mut [ProfileCell]) {
+    /// depend on the incoming flux ([`ProfileCell`]), from the setup in `m`: the rates of every
+    /// cell first, then the decays of all cells a slice at a time
+    /// ([`crate::saltation::elementary`]), then the parts.
+    pub(super) fn prepare_profile(&self, m: &Columns, profile: &mut Profile) {
         let all = m.profile();
+        let Profile {
+            cells,
+            arg,
+            decay,
+            one_minus,
+            lambda,
+            plus,
+        } = profile;
         for (i, c) in cells.iter_mut().enumerate() {
+            arg[i] = 0.0;
             *c = match self.cell_setup(&all, i) {
                 None => ProfileCell::default(),
                 Some(s) if s.bare_branches || s.b == 0.0 => ProfileCell {
@@ -62,33 +117,44 @@ impl Steady2D {
                 },
                 Some(s) => {
                     let (c1, c2) = (s.a - s.loss, s.b);
-                    // e^{−|c1| t} and (1 − e^{−|c1| t})/|c1| (t at c1 = 0), without cancellation.
-                    let parts = RiccatiParts::new(0.0, c1, c2, s.t);
-                    let (ex, h) = (parts.decay(), parts.one_minus_decay_over());
-                    // c1 < 0: E = e^{|c1| t} = 1/ex and (1 − E)/c1 = h/ex.
-                    let (e, one_minus_over_c1) = if c1 >= 0.0 {
-                        (ex, h)
-                    } else {
-                        (1.0 / ex, h / ex)
-                    };
+                    let (rate, root) = RiccatiParts::rate_and_root(0.0, c1, c2);
+                    (arg[i], lambda[i], plus[i]) = (rate * s.t, rate, root);
                     let per_ux = 1.0 / s.ux;
                     let y_floor = if s.floor > 0.0 {
                         per_ux / s.floor
                     } else {
                         f64::INFINITY
                     };
+                    // `e` holds c1 until the decays are known.
                     ProfileCell {
                         how: ProfileHow::Riccati,
                         t: s.t,
-                        e,
-                        d: c2 * one_minus_over_c1 * per_ux,
+                        e: c1,
+                        d: c2,
                         y_floor,
                         per_ux,
-                        parts,
+                        parts: RiccatiParts::default(),
                         y0_or_mean: 0.0,
                     }
                 }
             };
+        }
+        decay_slice(arg, decay, one_minus);
+        for (i, c) in cells.iter_mut().enumerate() {
+            if c.how != ProfileHow::Riccati {
+                continue;
+            }
+            let (c1, c2) = (c.e, c.d);
+            // e^{−|c1| t} and (1 − e^{−|c1| t})/|c1| (t at c1 = 0), without cancellation.
+            let parts = RiccatiParts::from_decay(plus[i], lambda[i], c.t, decay[i], one_minus[i]);
+            let (ex, h) = (parts.decay(), parts.one_minus_decay_over());
+            // c1 < 0: E = e^{|c1| t} = 1/ex and (1 − E)/c1 = h/ex.
+            let (e, one_minus_over_c1) = if c1 >= 0.0 {
+                (ex, h)
+            } else {
+                (1.0 / ex, h / ex)
+            };
+            (c.e, c.d, c.parts) = (e, c2 * one_minus_over_c1 * c.per_ux, parts);
         }
     }
 
@@ -101,9 +167,10 @@ impl Steady2D {
     pub(super) fn march_profile(
         &self,
         m: &mut Columns,
-        cells: &mut [ProfileCell],
+        profile: &mut Profile,
         repeat: bool,
     ) -> f64 {
+        let cells = &mut profile.cells[..];
         let nx = self.grid.nx();
         let mut qmax: f64 = 0.0;
         let mut reached = nx;
@@ -143,8 +210,15 @@ impl Steady2D {
                 break;
             }
         }
+        // The means: the logarithms of all reached cells a slice at a time, then each mean.
+        let b = &values(&m.b)[..reached];
+        let args = &mut profile.arg[..reached];
+        for ((u, c), &b) in args.iter_mut().zip(&*cells).zip(b) {
+            *u = 1.0 + mean_gain(c, b).unwrap_or(0.0);
+        }
+        ln_slice(args);
         for (i, c) in cells.iter().enumerate().take(reached) {
-            m.rho[[i, 0]] = profile_mean(c, m.b[[i, 0]]);
+            m.rho[[i, 0]] = mean_from(c, b[i], profile.arg[i]);
         }
         self.profile_faces(m, reached);
         qmax
@@ -178,15 +252,31 @@ fn reciprocal(q: f64) -> f64 {
 /// quadratic rate): for a Riccati cell that of the general march from `ρ0 = 1/(y0 ux)` (0
 /// where `y0 = ∞`, the fixed point, as in [`crate::saltation::cell::riccati`]).
 fn profile_mean(c: &ProfileCell, b: f64) -> f64 {
+    let u = 1.0 + mean_gain(c, b).unwrap_or(0.0);
+    mean_from(c, b, ln(u))
+}
+
+/// For a Riccati cell away from the fixed point, the `x = c2 y0 H` of its mean
+/// ([`RiccatiParts::gain_term`]); `None` for any other cell.
+#[inline]
+fn mean_gain(c: &ProfileCell, b: f64) -> Option<f64> {
+    if c.how != ProfileHow::Riccati {
+        return None;
+    }
+    let rho0 = c.per_ux / c.y0_or_mean;
+    (rho0 != 0.0).then(|| c.parts.gain_term(b, rho0))
+}
+
+/// [`profile_mean`] from `ln_u = ln(1 + x)` of the `x` of [`mean_gain`] (any value where that
+/// is `None`).
+#[inline]
+fn mean_from(c: &ProfileCell, b: f64, ln_u: f64) -> f64 {
     match c.how {
-        ProfileHow::Riccati => {
-            let rho0 = c.per_ux / c.y0_or_mean;
-            if rho0 == 0.0 {
-                // ρ = 0 is an exact fixed point ([`riccati`]).
-                return 0.0 / c.t;
-            }
-            c.parts.integral(b, c.parts.gain_term(b, rho0), c.t) / c.t
-        }
+        ProfileHow::Riccati => match mean_gain(c, b) {
+            // ρ = 0 is an exact fixed point ([`riccati`]).
+            None => 0.0 / c.t,
+            Some(x) => c.parts.integral_from(b, c.t, ln_1p_from(x, ln_u)) / c.t,
+        },
         _ => c.y0_or_mean,
     }
 }
@@ -284,7 +374,7 @@ mod profile_tests {
             let grid = *state.grid();
             let mut fast = Steady2D::new(&grid, params).unwrap();
             let mut general = Steady2D::new(&grid, params).unwrap();
-            general.profile.clear();
+            general.profile = super::Profile::default();
             let (mut a, mut b) = (state.clone(), state.clone());
             let info_a = fast.flux_into(&mut a).unwrap();
             let info_b = general.flux_into(&mut b).unwrap();
@@ -310,7 +400,7 @@ mod profile_tests {
                 }
             }
             assert_eq!(bits(&a.ux), bits(&b.ux));
-            for c in &fast.profile {
+            for c in &fast.profile.cells {
                 kinds[c.how as usize] += 1;
             }
         }

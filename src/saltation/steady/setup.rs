@@ -7,6 +7,7 @@ use ndarray::{Array2, ArrayViewMut2, Axis, s};
 use super::{Columns, Steady2D};
 use crate::error::Error;
 use crate::parallel;
+use crate::saltation::elementary::{decay, dispatched};
 use crate::saltation::grain::{Row, ShiftArgs};
 use crate::surface::State;
 
@@ -220,13 +221,14 @@ impl Steady2D {
                 // grain balance.
                 self.balance
                     .shift_arguments(row.speed, tau_x, tau_y, &shift);
+                // The shifts θ (0 where the argument is NaN), a row at a time.
+                sampling_shifts(row.speed);
                 for i in 0..nx {
                     let (mut tx, mut ty) = (tau_x[i], tau_y[i]);
                     let (mut sxi, mut syi) = (sx[i], sy[i]);
                     let next = g.x_after(i).filter(|&n| !bubble[i] && !bubble[n]);
-                    let r = row.speed[i];
-                    if let Some(n) = next.filter(|_| !r.is_nan()) {
-                        let theta = sampling_shift(r);
+                    let theta = row.speed[i];
+                    if let Some(n) = next.filter(|_| theta > 0.0) {
                         tx += theta * (tau_x[n] - tx);
                         ty += theta * (tau_y[n] - ty);
                         sxi += theta * (sx[n] - sxi);
@@ -305,26 +307,40 @@ pub(crate) fn erodibility(depth: f64, delta: f64) -> f64 {
 /// midpoint) when `ls ≫ dx`, → ½ (the downwind face) when `ls ≪ dx`. Sampling at the centre
 /// instead delays the flux by up to half a cell, a first-order error in the growth rate of
 /// bedforms (`docs/time_stepping.md`).
+#[inline(always)]
 pub(crate) fn sampling_shift(r: f64) -> f64 {
+    // 1 − e^{−r} without cancellation (`decay`); every branch computed, then one chosen, so
+    // that a row of cells takes the same path in wide registers.
+    let (_, one_minus) = decay(r);
+    let full = 1.0 / one_minus - 1.0 / r - 0.5;
+    // Series for small r: 1/(1 − e^{−r}) = 1/r + 1/2 + r/12 − r³/720 + …
+    let series = r / 12.0 - r * r * r / 720.0;
     if r.is_nan() || r <= 0.0 {
-        return 0.0;
-    }
-    if r < 1e-3 {
-        // Series: 1/(1 − e^{−r}) = 1/r + 1/2 + r/12 − r³/720 + …
-        return r / 12.0 - r * r * r / 720.0;
-    }
-    // 1 − e^{−r} from `exp` where it is ≥ 0.39 (within 1.5 ulp; `exp` is cheaper than `expm1`).
-    let one_minus = if r > 0.5 {
-        1.0 - (-r).exp()
+        0.0
+    } else if r < 1e-3 {
+        series
     } else {
-        -(-r).exp_m1()
-    };
-    1.0 / one_minus - 1.0 / r - 0.5
+        full
+    }
 }
+
+#[inline(always)]
+fn sampling_shift_kernel(r: &mut [f64]) {
+    for x in r.iter_mut() {
+        *x = sampling_shift(*x);
+    }
+}
+
+dispatched!(
+    /// `r[i] = sampling_shift(r[i])` for a row of cells, in the widest registers the CPU has
+    /// (the bits of one cell at a time).
+    fn sampling_shifts, sampling_shifts_avx512, sampling_shifts_avx2
+        (r: &mut [f64]) => sampling_shift_kernel
+);
 
 #[cfg(test)]
 mod sampling_tests {
-    use super::{erodibility, sampling_shift};
+    use super::{erodibility, sampling_shift, sampling_shifts};
 
     /// The share rises from 0 to 1 over the erodible depth, monotone, with the paper's switch
     /// at `δ = 0`.
@@ -366,5 +382,51 @@ mod sampling_tests {
         }
         assert!(sampling_shift(1e-9).abs() < 1e-9);
         assert!((sampling_shift(1e6) - 0.5).abs() < 1e-5);
+    }
+
+    /// The shift against the same formula with the library's `exp` and `expm1`, within the
+    /// rounding of the terms that cancel in it; and a row at a time on every path this CPU has,
+    /// the bits of one cell at a time (0 for NaN).
+    #[test]
+    fn the_shift_matches_the_library_formula_and_a_row_gives_one_cells_bits() {
+        let library = |r: f64| {
+            let one_minus = if r > 0.5 {
+                1.0 - (-r).exp()
+            } else {
+                -(-r).exp_m1()
+            };
+            1.0 / one_minus - 1.0 / r - 0.5
+        };
+        let rs: Vec<f64> = (0..4000)
+            .map(|k| 10f64.powf(-3.0 + 6.0 * f64::from(k) / 4000.0))
+            .collect();
+        for &r in &rs {
+            let (got, want) = (sampling_shift(r), library(r));
+            assert!(
+                (got - want).abs() <= 4.0 * f64::EPSILON * (1.0 / r + 1.0),
+                "r {r:e}: {got:e} vs {want:e}"
+            );
+        }
+        let mut row: Vec<f64> = rs.iter().copied().take(61).collect();
+        row.extend([f64::NAN, 0.0, 1e-5, f64::INFINITY, 0.5, 0.25]);
+        let want: Vec<u64> = row.iter().map(|&r| sampling_shift(r).to_bits()).collect();
+        assert_eq!(sampling_shift(f64::NAN), 0.0);
+        type Path = unsafe fn(&mut [f64]);
+        let mut paths: Vec<Path> = vec![sampling_shifts];
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                paths.push(super::sampling_shifts_avx2);
+            }
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                paths.push(super::sampling_shifts_avx512);
+            }
+        }
+        for path in paths {
+            let mut v = row.clone();
+            // SAFETY: each path was listed only where its instructions are available.
+            unsafe { path(&mut v) };
+            assert_eq!(v.iter().map(|x| x.to_bits()).collect::<Vec<_>>(), want);
+        }
     }
 }
