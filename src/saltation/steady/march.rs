@@ -79,6 +79,17 @@ pub(super) struct ColumnSetup<'a> {
     edge_top: bool,
 }
 
+impl<'a> ColumnSetup<'a> {
+    /// The same cells with the incoming x face fluxes `q_in` instead (the cells' layout).
+    #[inline]
+    pub(super) fn with_q_in<'b>(self, q_in: &'b [f64]) -> ColumnSetup<'b>
+    where
+        'a: 'b,
+    {
+        ColumnSetup { q_in, ..self }
+    }
+}
+
 impl Columns {
     /// Column `i` of the setup, with its incoming faces `qx[[i, ·]]`.
     #[inline]

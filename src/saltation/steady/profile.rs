@@ -64,6 +64,8 @@ pub(super) struct Profile {
     one_minus: Vec<f64>,
     lambda: Vec<f64>,
     plus: Vec<f64>,
+    /// The x faces of a pass of the chain (`nx + 1`).
+    faces: Vec<f64>,
 }
 
 impl Profile {
@@ -77,13 +79,15 @@ impl Profile {
             one_minus: scratch()?,
             lambda: scratch()?,
             plus: scratch()?,
+            faces: memory::filled("saltation profile", len + usize::from(len > 0), 0.0)?,
         })
     }
 
     /// Bytes [`Profile::new`] allocates for `len` cells.
     pub(super) fn memory_bytes(len: usize) -> u128 {
         memory::bytes_of::<ProfileCell>(len)
-            .saturating_add(memory::bytes_of::<f64>(len).saturating_mul(5))
+            .saturating_add(memory::bytes_of::<f64>(len).saturating_mul(6))
+            .saturating_add(memory::bytes_of::<f64>(usize::from(len > 0)))
     }
 
     /// Whether this is the empty record of a 2-D grid.
@@ -106,6 +110,7 @@ impl Steady2D {
             one_minus,
             lambda,
             plus,
+            ..
         } = profile;
         for (i, c) in cells.iter_mut().enumerate() {
             arg[i] = 0.0;
@@ -174,9 +179,14 @@ impl Steady2D {
         let nx = self.grid.nx();
         let mut qmax: f64 = 0.0;
         let mut reached = nx;
-        let mut y = reciprocal(m.qx[[0, 0]]);
+        // This pass's faces go into `faces` (the layout of `qx`: face i enters cell i), the
+        // previous pass's stay in `m.qx` until the chain is done.
+        let all = m.profile();
+        let (old, b, rho) = (values(&m.qx), values(&m.b), values(&m.rho));
+        let faces = &mut profile.faces[..];
+        faces[0] = old[0];
+        let mut y = reciprocal(faces[0]);
         for (i, c) in cells.iter_mut().enumerate() {
-            let previous = m.qx[[i + 1, 0]];
             let q = match c.how {
                 ProfileHow::Blocked => {
                     c.y0_or_mean = 0.0;
@@ -190,26 +200,27 @@ impl Steady2D {
                     1.0 / y
                 }
                 ProfileHow::General => {
-                    let (q, mean) = self.cell(&m.profile(), i, 0.0);
+                    let (q, mean) = self.cell(&all.with_q_in(faces), i, 0.0);
                     c.y0_or_mean = mean;
                     y = reciprocal(q);
                     q
                 }
             };
-            m.qx[[i + 1, 0]] = q;
+            faces[i + 1] = q;
             qmax = qmax.max(q);
             if repeat
-                && q.to_bits() == previous.to_bits()
-                && profile_mean(c, m.b[[i, 0]]).to_bits() == m.rho[[i, 0]].to_bits()
+                && q.to_bits() == old[i + 1].to_bits()
+                && profile_mean(c, b[i]).to_bits() == rho[i].to_bits()
             {
                 // The rest of the pass is the previous one's.
                 reached = i + 1;
-                for q in m.qx.slice(ndarray::s![i + 2.., ..]) {
-                    qmax = qmax.max(*q);
+                for &q in &old[i + 2..] {
+                    qmax = qmax.max(q);
                 }
                 break;
             }
         }
+        values_mut(&mut m.qx)[1..=reached].copy_from_slice(&faces[1..=reached]);
         // The means: the logarithms of all reached cells a slice at a time, then each mean.
         let b = &values(&m.b)[..reached];
         let args = &mut profile.arg[..reached];
