@@ -423,7 +423,7 @@ mod tests {
     use super::*;
     #[cfg(target_arch = "x86_64")]
     use crate::saltation::lane::F4Avx;
-    use crate::saltation::lane::{F4, Quad};
+    use crate::saltation::lane::{F4, Pack};
     use crate::saltation::uniform;
 
     /// A deterministic sample of `n` cells `[tx, ty, sx, sy]`: shear stresses (up to 2 Pa,
@@ -538,10 +538,10 @@ mod tests {
 
     /// The body of [`four_lanes_compute_the_bits_of_one_cell`] for the lanes of `Q`.
     #[inline(always)]
-    fn four_lanes_against_one_cell<Q: Quad>(b: &GrainBalance) {
+    fn four_lanes_against_one_cell<Q: Pack>(b: &GrainBalance) {
         let cells = sample(4000);
         for c in cells.chunks_exact(4) {
-            let lane = |k: usize| Q::new(std::array::from_fn(|l| c[l][k]));
+            let lane = |k: usize| Q::load8(std::array::from_fn(|l| c[l.min(3)][k]));
             let st = b.start(lane(0), lane(1), lane(2), lane(3));
             let e = [lane(0), lane(1)];
             let (turned, delta) = b.turn(e, st.v, st.big_g);
@@ -566,7 +566,7 @@ mod tests {
                     u[1],
                     along,
                 ]
-                .map(|x| x.lanes()[l].to_bits());
+                .map(|x| x.lanes8()[l].to_bits());
                 let single = [
                     one.tau,
                     one.veff,

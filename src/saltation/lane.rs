@@ -43,15 +43,6 @@ impl Lane for f64 {
     }
 }
 
-/// Four lanes read and written through arrays: [`F4`], or [`F4Avx`] inside code compiled for
-/// AVX.
-pub(super) trait Quad: Lane {
-    /// The lanes `x`.
-    fn new(x: [f64; 4]) -> Self;
-    /// The lanes as an array.
-    fn lanes(self) -> [f64; 4];
-}
-
 /// Four or eight lanes, read and written through arrays of eight (the first [`Pack::N`] used):
 /// the lanes of the row solve's lockstep groups.
 pub(super) trait Pack: Lane {
@@ -64,19 +55,9 @@ pub(super) trait Pack: Lane {
 }
 
 /// A four-lane type over the module `$imp` of its instructions (`V`, `load`, `store`, `add`,
-/// `sub`, `mul`, `div`, `neg`, `sqrt`, `abs`, `if_gt`): the operators and [`Lane`], [`Quad`].
+/// `sub`, `mul`, `div`, `neg`, `sqrt`, `abs`, `if_gt`): the operators and [`Lane`], [`Pack`].
 macro_rules! quad {
     ($ty:ident, $imp:ident) => {
-        impl Quad for $ty {
-            #[inline(always)]
-            fn new(x: [f64; 4]) -> Self {
-                $ty($imp::load(x))
-            }
-            #[inline(always)]
-            fn lanes(self) -> [f64; 4] {
-                $imp::store(self.0)
-            }
-        }
         impl Pack for $ty {
             const N: usize = 4;
             #[inline(always)]
@@ -140,7 +121,7 @@ macro_rules! lanes {
 
 /// Four lanes of `f64`. On x86-64 two SSE2 registers (SSE2 is part of the x86-64 baseline,
 /// so no feature detection is needed), elsewhere an array the compiler may vectorise.
-/// Read and written through arrays ([`Quad::new`], [`Quad::lanes`]).
+/// Read and written through arrays ([`Pack::load8`], [`Pack::lanes8`]).
 #[derive(Debug, Clone, Copy)]
 pub(super) struct F4(imp::V);
 quad!(F4, imp);

@@ -1,10 +1,10 @@
-//! The argument `dx / ls` of the sampling shift of a row of cells, four cells per instruction
-//! ([`GrainBalance::shift_arguments`]).
+//! The argument `dx / ls` of the sampling shift of a row of cells, four or eight cells per
+//! instruction ([`GrainBalance::shift_arguments`]).
 
-use super::{GrainBalance, LANES, norm};
+use super::{GrainBalance, norm};
+use crate::saltation::lane::{F4, Lane, Pack};
 #[cfg(target_arch = "x86_64")]
-use crate::saltation::lane::F4Avx;
-use crate::saltation::lane::{F4, Lane, Quad};
+use crate::saltation::lane::{F4Avx, F8Avx512};
 
 /// The constants of [`GrainBalance::shift_arguments`]: the entrainment rate factor `rate`
 /// (`g γ / (2 α τt)`), the slip velocity, the threshold stress `τt` (Pa) and the spacing `dx`
@@ -21,10 +21,10 @@ impl GrainBalance {
     /// For a row of cells with shear stress `(tx, ty)` (Pa), the argument `dx / ls` of the
     /// sampling shift (`steady::setup::sampling_shift`), with the saturation length of the flat bed
     /// at the cell's stress, `ls = us² / (rate (|τ| − τt))`, `us = max(v_eff(u*) − slip,
-    /// 10⁻³)`; NaN at or below the threshold `τt`. Four cells per instruction (AVX where the
-    /// CPU has it, else SSE2; the same IEEE operations lane by lane as one cell at a time, so
-    /// the same bits — `f64::max` against a positive constant is the select `x > c ? x : c`,
-    /// NaN included).
+    /// 10⁻³)`; NaN at or below the threshold `τt`. Eight cells per instruction with AVX-512F,
+    /// four with AVX or else SSE2 (the same IEEE operations lane by lane as one cell at a time,
+    /// so the same bits — `f64::max` against a positive constant is the select
+    /// `x > c ? x : c`, NaN included).
     pub(in crate::saltation) fn shift_arguments(
         &self,
         out: &mut [f64],
@@ -33,12 +33,35 @@ impl GrainBalance {
         k: &ShiftArgs,
     ) {
         #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx") {
-            // SAFETY: AVX is available (checked just above).
-            unsafe { self.shift_arguments_avx(out, tx, ty, k) };
-            return;
+        {
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                // SAFETY: AVX-512F is available (checked just above).
+                unsafe { self.shift_arguments_avx512(out, tx, ty, k) };
+                return;
+            }
+            if std::arch::is_x86_feature_detected!("avx") {
+                // SAFETY: AVX is available (checked just above).
+                unsafe { self.shift_arguments_avx(out, tx, ty, k) };
+                return;
+            }
         }
         self.shift_arguments_in::<F4>(out, tx, ty, k);
+    }
+
+    /// [`Self::shift_arguments`] in AVX-512 registers.
+    ///
+    /// # Safety
+    /// Only where AVX-512F is available.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn shift_arguments_avx512(
+        &self,
+        out: &mut [f64],
+        tx: &[f64],
+        ty: &[f64],
+        k: &ShiftArgs,
+    ) {
+        self.shift_arguments_in::<F8Avx512>(out, tx, ty, k);
     }
 
     /// [`Self::shift_arguments`] in AVX registers.
@@ -51,17 +74,18 @@ impl GrainBalance {
         self.shift_arguments_in::<F4Avx>(out, tx, ty, k);
     }
 
-    /// [`Self::shift_arguments`] with the lanes of `Q`, the cells past the last group of four
-    /// one at a time.
+    /// [`Self::shift_arguments`] with the `P::N` lanes of `P`, the cells past the last full
+    /// group one at a time.
     #[inline(always)]
-    fn shift_arguments_in<Q: Quad>(&self, out: &mut [f64], tx: &[f64], ty: &[f64], k: &ShiftArgs) {
+    fn shift_arguments_in<P: Pack>(&self, out: &mut [f64], tx: &[f64], ty: &[f64], k: &ShiftArgs) {
         let n = out.len();
         let (tx, ty) = (&tx[..n], &ty[..n]);
-        let groups = n / LANES * LANES;
-        for i0 in (0..groups).step_by(LANES) {
-            let at = |v: &[f64]| Q::new(std::array::from_fn(|l| v[i0 + l]));
-            let r = self.shift_argument(at(tx), at(ty), k).lanes();
-            out[i0..i0 + LANES].copy_from_slice(&r);
+        let lanes = P::N;
+        let groups = n / lanes * lanes;
+        for i0 in (0..groups).step_by(lanes) {
+            let at = |v: &[f64]| P::load8(std::array::from_fn(|l| v[i0 + l.min(lanes - 1)]));
+            let r = self.shift_argument(at(tx), at(ty), k).lanes8();
+            out[i0..i0 + lanes].copy_from_slice(&r[..lanes]);
         }
         for i in groups..n {
             out[i] = self.shift_argument(tx[i], ty[i], k);
@@ -87,8 +111,8 @@ mod tests {
     use crate::saltation::SaltationParams;
     use crate::saltation::grain::tests::sample;
 
-    /// The sampling-shift arguments of a row, four lanes at a time (SSE2, and AVX where the
-    /// CPU has it), are the bits of the one-cell formula with `f64::max`: stresses below, at and
+    /// The sampling-shift arguments of a row, four or eight lanes at a time (SSE2, and AVX and
+    /// AVX-512F where the CPU has them), are the bits of the one-cell formula with `f64::max`: stresses below, at and
     /// above the threshold, zero, against x, with a y component, rows of any length.
     #[test]
     fn the_shift_arguments_of_a_row_are_those_of_one_cell() {
@@ -128,7 +152,7 @@ mod tests {
             })
             .count();
         assert!(floor_used > 10, "{floor_used}");
-        let cases = [0, 1, 3, 4, 5, 11, cells.len()].map(|n| [(&k, n), (&floored, n)]);
+        let cases = [0, 1, 3, 4, 5, 7, 8, 9, 11, 17, cells.len()].map(|n| [(&k, n), (&floored, n)]);
         for (k, n) in cases.into_iter().flatten() {
             let (tx, ty): (Vec<f64>, Vec<f64>) = cells[..n].iter().map(|c| (c[0], c[1])).unzip();
             let want: Vec<u64> = (0..n).map(|i| one(tx[i], ty[i], k).to_bits()).collect();
@@ -139,6 +163,27 @@ mod tests {
                 want,
                 "SSE2, n {n}"
             );
+            #[cfg(target_arch = "x86_64")]
+            {
+                type Path = unsafe fn(&GrainBalance, &mut [f64], &[f64], &[f64], &ShiftArgs);
+                let mut paths: Vec<(&str, Path)> = Vec::new();
+                if std::arch::is_x86_feature_detected!("avx") {
+                    paths.push(("AVX", GrainBalance::shift_arguments_avx));
+                }
+                if std::arch::is_x86_feature_detected!("avx512f") {
+                    paths.push(("AVX-512F", GrainBalance::shift_arguments_avx512));
+                }
+                for (name, path) in paths {
+                    let mut out = vec![0.0; n];
+                    // SAFETY: each path was listed only where its instructions are available.
+                    unsafe { path(&b, &mut out, &tx, &ty, k) };
+                    assert_eq!(
+                        out.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                        want,
+                        "{name}, n {n}"
+                    );
+                }
+            }
             let mut out = vec![0.0; n];
             b.shift_arguments(&mut out, &tx, &ty, k);
             assert_eq!(
