@@ -148,9 +148,15 @@ impl RiccatiParts {
         c2 * (rho0 - self.plus) * self.h
     }
 
-    /// `e^{−λ t}`.
-    pub(super) fn decay(&self) -> f64 {
-        self.e
+    /// The parts [`Self::gain_term`] and [`Self::integral`] read: `ρ+` and
+    /// `H = (1 − e^{−λt})/λ` (from [`Self::from_decay`]); the decay itself is left NaN.
+    #[inline]
+    pub(super) fn for_mean(plus: f64, h: f64) -> Self {
+        RiccatiParts {
+            plus,
+            e: f64::NAN,
+            h,
+        }
     }
 
     /// `(1 − e^{−λ t})/λ` (`t` at `λ = 0`).

@@ -34,6 +34,49 @@ pub(super) struct CellSetup {
     pub(super) erodibility: f64,
 }
 
+/// What [`CellConstants::rates`] takes from the grid and the parameters.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct CellConstants {
+    dx: f64,
+    dy: f64,
+    lateral: bool,
+    entrainment_floor: f64,
+}
+
+impl CellConstants {
+    /// The quotients of [`CellSetup`] for a moving cell (`ux > 0`): the travel time `t`, the
+    /// lateral loss rate and the entrainment floor.
+    #[inline(always)]
+    pub(super) fn rates(
+        &self,
+        ux: f64,
+        uy: f64,
+        a: f64,
+        b: f64,
+        erodibility: f64,
+    ) -> (f64, f64, f64) {
+        let t = self.dx / ux;
+        let loss = if self.lateral {
+            uy.abs() / self.dy
+        } else {
+            0.0
+        };
+        let floor = if a > 0.0 && erodibility > 0.0 {
+            self.entrainment_floor * a / b
+        } else {
+            f64::NEG_INFINITY
+        };
+        (t, loss, floor)
+    }
+}
+
+/// [`CellSetup::bare_branches`] of a cell with linear rate `a` and erodible share
+/// `erodibility`.
+#[inline(always)]
+pub(super) fn bare_branches(a: f64, erodibility: f64) -> bool {
+    a > 0.0 && erodibility < 1.0
+}
+
 /// All values of a field of [`Columns`], in memory order (column-major: contiguous in y).
 #[inline(always)]
 pub(super) fn values(a: &ndarray::Array2<f64>) -> &[f64] {
@@ -199,24 +242,28 @@ impl Steady2D {
         }
         let (a, b) = (c.a[j], c.b[j]);
         let erodibility = c.erode[j];
+        let (t, loss, floor) = self.cell_constants().rates(ux, c.uy[j], a, b, erodibility);
         Some(CellSetup {
             ux,
-            t: self.grid.dx() / ux,
+            t,
             a,
             b,
-            loss: if self.lateral {
-                c.uy[j].abs() / self.grid.dy()
-            } else {
-                0.0
-            },
-            floor: if a > 0.0 && erodibility > 0.0 {
-                self.params.entrainment_floor * a / b
-            } else {
-                f64::NEG_INFINITY
-            },
-            bare_branches: a > 0.0 && erodibility < 1.0,
+            loss,
+            floor,
+            bare_branches: bare_branches(a, erodibility),
             erodibility,
         })
+    }
+
+    /// The grid's and parameters' constants of [`CellConstants::rates`].
+    #[inline(always)]
+    pub(super) fn cell_constants(&self) -> CellConstants {
+        CellConstants {
+            dx: self.grid.dx(),
+            dy: self.grid.dy(),
+            lateral: self.lateral,
+            entrainment_floor: self.params.entrainment_floor,
+        }
     }
 
     /// The y neighbours `(below, above)` of row `j`: wrapped on a periodic y, `None` beyond an

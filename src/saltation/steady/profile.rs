@@ -3,12 +3,12 @@
 //! their exponentials and logarithms a slice at a time (`saltation::elementary`), the general
 //! march's solution to round-off.
 
-use super::march::{upwind, values, values_mut};
+use super::march::{CellConstants, bare_branches, upwind, values, values_mut};
 use super::{Columns, Steady2D};
 use crate::error::Error;
 use crate::memory;
 use crate::saltation::cell::{RiccatiParts, ln_1p_from};
-use crate::saltation::elementary::{decay_slice, ln, ln_slice};
+use crate::saltation::elementary::{decay_slice, dispatched, ln, ln_slice};
 
 /// How a profile's march treats a cell ([`ProfileCell::how`]).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -52,33 +52,58 @@ pub(super) struct ProfileCell {
     y0_or_mean: f64,
 }
 
-/// The record of a profile's march ([`ProfileCell`] per cell) and the scratch in which its
-/// exponentials and logarithms are computed a slice at a time: empty on a 2-D grid.
+/// The record of a profile's march ([`ProfileCell`] per cell) and the scratch in which the
+/// quotients, exponentials and logarithms of its cells are computed a slice at a time: empty
+/// on a 2-D grid.
 #[derive(Debug, Clone, Default)]
 pub(super) struct Profile {
     pub(super) cells: Vec<ProfileCell>,
-    /// Per cell: the decay argument `λ t` and then the logarithm's argument; `e^{−λt}`;
-    /// `1 − e^{−λt}`; `λ` and `ρ+` ([`RiccatiParts::rate_and_root`]).
-    arg: Vec<f64>,
-    decay: Vec<f64>,
-    one_minus: Vec<f64>,
-    lambda: Vec<f64>,
-    plus: Vec<f64>,
+    /// Per cell ([`Rates`]).
+    rates: [Vec<f64>; RATES],
     /// The x faces of a pass of the chain (`nx + 1`).
     faces: Vec<f64>,
+}
+
+/// Number of per-cell scratch rows of a [`Profile`].
+const RATES: usize = 9;
+
+/// The scratch rows of a [`Profile`], one value per cell, as [`rates_kernel`] and
+/// [`chain_kernel`] fill them.
+struct Rates<'a> {
+    /// Travel time `t = dx/ux`, `c1 = a − loss`, `1/ux` and `y_floor` of [`ProfileCell`].
+    t: &'a mut [f64],
+    c1: &'a mut [f64],
+    per_ux: &'a mut [f64],
+    y_floor: &'a mut [f64],
+    /// `λ` and `ρ+` ([`RiccatiParts::rate_and_root`]).
+    lambda: &'a mut [f64],
+    plus: &'a mut [f64],
+    /// The decay argument `λ t`, then `H` ([`RiccatiParts::from_decay`]), then the
+    /// logarithms' arguments of the means.
+    arg: &'a mut [f64],
+    /// `e^{−λt}`, then the chain's `E`.
+    decay: &'a mut [f64],
+    /// `1 − e^{−λt}`, then the chain's `d`.
+    one_minus: &'a mut [f64],
 }
 
 impl Profile {
     /// The record of a profile of `len` cells (0 on a 2-D grid).
     pub(super) fn new(len: usize) -> Result<Self, Error> {
-        let scratch = || memory::filled("saltation profile", len, 0.0);
+        let row = || memory::filled("saltation profile", len, 0.0);
         Ok(Profile {
             cells: memory::filled("saltation profile", len, ProfileCell::default())?,
-            arg: scratch()?,
-            decay: scratch()?,
-            one_minus: scratch()?,
-            lambda: scratch()?,
-            plus: scratch()?,
+            rates: [
+                row()?,
+                row()?,
+                row()?,
+                row()?,
+                row()?,
+                row()?,
+                row()?,
+                row()?,
+                row()?,
+            ],
             faces: memory::filled("saltation profile", len + usize::from(len > 0), 0.0)?,
         })
     }
@@ -86,7 +111,7 @@ impl Profile {
     /// Bytes [`Profile::new`] allocates for `len` cells.
     pub(super) fn memory_bytes(len: usize) -> u128 {
         memory::bytes_of::<ProfileCell>(len)
-            .saturating_add(memory::bytes_of::<f64>(len).saturating_mul(6))
+            .saturating_add(memory::bytes_of::<f64>(len).saturating_mul(RATES as u128 + 1))
             .saturating_add(memory::bytes_of::<f64>(usize::from(len > 0)))
     }
 
@@ -96,70 +121,123 @@ impl Profile {
     }
 }
 
+/// The scratch rows of a [`Profile`] by name.
+fn rates(rows: &mut [Vec<f64>; RATES]) -> Rates<'_> {
+    let [t, c1, per_ux, y_floor, lambda, plus, arg, decay, one_minus] = rows;
+    Rates {
+        t,
+        c1,
+        per_ux,
+        y_floor,
+        lambda,
+        plus,
+        arg,
+        decay,
+        one_minus,
+    }
+}
+
+/// The quotients and rates of every cell of a profile from the setup's rows (`ux`, `uy`, `a`,
+/// `b`, `erode`), computed for every cell alike (blocked and general cells get values that are
+/// not used): the same expressions as [`Steady2D::cell_setup`] and [`RiccatiParts::new`], a
+/// profile at a time in wide registers.
+#[inline(always)]
+fn rates_kernel(k: &CellConstants, setup: [&[f64]; 5], out: &mut Rates<'_>) {
+    let [ux, uy, a, b, erode] = setup;
+    let n = ux.len();
+    let (uy, a, b, erode) = (&uy[..n], &a[..n], &b[..n], &erode[..n]);
+    let (t, c1, per_ux, y_floor) = (
+        &mut out.t[..n],
+        &mut out.c1[..n],
+        &mut out.per_ux[..n],
+        &mut out.y_floor[..n],
+    );
+    let (lambda, plus, arg) = (&mut out.lambda[..n], &mut out.plus[..n], &mut out.arg[..n]);
+    for i in 0..n {
+        let (time, loss, floor) = k.rates(ux[i], uy[i], a[i], b[i], erode[i]);
+        let c = a[i] - loss;
+        let (rate, root) = RiccatiParts::rate_and_root(0.0, c, b[i]);
+        let inv = 1.0 / ux[i];
+        (t[i], c1[i], per_ux[i], lambda[i], plus[i]) = (time, c, inv, rate, root);
+        y_floor[i] = if floor > 0.0 {
+            inv / floor
+        } else {
+            f64::INFINITY
+        };
+        arg[i] = rate * time;
+    }
+}
+
+/// From the decays, every cell's `H` (into `arg`) and the chain's `E` and `d` (into `decay`
+/// and `one_minus`): `E = e^{−c1 t}`, `d = c2 (1 − E)/(c1 ux)`, from `e^{−|c1| t}` and
+/// `H = (1 − e^{−|c1| t})/|c1|` without cancellation (for `c1 < 0`, `E = 1/e^{−|c1| t}` and
+/// `(1 − E)/c1 = H/e^{−|c1| t}`).
+#[inline(always)]
+fn chain_kernel(b: &[f64], out: &mut Rates<'_>) {
+    let n = b.len();
+    let (t, c1, per_ux) = (&out.t[..n], &out.c1[..n], &out.per_ux[..n]);
+    let (lambda, plus) = (&out.lambda[..n], &out.plus[..n]);
+    let (arg, decay, one_minus) = (
+        &mut out.arg[..n],
+        &mut out.decay[..n],
+        &mut out.one_minus[..n],
+    );
+    for i in 0..n {
+        let (ex, om) = (decay[i], one_minus[i]);
+        let h = RiccatiParts::from_decay(plus[i], lambda[i], t[i], ex, om).one_minus_decay_over();
+        let (e, one_minus_over_c1) = if c1[i] >= 0.0 {
+            (ex, h)
+        } else {
+            (1.0 / ex, h / ex)
+        };
+        (arg[i], decay[i], one_minus[i]) = (h, e, b[i] * one_minus_over_c1 * per_ux[i]);
+    }
+}
+
+dispatched!(
+    /// [`rates_kernel`] in the widest registers the CPU has (the same bits on every path).
+    fn rates_slice, rates_avx512, rates_avx2
+        (k: &CellConstants, setup: [&[f64]; 5], out: &mut Rates<'_>) => rates_kernel
+);
+dispatched!(
+    /// [`chain_kernel`] in the widest registers the CPU has (the same bits on every path).
+    fn chain_slice, chain_avx512, chain_avx2 (b: &[f64], out: &mut Rates<'_>) => chain_kernel
+);
+
 impl Steady2D {
     /// The parts of every cell of a profile (`ny = 1`) without lateral exchange that do not
-    /// depend on the incoming flux ([`ProfileCell`]), from the setup in `m`: the rates of every
-    /// cell first, then the decays of all cells a slice at a time
-    /// ([`crate::saltation::elementary`]), then the parts.
+    /// depend on the incoming flux ([`ProfileCell`]), from the setup in `m`: the quotients and
+    /// rates of all cells, their decays ([`crate::saltation::elementary`]) and the chain's
+    /// coefficients, each a profile at a time, then the record of each cell.
     pub(super) fn prepare_profile(&self, m: &Columns, profile: &mut Profile) {
-        let all = m.profile();
-        let Profile {
-            cells,
-            arg,
-            decay,
-            one_minus,
-            lambda,
-            plus,
-            ..
-        } = profile;
-        for (i, c) in cells.iter_mut().enumerate() {
-            arg[i] = 0.0;
-            *c = match self.cell_setup(&all, i) {
-                None => ProfileCell::default(),
-                Some(s) if s.bare_branches || s.b == 0.0 => ProfileCell {
+        let n = profile.cells.len();
+        let setup = [&m.ux, &m.uy, &m.a, &m.b, &m.erode].map(|f| &values(f)[..n]);
+        let mut r = rates(&mut profile.rates);
+        rates_slice(&self.cell_constants(), setup, &mut r);
+        decay_slice(&r.arg[..n], &mut r.decay[..n], &mut r.one_minus[..n]);
+        chain_slice(setup[3], &mut r);
+        let [ux, _, a, b, erode] = setup;
+        for (i, c) in profile.cells.iter_mut().enumerate() {
+            *c = if ux[i] <= 0.0 {
+                // The setup leaves ux = 0 where no grains move ([`Steady2D::cell_setup`]).
+                ProfileCell::default()
+            } else if bare_branches(a[i], erode[i]) || b[i] == 0.0 {
+                ProfileCell {
                     how: ProfileHow::General,
                     ..ProfileCell::default()
-                },
-                Some(s) => {
-                    let (c1, c2) = (s.a - s.loss, s.b);
-                    let (rate, root) = RiccatiParts::rate_and_root(0.0, c1, c2);
-                    (arg[i], lambda[i], plus[i]) = (rate * s.t, rate, root);
-                    let per_ux = 1.0 / s.ux;
-                    let y_floor = if s.floor > 0.0 {
-                        per_ux / s.floor
-                    } else {
-                        f64::INFINITY
-                    };
-                    // `e` holds c1 until the decays are known.
-                    ProfileCell {
-                        how: ProfileHow::Riccati,
-                        t: s.t,
-                        e: c1,
-                        d: c2,
-                        y_floor,
-                        per_ux,
-                        parts: RiccatiParts::default(),
-                        y0_or_mean: 0.0,
-                    }
+                }
+            } else {
+                ProfileCell {
+                    how: ProfileHow::Riccati,
+                    t: r.t[i],
+                    e: r.decay[i],
+                    d: r.one_minus[i],
+                    y_floor: r.y_floor[i],
+                    per_ux: r.per_ux[i],
+                    parts: RiccatiParts::for_mean(r.plus[i], r.arg[i]),
+                    y0_or_mean: 0.0,
                 }
             };
-        }
-        decay_slice(arg, decay, one_minus);
-        for (i, c) in cells.iter_mut().enumerate() {
-            if c.how != ProfileHow::Riccati {
-                continue;
-            }
-            let (c1, c2) = (c.e, c.d);
-            // e^{−|c1| t} and (1 − e^{−|c1| t})/|c1| (t at c1 = 0), without cancellation.
-            let parts = RiccatiParts::from_decay(plus[i], lambda[i], c.t, decay[i], one_minus[i]);
-            let (ex, h) = (parts.decay(), parts.one_minus_decay_over());
-            // c1 < 0: E = e^{|c1| t} = 1/ex and (1 − E)/c1 = h/ex.
-            let (e, one_minus_over_c1) = if c1 >= 0.0 {
-                (ex, h)
-            } else {
-                (1.0 / ex, h / ex)
-            };
-            (c.e, c.d, c.parts) = (e, c2 * one_minus_over_c1 * c.per_ux, parts);
         }
     }
 
@@ -223,13 +301,13 @@ impl Steady2D {
         values_mut(&mut m.qx)[1..=reached].copy_from_slice(&faces[1..=reached]);
         // The means: the logarithms of all reached cells a slice at a time, then each mean.
         let b = &values(&m.b)[..reached];
-        let args = &mut profile.arg[..reached];
+        let args = &mut rates(&mut profile.rates).arg[..reached];
         for ((u, c), &b) in args.iter_mut().zip(&*cells).zip(b) {
             *u = 1.0 + mean_gain(c, b).unwrap_or(0.0);
         }
         ln_slice(args);
         for (i, c) in cells.iter().enumerate().take(reached) {
-            m.rho[[i, 0]] = mean_from(c, b[i], profile.arg[i]);
+            m.rho[[i, 0]] = mean_from(c, b[i], args[i]);
         }
         self.profile_faces(m, reached);
         qmax
@@ -301,6 +379,67 @@ mod profile_tests {
     use crate::shear::{ShearParams, WengFourier};
     use crate::surface::{BoundaryKind, Grid, State};
     use ndarray::Array2;
+
+    /// The profile's kernels give the same bits on every path this CPU has, for cells of
+    /// every kind (blocked, growing, decaying, bare, without quadratic term).
+    #[test]
+    fn the_kernels_give_the_same_bits_on_every_path() {
+        use super::{RATES, Rates, chain_kernel, rates, rates_kernel};
+        let grid = Grid::profile(8, 0.5, BoundaryKind::Open).unwrap();
+        let k = Steady2D::new(&grid, SaltationParams::default())
+            .unwrap()
+            .cell_constants();
+        let mut uniform = crate::saltation::uniform(0x6c62_272e_07bb_0142);
+        let n = 203;
+        let mut row =
+            |lo: f64, hi: f64| -> Vec<f64> { (0..n).map(|_| lo + (hi - lo) * uniform()).collect() };
+        let mut ux = row(-0.5, 3.0);
+        ux.iter_mut().step_by(7).for_each(|u| *u = 0.0);
+        let (uy, a) = (row(-1.0, 1.0), row(-0.5, 2.0));
+        let mut b = row(0.0, 0.3);
+        b.iter_mut().step_by(11).for_each(|v| *v = 0.0);
+        let erode: Vec<f64> = row(-0.5, 1.5)
+            .into_iter()
+            .map(|e| e.clamp(0.0, 1.0))
+            .collect();
+        let setup = [&ux[..], &uy[..], &a[..], &b[..], &erode[..]];
+        type RatesPath = unsafe fn(&super::CellConstants, [&[f64]; 5], &mut Rates<'_>);
+        type ChainPath = unsafe fn(&[f64], &mut Rates<'_>);
+        let mut paths: Vec<(&str, RatesPath, ChainPath)> = vec![(
+            "portable",
+            |k, s, o| rates_kernel(k, s, o),
+            |b, o| chain_kernel(b, o),
+        )];
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                paths.push(("AVX2", super::rates_avx2, super::chain_avx2));
+            }
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                paths.push(("AVX-512F", super::rates_avx512, super::chain_avx512));
+            }
+        }
+        let mut first: Option<Vec<Vec<u64>>> = None;
+        for (name, rates_path, chain_path) in paths {
+            let mut rows: [Vec<f64>; RATES] = std::array::from_fn(|_| vec![0.0; n]);
+            let mut r = rates(&mut rows);
+            // SAFETY: each path was listed only where its instructions are available.
+            unsafe { rates_path(&k, setup, &mut r) };
+            let args = r.arg.to_vec();
+            crate::saltation::elementary::decay_slice(&args, r.decay, r.one_minus);
+            // SAFETY: as above.
+            unsafe { chain_path(&b, &mut r) };
+            let bits: Vec<Vec<u64>> = rows
+                .iter()
+                .map(|v| v.iter().map(|x| x.to_bits()).collect())
+                .collect();
+            assert!(rows[0].iter().any(|t| t.is_finite() && *t > 0.0));
+            match &first {
+                None => first = Some(bits),
+                Some(want) => assert_eq!(&bits, want, "{name}"),
+            }
+        }
+    }
 
     /// Profiles of every kind of cell: dunes with slip faces and bubbles, bare ground (a
     /// non-erodible floor that the sand leaves uncovered), stress below the threshold, on
