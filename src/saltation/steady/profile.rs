@@ -1,7 +1,18 @@
 //! The march of a profile (`ny = 1`) without lateral exchange: the parts of each cell's
 //! integration that do not depend on the incoming flux computed ahead of the downwind chain,
-//! their exponentials and logarithms a slice at a time (`saltation::elementary`), the general
-//! march's solution to round-off.
+//! and the cell means after it, a profile at a time (their quotients, exponentials and
+//! logarithms in wide registers, `saltation::elementary`); the general march's solution to
+//! round-off.
+//!
+//! Without lateral gain the density obeys the logistic `ρ' = c1 ρ − c2 ρ²` (`c1 = a`,
+//! `c2 = b`), whose reciprocal is affine: `1/ρ(t) = E/ρ0 + D` with `E = e^{−c1 t}` and
+//! `D = c2 (1 − E)/c1` (`c2 t` at `c1 = 0`). In the reciprocal of the face flux,
+//! `Y = 1/q = 1/(ρ ux)`, with the entrainment floor `ρ0 = max(q/ux, floor)`:
+//! `Y_out = E min(Y_in, y_floor) + d`, `d = D/ux`, `y_floor = 1/(floor ux)`. A zero flux is
+//! `Y = ∞`, the fixed point. So the chain — serial by nature: each cell waits for its upwind
+//! neighbour — carries a multiplication, an addition and a minimum per cell. The mean follows
+//! after the chain, from `ρ0 = 1/(min(Y_in, y_floor) ux)` as the general march takes it
+//! ([`RiccatiParts::integral`]).
 
 use super::march::{CellConstants, bare_branches, upwind, values, values_mut};
 use super::{Columns, Steady2D};
@@ -10,81 +21,54 @@ use crate::memory;
 use crate::saltation::cell::{RiccatiParts, ln_1p_from};
 use crate::saltation::elementary::{decay_slice, dispatched, ln, ln_slice};
 
-/// How a profile's march treats a cell ([`ProfileCell::how`]).
+/// How a profile's march treats a cell ([`Profile`]).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-enum ProfileHow {
+#[repr(u8)]
+pub(super) enum ProfileHow {
     /// No grains move: nothing leaves, the mean is zero.
     #[default]
     Blocked,
-    /// The Riccati integration from the precomputed [`RiccatiParts`]; the mean after the chain.
+    /// The Riccati integration from the precomputed parts; the mean after the chain.
     Riccati,
     /// Any other cell (bare ground that may erode, no quadratic term): [`Steady2D::cell`].
     General,
 }
 
-/// One cell of a profile's march without lateral exchange: its integration split into the part
-/// that does not depend on the incoming flux (`exp` included), computed for every cell before
-/// the downwind chain, and the part that does, so that the chain — serial by nature: each cell
-/// waits for its upwind neighbour — carries a multiplication, an addition and a minimum per
-/// cell.
-///
-/// Without lateral gain the density obeys the logistic `ρ' = c1 ρ − c2 ρ²` (`c1 = a`,
-/// `c2 = b`), whose reciprocal is affine: `1/ρ(t) = E/ρ0 + D` with `E = e^{−c1 t}` and
-/// `D = c2 (1 − E)/c1` (`c2 t` at `c1 = 0`). In the reciprocal of the face flux,
-/// `Y = 1/q = 1/(ρ ux)`, with the entrainment floor `ρ0 = max(q/ux, floor)`:
-/// `Y_out = E min(Y_in, y_floor) + d`, `d = D/ux`, `y_floor = 1/(floor ux)`. A zero flux is
-/// `Y = ∞`, the fixed point. The mean follows after the chain, from `ρ0 = 1/(min(Y_in,
-/// y_floor) ux)` as the general march takes it ([`RiccatiParts::integral`]).
-#[derive(Debug, Clone, Copy, Default)]
-pub(super) struct ProfileCell {
-    how: ProfileHow,
-    /// Travel time across the cell, `dx / ux`, s.
-    t: f64,
-    /// `E`, `d` and `y_floor` of the chain (`y_floor = ∞` where no floor applies), and `1/ux`.
-    e: f64,
-    d: f64,
-    y_floor: f64,
-    per_ux: f64,
-    /// The parts of the general integration, for the mean.
-    parts: RiccatiParts,
-    /// For a Riccati cell the reciprocal `min(Y_in, y_floor)` of its incoming flux after the
-    /// floor, from which the mean follows; else the mean itself.
-    y0_or_mean: f64,
-}
-
-/// The record of a profile's march ([`ProfileCell`] per cell) and the scratch in which the
-/// quotients, exponentials and logarithms of its cells are computed a slice at a time: empty
-/// on a 2-D grid.
+/// The record of a profile's march without lateral exchange, one row per quantity and one
+/// value per cell ([`Rates`]), and how each cell is marched: empty on a 2-D grid.
 #[derive(Debug, Clone, Default)]
 pub(super) struct Profile {
-    pub(super) cells: Vec<ProfileCell>,
-    /// Per cell ([`Rates`]).
+    pub(super) how: Vec<ProfileHow>,
     rates: [Vec<f64>; RATES],
     /// The x faces of a pass of the chain (`nx + 1`).
     faces: Vec<f64>,
 }
 
-/// Number of per-cell scratch rows of a [`Profile`].
-const RATES: usize = 9;
+/// Number of per-cell rows of a [`Profile`].
+const RATES: usize = 10;
 
-/// The scratch rows of a [`Profile`], one value per cell, as [`rates_kernel`] and
-/// [`chain_kernel`] fill them.
+/// The rows of a [`Profile`] by name, as [`rates_kernel`], [`chain_kernel`], the chain and
+/// [`means_kernel`] fill them. Blocked and general cells get values that are not used.
 struct Rates<'a> {
-    /// Travel time `t = dx/ux`, `c1 = a − loss`, `1/ux` and `y_floor` of [`ProfileCell`].
+    /// Travel time across the cell `t = dx/ux`, s, and `1/ux`.
     t: &'a mut [f64],
-    c1: &'a mut [f64],
     per_ux: &'a mut [f64],
+    /// `c1 = a − loss`; after the chain, `min(Y_in, y_floor)` of a Riccati cell (the
+    /// reciprocal of its incoming flux after the floor) and the mean of a general cell.
+    c1_then_y0: &'a mut [f64],
+    /// `y_floor` (∞ where no floor applies).
     y_floor: &'a mut [f64],
     /// `λ` and `ρ+` ([`RiccatiParts::rate_and_root`]).
     lambda: &'a mut [f64],
     plus: &'a mut [f64],
-    /// The decay argument `λ t`, then `H` ([`RiccatiParts::from_decay`]), then the
-    /// logarithms' arguments of the means.
-    arg: &'a mut [f64],
+    /// The decay argument `λ t`, then `H = (1 − e^{−λt})/λ` ([`RiccatiParts::from_decay`]).
+    arg_then_h: &'a mut [f64],
     /// `e^{−λt}`, then the chain's `E`.
-    decay: &'a mut [f64],
+    decay_then_e: &'a mut [f64],
     /// `1 − e^{−λt}`, then the chain's `d`.
-    one_minus: &'a mut [f64],
+    d: &'a mut [f64],
+    /// After the chain the means' `1 + x`, then `ln(1 + x)`.
+    log: &'a mut [f64],
 }
 
 impl Profile {
@@ -92,8 +76,9 @@ impl Profile {
     pub(super) fn new(len: usize) -> Result<Self, Error> {
         let row = || memory::filled("saltation profile", len, 0.0);
         Ok(Profile {
-            cells: memory::filled("saltation profile", len, ProfileCell::default())?,
+            how: memory::filled("saltation profile", len, ProfileHow::Blocked)?,
             rates: [
+                row()?,
                 row()?,
                 row()?,
                 row()?,
@@ -110,55 +95,69 @@ impl Profile {
 
     /// Bytes [`Profile::new`] allocates for `len` cells.
     pub(super) fn memory_bytes(len: usize) -> u128 {
-        memory::bytes_of::<ProfileCell>(len)
+        memory::bytes_of::<ProfileHow>(len)
             .saturating_add(memory::bytes_of::<f64>(len).saturating_mul(RATES as u128 + 1))
             .saturating_add(memory::bytes_of::<f64>(usize::from(len > 0)))
     }
 
     /// Whether this is the empty record of a 2-D grid.
     pub(super) fn is_empty(&self) -> bool {
-        self.cells.is_empty()
+        self.how.is_empty()
     }
 }
 
-/// The scratch rows of a [`Profile`] by name.
+/// The rows of a [`Profile`] by name.
 fn rates(rows: &mut [Vec<f64>; RATES]) -> Rates<'_> {
-    let [t, c1, per_ux, y_floor, lambda, plus, arg, decay, one_minus] = rows;
-    Rates {
+    let [
         t,
-        c1,
         per_ux,
+        c1_then_y0,
         y_floor,
         lambda,
         plus,
-        arg,
-        decay,
-        one_minus,
+        arg_then_h,
+        decay_then_e,
+        d,
+        log,
+    ] = rows;
+    Rates {
+        t,
+        per_ux,
+        c1_then_y0,
+        y_floor,
+        lambda,
+        plus,
+        arg_then_h,
+        decay_then_e,
+        d,
+        log,
     }
 }
 
 /// The quotients and rates of every cell of a profile from the setup's rows (`ux`, `uy`, `a`,
-/// `b`, `erode`), computed for every cell alike (blocked and general cells get values that are
-/// not used): the same expressions as [`Steady2D::cell_setup`] and [`RiccatiParts::new`], a
-/// profile at a time in wide registers.
+/// `b`, `erode`): the same expressions as [`Steady2D::cell_setup`] and [`RiccatiParts::new`].
 #[inline(always)]
 fn rates_kernel(k: &CellConstants, setup: [&[f64]; 5], out: &mut Rates<'_>) {
     let [ux, uy, a, b, erode] = setup;
     let n = ux.len();
     let (uy, a, b, erode) = (&uy[..n], &a[..n], &b[..n], &erode[..n]);
-    let (t, c1, per_ux, y_floor) = (
+    let (t, per_ux, c1, y_floor) = (
         &mut out.t[..n],
-        &mut out.c1[..n],
         &mut out.per_ux[..n],
+        &mut out.c1_then_y0[..n],
         &mut out.y_floor[..n],
     );
-    let (lambda, plus, arg) = (&mut out.lambda[..n], &mut out.plus[..n], &mut out.arg[..n]);
+    let (lambda, plus, arg) = (
+        &mut out.lambda[..n],
+        &mut out.plus[..n],
+        &mut out.arg_then_h[..n],
+    );
     for i in 0..n {
         let (time, loss, floor) = k.rates(ux[i], uy[i], a[i], b[i], erode[i]);
         let c = a[i] - loss;
         let (rate, root) = RiccatiParts::rate_and_root(0.0, c, b[i]);
         let inv = 1.0 / ux[i];
-        (t[i], c1[i], per_ux[i], lambda[i], plus[i]) = (time, c, inv, rate, root);
+        (t[i], per_ux[i], c1[i], lambda[i], plus[i]) = (time, inv, c, rate, root);
         y_floor[i] = if floor > 0.0 {
             inv / floor
         } else {
@@ -168,29 +167,55 @@ fn rates_kernel(k: &CellConstants, setup: [&[f64]; 5], out: &mut Rates<'_>) {
     }
 }
 
-/// From the decays, every cell's `H` (into `arg`) and the chain's `E` and `d` (into `decay`
-/// and `one_minus`): `E = e^{−c1 t}`, `d = c2 (1 − E)/(c1 ux)`, from `e^{−|c1| t}` and
-/// `H = (1 − e^{−|c1| t})/|c1|` without cancellation (for `c1 < 0`, `E = 1/e^{−|c1| t}` and
-/// `(1 − E)/c1 = H/e^{−|c1| t}`).
+/// From the decays, every cell's `H` and the chain's `E` and `d`: `E = e^{−c1 t}`,
+/// `d = c2 (1 − E)/(c1 ux)`, from `e^{−|c1| t}` and `H = (1 − e^{−|c1| t})/|c1|` without
+/// cancellation (for `c1 < 0`, `E = 1/e^{−|c1| t}` and `(1 − E)/c1 = H/e^{−|c1| t}`).
 #[inline(always)]
 fn chain_kernel(b: &[f64], out: &mut Rates<'_>) {
     let n = b.len();
-    let (t, c1, per_ux) = (&out.t[..n], &out.c1[..n], &out.per_ux[..n]);
+    let (t, c1, per_ux) = (&out.t[..n], &out.c1_then_y0[..n], &out.per_ux[..n]);
     let (lambda, plus) = (&out.lambda[..n], &out.plus[..n]);
-    let (arg, decay, one_minus) = (
-        &mut out.arg[..n],
-        &mut out.decay[..n],
-        &mut out.one_minus[..n],
+    let (h_row, e_row, d_row) = (
+        &mut out.arg_then_h[..n],
+        &mut out.decay_then_e[..n],
+        &mut out.d[..n],
     );
     for i in 0..n {
-        let (ex, om) = (decay[i], one_minus[i]);
+        let (ex, om) = (e_row[i], d_row[i]);
         let h = RiccatiParts::from_decay(plus[i], lambda[i], t[i], ex, om).one_minus_decay_over();
         let (e, one_minus_over_c1) = if c1[i] >= 0.0 {
             (ex, h)
         } else {
             (1.0 / ex, h / ex)
         };
-        (arg[i], decay[i], one_minus[i]) = (h, e, b[i] * one_minus_over_c1 * per_ux[i]);
+        (h_row[i], e_row[i], d_row[i]) = (h, e, b[i] * one_minus_over_c1 * per_ux[i]);
+    }
+}
+
+/// The means' `1 + x` ([`mean_gain`]) of every cell into `log`.
+#[inline(always)]
+fn gains_kernel(how: &[ProfileHow], b: &[f64], out: &mut Rates<'_>) {
+    let n = how.len();
+    let b = &b[..n];
+    let (t, per_ux, y0) = (&out.t[..n], &out.per_ux[..n], &out.c1_then_y0[..n]);
+    let (plus, h) = (&out.plus[..n], &out.arg_then_h[..n]);
+    let u = &mut out.log[..n];
+    for i in 0..n {
+        let cell = cell_of(how[i], t[i], per_ux[i], plus[i], h[i], y0[i]);
+        u[i] = 1.0 + mean_gain(&cell, b[i]).unwrap_or(0.0);
+    }
+}
+
+/// The mean of every cell ([`mean_from`]) from `ln(1 + x)` in `log`, into `rho`.
+#[inline(always)]
+fn means_kernel(how: &[ProfileHow], b: &[f64], out: &Rates<'_>, rho: &mut [f64]) {
+    let n = how.len();
+    let (b, rho) = (&b[..n], &mut rho[..n]);
+    let (t, per_ux, y0) = (&out.t[..n], &out.per_ux[..n], &out.c1_then_y0[..n]);
+    let (plus, h, ln_u) = (&out.plus[..n], &out.arg_then_h[..n], &out.log[..n]);
+    for i in 0..n {
+        let cell = cell_of(how[i], t[i], per_ux[i], plus[i], h[i], y0[i]);
+        rho[i] = mean_from(&cell, b[i], ln_u[i]);
     }
 }
 
@@ -203,40 +228,38 @@ dispatched!(
     /// [`chain_kernel`] in the widest registers the CPU has (the same bits on every path).
     fn chain_slice, chain_avx512, chain_avx2 (b: &[f64], out: &mut Rates<'_>) => chain_kernel
 );
+dispatched!(
+    /// [`gains_kernel`] in the widest registers the CPU has (the same bits on every path).
+    fn gains_slice, gains_avx512, gains_avx2
+        (how: &[ProfileHow], b: &[f64], out: &mut Rates<'_>) => gains_kernel
+);
+dispatched!(
+    /// [`means_kernel`] in the widest registers the CPU has (the same bits on every path).
+    fn means_slice, means_avx512, means_avx2
+        (how: &[ProfileHow], b: &[f64], out: &Rates<'_>, rho: &mut [f64]) => means_kernel
+);
 
 impl Steady2D {
     /// The parts of every cell of a profile (`ny = 1`) without lateral exchange that do not
-    /// depend on the incoming flux ([`ProfileCell`]), from the setup in `m`: the quotients and
+    /// depend on the incoming flux ([`Profile`]), from the setup in `m`: the quotients and
     /// rates of all cells, their decays ([`crate::saltation::elementary`]) and the chain's
-    /// coefficients, each a profile at a time, then the record of each cell.
+    /// coefficients, each a profile at a time, and how each cell is marched.
     pub(super) fn prepare_profile(&self, m: &Columns, profile: &mut Profile) {
-        let n = profile.cells.len();
+        let n = profile.how.len();
         let setup = [&m.ux, &m.uy, &m.a, &m.b, &m.erode].map(|f| &values(f)[..n]);
         let mut r = rates(&mut profile.rates);
         rates_slice(&self.cell_constants(), setup, &mut r);
-        decay_slice(&r.arg[..n], &mut r.decay[..n], &mut r.one_minus[..n]);
+        decay_slice(&r.arg_then_h[..n], &mut r.decay_then_e[..n], &mut r.d[..n]);
         chain_slice(setup[3], &mut r);
         let [ux, _, a, b, erode] = setup;
-        for (i, c) in profile.cells.iter_mut().enumerate() {
-            *c = if ux[i] <= 0.0 {
+        for (i, how) in profile.how.iter_mut().enumerate() {
+            *how = if ux[i] <= 0.0 {
                 // The setup leaves ux = 0 where no grains move ([`Steady2D::cell_setup`]).
-                ProfileCell::default()
+                ProfileHow::Blocked
             } else if bare_branches(a[i], erode[i]) || b[i] == 0.0 {
-                ProfileCell {
-                    how: ProfileHow::General,
-                    ..ProfileCell::default()
-                }
+                ProfileHow::General
             } else {
-                ProfileCell {
-                    how: ProfileHow::Riccati,
-                    t: r.t[i],
-                    e: r.decay[i],
-                    d: r.one_minus[i],
-                    y_floor: r.y_floor[i],
-                    per_ux: r.per_ux[i],
-                    parts: RiccatiParts::for_mean(r.plus[i], r.arg[i]),
-                    y0_or_mean: 0.0,
-                }
+                ProfileHow::Riccati
             };
         }
     }
@@ -245,70 +268,78 @@ impl Steady2D {
     /// [`Self::prepare_profile`]: the downwind chain of the reciprocal face fluxes, with the
     /// fluxes, then the cell means (and the y faces) of the cells it reached. The same
     /// solution as the general march to round-off, including the early end of a repeated pass:
-    /// the means of the previous pass stay in `m.rho` until the chain is done, so a cell's new
-    /// mean is compared with them where its outgoing flux repeats.
+    /// the faces and means of the previous pass stay in `m` until the chain is done, so a
+    /// cell's new flux and mean are compared with them.
     pub(super) fn march_profile(
         &self,
         m: &mut Columns,
         profile: &mut Profile,
         repeat: bool,
     ) -> f64 {
-        let cells = &mut profile.cells[..];
         let nx = self.grid.nx();
         let mut qmax: f64 = 0.0;
         let mut reached = nx;
-        // This pass's faces go into `faces` (the layout of `qx`: face i enters cell i), the
-        // previous pass's stay in `m.qx` until the chain is done.
+        let how = &profile.how[..];
+        let r = rates(&mut profile.rates);
+        // This pass's faces go into `faces` (the layout of `qx`: face i enters cell i).
         let all = m.profile();
         let (old, b, rho) = (values(&m.qx), values(&m.b), values(&m.rho));
         let faces = &mut profile.faces[..];
         faces[0] = old[0];
         let mut y = reciprocal(faces[0]);
-        for (i, c) in cells.iter_mut().enumerate() {
-            let q = match c.how {
+        for i in 0..nx {
+            let q = match how[i] {
                 ProfileHow::Blocked => {
-                    c.y0_or_mean = 0.0;
                     y = f64::INFINITY;
                     0.0
                 }
                 ProfileHow::Riccati => {
-                    let y0 = y.min(c.y_floor);
-                    c.y0_or_mean = y0;
-                    y = c.e * y0 + c.d;
+                    let y0 = y.min(r.y_floor[i]);
+                    r.c1_then_y0[i] = y0;
+                    y = r.decay_then_e[i] * y0 + r.d[i];
                     1.0 / y
                 }
                 ProfileHow::General => {
                     let (q, mean) = self.cell(&all.with_q_in(faces), i, 0.0);
-                    c.y0_or_mean = mean;
+                    r.c1_then_y0[i] = mean;
                     y = reciprocal(q);
                     q
                 }
             };
             faces[i + 1] = q;
             qmax = qmax.max(q);
-            if repeat
-                && q.to_bits() == old[i + 1].to_bits()
-                && profile_mean(c, b[i]).to_bits() == rho[i].to_bits()
-            {
-                // The rest of the pass is the previous one's.
-                reached = i + 1;
-                for &q in &old[i + 2..] {
-                    qmax = qmax.max(q);
+            if repeat && q.to_bits() == old[i + 1].to_bits() {
+                let cell = cell_of(
+                    how[i],
+                    r.t[i],
+                    r.per_ux[i],
+                    r.plus[i],
+                    r.arg_then_h[i],
+                    r.c1_then_y0[i],
+                );
+                if profile_mean(&cell, b[i]).to_bits() == rho[i].to_bits() {
+                    // The rest of the pass is the previous one's.
+                    reached = i + 1;
+                    for &q in &old[i + 2..] {
+                        qmax = qmax.max(q);
+                    }
+                    break;
                 }
-                break;
             }
         }
         values_mut(&mut m.qx)[1..=reached].copy_from_slice(&faces[1..=reached]);
         // The means: the logarithms of all reached cells a slice at a time, then each mean.
-        let b = &values(&m.b)[..reached];
-        let args = &mut rates(&mut profile.rates).arg[..reached];
-        for ((u, c), &b) in args.iter_mut().zip(&*cells).zip(b) {
-            *u = 1.0 + mean_gain(c, b).unwrap_or(0.0);
-        }
-        ln_slice(args);
-        for (i, c) in cells.iter().enumerate().take(reached) {
-            m.rho[[i, 0]] = mean_from(c, b[i], args[i]);
-        }
+        let mut r = r;
+        let how = &how[..reached];
+        gains_slice(how, &values(&m.b)[..reached], &mut r);
+        ln_slice(&mut r.log[..reached]);
+        let (b, rho) = (&m.b, &mut m.rho);
+        means_slice(
+            how,
+            &values(b)[..reached],
+            &r,
+            &mut values_mut(rho)[..reached],
+        );
         self.profile_faces(m, reached);
         qmax
     }
@@ -337,36 +368,62 @@ fn reciprocal(q: f64) -> f64 {
     if q > 0.0 { 1.0 / q } else { f64::INFINITY }
 }
 
+/// What the mean of a profile cell reads after the chain.
+#[derive(Debug, Clone, Copy)]
+struct MeanCell {
+    how: ProfileHow,
+    /// Travel time and `1/ux`.
+    t: f64,
+    per_ux: f64,
+    /// The parts of the general integration (`ρ+` and `H`).
+    parts: RiccatiParts,
+    /// For a Riccati cell the reciprocal `min(Y_in, y_floor)` of its incoming flux after the
+    /// floor, from which the mean follows; else the mean itself (0 for a blocked cell).
+    y0_or_mean: f64,
+}
+
+/// The [`MeanCell`] of a cell from its rows.
+#[inline(always)]
+fn cell_of(how: ProfileHow, t: f64, per_ux: f64, plus: f64, h: f64, y0: f64) -> MeanCell {
+    MeanCell {
+        how,
+        t,
+        per_ux,
+        parts: RiccatiParts::for_mean(plus, h),
+        y0_or_mean: if how == ProfileHow::Blocked { 0.0 } else { y0 },
+    }
+}
+
 /// The cell mean of a profile cell after the chain of [`Steady2D::march_profile`] (`b` its
 /// quadratic rate): for a Riccati cell that of the general march from `ρ0 = 1/(y0 ux)` (0
 /// where `y0 = ∞`, the fixed point, as in [`crate::saltation::cell::riccati`]).
-fn profile_mean(c: &ProfileCell, b: f64) -> f64 {
+fn profile_mean(c: &MeanCell, b: f64) -> f64 {
     let u = 1.0 + mean_gain(c, b).unwrap_or(0.0);
     mean_from(c, b, ln(u))
 }
 
 /// For a Riccati cell away from the fixed point, the `x = c2 y0 H` of its mean
 /// ([`RiccatiParts::gain_term`]); `None` for any other cell.
-#[inline]
-fn mean_gain(c: &ProfileCell, b: f64) -> Option<f64> {
-    if c.how != ProfileHow::Riccati {
-        return None;
-    }
+#[inline(always)]
+fn mean_gain(c: &MeanCell, b: f64) -> Option<f64> {
     let rho0 = c.per_ux / c.y0_or_mean;
-    (rho0 != 0.0).then(|| c.parts.gain_term(b, rho0))
+    let x = c.parts.gain_term(b, rho0);
+    (c.how == ProfileHow::Riccati && rho0 != 0.0).then_some(x)
 }
 
 /// [`profile_mean`] from `ln_u = ln(1 + x)` of the `x` of [`mean_gain`] (any value where that
 /// is `None`).
-#[inline]
-fn mean_from(c: &ProfileCell, b: f64, ln_u: f64) -> f64 {
-    match c.how {
-        ProfileHow::Riccati => match mean_gain(c, b) {
-            // ρ = 0 is an exact fixed point ([`riccati`]).
-            None => 0.0 / c.t,
-            Some(x) => c.parts.integral_from(b, c.t, ln_1p_from(x, ln_u)) / c.t,
-        },
-        _ => c.y0_or_mean,
+#[inline(always)]
+fn mean_from(c: &MeanCell, b: f64, ln_u: f64) -> f64 {
+    let riccati = match mean_gain(c, b) {
+        // ρ = 0 is an exact fixed point ([`riccati`]).
+        None => 0.0 / c.t,
+        Some(x) => c.parts.integral_from(b, c.t, ln_1p_from(x, ln_u)) / c.t,
+    };
+    if c.how == ProfileHow::Riccati {
+        riccati
+    } else {
+        c.y0_or_mean
     }
 }
 
@@ -384,7 +441,9 @@ mod profile_tests {
     /// every kind (blocked, growing, decaying, bare, without quadratic term).
     #[test]
     fn the_kernels_give_the_same_bits_on_every_path() {
-        use super::{RATES, Rates, chain_kernel, rates, rates_kernel};
+        use super::{
+            ProfileHow, RATES, Rates, chain_kernel, gains_kernel, means_kernel, rates, rates_kernel,
+        };
         let grid = Grid::profile(8, 0.5, BoundaryKind::Open).unwrap();
         let k = Steady2D::new(&grid, SaltationParams::default())
             .unwrap()
@@ -403,34 +462,61 @@ mod profile_tests {
             .map(|e| e.clamp(0.0, 1.0))
             .collect();
         let setup = [&ux[..], &uy[..], &a[..], &b[..], &erode[..]];
+        let kinds = [
+            ProfileHow::Blocked,
+            ProfileHow::Riccati,
+            ProfileHow::General,
+        ];
+        let how: Vec<ProfileHow> = (0..n).map(|i| kinds[(i * 7 + i / 5) % 3]).collect();
         type RatesPath = unsafe fn(&super::CellConstants, [&[f64]; 5], &mut Rates<'_>);
         type ChainPath = unsafe fn(&[f64], &mut Rates<'_>);
-        let mut paths: Vec<(&str, RatesPath, ChainPath)> = vec![(
+        type GainsPath = unsafe fn(&[ProfileHow], &[f64], &mut Rates<'_>);
+        type MeansPath = unsafe fn(&[ProfileHow], &[f64], &Rates<'_>, &mut [f64]);
+        type Paths = (RatesPath, ChainPath, GainsPath, MeansPath);
+        let mut paths: Vec<(&str, Paths)> = vec![(
             "portable",
-            |k, s, o| rates_kernel(k, s, o),
-            |b, o| chain_kernel(b, o),
+            (
+                |k, s, o| rates_kernel(k, s, o),
+                |b, o| chain_kernel(b, o),
+                |h, b, o| gains_kernel(h, b, o),
+                |h, b, o, m| means_kernel(h, b, o, m),
+            ),
         )];
         #[cfg(target_arch = "x86_64")]
         {
+            use super::{
+                chain_avx2, chain_avx512, gains_avx2, gains_avx512, means_avx2, means_avx512,
+                rates_avx2, rates_avx512,
+            };
             if std::arch::is_x86_feature_detected!("avx2") {
-                paths.push(("AVX2", super::rates_avx2, super::chain_avx2));
+                paths.push(("AVX2", (rates_avx2, chain_avx2, gains_avx2, means_avx2)));
             }
             if std::arch::is_x86_feature_detected!("avx512f") {
-                paths.push(("AVX-512F", super::rates_avx512, super::chain_avx512));
+                let wide: Paths = (rates_avx512, chain_avx512, gains_avx512, means_avx512);
+                paths.push(("AVX-512F", wide));
             }
         }
         let mut first: Option<Vec<Vec<u64>>> = None;
-        for (name, rates_path, chain_path) in paths {
+        for (name, (rates_path, chain_path, gains_path, means_path)) in paths {
             let mut rows: [Vec<f64>; RATES] = std::array::from_fn(|_| vec![0.0; n]);
+            let mut means = vec![0.0; n];
             let mut r = rates(&mut rows);
             // SAFETY: each path was listed only where its instructions are available.
             unsafe { rates_path(&k, setup, &mut r) };
-            let args = r.arg.to_vec();
-            crate::saltation::elementary::decay_slice(&args, r.decay, r.one_minus);
+            let args = r.arg_then_h.to_vec();
+            crate::saltation::elementary::decay_slice(&args, r.decay_then_e, r.d);
             // SAFETY: as above.
             unsafe { chain_path(&b, &mut r) };
+            // The means, with the c1 row standing for the chain's y0 (values of both signs).
+            // SAFETY: as above.
+            unsafe { gains_path(&how, &b, &mut r) };
+            crate::saltation::elementary::ln_slice(r.log);
+            // SAFETY: as above.
+            unsafe { means_path(&how, &b, &r, &mut means) };
+            assert!(means.iter().any(|m| *m > 0.0), "{name}");
             let bits: Vec<Vec<u64>> = rows
                 .iter()
+                .chain([&means])
                 .map(|v| v.iter().map(|x| x.to_bits()).collect())
                 .collect();
             assert!(rows[0].iter().any(|t| t.is_finite() && *t > 0.0));
@@ -550,8 +636,8 @@ mod profile_tests {
                 }
             }
             assert_eq!(bits(&a.ux), bits(&b.ux));
-            for c in &fast.profile.cells {
-                kinds[c.how as usize] += 1;
+            for &how in &fast.profile.how {
+                kinds[how as usize] += 1;
             }
         }
         println!(
