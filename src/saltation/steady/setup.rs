@@ -319,7 +319,8 @@ pub(crate) fn erodibility(depth: f64, delta: f64) -> f64 {
 /// upwind face, i.e. `θ = 1/(1 − e^{−r}) − 1/r − 1/2` cells downwind of the centre: 0 (the
 /// midpoint) when `ls ≫ dx`, → ½ (the downwind face) when `ls ≪ dx`. Sampling at the centre
 /// instead delays the flux by up to half a cell, a first-order error in the growth rate of
-/// bedforms (`docs/time_stepping.md`).
+/// bedforms (`docs/time_stepping.md`). 0 where `r` is NaN (stress at or below the threshold)
+/// or not positive.
 #[inline(always)]
 pub(crate) fn sampling_shift(r: f64) -> f64 {
     // 1 − e^{−r} without cancellation (`decay`); every branch computed, then one chosen, so
