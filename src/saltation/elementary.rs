@@ -1,7 +1,7 @@
 //! The exponential and the logarithm of the saltation's closed forms, computed by the crate
 //! itself: the same bits on every machine and every C library, one value at a time
-//! ([`exp`], [`exp_m1_small`], [`ln`]) or a slice at a time ([`exp_slice`], [`ln_slice`]) in
-//! the widest registers the CPU has.
+//! ([`exp`], [`exp_m1_small`], [`decay`], [`ln`]) or a slice at a time ([`decay_slice`],
+//! [`ln_slice`]) in the widest registers the CPU has.
 //!
 //! Each function is one branch-free formula of IEEE-exact operations (`+ − × ÷`, comparisons,
 //! bit moves; no fused multiply-add), so a slice computed eight values per instruction has the

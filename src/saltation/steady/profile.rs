@@ -39,56 +39,46 @@ pub(super) enum ProfileHow {
 #[derive(Debug, Clone, Default)]
 pub(super) struct Profile {
     pub(super) how: Vec<ProfileHow>,
-    rates: [Vec<f64>; RATES],
+    rates: Rates,
     /// The x faces of a pass of the chain (`nx + 1`).
     faces: Vec<f64>,
 }
 
-/// Number of per-cell rows of a [`Profile`].
+/// Number of rows of [`Rates`].
 const RATES: usize = 10;
 
-/// The rows of a [`Profile`] by name, as [`rates_kernel`], [`chain_kernel`], the chain and
-/// [`means_kernel`] fill them. Blocked and general cells get values that are not used.
-struct Rates<'a> {
+/// The rows of a [`Profile`], one value per cell, as [`rates_kernel`], [`chain_kernel`], the
+/// chain and [`means_kernel`] fill them. Blocked and general cells get values that are not
+/// used.
+#[derive(Debug, Clone, Default)]
+struct Rates {
     /// Travel time across the cell `t = dx/ux`, s, and `1/ux`.
-    t: &'a mut [f64],
-    per_ux: &'a mut [f64],
+    t: Vec<f64>,
+    per_ux: Vec<f64>,
     /// `c1 = a − loss`; after the chain, `min(Y_in, y_floor)` of a Riccati cell (the
     /// reciprocal of its incoming flux after the floor) and the mean of a general cell.
-    c1_then_y0: &'a mut [f64],
+    c1_then_y0: Vec<f64>,
     /// `y_floor` (∞ where no floor applies).
-    y_floor: &'a mut [f64],
+    y_floor: Vec<f64>,
     /// `λ` and `ρ+` ([`RiccatiParts::rate_and_root`]).
-    lambda: &'a mut [f64],
-    plus: &'a mut [f64],
+    lambda: Vec<f64>,
+    plus: Vec<f64>,
     /// The decay argument `λ t`, then `H = (1 − e^{−λt})/λ` ([`RiccatiParts::from_decay`]).
-    arg_then_h: &'a mut [f64],
+    arg_then_h: Vec<f64>,
     /// `e^{−λt}`, then the chain's `E`.
-    decay_then_e: &'a mut [f64],
+    decay_then_e: Vec<f64>,
     /// `1 − e^{−λt}`, then the chain's `d`.
-    d: &'a mut [f64],
+    d: Vec<f64>,
     /// After the chain the means' `1 + x`, then `ln(1 + x)`.
-    log: &'a mut [f64],
+    log: Vec<f64>,
 }
 
 impl Profile {
     /// The record of a profile of `len` cells (0 on a 2-D grid).
     pub(super) fn new(len: usize) -> Result<Self, Error> {
-        let row = || memory::filled("saltation profile", len, 0.0);
         Ok(Profile {
             how: memory::filled("saltation profile", len, ProfileHow::Blocked)?,
-            rates: [
-                row()?,
-                row()?,
-                row()?,
-                row()?,
-                row()?,
-                row()?,
-                row()?,
-                row()?,
-                row()?,
-                row()?,
-            ],
+            rates: Rates::new(len)?,
             faces: memory::filled("saltation profile", len + usize::from(len > 0), 0.0)?,
         })
     }
@@ -106,38 +96,46 @@ impl Profile {
     }
 }
 
-/// The rows of a [`Profile`] by name.
-fn rates(rows: &mut [Vec<f64>; RATES]) -> Rates<'_> {
-    let [
-        t,
-        per_ux,
-        c1_then_y0,
-        y_floor,
-        lambda,
-        plus,
-        arg_then_h,
-        decay_then_e,
-        d,
-        log,
-    ] = rows;
-    Rates {
-        t,
-        per_ux,
-        c1_then_y0,
-        y_floor,
-        lambda,
-        plus,
-        arg_then_h,
-        decay_then_e,
-        d,
-        log,
+impl Rates {
+    /// Rows of `len` zeros.
+    fn new(len: usize) -> Result<Self, Error> {
+        let row = || memory::filled("saltation profile", len, 0.0);
+        Ok(Rates {
+            t: row()?,
+            per_ux: row()?,
+            c1_then_y0: row()?,
+            y_floor: row()?,
+            lambda: row()?,
+            plus: row()?,
+            arg_then_h: row()?,
+            decay_then_e: row()?,
+            d: row()?,
+            log: row()?,
+        })
+    }
+
+    /// Every row, in the order of the fields.
+    #[cfg(test)]
+    fn all(&self) -> [&[f64]; RATES] {
+        [
+            &self.t,
+            &self.per_ux,
+            &self.c1_then_y0,
+            &self.y_floor,
+            &self.lambda,
+            &self.plus,
+            &self.arg_then_h,
+            &self.decay_then_e,
+            &self.d,
+            &self.log,
+        ]
     }
 }
 
 /// The quotients and rates of every cell of a profile from the setup's rows (`ux`, `uy`, `a`,
 /// `b`, `erode`): the same expressions as [`Steady2D::cell_setup`] and [`RiccatiParts::new`].
 #[inline(always)]
-fn rates_kernel(k: &CellConstants, setup: [&[f64]; 5], out: &mut Rates<'_>) {
+fn rates_kernel(k: &CellConstants, setup: [&[f64]; 5], out: &mut Rates) {
     let [ux, uy, a, b, erode] = setup;
     let n = ux.len();
     let (uy, a, b, erode) = (&uy[..n], &a[..n], &b[..n], &erode[..n]);
@@ -171,7 +169,7 @@ fn rates_kernel(k: &CellConstants, setup: [&[f64]; 5], out: &mut Rates<'_>) {
 /// `d = c2 (1 − E)/(c1 ux)`, from `e^{−|c1| t}` and `H = (1 − e^{−|c1| t})/|c1|` without
 /// cancellation (for `c1 < 0`, `E = 1/e^{−|c1| t}` and `(1 − E)/c1 = H/e^{−|c1| t}`).
 #[inline(always)]
-fn chain_kernel(b: &[f64], out: &mut Rates<'_>) {
+fn chain_kernel(b: &[f64], out: &mut Rates) {
     let n = b.len();
     let (t, c1, per_ux) = (&out.t[..n], &out.c1_then_y0[..n], &out.per_ux[..n]);
     let (lambda, plus) = (&out.lambda[..n], &out.plus[..n]);
@@ -194,7 +192,7 @@ fn chain_kernel(b: &[f64], out: &mut Rates<'_>) {
 
 /// The means' `1 + x` ([`mean_gain`]) of every cell into `log`.
 #[inline(always)]
-fn gains_kernel(how: &[ProfileHow], b: &[f64], out: &mut Rates<'_>) {
+fn gains_kernel(how: &[ProfileHow], b: &[f64], out: &mut Rates) {
     let n = how.len();
     let b = &b[..n];
     let (t, per_ux, y0) = (&out.t[..n], &out.per_ux[..n], &out.c1_then_y0[..n]);
@@ -208,7 +206,7 @@ fn gains_kernel(how: &[ProfileHow], b: &[f64], out: &mut Rates<'_>) {
 
 /// The mean of every cell ([`mean_from`]) from `ln(1 + x)` in `log`, into `rho`.
 #[inline(always)]
-fn means_kernel(how: &[ProfileHow], b: &[f64], out: &Rates<'_>, rho: &mut [f64]) {
+fn means_kernel(how: &[ProfileHow], b: &[f64], out: &Rates, rho: &mut [f64]) {
     let n = how.len();
     let (b, rho) = (&b[..n], &mut rho[..n]);
     let (t, per_ux, y0) = (&out.t[..n], &out.per_ux[..n], &out.c1_then_y0[..n]);
@@ -222,21 +220,21 @@ fn means_kernel(how: &[ProfileHow], b: &[f64], out: &Rates<'_>, rho: &mut [f64])
 dispatched!(
     /// [`rates_kernel`] in the widest registers the CPU has (the same bits on every path).
     fn rates_slice, rates_avx512, rates_avx2
-        (k: &CellConstants, setup: [&[f64]; 5], out: &mut Rates<'_>) => rates_kernel
+        (k: &CellConstants, setup: [&[f64]; 5], out: &mut Rates) => rates_kernel
 );
 dispatched!(
     /// [`chain_kernel`] in the widest registers the CPU has (the same bits on every path).
-    fn chain_slice, chain_avx512, chain_avx2 (b: &[f64], out: &mut Rates<'_>) => chain_kernel
+    fn chain_slice, chain_avx512, chain_avx2 (b: &[f64], out: &mut Rates) => chain_kernel
 );
 dispatched!(
     /// [`gains_kernel`] in the widest registers the CPU has (the same bits on every path).
     fn gains_slice, gains_avx512, gains_avx2
-        (how: &[ProfileHow], b: &[f64], out: &mut Rates<'_>) => gains_kernel
+        (how: &[ProfileHow], b: &[f64], out: &mut Rates) => gains_kernel
 );
 dispatched!(
     /// [`means_kernel`] in the widest registers the CPU has (the same bits on every path).
     fn means_slice, means_avx512, means_avx2
-        (how: &[ProfileHow], b: &[f64], out: &Rates<'_>, rho: &mut [f64]) => means_kernel
+        (how: &[ProfileHow], b: &[f64], out: &Rates, rho: &mut [f64]) => means_kernel
 );
 
 impl Steady2D {
@@ -247,10 +245,10 @@ impl Steady2D {
     pub(super) fn prepare_profile(&self, m: &Columns, profile: &mut Profile) {
         let n = profile.how.len();
         let setup = [&m.ux, &m.uy, &m.a, &m.b, &m.erode].map(|f| &values(f)[..n]);
-        let mut r = rates(&mut profile.rates);
-        rates_slice(&self.cell_constants(), setup, &mut r);
+        let r = &mut profile.rates;
+        rates_slice(&self.cell_constants(), setup, r);
         decay_slice(&r.arg_then_h[..n], &mut r.decay_then_e[..n], &mut r.d[..n]);
-        chain_slice(setup[3], &mut r);
+        chain_slice(setup[3], r);
         let [ux, _, a, b, erode] = setup;
         for (i, how) in profile.how.iter_mut().enumerate() {
             *how = if ux[i] <= 0.0 {
@@ -280,7 +278,7 @@ impl Steady2D {
         let mut qmax: f64 = 0.0;
         let mut reached = nx;
         let how = &profile.how[..];
-        let r = rates(&mut profile.rates);
+        let r = &mut profile.rates;
         // This pass's faces go into `faces` (the layout of `qx`: face i enters cell i).
         let all = m.profile();
         let (old, b, rho) = (values(&m.qx), values(&m.b), values(&m.rho));
@@ -329,15 +327,14 @@ impl Steady2D {
         }
         values_mut(&mut m.qx)[1..=reached].copy_from_slice(&faces[1..=reached]);
         // The means: the logarithms of all reached cells a slice at a time, then each mean.
-        let mut r = r;
         let how = &how[..reached];
-        gains_slice(how, &values(&m.b)[..reached], &mut r);
+        gains_slice(how, &values(&m.b)[..reached], r);
         ln_slice(&mut r.log[..reached]);
         let (b, rho) = (&m.b, &mut m.rho);
         means_slice(
             how,
             &values(b)[..reached],
-            &r,
+            r,
             &mut values_mut(rho)[..reached],
         );
         self.profile_faces(m, reached);
@@ -441,9 +438,7 @@ mod profile_tests {
     /// every kind (blocked, growing, decaying, bare, without quadratic term).
     #[test]
     fn the_kernels_give_the_same_bits_on_every_path() {
-        use super::{
-            ProfileHow, RATES, Rates, chain_kernel, gains_kernel, means_kernel, rates, rates_kernel,
-        };
+        use super::{ProfileHow, Rates, chain_kernel, gains_kernel, means_kernel, rates_kernel};
         let grid = Grid::profile(8, 0.5, BoundaryKind::Open).unwrap();
         let k = Steady2D::new(&grid, SaltationParams::default())
             .unwrap()
@@ -468,10 +463,10 @@ mod profile_tests {
             ProfileHow::General,
         ];
         let how: Vec<ProfileHow> = (0..n).map(|i| kinds[(i * 7 + i / 5) % 3]).collect();
-        type RatesPath = unsafe fn(&super::CellConstants, [&[f64]; 5], &mut Rates<'_>);
-        type ChainPath = unsafe fn(&[f64], &mut Rates<'_>);
-        type GainsPath = unsafe fn(&[ProfileHow], &[f64], &mut Rates<'_>);
-        type MeansPath = unsafe fn(&[ProfileHow], &[f64], &Rates<'_>, &mut [f64]);
+        type RatesPath = unsafe fn(&super::CellConstants, [&[f64]; 5], &mut Rates);
+        type ChainPath = unsafe fn(&[f64], &mut Rates);
+        type GainsPath = unsafe fn(&[ProfileHow], &[f64], &mut Rates);
+        type MeansPath = unsafe fn(&[ProfileHow], &[f64], &Rates, &mut [f64]);
         type Paths = (RatesPath, ChainPath, GainsPath, MeansPath);
         let mut paths: Vec<(&str, Paths)> = vec![(
             "portable",
@@ -498,28 +493,28 @@ mod profile_tests {
         }
         let mut first: Option<Vec<Vec<u64>>> = None;
         for (name, (rates_path, chain_path, gains_path, means_path)) in paths {
-            let mut rows: [Vec<f64>; RATES] = std::array::from_fn(|_| vec![0.0; n]);
+            let mut r = Rates::new(n).unwrap();
             let mut means = vec![0.0; n];
-            let mut r = rates(&mut rows);
             // SAFETY: each path was listed only where its instructions are available.
             unsafe { rates_path(&k, setup, &mut r) };
             let args = r.arg_then_h.to_vec();
-            crate::saltation::elementary::decay_slice(&args, r.decay_then_e, r.d);
+            crate::saltation::elementary::decay_slice(&args, &mut r.decay_then_e, &mut r.d);
             // SAFETY: as above.
             unsafe { chain_path(&b, &mut r) };
             // The means, with the c1 row standing for the chain's y0 (values of both signs).
             // SAFETY: as above.
             unsafe { gains_path(&how, &b, &mut r) };
-            crate::saltation::elementary::ln_slice(r.log);
+            crate::saltation::elementary::ln_slice(&mut r.log);
             // SAFETY: as above.
             unsafe { means_path(&how, &b, &r, &mut means) };
             assert!(means.iter().any(|m| *m > 0.0), "{name}");
-            let bits: Vec<Vec<u64>> = rows
-                .iter()
-                .chain([&means])
+            let bits: Vec<Vec<u64>> = r
+                .all()
+                .into_iter()
+                .chain([&means[..]])
                 .map(|v| v.iter().map(|x| x.to_bits()).collect())
                 .collect();
-            assert!(rows[0].iter().any(|t| t.is_finite() && *t > 0.0));
+            assert!(r.t.iter().any(|t| t.is_finite() && *t > 0.0));
             match &first {
                 None => first = Some(bits),
                 Some(want) => assert_eq!(&bits, want, "{name}"),

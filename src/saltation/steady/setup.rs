@@ -271,17 +271,11 @@ impl Steady2D {
             ];
             for (dest, src) in fields.into_iter().zip(gathered.chunks(GROUP * nx)) {
                 let mut dest = dest.slice_mut(s![.., g0..g0 + group]);
-                if let Some(d) = dest.as_slice_mut() {
-                    // The group is every row (a profile, or ny ≤ GROUP): one contiguous block.
-                    if group == 1 {
-                        d.copy_from_slice(&src[..nx]);
-                    } else {
-                        for (i, run) in d.chunks_exact_mut(group).enumerate() {
-                            for (r, v) in run.iter_mut().enumerate() {
-                                *v = src[r * nx + i];
-                            }
-                        }
-                    }
+                if group == 1
+                    && let Some(d) = dest.as_slice_mut()
+                {
+                    // A profile: the group is its one row, contiguous in the field too.
+                    d.copy_from_slice(&src[..nx]);
                     continue;
                 }
                 for (i, mut run) in dest.outer_iter_mut().enumerate() {
