@@ -142,6 +142,12 @@ impl RiccatiParts {
         (end.max(0.0), x)
     }
 
+    /// The stable root `ρ+`: without gain (`c0 = 0`, `c1 > 0`) the saturated density.
+    #[inline]
+    pub(super) fn root(&self) -> f64 {
+        self.plus
+    }
+
     /// The `x = c2 y0 H` of [`Self::end`] alone, which [`Self::integral`] needs.
     #[inline]
     pub(super) fn gain_term(&self, c2: f64, rho0: f64) -> f64 {

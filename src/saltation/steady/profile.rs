@@ -13,6 +13,13 @@
 //! neighbour — carries a multiplication, an addition and a minimum per cell. The mean follows
 //! after the chain, from `ρ0 = 1/(min(Y_in, y_floor) ux)` as the general march takes it
 //! ([`RiccatiParts::integral`]).
+//!
+//! On ground with too little sand to erode at the full rate (`a > 0`, erodible share
+//! `s < 1`) the bare share of a cell only deposits: from above saturation (`Y_in < Y_s`,
+//! `Y_s = c2/(c1 ux)`) the same logistic, below it no change, so `Y_bare = max(Y_in, E Y_in +
+//! d)` (the two agree at `Y_s`). The cell's flux is that of its two shares,
+//! `q = (1 − s)/Y_bare + s/(E min(Y_in, y_floor) + d)`, and its mean likewise (each branch's
+//! mean as above), as [`crate::saltation::cell::bare`] gives them without lateral exchange.
 
 use super::march::{CellConstants, bare_branches, upwind, values, values_mut};
 use super::{Columns, Steady2D};
@@ -30,8 +37,11 @@ pub(super) enum ProfileHow {
     Blocked,
     /// The Riccati integration from the precomputed parts; the mean after the chain.
     Riccati,
-    /// Any other cell (bare ground that may erode, no quadratic term): [`Steady2D::cell`].
+    /// Any other cell (no quadratic term): [`Steady2D::cell`].
     General,
+    /// Ground with too little sand to erode at the full rate: a Riccati cell's sand-covered
+    /// share and the bare share's two branches (module docs), from the same parts.
+    Bare,
 }
 
 /// The record of a profile's march without lateral exchange, one row per quantity and one
@@ -42,14 +52,16 @@ pub(super) struct Profile {
     rates: Rates,
     /// The x faces of a pass of the chain (`nx + 1`).
     faces: Vec<f64>,
+    /// Whether any cell is [`ProfileHow::Bare`].
+    bare: bool,
 }
 
 /// Number of rows of [`Rates`].
-const RATES: usize = 10;
+const RATES: usize = 12;
 
 /// The rows of a [`Profile`], one value per cell, as [`rates_kernel`], [`chain_kernel`], the
-/// chain and [`means_kernel`] fill them. Blocked and general cells get values that are not
-/// used.
+/// chain, [`means_kernel`] and [`ground_means_kernel`] fill them. Blocked and general cells
+/// get values that are not used.
 #[derive(Debug, Clone, Default)]
 struct Rates {
     /// Travel time across the cell `t = dx/ux`, s, and `1/ux`.
@@ -71,6 +83,10 @@ struct Rates {
     d: Vec<f64>,
     /// After the chain the means' `1 + x`, then `ln(1 + x)`.
     log: Vec<f64>,
+    /// After the chain, the reciprocal `Y_in` of a bare cell's incoming flux.
+    y_in: Vec<f64>,
+    /// After the chain the `1 + x` of a bare share's mean, then `ln(1 + x)`.
+    ground_log: Vec<f64>,
 }
 
 impl Profile {
@@ -80,6 +96,7 @@ impl Profile {
             how: memory::filled("saltation profile", len, ProfileHow::Blocked)?,
             rates: Rates::new(len)?,
             faces: memory::filled("saltation profile", len + usize::from(len > 0), 0.0)?,
+            bare: false,
         })
     }
 
@@ -111,6 +128,8 @@ impl Rates {
             decay_then_e: row()?,
             d: row()?,
             log: row()?,
+            y_in: row()?,
+            ground_log: row()?,
         })
     }
 
@@ -128,6 +147,8 @@ impl Rates {
             &self.decay_then_e,
             &self.d,
             &self.log,
+            &self.y_in,
+            &self.ground_log,
         ]
     }
 }
@@ -217,6 +238,47 @@ fn means_kernel(how: &[ProfileHow], b: &[f64], out: &Rates, rho: &mut [f64]) {
     }
 }
 
+/// The `1 + x` of every bare share's mean ([`ground_gain`]) into `ground_log`.
+#[inline(always)]
+fn ground_gains_kernel(how: &[ProfileHow], b: &[f64], out: &mut Rates) {
+    let n = how.len();
+    let b = &b[..n];
+    let (t, per_ux, y_in) = (&out.t[..n], &out.per_ux[..n], &out.y_in[..n]);
+    let (plus, h) = (&out.plus[..n], &out.arg_then_h[..n]);
+    let u = &mut out.ground_log[..n];
+    for i in 0..n {
+        let cell = cell_of(how[i], t[i], per_ux[i], plus[i], h[i], y_in[i]);
+        u[i] = 1.0 + ground_gain(&cell, b[i]).unwrap_or(0.0);
+    }
+}
+
+/// The mean of every bare cell from its shares ([`shares_mean`]): the bare share's from
+/// `ln(1 + x)` in `ground_log`, the sand-covered share's as [`means_kernel`] left it in `rho`.
+#[inline(always)]
+fn ground_means_kernel(how: &[ProfileHow], [b, erode]: [&[f64]; 2], out: &Rates, rho: &mut [f64]) {
+    let n = how.len();
+    let (b, erode, rho) = (&b[..n], &erode[..n], &mut rho[..n]);
+    let (t, per_ux, y_in) = (&out.t[..n], &out.per_ux[..n], &out.y_in[..n]);
+    let (plus, h, ln_u) = (&out.plus[..n], &out.arg_then_h[..n], &out.ground_log[..n]);
+    for i in 0..n {
+        let cell = cell_of(how[i], t[i], per_ux[i], plus[i], h[i], y_in[i]);
+        rho[i] = shares_mean(&cell, b[i], erode[i], ln_u[i], rho[i]);
+    }
+}
+
+dispatched!(
+    /// [`ground_gains_kernel`] in the widest registers the CPU has (the same bits on every
+    /// path).
+    fn ground_gains_slice, ground_gains_avx512, ground_gains_avx2
+        (how: &[ProfileHow], b: &[f64], out: &mut Rates) => ground_gains_kernel
+);
+dispatched!(
+    /// [`ground_means_kernel`] in the widest registers the CPU has (the same bits on every
+    /// path).
+    fn ground_means_slice, ground_means_avx512, ground_means_avx2
+        (how: &[ProfileHow], rows: [&[f64]; 2], out: &Rates, rho: &mut [f64])
+        => ground_means_kernel
+);
 dispatched!(
     /// [`rates_kernel`] in the widest registers the CPU has (the same bits on every path).
     fn rates_slice, rates_avx512, rates_avx2
@@ -254,12 +316,15 @@ impl Steady2D {
             *how = if ux[i] <= 0.0 {
                 // The setup leaves ux = 0 where no grains move ([`Steady2D::cell_setup`]).
                 ProfileHow::Blocked
-            } else if bare_branches(a[i], erode[i]) || b[i] == 0.0 {
+            } else if b[i] == 0.0 {
                 ProfileHow::General
+            } else if bare_branches(a[i], erode[i]) {
+                ProfileHow::Bare
             } else {
                 ProfileHow::Riccati
             };
         }
+        profile.bare = profile.how.contains(&ProfileHow::Bare);
     }
 
     /// [`Self::march`] on a profile without lateral exchange, from the parts of
@@ -282,6 +347,7 @@ impl Steady2D {
         // This pass's faces go into `faces` (the layout of `qx`: face i enters cell i).
         let all = m.profile();
         let (old, b, rho) = (values(&m.qx), values(&m.b), values(&m.rho));
+        let erode = values(&m.erode);
         let faces = &mut profile.faces[..];
         faces[0] = old[0];
         let mut y = reciprocal(faces[0]);
@@ -303,26 +369,35 @@ impl Steady2D {
                     y = reciprocal(q);
                     q
                 }
+                ProfileHow::Bare => {
+                    let (e, d) = (r.decay_then_e[i], r.d[i]);
+                    let y0 = y.min(r.y_floor[i]);
+                    (r.c1_then_y0[i], r.y_in[i]) = (y0, y);
+                    // The bare share deposits towards saturation from above, else keeps its
+                    // flux; `max` ignores the NaN of `0 · ∞` where the decay underflows.
+                    let ground = 1.0 / y.max(e * y + d);
+                    let s = erode[i];
+                    let q = if s > 0.0 {
+                        (1.0 - s) * ground + s / (e * y0 + d)
+                    } else {
+                        ground
+                    };
+                    y = reciprocal(q);
+                    q
+                }
             };
             faces[i + 1] = q;
             qmax = qmax.max(q);
-            if repeat && q.to_bits() == old[i + 1].to_bits() {
-                let cell = cell_of(
-                    how[i],
-                    r.t[i],
-                    r.per_ux[i],
-                    r.plus[i],
-                    r.arg_then_h[i],
-                    r.c1_then_y0[i],
-                );
-                if profile_mean(&cell, b[i]).to_bits() == rho[i].to_bits() {
-                    // The rest of the pass is the previous one's.
-                    reached = i + 1;
-                    for &q in &old[i + 2..] {
-                        qmax = qmax.max(q);
-                    }
-                    break;
+            if repeat
+                && q.to_bits() == old[i + 1].to_bits()
+                && profile_mean(how[i], r, i, b[i], erode[i]).to_bits() == rho[i].to_bits()
+            {
+                // The rest of the pass is the previous one's.
+                reached = i + 1;
+                for &q in &old[i + 2..] {
+                    qmax = qmax.max(q);
                 }
+                break;
             }
         }
         values_mut(&mut m.qx)[1..=reached].copy_from_slice(&faces[1..=reached]);
@@ -330,13 +405,15 @@ impl Steady2D {
         let how = &how[..reached];
         gains_slice(how, &values(&m.b)[..reached], r);
         ln_slice(&mut r.log[..reached]);
-        let (b, rho) = (&m.b, &mut m.rho);
-        means_slice(
-            how,
-            &values(b)[..reached],
-            r,
-            &mut values_mut(rho)[..reached],
-        );
+        let (b, rho) = (values(&m.b), values_mut(&mut m.rho));
+        means_slice(how, &b[..reached], r, &mut rho[..reached]);
+        if profile.bare {
+            // The bare shares' means, and each bare cell's mean from its shares.
+            ground_gains_slice(how, &b[..reached], r);
+            ln_slice(&mut r.ground_log[..reached]);
+            let rows = [&b[..reached], &values(&m.erode)[..reached]];
+            ground_means_slice(how, rows, r, &mut rho[..reached]);
+        }
         self.profile_faces(m, reached);
         qmax
     }
@@ -391,21 +468,62 @@ fn cell_of(how: ProfileHow, t: f64, per_ux: f64, plus: f64, h: f64, y0: f64) -> 
     }
 }
 
-/// The cell mean of a profile cell after the chain of [`Steady2D::march_profile`] (`b` its
-/// quadratic rate): for a Riccati cell that of the general march from `ρ0 = 1/(y0 ux)` (0
-/// where `y0 = ∞`, the fixed point, as in [`crate::saltation::cell::riccati`]).
-fn profile_mean(c: &MeanCell, b: f64) -> f64 {
-    let u = 1.0 + mean_gain(c, b).unwrap_or(0.0);
-    mean_from(c, b, ln(u))
+/// The mean of cell `i` of a profile after the chain of [`Steady2D::march_profile`] (`b` its
+/// quadratic rate, `s` its erodible share), as the kernels give it: for a Riccati cell that of
+/// the general march from `ρ0 = 1/(y0 ux)` (0 where `y0 = ∞`, the fixed point, as in
+/// [`crate::saltation::cell::riccati`]); for a bare cell from its shares ([`shares_mean`]).
+fn profile_mean(how: ProfileHow, r: &Rates, i: usize, b: f64, s: f64) -> f64 {
+    let at = |y0: f64| cell_of(how, r.t[i], r.per_ux[i], r.plus[i], r.arg_then_h[i], y0);
+    let cell = at(r.c1_then_y0[i]);
+    let sand = mean_from(&cell, b, ln(1.0 + mean_gain(&cell, b).unwrap_or(0.0)));
+    let ground = at(r.y_in[i]);
+    let ln_u = ln(1.0 + ground_gain(&ground, b).unwrap_or(0.0));
+    shares_mean(&ground, b, s, ln_u, sand)
 }
 
-/// For a Riccati cell away from the fixed point, the `x = c2 y0 H` of its mean
-/// ([`RiccatiParts::gain_term`]); `None` for any other cell.
+/// Whether a cell's mean (of its sand-covered share, for a bare cell) is that of the
+/// logistic from `y0`.
+#[inline(always)]
+fn logistic(how: ProfileHow) -> bool {
+    matches!(how, ProfileHow::Riccati | ProfileHow::Bare)
+}
+
+/// For a Riccati cell (or a bare cell's sand-covered share) away from the fixed point, the
+/// `x = c2 y0 H` of its mean ([`RiccatiParts::gain_term`]); `None` for any other cell.
 #[inline(always)]
 fn mean_gain(c: &MeanCell, b: f64) -> Option<f64> {
     let rho0 = c.per_ux / c.y0_or_mean;
     let x = c.parts.gain_term(b, rho0);
-    (c.how == ProfileHow::Riccati && rho0 != 0.0).then_some(x)
+    (logistic(c.how) && rho0 != 0.0).then_some(x)
+}
+
+/// For a bare cell whose incoming density `ρ0 = 1/(Y_in ux)` (`c` carries `Y_in`) lies above
+/// saturation `ρ+`, the `x` of its bare share's mean, that of the logistic from `ρ0`; `None`
+/// for any other cell, and below saturation, where the bare share keeps `ρ0`.
+#[inline(always)]
+fn ground_gain(c: &MeanCell, b: f64) -> Option<f64> {
+    let rho0 = c.per_ux / c.y0_or_mean;
+    let x = c.parts.gain_term(b, rho0);
+    (c.how == ProfileHow::Bare && rho0 > c.parts.root()).then_some(x)
+}
+
+/// A bare cell's mean from its shares: `(1 − s) ρ_bare + s sand` for the erodible share `s`
+/// (`ρ_bare` alone where `s = 0`), with the sand-covered share's mean `sand` and the bare
+/// share's from `ln_u = ln(1 + x)` of [`ground_gain`]'s `x` (`c` carries `Y_in`). Any other
+/// cell's mean is `sand`, unchanged.
+#[inline(always)]
+fn shares_mean(c: &MeanCell, b: f64, s: f64, ln_u: f64, sand: f64) -> f64 {
+    let ground = match ground_gain(c, b) {
+        Some(x) => c.parts.integral_from(b, c.t, ln_1p_from(x, ln_u)) / c.t,
+        None => c.per_ux / c.y0_or_mean,
+    };
+    if c.how != ProfileHow::Bare {
+        sand
+    } else if s > 0.0 {
+        (1.0 - s) * ground + s * sand
+    } else {
+        ground
+    }
 }
 
 /// [`profile_mean`] from `ln_u = ln(1 + x)` of the `x` of [`mean_gain`] (any value where that
@@ -417,7 +535,7 @@ fn mean_from(c: &MeanCell, b: f64, ln_u: f64) -> f64 {
         None => 0.0 / c.t,
         Some(x) => c.parts.integral_from(b, c.t, ln_1p_from(x, ln_u)) / c.t,
     };
-    if c.how == ProfileHow::Riccati {
+    if logistic(c.how) {
         riccati
     } else {
         c.y0_or_mean
@@ -425,222 +543,4 @@ fn mean_from(c: &MeanCell, b: f64, ln_u: f64) -> f64 {
 }
 
 #[cfg(test)]
-mod profile_tests {
-    use super::Steady2D;
-    use crate::bubble::{Separation, SeparationParams};
-    use crate::model::Model;
-    use crate::saltation::SaltationParams;
-    use crate::shear::{ShearParams, WengFourier};
-    use crate::surface::{BoundaryKind, Grid, State};
-    use ndarray::Array2;
-
-    /// The profile's kernels give the same bits on every path this CPU has, for cells of
-    /// every kind (blocked, growing, decaying, bare, without quadratic term).
-    #[test]
-    fn the_kernels_give_the_same_bits_on_every_path() {
-        use super::{ProfileHow, Rates, chain_kernel, gains_kernel, means_kernel, rates_kernel};
-        let grid = Grid::profile(8, 0.5, BoundaryKind::Open).unwrap();
-        let k = Steady2D::new(&grid, SaltationParams::default())
-            .unwrap()
-            .cell_constants();
-        let mut uniform = crate::saltation::uniform(0x6c62_272e_07bb_0142);
-        let n = 203;
-        let mut row =
-            |lo: f64, hi: f64| -> Vec<f64> { (0..n).map(|_| lo + (hi - lo) * uniform()).collect() };
-        let mut ux = row(-0.5, 3.0);
-        ux.iter_mut().step_by(7).for_each(|u| *u = 0.0);
-        let (uy, a) = (row(-1.0, 1.0), row(-0.5, 2.0));
-        let mut b = row(0.0, 0.3);
-        b.iter_mut().step_by(11).for_each(|v| *v = 0.0);
-        let erode: Vec<f64> = row(-0.5, 1.5)
-            .into_iter()
-            .map(|e| e.clamp(0.0, 1.0))
-            .collect();
-        let setup = [&ux[..], &uy[..], &a[..], &b[..], &erode[..]];
-        let kinds = [
-            ProfileHow::Blocked,
-            ProfileHow::Riccati,
-            ProfileHow::General,
-        ];
-        let how: Vec<ProfileHow> = (0..n).map(|i| kinds[(i * 7 + i / 5) % 3]).collect();
-        type RatesPath = unsafe fn(&super::CellConstants, [&[f64]; 5], &mut Rates);
-        type ChainPath = unsafe fn(&[f64], &mut Rates);
-        type GainsPath = unsafe fn(&[ProfileHow], &[f64], &mut Rates);
-        type MeansPath = unsafe fn(&[ProfileHow], &[f64], &Rates, &mut [f64]);
-        type Paths = (RatesPath, ChainPath, GainsPath, MeansPath);
-        let mut paths: Vec<(&str, Paths)> = vec![(
-            "portable",
-            (
-                |k, s, o| rates_kernel(k, s, o),
-                |b, o| chain_kernel(b, o),
-                |h, b, o| gains_kernel(h, b, o),
-                |h, b, o, m| means_kernel(h, b, o, m),
-            ),
-        )];
-        #[cfg(target_arch = "x86_64")]
-        {
-            use super::{
-                chain_avx2, chain_avx512, gains_avx2, gains_avx512, means_avx2, means_avx512,
-                rates_avx2, rates_avx512,
-            };
-            if std::arch::is_x86_feature_detected!("avx2") {
-                paths.push(("AVX2", (rates_avx2, chain_avx2, gains_avx2, means_avx2)));
-            }
-            if std::arch::is_x86_feature_detected!("avx512f") {
-                let wide: Paths = (rates_avx512, chain_avx512, gains_avx512, means_avx512);
-                paths.push(("AVX-512F", wide));
-            }
-        }
-        let mut first: Option<Vec<Vec<u64>>> = None;
-        for (name, (rates_path, chain_path, gains_path, means_path)) in paths {
-            let mut r = Rates::new(n).unwrap();
-            let mut means = vec![0.0; n];
-            // SAFETY: each path was listed only where its instructions are available.
-            unsafe { rates_path(&k, setup, &mut r) };
-            let args = r.arg_then_h.to_vec();
-            crate::saltation::elementary::decay_slice(&args, &mut r.decay_then_e, &mut r.d);
-            // SAFETY: as above.
-            unsafe { chain_path(&b, &mut r) };
-            // The means, with the c1 row standing for the chain's y0 (values of both signs).
-            // SAFETY: as above.
-            unsafe { gains_path(&how, &b, &mut r) };
-            crate::saltation::elementary::ln_slice(&mut r.log);
-            // SAFETY: as above.
-            unsafe { means_path(&how, &b, &r, &mut means) };
-            assert!(means.iter().any(|m| *m > 0.0), "{name}");
-            let bits: Vec<Vec<u64>> = r
-                .all()
-                .into_iter()
-                .chain([&means[..]])
-                .map(|v| v.iter().map(|x| x.to_bits()).collect())
-                .collect();
-            assert!(r.t.iter().any(|t| t.is_finite() && *t > 0.0));
-            match &first {
-                None => first = Some(bits),
-                Some(want) => assert_eq!(&bits, want, "{name}"),
-            }
-        }
-    }
-
-    /// Profiles of every kind of cell: dunes with slip faces and bubbles, bare ground (a
-    /// non-erodible floor that the sand leaves uncovered), stress below the threshold, on
-    /// periodic and open x, with and without influx and entrainment floor.
-    fn cases() -> Vec<(State, SaltationParams)> {
-        let mut out = Vec::new();
-        for (x, influx) in [
-            (BoundaryKind::Periodic, 0.0),
-            (BoundaryKind::Open, 0.0),
-            (BoundaryKind::Open, 0.02),
-        ] {
-            for (u_star, floor) in [(0.45, None), (0.5, Some(0.0)), (0.25, None)] {
-                let grid = Grid::profile(400, 1.0, x).unwrap();
-                let (h, ground) = (
-                    Array2::from_shape_fn(grid.shape(), |(_, i)| {
-                        let x = i as f64;
-                        let dune = |c: f64, hgt: f64| {
-                            let d = x - c;
-                            if d < 0.0 {
-                                hgt * (-(d * d) / 800.0).exp()
-                            } else {
-                                (hgt - 0.67 * d).max(0.0)
-                            }
-                        };
-                        0.3 + 0.4 * (0.37 * x).sin() + dune(120.0, 5.0).max(dune(300.0, 3.0))
-                    }),
-                    Array2::from_shape_fn(grid.shape(), |(_, i)| {
-                        if (180..230).contains(&i) { 0.75 } else { 0.0 }
-                    }),
-                );
-                let h = ndarray::Zip::from(&h)
-                    .and(&ground)
-                    .map_collect(|&a, &b| a.max(b));
-                let mut state = State::from_arrays(&grid, h, ground).unwrap();
-                state.inflow.fill(influx);
-                // A periodic march starts from the previous fluxes; a turned frame leaves −0.
-                state.qx.fill(-0.0);
-                let mut params = SaltationParams::default();
-                if let Some(f) = floor {
-                    params.entrainment_floor = f;
-                }
-                state.wind = crate::surface::Wind::along_x(u_star).unwrap();
-                let shear = ShearParams::default();
-                Separation::new(&grid, SeparationParams::default())
-                    .unwrap()
-                    .step(&mut state, 1.0)
-                    .unwrap();
-                WengFourier::new(&grid, shear)
-                    .unwrap()
-                    .step(&mut state, 1.0)
-                    .unwrap();
-                out.push((state, params));
-            }
-        }
-        // A gentle periodic hill: no bubble and no blocked cell to restart the chain.
-        let grid = Grid::profile(200, 1.0, BoundaryKind::Periodic).unwrap();
-        let mut state = State::flat(&grid, 1.0)
-            .unwrap()
-            .with_hill(80.0, 0.0, 1.0, 20.0)
-            .unwrap();
-        state.wind = crate::surface::Wind::along_x(0.45).unwrap();
-        WengFourier::new(&grid, ShearParams::default())
-            .unwrap()
-            .step(&mut state, 1.0)
-            .unwrap();
-        state.qx.fill(-0.0);
-        out.push((state, SaltationParams::default()));
-        out
-    }
-
-    /// The profile march (its parts computed ahead of the downwind chain, the chain in the
-    /// reciprocal of the flux) gives the general march's fluxes and means to round-off (on a
-    /// periodic x, where both end within the iteration's tolerance of the fixed point, within
-    /// that tolerance), its grain velocities bit for bit, and the same passes.
-    #[test]
-    fn the_profile_march_gives_the_solution_of_the_general_march() {
-        let bits = |a: &Array2<f64>| a.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
-        let mut kinds = [0usize; 3];
-        let mut repeated = 0;
-        let mut worst = [0.0f64; 2];
-        for (state, params) in cases() {
-            let grid = *state.grid();
-            let mut fast = Steady2D::new(&grid, params).unwrap();
-            let mut general = Steady2D::new(&grid, params).unwrap();
-            general.profile = super::Profile::default();
-            let (mut a, mut b) = (state.clone(), state.clone());
-            let info_a = fast.flux_into(&mut a).unwrap();
-            let info_b = general.flux_into(&mut b).unwrap();
-            assert_eq!(info_a.iterations, info_b.iterations);
-            if info_a.iterations > 1 {
-                repeated += 1;
-            }
-            let periodic = grid.x_boundary().is_periodic();
-            // The general march's `1 + c2 y0 H` cancels where the incoming density is far
-            // below saturation and the cell long: a few hundred ulp there.
-            let bound = if periodic {
-                params.periodic_tolerance
-            } else {
-                1e-12
-            };
-            for (f, g) in [(&a.qx, &b.qx), (&a.qy, &b.qy), (&a.rho, &b.rho)] {
-                let scale = g.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-                for (x, y) in f.iter().zip(g) {
-                    let d = (x - y).abs();
-                    let w = &mut worst[usize::from(periodic)];
-                    *w = w.max(d / scale.max(f64::MIN_POSITIVE));
-                    assert!(d <= bound * scale, "{x} vs {y} (largest {scale})");
-                }
-            }
-            assert_eq!(bits(&a.ux), bits(&b.ux));
-            for &how in &fast.profile.how {
-                kinds[how as usize] += 1;
-            }
-        }
-        println!(
-            "largest difference of the field's largest value: open {:e}, periodic {:e}",
-            worst[0], worst[1]
-        );
-        // Every kind of cell was met, and repeated passes (with their early end) were run.
-        assert!(kinds.iter().all(|&k| k > 100), "{kinds:?}");
-        assert!(repeated >= 2, "{repeated} cases with repeated passes");
-    }
-}
+mod tests;
