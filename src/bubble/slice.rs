@@ -4,7 +4,7 @@
 
 use super::{Bubble, MAX_LENGTH_FACTOR, Separation};
 use crate::error::Error;
-use crate::state::Grid;
+use crate::state::{Grid, lowest_value};
 
 /// Relative round-off allowance when testing that a streamline lies on or above the surface.
 const HEIGHT_TOLERANCE: f64 = 1e-12;
@@ -29,7 +29,7 @@ impl Separation {
         }
         let row_start = self.bubbles.len();
         // The lowest point of the slice, which bounds every streamline's length.
-        let lowest = h.iter().copied().fold(f64::INFINITY, f64::min);
+        let lowest = lowest_value(h);
         // The downwind slope of every cell once (each serves a cell and its downwind neighbour).
         {
             let f: &[f64] = if self.kernel.is_empty() {

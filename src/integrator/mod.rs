@@ -44,7 +44,7 @@ use crate::chain::{Chain, Place};
 use crate::error::{Error, positive};
 use crate::memory;
 use crate::model::{Field, Model, StepInfo};
-use crate::state::{Grid, State, Wind};
+use crate::state::{Grid, State, Wind, max_abs};
 use crate::surface::Exner;
 
 /// A Runge–Kutta integrator for a transport chain: the components that compute the face
@@ -251,7 +251,7 @@ impl Integrator {
             return f64::INFINITY;
         };
         let along = |d: f64, q: &Array2<f64>| {
-            let q_max = q.iter().fold(0.0f64, |m, &q| m.max(q.abs()));
+            let q_max = max_abs(q);
             if q_max > 0.0 {
                 k * d * d / q_max
             } else {

@@ -1,6 +1,6 @@
 //! The model state: every field on the grid, and the model time.
 
-use super::scan::all_finite_slice;
+use super::scan::{all_finite_slice, largest_magnitude};
 use ndarray::{Array1, Array2, ArrayRef2};
 
 use super::Grid;
@@ -583,6 +583,15 @@ pub(crate) fn all_finite(a: &ArrayRef2<f64>) -> bool {
     match a.as_slice_memory_order() {
         Some(s) => all_finite_slice(s),
         None => !a.iter().fold(false, |bad, v| bad | !finite_fast(*v)),
+    }
+}
+
+/// The largest `|v|` of `a`, ignoring NaN as `f64::max` does (0 if there is none): one
+/// contiguous pass in lanes in the usual case ([`largest_magnitude`]), the same value.
+pub(crate) fn max_abs(a: &ArrayRef2<f64>) -> f64 {
+    match a.as_slice_memory_order() {
+        Some(s) => largest_magnitude(s),
+        None => a.iter().fold(0.0, |m, v| m.max(v.abs())),
     }
 }
 

@@ -1,7 +1,9 @@
-//! Passes over contiguous values that the chain's checks make after every component: whether
-//! all are finite, and the sums of the sand-volume audit. Each is a loop without an early exit
-//! over independent lanes, which the compiler vectorises; where the processor has AVX or
-//! AVX-512F (detected at run time) the same loop is compiled for those registers.
+//! Passes over contiguous values: whether all are finite and the sums of the sand-volume
+//! audit, which the chain's checks make after every component, and two extremes, the largest
+//! magnitude of a flux field (the surface update, the deposit condition) and the lowest point
+//! of a bubble's slice. Each is a loop without an early exit over independent lanes, which the
+//! compiler vectorises; where the processor has AVX or AVX-512F (detected at run time) the same
+//! loop is compiled for those registers.
 
 /// Whether every value of `s` is finite. It sums `v − v` in independent lanes: a sum stays
 /// exactly 0 while every value is finite and becomes NaN at the first that is not (`∞ − ∞` and
@@ -38,6 +40,67 @@ fn finite_lanes<const N: usize>(s: &[f64]) -> bool {
         acc[k] += v - v;
     }
     acc.iter().all(|&x| x == 0.0)
+}
+
+/// The largest `|v|` of `s`, ignoring NaN as `f64::max` does (0 for an empty slice or one of
+/// NaN alone): the value of the fold in order, since the largest of a set does not depend on
+/// the order it is taken in ([`fold_lanes`]).
+pub(crate) fn largest_magnitude(s: &[f64]) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: AVX-512F is present (detected above).
+            return unsafe { x86::largest_avx512(s) };
+        }
+        if std::arch::is_x86_feature_detected!("avx") {
+            // SAFETY: AVX is present (detected above).
+            return unsafe { x86::largest_avx(s) };
+        }
+    }
+    fold_lanes::<8>(s, 0.0, magnitude)
+}
+
+/// The lowest value of `s`, ignoring NaN as `f64::min` does (∞ for an empty slice or one of
+/// NaN alone): the value of the fold in order ([`fold_lanes`]), up to the sign of a zero.
+pub(crate) fn lowest_value(s: &[f64]) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: AVX-512F is present (detected above).
+            return unsafe { x86::lowest_avx512(s) };
+        }
+        if std::arch::is_x86_feature_detected!("avx") {
+            // SAFETY: AVX is present (detected above).
+            return unsafe { x86::lowest_avx(s) };
+        }
+    }
+    fold_lanes::<8>(s, f64::INFINITY, f64::min)
+}
+
+/// The step of [`largest_magnitude`]'s fold.
+#[inline(always)]
+fn magnitude(m: f64, v: f64) -> f64 {
+    m.max(v.abs())
+}
+
+/// The fold of `s` by `f` from `init` in `N` independent lanes (lane `k` takes the values `k,
+/// k + N, …`), then the lanes in order: for an `f` whose result does not depend on the order
+/// of the values (a largest or lowest value), the fold in order, without its chain of
+/// dependent steps.
+#[inline(always)]
+fn fold_lanes<const N: usize>(s: &[f64], init: f64, f: impl Fn(f64, f64) -> f64) -> f64 {
+    let mut acc = [init; N];
+    let chunks = s.chunks_exact(N);
+    let tail = chunks.remainder();
+    for c in chunks {
+        for k in 0..N {
+            acc[k] = f(acc[k], c[k]);
+        }
+    }
+    for (k, &v) in tail.iter().enumerate() {
+        acc[k] = f(acc[k], v);
+    }
+    acc.iter().fold(init, |m, &a| f(m, a))
 }
 
 /// Lanes of [`volume_sums`]: the same on every instruction set, so that its sums are the same
@@ -100,6 +163,26 @@ mod x86 {
     }
 
     #[target_feature(enable = "avx512f")]
+    pub(super) fn largest_avx512(s: &[f64]) -> f64 {
+        super::fold_lanes::<32>(s, 0.0, super::magnitude)
+    }
+
+    #[target_feature(enable = "avx")]
+    pub(super) fn largest_avx(s: &[f64]) -> f64 {
+        super::fold_lanes::<16>(s, 0.0, super::magnitude)
+    }
+
+    #[target_feature(enable = "avx512f")]
+    pub(super) fn lowest_avx512(s: &[f64]) -> f64 {
+        super::fold_lanes::<32>(s, f64::INFINITY, f64::min)
+    }
+
+    #[target_feature(enable = "avx")]
+    pub(super) fn lowest_avx(s: &[f64]) -> f64 {
+        super::fold_lanes::<16>(s, f64::INFINITY, f64::min)
+    }
+
+    #[target_feature(enable = "avx512f")]
     pub(super) fn sums_avx512(h: &[f64], g: &[f64]) -> (f64, f64, bool) {
         super::sums_lanes(h, g)
     }
@@ -159,6 +242,49 @@ mod tests {
                 low[at] = g[at] - 1e-3;
                 assert!(volume_sums(&low, &g).2, "n {n}, below at {at}");
             }
+        }
+    }
+
+    /// The largest magnitude and the lowest value are those of a fold in order on every path
+    /// and at every length past two rounds of the widest lanes (the magnitude bit for bit, the
+    /// lowest value up to the sign of a zero): with the extreme anywhere, of either sign, with
+    /// NaN (ignored), with ±∞ and with signed zeros.
+    #[test]
+    fn the_extremes_are_those_of_a_fold_in_order() {
+        let largest = |v: &[f64]| v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        let lowest = |v: &[f64]| v.iter().fold(f64::INFINITY, |m, &x| m.min(x));
+        let paths: [fn(&[f64]) -> f64; 3] = [
+            |v| fold_lanes::<8>(v, 0.0, magnitude),
+            |v| fold_lanes::<3>(v, 0.0, magnitude),
+            largest_magnitude,
+        ];
+        let low_paths: [fn(&[f64]) -> f64; 3] = [
+            |v| fold_lanes::<8>(v, f64::INFINITY, f64::min),
+            |v| fold_lanes::<3>(v, f64::INFINITY, f64::min),
+            lowest_value,
+        ];
+        // A zero's sign aside (`f64::min` may give either of ±0).
+        let same = |a: f64, b: f64| a.to_bits() == b.to_bits() || (a == 0.0 && b == 0.0);
+        let check = |v: &[f64], what: &str| {
+            for f in paths {
+                assert_eq!(f(v).to_bits(), largest(v).to_bits(), "{what}: {v:?}");
+            }
+            for f in low_paths {
+                assert!(same(f(v), lowest(v)), "{what}: {v:?}");
+            }
+        };
+        for n in 0..80 {
+            let v: Vec<f64> = (0..n).map(|i| (i as f64 * 0.73).sin() * 1e-3).collect();
+            check(&v, "plain");
+            for at in 0..n {
+                for special in [-5.0, 5.0, f64::NAN, f64::INFINITY, f64::NEG_INFINITY, -0.0] {
+                    let mut w = v.clone();
+                    w[at] = special;
+                    check(&w, "special");
+                }
+            }
+            check(&vec![f64::NAN; n], "NaN alone");
+            check(&vec![-0.0; n], "negative zeros");
         }
     }
 }

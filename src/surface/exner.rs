@@ -14,7 +14,7 @@ use ndarray::{Array2, Zip, s};
 use crate::error::{Error, positive};
 use crate::memory;
 use crate::model::{Field, Ledger, Model, StepInfo};
-use crate::state::{Grid, State, check_finite};
+use crate::state::{Grid, State, check_finite, max_abs};
 
 /// Bulk density of a sand bed, kg m⁻³ (Sauermann/Kroy's value, packing fraction 0.62).
 pub const RHO_SAND: f64 = 1650.0;
@@ -108,9 +108,8 @@ impl Exner {
             }
         }
         if g.y_boundary().is_periodic() {
-            for i in 0..nx {
-                state.qy[[ny, i]] = state.qy[[0, i]];
-            }
+            let (first, mut last) = state.qy.multi_slice_mut((s![0, ..], s![ny, ..]));
+            last.assign(&first);
         }
         let mut q_max = 0.0f64;
         for (name, q) in [("qx", &state.qx), ("qy", &state.qy)] {
@@ -123,7 +122,7 @@ impl Exner {
                     value,
                 });
             }
-            q_max = q.iter().fold(q_max, |m, v| m.max(v.abs()));
+            q_max = q_max.max(max_abs(q));
         }
         // The largest change of a height, c · |div|, must be a finite number: else the step
         // is too long for these fluxes (and h is left as it was).
@@ -286,15 +285,11 @@ impl Exner {
             }
         }
         if g.y_boundary().is_periodic() {
-            for i in 0..nx {
-                let q = if state.qy[[0, i]] > 0.0 {
-                    state.qy[[ny, i]]
-                } else {
-                    state.qy[[0, i]]
-                };
-                state.qy[[0, i]] = q;
-                state.qy[[ny, i]] = q;
-            }
+            let (mut first, mut last) = state.qy.multi_slice_mut((s![0, ..], s![ny, ..]));
+            Zip::from(&mut first).and(&mut last).for_each(|a, b| {
+                let q = if *a > 0.0 { *b } else { *a };
+                (*a, *b) = (q, q);
+            });
         }
         limited
     }

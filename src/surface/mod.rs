@@ -12,4 +12,4 @@ pub use crate::state::{BoundaryKind, Grid, MAX_SPACING, MIN_SPACING, State, Wind
 pub use exner::{Exner, RHO_SAND};
 
 #[allow(unused_imports)] // the components import them from here
-pub(crate) use crate::state::{all_finite, check_finite, check_shape, finite_fast};
+pub(crate) use crate::state::{all_finite, check_finite, check_shape, finite_fast, max_abs};
