@@ -60,7 +60,7 @@
 //! - **Spacing**: the crest-to-crest distances between consecutive dunes of a slice
 //!   ([`spacings`]); on a periodic slice there are as many spacings as dunes (the last wraps to
 //!   the first) and they sum to `L`.
-//! - **Migration**: [`track`] matches each crest of a later snapshot to the crest of the earlier
+//! - **Migration**: [`track()`] matches each crest of a later snapshot to the crest of the earlier
 //!   snapshot that lies nearest upwind of it, displacement `d = x_after − x_before` in
 //!   `[−max_back, max_shift]` (unwrapped across a periodic boundary), and reports
 //!   `v = d / dt` (m s⁻¹) with the dune's height.

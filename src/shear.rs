@@ -20,7 +20,7 @@
 //! ```
 //!
 //! solved to machine precision by [`layer_heights`]. The transfer function is [`Kernel`] (and
-//! the one-shot [`kernel`]). `L` is fixed unless [`ShearParams::l_from_mode`] takes it from the
+//! the one-shot [`kernel()`]). `L` is fixed unless [`ShearParams::l_from_mode`] takes it from the
 //! surface's strongest mode at each evaluation. The rules the kernel adds to the formula are:
 //!
 //! * `kx = 0` (including `k = 0`) contributes nothing: raising the bed, or a ridge parallel to

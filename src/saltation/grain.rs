@@ -137,7 +137,7 @@ impl GrainBalance {
     }
 
     /// What the balance of a cell needs before any iteration, from the stress `(tx, ty)`
-    /// and the slope `(sx, sy)`: no branch, so that it serves [`F4`] lanes too.
+    /// and the slope `(sx, sy)`: no branch, so that it serves [`F4`](super::lane::F4) lanes too.
     #[inline(always)]
     fn start<L: Lane>(&self, tx: L, ty: L, sx: L, sy: L) -> Start<L> {
         self.start_in::<L, false>(tx, ty, sx, sy).0
