@@ -69,6 +69,7 @@ pub mod case;
 mod chain;
 #[cfg(feature = "checkpoint")]
 pub mod checkpoint;
+mod dispatch;
 mod error;
 pub mod forcing;
 pub mod integrator;

@@ -148,53 +148,7 @@ pub(crate) fn ln(x: f64) -> f64 {
     }
 }
 
-/// A loop over slices (`$kernel`, `#[inline(always)]`) compiled for AVX-512F, for AVX2 and
-/// for the baseline, the widest chosen at run time: `$name` with the paths `$avx512`, `$avx2`
-/// (x86-64 only) that the tests call one by one. The kernels use only IEEE-exact operations,
-/// so every path gives the same bits.
-macro_rules! dispatched {
-    ($(#[$doc:meta])* $vis:vis fn $name:ident, $avx512:ident, $avx2:ident
-        ($($arg:ident: $ty:ty),*) => $kernel:path) => {
-        $(#[$doc])*
-        $vis fn $name($($arg: $ty),*) {
-            #[cfg(target_arch = "x86_64")]
-            {
-                if std::arch::is_x86_feature_detected!("avx512f") {
-                    // SAFETY: AVX-512F is available (checked just above).
-                    unsafe { $avx512($($arg),*) };
-                    return;
-                }
-                if std::arch::is_x86_feature_detected!("avx2") {
-                    // SAFETY: AVX2 is available (checked just above).
-                    unsafe { $avx2($($arg),*) };
-                    return;
-                }
-            }
-            $kernel($($arg),*)
-        }
-
-        /// The kernel compiled for AVX-512F.
-        ///
-        /// # Safety
-        /// Only where AVX-512F is available.
-        #[cfg(target_arch = "x86_64")]
-        #[target_feature(enable = "avx512f")]
-        unsafe fn $avx512($($arg: $ty),*) {
-            $kernel($($arg),*)
-        }
-
-        /// The kernel compiled for AVX2.
-        ///
-        /// # Safety
-        /// Only where AVX2 is available.
-        #[cfg(target_arch = "x86_64")]
-        #[target_feature(enable = "avx2")]
-        unsafe fn $avx2($($arg: $ty),*) {
-            $kernel($($arg),*)
-        }
-    };
-}
-pub(crate) use dispatched;
+use crate::dispatch::dispatched;
 
 /// `e^{−z}` and `1 − e^{−z}` for `z ≥ 0`, the second without cancellation: `1 − e^{−z}`
 /// above `z = 1/2` (where it is at least 0.39, so within 1.5 ulp of the rounded `e^{−z}`),

@@ -2,26 +2,29 @@
 //! audit, which the chain's checks make after every component, and two extremes, the largest
 //! magnitude of a flux field (the surface update, the deposit condition) and the lowest point
 //! of a bubble's slice. Each is a loop without an early exit over independent lanes, which the
-//! compiler vectorises; where the processor has AVX or AVX-512F (detected at run time) the same
-//! loop is compiled for those registers.
+//! compiler vectorises, compiled for AVX2 and AVX-512F too and chosen at run time
+//! ([`dispatched`]).
 
-/// Whether every value of `s` is finite. It sums `v − v` in independent lanes: a sum stays
-/// exactly 0 while every value is finite and becomes NaN at the first that is not (`∞ − ∞` and
-/// `NaN − NaN` are NaN, and NaN absorbs every later addition). The answer does not depend on
-/// the lanes, so each instruction set takes as many as keep its adders busy.
-pub(crate) fn all_finite_slice(s: &[f64]) -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            // SAFETY: AVX-512F is present (detected above).
-            return unsafe { x86::finite_avx512(s) };
-        }
-        if std::arch::is_x86_feature_detected!("avx") {
-            // SAFETY: AVX is present (detected above).
-            return unsafe { x86::finite_avx(s) };
-        }
-    }
-    finite_lanes::<8>(s)
+use crate::dispatch::dispatched;
+
+/// Lanes of the loops of this module: enough to keep the widest adders busy. None of the
+/// answers depends on the lanes but [`volume_sums`]', whose lanes are [`SUM_LANES`] on
+/// every path.
+const LANES: usize = 32;
+
+dispatched!(
+    /// Whether every value of `s` is finite. It sums `v − v` in independent lanes: a sum stays
+    /// exactly 0 while every value is finite and becomes NaN at the first that is not (`∞ − ∞`
+    /// and `NaN − NaN` are NaN, and NaN absorbs every later addition). The answer does not
+    /// depend on the lanes.
+    pub(crate) fn all_finite_slice, finite_avx512, finite_avx2 (s: &[f64]) -> bool
+        => finite_kernel
+);
+
+/// [`all_finite_slice`]'s loop.
+#[inline(always)]
+fn finite_kernel(s: &[f64]) -> bool {
+    finite_lanes::<LANES>(s)
 }
 
 /// [`all_finite_slice`] in `N` lanes.
@@ -42,39 +45,30 @@ fn finite_lanes<const N: usize>(s: &[f64]) -> bool {
     acc.iter().all(|&x| x == 0.0)
 }
 
-/// The largest `|v|` of `s`, ignoring NaN as `f64::max` does (0 for an empty slice or one of
-/// NaN alone): the value of the fold in order, since the largest of a set does not depend on
-/// the order it is taken in ([`fold_lanes`]).
-pub(crate) fn largest_magnitude(s: &[f64]) -> f64 {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            // SAFETY: AVX-512F is present (detected above).
-            return unsafe { x86::largest_avx512(s) };
-        }
-        if std::arch::is_x86_feature_detected!("avx") {
-            // SAFETY: AVX is present (detected above).
-            return unsafe { x86::largest_avx(s) };
-        }
-    }
-    fold_lanes::<8>(s, 0.0, magnitude)
+dispatched!(
+    /// The largest `|v|` of `s`, ignoring NaN as `f64::max` does (0 for an empty slice or one
+    /// of NaN alone): the value of the fold in order, since the largest of a set does not
+    /// depend on the order it is taken in ([`fold_lanes`]).
+    pub(crate) fn largest_magnitude, largest_avx512, largest_avx2 (s: &[f64]) -> f64
+        => largest_kernel
+);
+
+/// [`largest_magnitude`]'s loop.
+#[inline(always)]
+fn largest_kernel(s: &[f64]) -> f64 {
+    fold_lanes::<LANES>(s, 0.0, magnitude)
 }
 
-/// The lowest value of `s`, ignoring NaN as `f64::min` does (∞ for an empty slice or one of
-/// NaN alone): the value of the fold in order ([`fold_lanes`]), up to the sign of a zero.
-pub(crate) fn lowest_value(s: &[f64]) -> f64 {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            // SAFETY: AVX-512F is present (detected above).
-            return unsafe { x86::lowest_avx512(s) };
-        }
-        if std::arch::is_x86_feature_detected!("avx") {
-            // SAFETY: AVX is present (detected above).
-            return unsafe { x86::lowest_avx(s) };
-        }
-    }
-    fold_lanes::<8>(s, f64::INFINITY, f64::min)
+dispatched!(
+    /// The lowest value of `s`, ignoring NaN as `f64::min` does (∞ for an empty slice or one of
+    /// NaN alone): the value of the fold in order ([`fold_lanes`]), up to the sign of a zero.
+    pub(crate) fn lowest_value, lowest_avx512, lowest_avx2 (s: &[f64]) -> f64 => lowest_kernel
+);
+
+/// [`lowest_value`]'s loop.
+#[inline(always)]
+fn lowest_kernel(s: &[f64]) -> f64 {
+    fold_lanes::<LANES>(s, f64::INFINITY, f64::min)
 }
 
 /// The step of [`largest_magnitude`]'s fold.
@@ -107,25 +101,15 @@ fn fold_lanes<const N: usize>(s: &[f64], init: f64, f: impl Fn(f64, f64) -> f64)
 /// numbers on every machine.
 const SUM_LANES: usize = 16;
 
-/// `(Σ(h − g), Σ(|h| + |g|), whether some h < g)` over the pairs of `h` and `g` (the shorter
-/// length), summed in [`SUM_LANES`] lanes (lane `k` takes the pairs `k, k + 16, …` in order),
-/// then the lanes in order.
-pub(crate) fn volume_sums(h: &[f64], g: &[f64]) -> (f64, f64, bool) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            // SAFETY: AVX-512F is present (detected above).
-            return unsafe { x86::sums_avx512(h, g) };
-        }
-        if std::arch::is_x86_feature_detected!("avx") {
-            // SAFETY: AVX is present (detected above).
-            return unsafe { x86::sums_avx(h, g) };
-        }
-    }
-    sums_lanes(h, g)
-}
+dispatched!(
+    /// `(Σ(h − g), Σ(|h| + |g|), whether some h < g)` over the pairs of `h` and `g` (the
+    /// shorter length), summed in [`SUM_LANES`] lanes (lane `k` takes the pairs `k, k + 16, …`
+    /// in order), then the lanes in order.
+    pub(crate) fn volume_sums, sums_avx512, sums_avx2 (h: &[f64], g: &[f64]) -> (f64, f64, bool)
+        => sums_lanes
+);
 
-/// [`volume_sums`], portable.
+/// [`volume_sums`]' loop.
 #[inline(always)]
 fn sums_lanes(h: &[f64], g: &[f64]) -> (f64, f64, bool) {
     const N: usize = SUM_LANES;
@@ -149,50 +133,6 @@ fn sums_lanes(h: &[f64], g: &[f64]) -> (f64, f64, bool) {
     (sum.iter().sum(), abs.iter().sum(), below)
 }
 
-/// The loops above compiled for AVX and AVX-512F registers (the same arithmetic).
-#[cfg(target_arch = "x86_64")]
-mod x86 {
-    #[target_feature(enable = "avx512f")]
-    pub(super) fn finite_avx512(s: &[f64]) -> bool {
-        super::finite_lanes::<32>(s)
-    }
-
-    #[target_feature(enable = "avx")]
-    pub(super) fn finite_avx(s: &[f64]) -> bool {
-        super::finite_lanes::<32>(s)
-    }
-
-    #[target_feature(enable = "avx512f")]
-    pub(super) fn largest_avx512(s: &[f64]) -> f64 {
-        super::fold_lanes::<32>(s, 0.0, super::magnitude)
-    }
-
-    #[target_feature(enable = "avx")]
-    pub(super) fn largest_avx(s: &[f64]) -> f64 {
-        super::fold_lanes::<16>(s, 0.0, super::magnitude)
-    }
-
-    #[target_feature(enable = "avx512f")]
-    pub(super) fn lowest_avx512(s: &[f64]) -> f64 {
-        super::fold_lanes::<32>(s, f64::INFINITY, f64::min)
-    }
-
-    #[target_feature(enable = "avx")]
-    pub(super) fn lowest_avx(s: &[f64]) -> f64 {
-        super::fold_lanes::<16>(s, f64::INFINITY, f64::min)
-    }
-
-    #[target_feature(enable = "avx512f")]
-    pub(super) fn sums_avx512(h: &[f64], g: &[f64]) -> (f64, f64, bool) {
-        super::sums_lanes(h, g)
-    }
-
-    #[target_feature(enable = "avx")]
-    pub(super) fn sums_avx(h: &[f64], g: &[f64]) -> (f64, f64, bool) {
-        super::sums_lanes(h, g)
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -201,7 +141,7 @@ mod tests {
     /// two rounds of the widest lanes) is found by every path; finite values pass.
     #[test]
     fn every_path_finds_a_non_finite_value_anywhere() {
-        let paths: [fn(&[f64]) -> bool; 2] = [finite_lanes::<8>, all_finite_slice];
+        let paths: [fn(&[f64]) -> bool; 3] = [finite_lanes::<8>, finite_kernel, all_finite_slice];
         for n in 0..80 {
             let v: Vec<f64> = (0..n).map(|i| (i as f64 - 30.0) * 1e300).collect();
             for f in paths {
@@ -253,14 +193,16 @@ mod tests {
     fn the_extremes_are_those_of_a_fold_in_order() {
         let largest = |v: &[f64]| v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
         let lowest = |v: &[f64]| v.iter().fold(f64::INFINITY, |m, &x| m.min(x));
-        let paths: [fn(&[f64]) -> f64; 3] = [
+        let paths: [fn(&[f64]) -> f64; 4] = [
             |v| fold_lanes::<8>(v, 0.0, magnitude),
             |v| fold_lanes::<3>(v, 0.0, magnitude),
+            largest_kernel,
             largest_magnitude,
         ];
-        let low_paths: [fn(&[f64]) -> f64; 3] = [
+        let low_paths: [fn(&[f64]) -> f64; 4] = [
             |v| fold_lanes::<8>(v, f64::INFINITY, f64::min),
             |v| fold_lanes::<3>(v, f64::INFINITY, f64::min),
+            lowest_kernel,
             lowest_value,
         ];
         // A zero's sign aside (`f64::min` may give either of ±0).

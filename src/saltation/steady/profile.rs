@@ -23,10 +23,11 @@
 
 use super::march::{CellConstants, bare_branches, upwind, values, values_mut};
 use super::{Columns, Steady2D};
+use crate::dispatch::dispatched;
 use crate::error::Error;
 use crate::memory;
 use crate::saltation::cell::{RiccatiParts, ln_1p_from};
-use crate::saltation::elementary::{decay_slice, dispatched, ln, ln_slice};
+use crate::saltation::elementary::{decay_slice, ln, ln_slice};
 
 /// How a profile's march treats a cell ([`Profile`]).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -214,14 +215,30 @@ fn chain_kernel(b: &[f64], out: &mut Rates) {
 /// The means' `1 + x` ([`mean_gain`]) of every cell into `log`.
 #[inline(always)]
 fn gains_kernel(how: &[ProfileHow], b: &[f64], out: &mut Rates) {
+    gains_into::<false>(how, b, out);
+}
+
+/// `1 + x` of every cell: with `GROUND` that of its bare share's mean ([`ground_gain`], from
+/// `y_in`) into `ground_log`, else that of its mean ([`mean_gain`], from `y0`) into `log`.
+#[inline(always)]
+fn gains_into<const GROUND: bool>(how: &[ProfileHow], b: &[f64], out: &mut Rates) {
     let n = how.len();
     let b = &b[..n];
-    let (t, per_ux, y0) = (&out.t[..n], &out.per_ux[..n], &out.c1_then_y0[..n]);
+    let (y, u) = if GROUND {
+        (&out.y_in[..n], &mut out.ground_log[..n])
+    } else {
+        (&out.c1_then_y0[..n], &mut out.log[..n])
+    };
+    let (t, per_ux) = (&out.t[..n], &out.per_ux[..n]);
     let (plus, h) = (&out.plus[..n], &out.arg_then_h[..n]);
-    let u = &mut out.log[..n];
     for i in 0..n {
-        let cell = cell_of(how[i], t[i], per_ux[i], plus[i], h[i], y0[i]);
-        u[i] = 1.0 + mean_gain(&cell, b[i]).unwrap_or(0.0);
+        let cell = cell_of(how[i], t[i], per_ux[i], plus[i], h[i], y[i]);
+        let x = if GROUND {
+            ground_gain(&cell, b[i])
+        } else {
+            mean_gain(&cell, b[i])
+        };
+        u[i] = 1.0 + x.unwrap_or(0.0);
     }
 }
 
@@ -241,15 +258,7 @@ fn means_kernel(how: &[ProfileHow], b: &[f64], out: &Rates, rho: &mut [f64]) {
 /// The `1 + x` of every bare share's mean ([`ground_gain`]) into `ground_log`.
 #[inline(always)]
 fn ground_gains_kernel(how: &[ProfileHow], b: &[f64], out: &mut Rates) {
-    let n = how.len();
-    let b = &b[..n];
-    let (t, per_ux, y_in) = (&out.t[..n], &out.per_ux[..n], &out.y_in[..n]);
-    let (plus, h) = (&out.plus[..n], &out.arg_then_h[..n]);
-    let u = &mut out.ground_log[..n];
-    for i in 0..n {
-        let cell = cell_of(how[i], t[i], per_ux[i], plus[i], h[i], y_in[i]);
-        u[i] = 1.0 + ground_gain(&cell, b[i]).unwrap_or(0.0);
-    }
+    gains_into::<true>(how, b, out);
 }
 
 /// The mean of every bare cell from its shares ([`shares_mean`]): the bare share's from
@@ -476,6 +485,9 @@ fn profile_mean(how: ProfileHow, r: &Rates, i: usize, b: f64, s: f64) -> f64 {
     let at = |y0: f64| cell_of(how, r.t[i], r.per_ux[i], r.plus[i], r.arg_then_h[i], y0);
     let cell = at(r.c1_then_y0[i]);
     let sand = mean_from(&cell, b, ln(1.0 + mean_gain(&cell, b).unwrap_or(0.0)));
+    if how != ProfileHow::Bare {
+        return sand;
+    }
     let ground = at(r.y_in[i]);
     let ln_u = ln(1.0 + ground_gain(&ground, b).unwrap_or(0.0));
     shares_mean(&ground, b, s, ln_u, sand)

@@ -5,9 +5,10 @@
 use ndarray::{Array2, ArrayViewMut2, Axis, s};
 
 use super::{Columns, Steady2D};
+use crate::dispatch::dispatched;
 use crate::error::Error;
 use crate::parallel;
-use crate::saltation::elementary::{decay, dispatched};
+use crate::saltation::elementary::decay;
 use crate::saltation::grain::{Row, ShiftArgs};
 use crate::surface::State;
 
