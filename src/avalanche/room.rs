@@ -49,8 +49,8 @@ fn room_at(rule: &Rule, c: f64, nbr: [f64; 4], any: bool) -> f64 {
 impl Bouchaud {
     /// The heights of the neighbours of `m` in `h`, +∞ for a slot without a cell.
     #[inline]
-    fn neighbour_heights(&self, h: &[f64], m: usize) -> [f64; 4] {
-        self.neighbours(m)
+    fn neighbour_heights<const PROFILE: bool>(&self, h: &[f64], m: usize) -> [f64; 4] {
+        self.neighbours_of::<PROFILE>(m)
             .map(|q| q.map_or(f64::INFINITY, |q| h[q]))
     }
 
@@ -61,9 +61,9 @@ impl Bouchaud {
     /// what lands, as in a plain topple). This second level keeps the end state exact where the
     /// rolling sand comes to rest (the foot of a face, the flanks of a growing pile): there the
     /// plain rule applies.
-    pub(super) fn pass_through_room(&self, h: &[f64], m: usize) -> f64 {
+    pub(super) fn pass_through_room<const PROFILE: bool>(&self, h: &[f64], m: usize) -> f64 {
         let hm = h[m];
-        let nb = self.neighbours(m);
+        let nb = self.neighbours_of::<PROFILE>(m);
         let heights = nb.map(|q| q.map_or(f64::INFINITY, |q| h[q]));
         for s0 in [0, 2] {
             // The receivers of m on this axis: its lower neighbour(s) there, if below m.
@@ -72,7 +72,7 @@ impl Bouchaud {
                 continue;
             }
             for q in [nb[s0], nb[s0 + 1]].into_iter().flatten() {
-                if h[q] == low && self.room(h, q) == f64::INFINITY {
+                if h[q] == low && self.room::<PROFILE>(h, q) == f64::INFINITY {
                     return f64::INFINITY;
                 }
             }
@@ -82,8 +82,13 @@ impl Bouchaud {
 
     /// [`room_at`] of cell `m` at the angle: how far it can rise (m) before its own `|∇h|`
     /// exceeds `tan θr`, if it is at the angle (`|∇h| ≥ tan θr − tolerance`), else infinite.
-    fn room(&self, h: &[f64], m: usize) -> f64 {
-        room_at(&self.rule, h[m], self.neighbour_heights(h, m), false)
+    fn room<const PROFILE: bool>(&self, h: &[f64], m: usize) -> f64 {
+        room_at(
+            &self.rule,
+            h[m],
+            self.neighbour_heights::<PROFILE>(h, m),
+            false,
+        )
     }
 }
 
@@ -108,7 +113,7 @@ mod tests {
                 let mid = 0.5 * (lo + hi);
                 let mut g = h.to_vec();
                 g[4] += mid;
-                if b.slope(&g, 4) > t {
+                if b.slope::<false>(&g, 4) > t {
                     hi = mid
                 } else {
                     lo = mid
@@ -128,12 +133,12 @@ mod tests {
             h[4] = 1.0;
             h[3] = 1.0 - drop_x;
             h[1] = 1.0 - drop_y;
-            let s0 = b.slope(&h, 4);
+            let s0 = b.slope::<false>(&h, 4);
             assert!(
                 s0 < t && s0 >= t - tol,
                 "case ({drop_x}, {drop_y}) not in the band"
             );
-            let r = b.room(&h, 4);
+            let r = b.room::<false>(&h, 4);
             assert!(r > 0.0);
             let expect = bisect(&h);
             assert!(
@@ -144,8 +149,8 @@ mod tests {
         // Already steeper than the angle: no room. Well below it: unbounded.
         let mut h = vec![5.0; 9];
         h[3] = 5.0 - 2.0 * t;
-        assert_eq!(b.room(&h, 4), 0.0);
+        assert_eq!(b.room::<false>(&h, 4), 0.0);
         h[3] = 5.0 - 0.5 * t;
-        assert_eq!(b.room(&h, 4), f64::INFINITY);
+        assert_eq!(b.room::<false>(&h, 4), f64::INFINITY);
     }
 }

@@ -20,6 +20,20 @@ impl Bouchaud {
     /// [`Bouchaud::relax`] on contiguous slices: the detection sweep, the rounds until no cell
     /// is listed, and the final largest slope.
     pub(super) fn relax_slices(&mut self, h: &mut [f64], g: &[f64]) -> Result<RelaxInfo, Error> {
+        if self.grid.ny() == 1 {
+            self.relax_rounds::<true>(h, g)
+        } else {
+            self.relax_rounds::<false>(h, g)
+        }
+    }
+
+    /// [`Self::relax_slices`]; `PROFILE` only where the grid has one row
+    /// ([`Self::neighbours_of`]).
+    fn relax_rounds<const PROFILE: bool>(
+        &mut self,
+        h: &mut [f64],
+        g: &[f64],
+    ) -> Result<RelaxInfo, Error> {
         let threshold = self.rule.threshold;
         // Validation: one pass over the contiguous arrays; the first bad cell is reported.
         // By chunks, each without an early exit, so that the compiler vectorises it.
@@ -43,10 +57,9 @@ impl Bouchaud {
         loop {
             while !self.next.is_empty() {
                 if info.iterations == self.params.max_iterations {
-                    let residual = self
-                        .next
-                        .iter()
-                        .fold(0.0f64, |m, &k| m.max(self.slope(h, k) - self.tan_repose));
+                    let residual = self.next.iter().fold(0.0f64, |m, &k| {
+                        m.max(self.slope::<PROFILE>(h, k) - self.tan_repose)
+                    });
                     self.restore(h);
                     return Err(Error::NotConverged {
                         component: "avalanche",
@@ -65,14 +78,14 @@ impl Bouchaud {
                 // parallel first (the same numbers), then recorded in list order.
                 let planned = parallel::enabled() && self.active.len() >= PARALLEL_CELLS;
                 if planned {
-                    self.plan_listed(h, g);
+                    self.plan_listed::<PROFILE>(h, g);
                 }
                 for idx in 0..self.active.len() {
                     let k = self.active[idx];
                     let plan = if planned {
                         self.plans[idx]
                     } else {
-                        self.plan_of(h, g, k)
+                        self.plan_of::<PROFILE>(h, g, k)
                     };
                     let Some(flows) = plan else {
                         stuck = true;
@@ -82,7 +95,7 @@ impl Bouchaud {
                     self.out[k] = flows;
                     self.lowered[k] = h[k] - ((flows[0] + flows[1]) + (flows[2] + flows[3]));
                     self.touch(k);
-                    let nb = self.neighbours(k);
+                    let nb = self.neighbours_of::<PROFILE>(k);
                     for s in 0..4 {
                         if flows[s] > 0.0
                             && let Some(r) = nb[s]
@@ -101,25 +114,25 @@ impl Bouchaud {
                 let mut values = std::mem::take(&mut self.values);
                 let spread = parallel::enabled() && touched.len() >= PARALLEL_CELLS;
                 if spread {
-                    map_cells(&touched, &mut values, &|k| self.scale_of(h, k));
+                    map_cells(&touched, &mut values, &|k| self.scale_of::<PROFILE>(h, k));
                 }
                 for (idx, &k) in touched.iter().enumerate() {
                     let scale = if spread {
                         values[idx]
                     } else {
-                        self.scale_of(h, k)
+                        self.scale_of::<PROFILE>(h, k)
                     };
                     self.scale[k] = scale;
                 }
                 // Apply all moves together (each cell's new height depends only on the plans).
                 if spread {
-                    map_cells(&touched, &mut values, &|k| self.settled(h, g, k));
+                    map_cells(&touched, &mut values, &|k| self.settled::<PROFILE>(h, g, k));
                 }
                 for (idx, &k) in touched.iter().enumerate() {
                     let new = if spread {
                         values[idx]
                     } else {
-                        self.settled(h, g, k)
+                        self.settled::<PROFILE>(h, g, k)
                     };
                     self.remember(h, k);
                     self.lowered[k] = h[k];
@@ -138,10 +151,10 @@ impl Bouchaud {
                     self.is_touched[k] = false;
                     self.out[k] = [0.0; 4];
                     self.scale[k] = 1.0;
-                    self.list(h, g, k, threshold);
+                    self.list::<PROFILE>(h, g, k, threshold);
                     if h[k] < self.lowered[k] || stuck {
-                        for m in self.neighbours(k).into_iter().flatten() {
-                            self.list(h, g, m, threshold);
+                        for m in self.neighbours_of::<PROFILE>(k).into_iter().flatten() {
+                            self.list::<PROFILE>(h, g, m, threshold);
                         }
                     }
                 }
@@ -157,7 +170,7 @@ impl Bouchaud {
             info.max_slope = if stuck {
                 self.sweep(h, g, threshold, false)
             } else {
-                self.final_max_slope(h, g, threshold)
+                self.final_max_slope::<PROFILE>(h, g, threshold)
             };
             if self.next.is_empty() {
                 break;
@@ -174,18 +187,20 @@ impl Bouchaud {
 
     /// The planned move of `k` from the surface `h` over the ground `g`.
     #[inline]
-    fn plan_of(&self, h: &[f64], g: &[f64], k: usize) -> Option<[f64; 4]> {
+    fn plan_of<const PROFILE: bool>(&self, h: &[f64], g: &[f64], k: usize) -> Option<[f64; 4]> {
         if self.rule.exact {
-            self.plan::<true>(h, g, k)
+            self.plan::<true, PROFILE>(h, g, k)
         } else {
-            self.plan::<false>(h, g, k)
+            self.plan::<false, PROFILE>(h, g, k)
         }
     }
 
     /// `plans[idx]` = the planned move of `active[idx]` for every listed cell ([`map_cells`]).
-    fn plan_listed(&mut self, h: &[f64], g: &[f64]) {
+    fn plan_listed<const PROFILE: bool>(&mut self, h: &[f64], g: &[f64]) {
         let mut plans = std::mem::take(&mut self.plans);
-        map_cells(&self.active, &mut plans, &|k| self.plan_of(h, g, k));
+        map_cells(&self.active, &mut plans, &|k| {
+            self.plan_of::<PROFILE>(h, g, k)
+        });
         self.plans = plans;
     }
 
@@ -193,8 +208,8 @@ impl Bouchaud {
     /// would raise it above the lowest planned height of its givers, else the share that
     /// brings it to that height.
     #[inline]
-    fn scale_of(&self, h: &[f64], k: usize) -> f64 {
-        let (inflow, lowest) = self.inflow(k);
+    fn scale_of<const PROFILE: bool>(&self, h: &[f64], k: usize) -> f64 {
+        let (inflow, lowest) = self.inflow::<PROFILE>(k);
         if inflow <= 0.0 || h[k] + inflow <= lowest {
             1.0
         } else {
@@ -217,12 +232,12 @@ impl Bouchaud {
 
     /// Lists `k` for the next round if it holds sand and is steeper than `threshold`.
     #[inline(always)]
-    fn list(&mut self, h: &[f64], g: &[f64], k: usize, threshold: f64) {
+    fn list<const PROFILE: bool>(&mut self, h: &[f64], g: &[f64], k: usize, threshold: f64) {
         if self.checked[k] == self.epoch {
             return;
         }
         self.checked[k] = self.epoch;
-        if !self.listed[k] && h[k] > g[k] && self.slope(h, k) > threshold {
+        if !self.listed[k] && h[k] > g[k] && self.slope::<PROFILE>(h, k) > threshold {
             self.listed[k] = true;
             self.next.push(k);
         }
@@ -251,8 +266,8 @@ impl Bouchaud {
     /// planned height of the givers among them (∞ if none). The sum pairs W with E and S with
     /// N, so it does not depend on the orientation of the axes.
     #[inline]
-    fn inflow(&self, k: usize) -> (f64, f64) {
-        let nb = self.neighbours(k);
+    fn inflow<const PROFILE: bool>(&self, k: usize) -> (f64, f64) {
+        let nb = self.neighbours_of::<PROFILE>(k);
         let mut lowest = f64::INFINITY;
         // The slot of a neighbour that points back to k: W ↔ E, S ↔ N.
         let mut received = |s: usize| match nb[s] {
@@ -271,8 +286,8 @@ impl Bouchaud {
     /// is the same number on the giver's side and the receiver's, so volume is conserved to
     /// round-off; the sums pair W with E and S with N, so mirror images give mirror images.
     #[inline]
-    fn settled(&self, h: &[f64], g: &[f64], k: usize) -> f64 {
-        let nb = self.neighbours(k);
+    fn settled<const PROFILE: bool>(&self, h: &[f64], g: &[f64], k: usize) -> f64 {
+        let nb = self.neighbours_of::<PROFILE>(k);
         let own = &self.out[k];
         let given = |s: usize| match nb[s] {
             Some(r) if own[s] > 0.0 => own[s] * self.scale[r],
@@ -342,4 +357,59 @@ fn map_cells<T: Send>(cells: &[usize], out: &mut [T], f: &(impl Fn(usize) -> T +
         },
     );
     let Ok(()) = done;
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::avalanche::{AvalancheParams, Bouchaud};
+    use crate::surface::BoundaryKind::{Open, Periodic};
+    use crate::surface::Grid;
+
+    /// On a profile the rounds compiled for profiles (no y work) give the general rounds'
+    /// result bit for bit, and the same report: rough surfaces of piles, steps and bare
+    /// patches, on open and periodic axes, for two spacings (one with exact reciprocals) and
+    /// both tolerances the standard model uses.
+    #[test]
+    fn the_profile_rounds_are_the_general_rounds() {
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut compared = 0;
+        for x in [Open, Periodic] {
+            for (dx, ny_axis) in [(1.0, Open), (0.7, Periodic)] {
+                for tolerance in [1e-2, 1e-3] {
+                    let grid = Grid::new(300, 1, dx, 1.0, x, ny_axis).unwrap();
+                    let params = AvalancheParams {
+                        tolerance,
+                        ..AvalancheParams::default()
+                    };
+                    let mut b = Bouchaud::new(&grid, params).unwrap();
+                    for _ in 0..4 {
+                        let g: Vec<f64> = (0..300).map(|i| 0.3 * (i as f64 / 40.0).sin()).collect();
+                        let h: Vec<f64> = g
+                            .iter()
+                            .enumerate()
+                            .map(|(i, &g)| {
+                                let pile = if (i / 25) % 2 == 0 { 3.0 * next() } else { 0.0 };
+                                g + (pile + 0.5 * next() - 0.2).max(0.0)
+                            })
+                            .collect();
+                        let (mut general, mut profile) = (h.clone(), h.clone());
+                        let a = b.relax_rounds::<false>(&mut general, &g).unwrap();
+                        let p = b.relax_rounds::<true>(&mut profile, &g).unwrap();
+                        assert!(a.topples > 100, "{a:?}");
+                        assert_eq!(a, p);
+                        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                        assert_eq!(bits(&general), bits(&profile));
+                        compared += 1;
+                    }
+                }
+            }
+        }
+        assert_eq!(compared, 32);
+    }
 }

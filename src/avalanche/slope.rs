@@ -2,6 +2,7 @@
 //! takes, and the sweeps that find the over-steep cells and the largest slope.
 
 use super::Bouchaud;
+use crate::state::fold_lanes;
 
 /// A grid spacing (or its square) as a divisor. Where `d` is a power of two its reciprocal is
 /// exact, and `x · (1/d)` is the same correctly rounded number as `x / d`, bit for bit: the
@@ -32,6 +33,12 @@ impl Divisor {
     }
 }
 
+/// The larger of two values neither of which is NaN: `b` if it is above `a`, else `a`.
+#[inline(always)]
+fn larger(a: f64, b: f64) -> f64 {
+    if b > a { b } else { a }
+}
+
 /// Flat indices per block of [`Bouchaud`]'s record of the largest slope.
 pub(super) const BLOCK: usize = 16;
 
@@ -46,8 +53,26 @@ impl Bouchaud {
     /// The four neighbours `[W, E, S, N]` of flat index `k`.
     #[inline]
     pub(super) fn neighbours(&self, k: usize) -> [Nbr; 4] {
-        let nx = self.grid.nx();
-        self.neighbours_at(k, k / nx, k % nx)
+        if self.grid.ny() == 1 {
+            self.neighbours_of::<true>(k)
+        } else {
+            self.neighbours_of::<false>(k)
+        }
+    }
+
+    /// [`Self::neighbours`] of flat index `k`; `PROFILE` only where the grid has one row
+    /// (`ny = 1`). Then `k` is the column, and the S and N slots are empty on either kind of y
+    /// axis: the rounds, made generic in `PROFILE`, are compiled once for profiles without
+    /// their y work, to the same numbers (each y term is a zero added or a slot skipped).
+    #[inline(always)]
+    pub(super) fn neighbours_of<const PROFILE: bool>(&self, k: usize) -> [Nbr; 4] {
+        if PROFILE {
+            let [w, e, _, _] = self.neighbours_at(k, 0, k);
+            [w, e, None, None]
+        } else {
+            let nx = self.grid.nx();
+            self.neighbours_at(k, k / nx, k % nx)
+        }
     }
 
     /// The four neighbours `[W, E, S, N]` of flat index `k = j · nx + i`.
@@ -87,10 +112,10 @@ impl Bouchaud {
         [w, e, s, n]
     }
 
-    /// `|∇h|` at flat index `k`.
+    /// `|∇h|` at flat index `k` (`PROFILE` as in [`Self::neighbours_of`]).
     #[inline]
-    pub(super) fn slope(&self, h: &[f64], k: usize) -> f64 {
-        self.slope_nb(h, k, self.neighbours(k))
+    pub(super) fn slope<const PROFILE: bool>(&self, h: &[f64], k: usize) -> f64 {
+        self.slope_nb(h, k, self.neighbours_of::<PROFILE>(k))
     }
 
     /// `|∇h|` at flat index `k` with neighbours `n`.
@@ -141,14 +166,16 @@ impl Bouchaud {
     /// square is above `(threshold · (1 − 1e-9))²`, a bound below every square whose root could
     /// exceed `threshold`. The listing and the slopes are those of [`Self::slope`] cell by cell.
     pub(super) fn sweep(&mut self, h: &[f64], g: &[f64], threshold: f64, record: bool) -> f64 {
-        if self.rule.exact {
-            self.sweep_impl::<true>(h, g, threshold, record)
-        } else {
-            self.sweep_impl::<false>(h, g, threshold, record)
+        match (self.rule.exact, self.grid.ny() == 1) {
+            (true, true) => self.sweep_impl::<true, true>(h, g, threshold, record),
+            (true, false) => self.sweep_impl::<true, false>(h, g, threshold, record),
+            (false, true) => self.sweep_impl::<false, true>(h, g, threshold, record),
+            (false, false) => self.sweep_impl::<false, false>(h, g, threshold, record),
         }
     }
 
-    fn sweep_impl<const EXACT: bool>(
+    /// [`Self::sweep`]; `PROFILE` as in [`Self::neighbours_of`] (a row's y drops are zero).
+    fn sweep_impl<const EXACT: bool, const PROFILE: bool>(
         &mut self,
         h: &[f64],
         g: &[f64],
@@ -177,15 +204,22 @@ impl Bouchaud {
             // By chunks of a row; a chunk without sand has nothing to examine (a bare floor).
             for c0 in (0..nx).step_by(CHUNK) {
                 let c1 = (c0 + CHUNK).min(nx);
-                if !row[c0..c1].iter().zip(&grow[c0..c1]).any(|(a, b)| a > b) {
+                let sand = |i: usize| row[i] > grow[i];
+                if !(c0..c1).fold(false, |any, i| any | sand(i)) {
                     continue;
                 }
                 if nx >= 3 {
                     for i in c0.max(1)..c1.min(nx - 1) {
                         let c = row[i];
                         let ax = per_dx.of::<EXACT>((c - row[i - 1].min(row[i + 1])).max(0.0));
-                        let ay = per_dy.of::<EXACT>((c - south[i].min(north[i])).max(0.0));
-                        row_sq[i] = ax * ax + ay * ay;
+                        // On a profile the row is its own ghost row: the y drop is zero, and
+                        // `ax² + 0` is `ax²`.
+                        row_sq[i] = if PROFILE {
+                            ax * ax
+                        } else {
+                            let ay = per_dy.of::<EXACT>((c - south[i].min(north[i])).max(0.0));
+                            ax * ax + ay * ay
+                        };
                     }
                     if c0 == 0 {
                         row_sq[0] = self.slope_sq(h, base);
@@ -199,27 +233,20 @@ impl Bouchaud {
                     }
                 }
                 // Bare cells count as 0 (their slope is not measured); every value is finite
-                // (validated), so plain comparisons take the maxima.
-                let mut chunk_max = 0.0f64;
-                for i in c0..c1 {
-                    let q = if row[i] > grow[i] { row_sq[i] } else { 0.0 };
-                    row_sq[i] = q;
-                    chunk_max = if q > chunk_max { q } else { chunk_max };
+                // (validated) and ≥ +0, so plain comparisons take the maxima, in lanes
+                // (`fold_lanes`: the largest of a set does not depend on the order).
+                for (i, q) in row_sq.iter_mut().enumerate().take(c1).skip(c0) {
+                    *q = if sand(i) { *q } else { 0.0 };
                 }
-                max_sq = if chunk_max > max_sq {
-                    chunk_max
-                } else {
-                    max_sq
-                };
+                let chunk_max = fold_lanes::<8>(&row_sq[c0..c1], 0.0, larger);
+                max_sq = larger(max_sq, chunk_max);
                 if record {
                     let mut k = base + c0;
                     while k < base + c1 {
                         let end = ((k / BLOCK + 1) * BLOCK).min(base + c1);
-                        let m = row_sq[k - base..end - base]
-                            .iter()
-                            .fold(0.0f64, |m, &q| if q > m { q } else { m });
+                        let m = fold_lanes::<8>(&row_sq[k - base..end - base], 0.0, larger);
                         let b = &mut self.block_max[k / BLOCK];
-                        *b = if m > *b { m } else { *b };
+                        *b = larger(*b, m);
                         k = end;
                     }
                 }
@@ -243,10 +270,15 @@ impl Bouchaud {
     /// from the blocks that hold a cell changed in this call or a neighbour of one (the only
     /// cells whose slope can differ from that of the detection sweep) and the detection
     /// sweep's record of the other blocks: the same number as a sweep over the whole grid.
-    pub(super) fn final_max_slope(&mut self, h: &[f64], g: &[f64], threshold: f64) -> f64 {
+    pub(super) fn final_max_slope<const PROFILE: bool>(
+        &mut self,
+        h: &[f64],
+        g: &[f64],
+        threshold: f64,
+    ) -> f64 {
         for idx in 0..self.changed.len() {
             let k = self.changed[idx];
-            let nb = self.neighbours(k);
+            let nb = self.neighbours_of::<PROFILE>(k);
             for m in [Some(k), nb[0], nb[1], nb[2], nb[3]].into_iter().flatten() {
                 let b = m / BLOCK;
                 if !self.dirty[b] {
@@ -266,7 +298,7 @@ impl Bouchaud {
             self.dirty[b] = false;
             for k in b * BLOCK..((b + 1) * BLOCK).min(h.len()) {
                 if h[k] > g[k] {
-                    let s = self.slope(h, k);
+                    let s = self.slope::<PROFILE>(h, k);
                     max_slope = max_slope.max(s);
                     self.list_steep(k, s, threshold);
                 }
@@ -335,7 +367,7 @@ mod tests {
             let full = |b: &Bouchaud, h: &[f64]| {
                 (0..h.len())
                     .filter(|&k| h[k] > g[k])
-                    .fold(0.0f64, |m, k| m.max(b.slope(h, k)))
+                    .fold(0.0f64, |m, k| m.max(b.slope::<false>(h, k)))
             };
             let info = b.relax_slices(&mut h, &g).unwrap();
             assert!(info.topples > 0, "{bx:?} {by:?}");
@@ -387,7 +419,7 @@ mod tests {
                         .map(|&v| if random() < 0.125 { v } else { v - 5.0 })
                         .collect();
                     let sand: Vec<usize> = (0..n).filter(|&k| h[k] > g[k]).collect();
-                    let slopes: Vec<f64> = (0..n).map(|k| b.slope(&h, k)).collect();
+                    let slopes: Vec<f64> = (0..n).map(|k| b.slope::<false>(&h, k)).collect();
                     // A sand cell with a positive slope (a threshold one unit in the last
                     // place below it is then a positive number too).
                     let steep_enough: Vec<usize> =

@@ -133,6 +133,7 @@ impl Stencil {
 ///
 /// `EXACT`: divide by the spacings through their reciprocals ([`Divisor`]; only where
 /// [`Rule::exact`]).
+#[inline(always)]
 pub(super) fn topple<const EXACT: bool>(rule: &Rule, st: &Stencil) -> Option<[f64; 4]> {
     let c = st.h;
     let sand = c - st.ground;
@@ -357,13 +358,13 @@ pub(super) fn topple<const EXACT: bool>(rule: &Rule, st: &Stencil) -> Option<[f6
 impl Bouchaud {
     /// The move of cell `k` of `h` over the ground `g`: [`topple`] of its stencil, with the
     /// room of each receiver from [`Self::pass_through_room`]; computed from `h` alone.
-    pub(super) fn plan<const EXACT: bool>(
+    pub(super) fn plan<const EXACT: bool, const PROFILE: bool>(
         &self,
         h: &[f64],
         g: &[f64],
         k: usize,
     ) -> Option<[f64; 4]> {
-        let nb = self.neighbours(k);
+        let nb = self.neighbours_of::<PROFILE>(k);
         let twin = |a: usize| nb[a].is_some() && nb[a] == nb[a + 1];
         let mut st = Stencil {
             h: h[k],
@@ -375,7 +376,7 @@ impl Bouchaud {
         let receivers = st.receivers();
         for s in 0..4 {
             if let (true, Some(m)) = (receivers[s], nb[s]) {
-                st.room[s] = self.pass_through_room(h, m);
+                st.room[s] = self.pass_through_room::<PROFILE>(h, m);
             }
         }
         topple::<EXACT>(&self.rule, &st)

@@ -82,7 +82,7 @@ fn magnitude(m: f64, v: f64) -> f64 {
 /// of the values (a largest or lowest value), the fold in order, without its chain of
 /// dependent steps.
 #[inline(always)]
-fn fold_lanes<const N: usize>(s: &[f64], init: f64, f: impl Fn(f64, f64) -> f64) -> f64 {
+pub(crate) fn fold_lanes<const N: usize>(s: &[f64], init: f64, f: impl Fn(f64, f64) -> f64) -> f64 {
     let mut acc = [init; N];
     let chunks = s.chunks_exact(N);
     let tail = chunks.remainder();
