@@ -483,9 +483,14 @@ impl Audit {
             fn of(s: &[f64], b: usize) -> &[f64] {
                 &s[(b * AUDIT_BLOCK).min(s.len())..((b + 1) * AUDIT_BLOCK).min(s.len())]
             }
+            // `h` and `ground` need no pass of their own: the block's `Σ(|h| + |ground|)` is
+            // finite only if each of its values is (NaN and ∞ propagate through the sum; an
+            // overflow of finite values only sends the check to its search, which finds none).
             let block = |b: usize| {
                 let mut t = Tally::of(of(slices[0], b), of(slices[1], b));
-                t.finite = !fields || slices.iter().all(|&s| all_finite_slice(of(s, b)));
+                t.finite = !fields
+                    || (t.abs.is_finite()
+                        && slices[2..].iter().all(|&s| all_finite_slice(of(s, b))));
                 t
             };
             parallel::reduce(
@@ -680,7 +685,7 @@ mod tests {
         assert_eq!(Audit::of(&b).below.map(|x| (x.0, x.1)), Some((2, 5)));
         // A non-finite value in each field, in the last block.
         for field in 0..10 {
-            for value in [f64::NAN, f64::INFINITY] {
+            for value in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
                 let mut b = s.clone();
                 let (name, a) = &mut b.f64_fields_mut()[field];
                 let name = *name;
@@ -697,6 +702,14 @@ mod tests {
                 }
             }
         }
+        // Finite heights whose sum overflows: the pass cannot vouch for them, and the search
+        // that follows finds every value finite.
+        let mut big = s.clone();
+        big.h.fill(1e308);
+        big.ground.fill(1e308);
+        let (_, finite) = Audit::checked(&big);
+        assert!(!finite);
+        assert!(check_all_finite(&big, "test", finite).is_ok());
         // A field in column-major layout: the element-by-element path, the same findings.
         let mut c = s.clone();
         let (rows, cols) = c.tau_x.dim();
