@@ -11,18 +11,24 @@ use super::topple::Rule;
 /// `tan θr`, its neighbours held at their heights: 0 if it is at or above `tan θr` already,
 /// infinite if no neighbour could ever be below it. Unless `any`, only for a cell at the angle
 /// (`|∇h| ≥ tan θr − tolerance`): infinite if it is below the angle by more than the tolerance.
-fn room_at(rule: &Rule, c: f64, nbr: [f64; 4], any: bool) -> f64 {
+/// `EXACT` as in [`Divisor::of`](super::slope::Divisor::of).
+#[inline(always)]
+fn room_at<const EXACT: bool>(rule: &Rule, c: f64, nbr: [f64; 4], any: bool) -> f64 {
     // Drop to the lowest real neighbour on an axis (−∞ if the axis has none: a ghost
     // rises with the cell, so its drop stays zero).
     let lowest = |a: f64, b: f64| -> f64 { c - a.min(b) };
     let (dx, dy) = (rule.dx.d, rule.dy.d);
     let (ux, uy) = (lowest(nbr[0], nbr[1]), lowest(nbr[2], nbr[3]));
     let target = rule.target;
-    let (sx, sy) = (ux.max(0.0) / dx, uy.max(0.0) / dy);
-    if sx * sx + sy * sy >= target * target {
+    let (sx, sy) = (
+        rule.dx.of::<EXACT>(ux.max(0.0)),
+        rule.dy.of::<EXACT>(uy.max(0.0)),
+    );
+    let sq = sx * sx + sy * sy;
+    if sq >= target * target {
         return 0.0;
     }
-    if !any && (sx * sx + sy * sy).sqrt() < target - rule.tolerance {
+    if !any && rule.below_band(sq) {
         return f64::INFINITY;
     }
     // Rise a with one axis active: (u + a)/d = target.
@@ -61,7 +67,11 @@ impl Bouchaud {
     /// what lands, as in a plain topple). This second level keeps the end state exact where the
     /// rolling sand comes to rest (the foot of a face, the flanks of a growing pile): there the
     /// plain rule applies.
-    pub(super) fn pass_through_room<const PROFILE: bool>(&self, h: &[f64], m: usize) -> f64 {
+    pub(super) fn pass_through_room<const EXACT: bool, const PROFILE: bool>(
+        &self,
+        h: &[f64],
+        m: usize,
+    ) -> f64 {
         let hm = h[m];
         let nb = self.neighbours_of::<PROFILE>(m);
         let heights = nb.map(|q| q.map_or(f64::INFINITY, |q| h[q]));
@@ -72,18 +82,18 @@ impl Bouchaud {
                 continue;
             }
             for q in [nb[s0], nb[s0 + 1]].into_iter().flatten() {
-                if h[q] == low && self.room::<PROFILE>(h, q) == f64::INFINITY {
+                if h[q] == low && self.room::<EXACT, PROFILE>(h, q) == f64::INFINITY {
                     return f64::INFINITY;
                 }
             }
         }
-        room_at(&self.rule, hm, heights, true)
+        room_at::<EXACT>(&self.rule, hm, heights, true)
     }
 
     /// [`room_at`] of cell `m` at the angle: how far it can rise (m) before its own `|∇h|`
     /// exceeds `tan θr`, if it is at the angle (`|∇h| ≥ tan θr − tolerance`), else infinite.
-    fn room<const PROFILE: bool>(&self, h: &[f64], m: usize) -> f64 {
-        room_at(
+    fn room<const EXACT: bool, const PROFILE: bool>(&self, h: &[f64], m: usize) -> f64 {
+        room_at::<EXACT>(
             &self.rule,
             h[m],
             self.neighbour_heights::<PROFILE>(h, m),
@@ -138,7 +148,9 @@ mod tests {
                 s0 < t && s0 >= t - tol,
                 "case ({drop_x}, {drop_y}) not in the band"
             );
-            let r = b.room::<false>(&h, 4);
+            let r = b.room::<false, false>(&h, 4);
+            assert!(b.rule.exact);
+            assert_eq!(b.room::<true, false>(&h, 4).to_bits(), r.to_bits());
             assert!(r > 0.0);
             let expect = bisect(&h);
             assert!(
@@ -149,8 +161,8 @@ mod tests {
         // Already steeper than the angle: no room. Well below it: unbounded.
         let mut h = vec![5.0; 9];
         h[3] = 5.0 - 2.0 * t;
-        assert_eq!(b.room::<false>(&h, 4), 0.0);
+        assert_eq!(b.room::<false, false>(&h, 4), 0.0);
         h[3] = 5.0 - 0.5 * t;
-        assert_eq!(b.room::<false>(&h, 4), f64::INFINITY);
+        assert_eq!(b.room::<false, false>(&h, 4), f64::INFINITY);
     }
 }
