@@ -28,7 +28,7 @@ fn room_at<const EXACT: bool>(rule: &Rule, c: f64, nbr: [f64; 4], any: bool) -> 
     if sq >= target * target {
         return 0.0;
     }
-    if !any && rule.below_band(sq) {
+    if !any && rule.band.below(sq) {
         return f64::INFINITY;
     }
     // Rise a with one axis active: (u + a)/d = target.

@@ -151,10 +151,10 @@ impl Bouchaud {
                     self.is_touched[k] = false;
                     self.out[k] = [0.0; 4];
                     self.scale[k] = 1.0;
-                    self.list::<PROFILE>(h, g, k, threshold);
+                    self.list::<PROFILE>(h, g, k);
                     if h[k] < self.lowered[k] || stuck {
                         for m in self.neighbours_of::<PROFILE>(k).into_iter().flatten() {
-                            self.list::<PROFILE>(h, g, m, threshold);
+                            self.list::<PROFILE>(h, g, m);
                         }
                     }
                 }
@@ -230,14 +230,14 @@ impl Bouchaud {
         self.next.clear();
     }
 
-    /// Lists `k` for the next round if it holds sand and is steeper than `threshold`.
+    /// Lists `k` for the next round if it holds sand and is steeper than the threshold.
     #[inline(always)]
-    fn list<const PROFILE: bool>(&mut self, h: &[f64], g: &[f64], k: usize, threshold: f64) {
+    fn list<const PROFILE: bool>(&mut self, h: &[f64], g: &[f64], k: usize) {
         if self.checked[k] == self.epoch {
             return;
         }
         self.checked[k] = self.epoch;
-        if !self.listed[k] && h[k] > g[k] && self.slope::<PROFILE>(h, k) > threshold {
+        if !self.listed[k] && h[k] > g[k] && self.over_steep::<PROFILE>(h, k) {
             self.listed[k] = true;
             self.next.push(k);
         }

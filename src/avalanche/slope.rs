@@ -33,6 +33,57 @@ impl Divisor {
     }
 }
 
+/// A bound `b` on the root `√q` of a square `q ≥ 0` (a squared slope), decided from `q`
+/// alone where `q` is more than 10⁻⁹ (relative) from `b²`, else by the root: a correctly
+/// rounded root is monotone, so the answers are those of comparing `√q` with `b`, bit for
+/// bit, whatever `b` (NaN takes the root).
+#[derive(Debug, Clone, Copy)]
+pub(super) struct RootBound {
+    b: f64,
+    /// Squares below `lo` have roots below `b`, squares above `hi` roots above it.
+    lo: f64,
+    hi: f64,
+}
+
+impl RootBound {
+    pub(super) fn new(b: f64) -> Self {
+        let (lo, hi) = if b > 0.0 {
+            ((b * (1.0 - 1e-9)).powi(2), (b * (1.0 + 1e-9)).powi(2))
+        } else if b == 0.0 {
+            // Only the root of 0 is not above 0.
+            (0.0, 0.0)
+        } else {
+            // Every root is above a negative bound.
+            (-1.0, -1.0)
+        };
+        RootBound { b, lo, hi }
+    }
+
+    /// `√q < b`.
+    #[inline(always)]
+    pub(super) fn below(self, q: f64) -> bool {
+        if q < self.lo {
+            true
+        } else if q > self.hi {
+            false
+        } else {
+            q.sqrt() < self.b
+        }
+    }
+
+    /// `√q > b`.
+    #[inline(always)]
+    pub(super) fn above(self, q: f64) -> bool {
+        if q > self.hi {
+            true
+        } else if q < self.lo {
+            false
+        } else {
+            q.sqrt() > self.b
+        }
+    }
+}
+
 /// The larger of two values neither of which is NaN: `b` if it is above `a`, else `a`.
 #[inline(always)]
 fn larger(a: f64, b: f64) -> f64 {
@@ -128,6 +179,15 @@ impl Bouchaud {
     #[inline]
     fn slope_sq(&self, h: &[f64], k: usize) -> f64 {
         self.slope_sq_nb(h, k, self.neighbours(k))
+    }
+
+    /// Whether `|∇h|` at flat index `k` exceeds the threshold `tan θ + tolerance`, from its
+    /// square ([`RootBound::above`]; `PROFILE` as in [`Self::neighbours_of`]).
+    #[inline]
+    pub(super) fn over_steep<const PROFILE: bool>(&self, h: &[f64], k: usize) -> bool {
+        self.rule
+            .steep
+            .above(self.slope_sq_nb(h, k, self.neighbours_of::<PROFILE>(k)))
     }
 
     /// `|∇h|²` at flat index `k` with neighbours `n`.
@@ -315,6 +375,38 @@ mod tests {
     use crate::avalanche::AvalancheParams;
     use crate::surface::BoundaryKind::{Open, Periodic};
     use crate::surface::Grid;
+
+    /// A root bound gives the answers of the root's comparisons for squares near the bound's
+    /// square (to the last ulps on both sides), far from it, at 0, ∞ and NaN, and for bounds
+    /// of 0 and below.
+    #[test]
+    fn root_bounds_are_the_roots_comparisons() {
+        for b in [0.6745 - 1e-3, 0.6745 + 1e-2, 0.2774, 1e-150, 0.0, -0.3] {
+            let r = RootBound::new(b);
+            let mut qs = vec![
+                0.0,
+                -0.0,
+                f64::INFINITY,
+                f64::NAN,
+                1e-300,
+                1e300,
+                f64::MIN_POSITIVE,
+            ];
+            if b > 0.0 {
+                let sq = b * b;
+                let mut q = f64::from_bits(sq.to_bits().saturating_sub(64));
+                for _ in 0..128 {
+                    qs.push(q);
+                    q = f64::from_bits(q.to_bits() + 1);
+                }
+                qs.extend((0..2000).map(|k| sq * (0.5 + f64::from(k) / 1000.0)));
+            }
+            for q in qs {
+                assert_eq!(r.below(q), q.sqrt() < b, "below: q {q:e}, bound {b:e}");
+                assert_eq!(r.above(q), q.sqrt() > b, "above: q {q:e}, bound {b:e}");
+            }
+        }
+    }
 
     #[test]
     fn neighbours_wrap_on_periodic_axes_and_stop_at_open_ones() {

@@ -4,7 +4,7 @@
 //! stencils of a round from the surface and applies their moves.
 
 use super::Bouchaud;
-use super::slope::Divisor;
+use super::slope::{Divisor, RootBound};
 
 /// Newton iterations per topple (the local problem is piecewise quadratic; 2–4 suffice).
 const NEWTON_ITERATIONS: usize = 40;
@@ -29,9 +29,11 @@ pub(super) struct Rule {
     pub(super) target: f64,
     /// The slope tolerance of [`AvalancheParams`](super::AvalancheParams).
     pub(super) tolerance: f64,
-    /// Squares below and above which `√q < tan θr − tolerance` is decided without the root
-    /// ([`Rule::below_band`]).
-    band_sq: [f64; 2],
+    /// `tan θr − tolerance`, the lower edge of the band of a cell at the angle, as a bound on
+    /// the root of a squared slope.
+    pub(super) band: RootBound,
+    /// [`Rule::threshold`] as a bound on the root of a squared slope.
+    pub(super) steep: RootBound,
 }
 
 impl Rule {
@@ -47,30 +49,8 @@ impl Rule {
             threshold: tan_repose + tolerance,
             target: tan_relaxed,
             tolerance,
-            band_sq: {
-                let b = tan_relaxed - tolerance;
-                if b > 0.0 {
-                    [(b * (1.0 - 1e-9)).powi(2), (b * (1.0 + 1e-9)).powi(2)]
-                } else {
-                    // No root is below a bound ≤ 0.
-                    [-1.0, -1.0]
-                }
-            },
-        }
-    }
-
-    /// Whether `√q < tan θr − tolerance` (a cell below the band of the angle), for the square
-    /// `q ≥ 0` of a slope: the root is taken only for `q` within 10⁻⁹ of the bound's square.
-    /// A correctly rounded root is monotone, so outside that margin the comparison of the
-    /// squares gives the root's answer; NaN takes the root, as before.
-    #[inline(always)]
-    pub(super) fn below_band(&self, q: f64) -> bool {
-        if q < self.band_sq[0] {
-            true
-        } else if q > self.band_sq[1] {
-            false
-        } else {
-            q.sqrt() < self.target - self.tolerance
+            band: RootBound::new(tan_relaxed - tolerance),
+            steep: RootBound::new(tan_repose + tolerance),
         }
     }
 }
@@ -479,36 +459,6 @@ mod tests {
         let ax = drop(0).max(drop(1)).max(0.0) / dx;
         let ay = drop(2).max(drop(3)).max(0.0) / dy;
         (ax * ax + ay * ay).sqrt()
-    }
-
-    /// `below_band` gives the answer of the root's comparison for squares near the bound (to
-    /// the last ulps on both sides), far from it, at 0, ∞ and NaN, also where the band's
-    /// lower edge is not positive.
-    #[test]
-    fn the_band_test_is_the_roots_comparison() {
-        let tan = |deg: f64| deg.to_radians().tan();
-        for (relaxed, tol) in [(34.0, TOL), (34.0, 1e-2), (30.0, 0.3), (10.0, 0.5)] {
-            let r = Rule::new(1.0, 1.0, tan(34.0), tan(relaxed), tol);
-            let b = r.target - r.tolerance;
-            let mut qs = vec![0.0, -0.0, f64::INFINITY, f64::NAN, 1e-300, 1e300];
-            if b > 0.0 {
-                let sq = b * b;
-                let mut q = sq;
-                for _ in 0..64 {
-                    q = f64::from_bits(q.to_bits() - 1);
-                }
-                for _ in 0..128 {
-                    qs.push(q);
-                    q = f64::from_bits(q.to_bits() + 1);
-                }
-                for k in 0..2000 {
-                    qs.push(sq * (0.5 + k as f64 / 1000.0));
-                }
-            }
-            for q in qs {
-                assert_eq!(r.below_band(q), q.sqrt() < b, "q {q:e}, bound {b}");
-            }
-        }
     }
 
     /// On a plane steeper than the angle of repose, at any orientation to the grid and on any
