@@ -363,7 +363,7 @@ pub fn saturated(u_star: f64, params: &SaltationParams) -> Result<Saturated, Err
 }
 
 /// Uniform numbers in `[0, 1)` from a xorshift64 generator seeded with `seed` (non-zero): the
-/// samples of this module's unit tests, the same on every machine.
+/// samples of the crate's unit tests, the same on every machine.
 #[cfg(test)]
 pub(crate) fn uniform(seed: u64) -> impl FnMut() -> f64 {
     let mut x = seed;

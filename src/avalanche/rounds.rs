@@ -34,7 +34,6 @@ impl Bouchaud {
         h: &mut [f64],
         g: &[f64],
     ) -> Result<RelaxInfo, Error> {
-        let threshold = self.rule.threshold;
         // Validation: one pass over the contiguous arrays; the first bad cell is reported.
         // By chunks, each without an early exit, so that the compiler vectorises it.
         let valid = h.chunks(CHUNK).zip(g.chunks(CHUNK)).all(|(hc, gc)| {
@@ -46,7 +45,7 @@ impl Bouchaud {
             return Err(err);
         }
         // Detection sweep: the unstable cells, the largest slope, and its record per block.
-        let max_slope = self.sweep(h, g, threshold, true);
+        let max_slope = self.sweep(h, g, self.rule.steep, true);
         // A listed cell that plans no move (none found so far): the final check then sweeps
         // the whole grid, which lists it again, as before the blocks.
         let mut stuck = false;
@@ -168,9 +167,9 @@ impl Bouchaud {
             // listed cell that planned no move can still be over-steep: then the whole grid is
             // swept, else only the blocks around the changed cells.
             info.max_slope = if stuck {
-                self.sweep(h, g, threshold, false)
+                self.sweep(h, g, self.rule.steep, false)
             } else {
-                self.final_max_slope::<PROFILE>(h, g, threshold)
+                self.final_max_slope::<PROFILE>(h, g)
             };
             if self.next.is_empty() {
                 break;
@@ -371,13 +370,7 @@ mod tests {
     /// both tolerances the standard model uses.
     #[test]
     fn the_profile_rounds_are_the_general_rounds() {
-        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
-        let mut next = move || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut next = crate::saltation::uniform(0x9e37_79b9_7f4a_7c15);
         let mut compared = 0;
         for x in [Open, Periodic] {
             for (dx, ny_axis) in [(1.0, Open), (0.7, Periodic)] {

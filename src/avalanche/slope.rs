@@ -204,10 +204,10 @@ impl Bouchaud {
         ax * ax + ay * ay
     }
 
-    /// Lists `k` (a sand cell of slope `s`) for the next round if `s` is above `threshold`.
+    /// Lists `k` (a sand cell) for the next round if it is `steep`.
     #[inline]
-    pub(super) fn list_steep(&mut self, k: usize, s: f64, threshold: f64) {
-        if s > threshold && !self.listed[k] {
+    pub(super) fn list_steep(&mut self, k: usize, steep: bool) {
+        if steep && !self.listed[k] {
             self.listed[k] = true;
             self.next.push(k);
         }
@@ -220,17 +220,18 @@ impl Bouchaud {
     /// edge's ghost row is the row itself), then the sand cells among them, by chunks of
     /// [`CHUNK`] cells: a chunk without sand is skipped.
     ///
-    /// The square root is taken only where it decides something: a correctly rounded `√` is
-    /// monotone, so the largest slope of a block (or of the grid) is the root of the largest
-    /// square, bit for bit, and a cell is compared with `threshold` by its root only if its
-    /// square is above `(threshold · (1 − 1e-9))²`, a bound below every square whose root could
-    /// exceed `threshold`. The listing and the slopes are those of [`Self::slope`] cell by cell.
-    pub(super) fn sweep(&mut self, h: &[f64], g: &[f64], threshold: f64, record: bool) -> f64 {
+    /// A cell is listed if its slope is above `steep`'s bound (the relaxation passes
+    /// [`Rule::steep`](super::topple::Rule::steep), the threshold). The square root is taken
+    /// only where it decides something: a correctly rounded `√` is monotone, so the largest
+    /// slope of a block (or of the grid) is the root of the largest square, bit for bit, and
+    /// [`RootBound::above`] compares squares unless a square is within 10⁻⁹ of the bound's. The
+    /// listing and the slopes are those of [`Self::slope`] cell by cell.
+    pub(super) fn sweep(&mut self, h: &[f64], g: &[f64], steep: RootBound, record: bool) -> f64 {
         match (self.rule.exact, self.grid.ny() == 1) {
-            (true, true) => self.sweep_impl::<true, true>(h, g, threshold, record),
-            (true, false) => self.sweep_impl::<true, false>(h, g, threshold, record),
-            (false, true) => self.sweep_impl::<false, true>(h, g, threshold, record),
-            (false, false) => self.sweep_impl::<false, false>(h, g, threshold, record),
+            (true, true) => self.sweep_impl::<true, true>(h, g, steep, record),
+            (true, false) => self.sweep_impl::<true, false>(h, g, steep, record),
+            (false, true) => self.sweep_impl::<false, true>(h, g, steep, record),
+            (false, false) => self.sweep_impl::<false, false>(h, g, steep, record),
         }
     }
 
@@ -239,15 +240,11 @@ impl Bouchaud {
         &mut self,
         h: &[f64],
         g: &[f64],
-        threshold: f64,
+        steep: RootBound,
         record: bool,
     ) -> f64 {
         let (nx, ny) = (self.grid.nx(), self.grid.ny());
         let (per_dx, per_dy) = (self.rule.dx, self.rule.dy);
-        let candidate = {
-            let t = threshold * (1.0 - 1e-9);
-            t * t
-        };
         if record {
             self.block_max.fill(0.0);
         }
@@ -310,11 +307,10 @@ impl Bouchaud {
                         k = end;
                     }
                 }
-                if chunk_max > candidate {
+                // (No square at or below `steep.lo` has a root above the bound.)
+                if chunk_max > steep.lo {
                     for (i, &q) in row_sq.iter().enumerate().take(c1).skip(c0) {
-                        if q > candidate {
-                            self.list_steep(base + i, q.sqrt(), threshold);
-                        }
+                        self.list_steep(base + i, steep.above(q));
                     }
                 }
             }
@@ -330,12 +326,8 @@ impl Bouchaud {
     /// from the blocks that hold a cell changed in this call or a neighbour of one (the only
     /// cells whose slope can differ from that of the detection sweep) and the detection
     /// sweep's record of the other blocks: the same number as a sweep over the whole grid.
-    pub(super) fn final_max_slope<const PROFILE: bool>(
-        &mut self,
-        h: &[f64],
-        g: &[f64],
-        threshold: f64,
-    ) -> f64 {
+    pub(super) fn final_max_slope<const PROFILE: bool>(&mut self, h: &[f64], g: &[f64]) -> f64 {
+        let threshold = self.rule.threshold;
         for idx in 0..self.changed.len() {
             let k = self.changed[idx];
             let nb = self.neighbours_of::<PROFILE>(k);
@@ -360,7 +352,7 @@ impl Bouchaud {
                 if h[k] > g[k] {
                     let s = self.slope::<PROFILE>(h, k);
                     max_slope = max_slope.max(s);
-                    self.list_steep(k, s, threshold);
+                    self.list_steep(k, s > threshold);
                 }
             }
         }
@@ -478,13 +470,7 @@ mod tests {
     /// squares and takes roots only near the threshold).
     #[test]
     fn the_sweep_gives_the_slopes_of_the_cells() {
-        let mut seed = 0x2545_f491_4f6c_dd1d_u64;
-        let mut random = move || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut random = crate::saltation::uniform(0x2545_f491_4f6c_dd1d);
         let t = AvalancheParams::default()
             .repose_angle_deg
             .to_radians()
@@ -520,7 +506,7 @@ mod tests {
                     let at = slopes[pick];
                     let below = f64::from_bits(at.to_bits() - 1);
                     for threshold in [t, at, below] {
-                        let largest = b.sweep(&h, &g, threshold, true);
+                        let largest = b.sweep(&h, &g, RootBound::new(threshold), true);
                         let expected = sand.iter().fold(0.0f64, |m, &k| m.max(slopes[k]));
                         assert_eq!(largest.to_bits(), expected.to_bits());
                         let steep: Vec<usize> = sand

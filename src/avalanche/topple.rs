@@ -603,13 +603,7 @@ mod tests {
     /// and mirror images (W ↔ E, S ↔ N) plan mirror images, bit for bit.
     #[test]
     fn random_stencils_keep_the_bounds_and_the_mirror_symmetry() {
-        let mut seed = 0x9e37_79b9_7f4a_7c15_u64;
-        let mut random = move || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut random = crate::saltation::uniform(0x9e37_79b9_7f4a_7c15);
         let mut topples = 0;
         for n in 0..20_000 {
             let (dx, dy) = [(1.0, 1.0), (1.0, 1.5), (0.5, 2.0), (0.7, 0.3)][n % 4];
