@@ -18,4 +18,4 @@ pub use grid::{BoundaryKind, Grid, MAX_SPACING, MIN_SPACING};
 
 #[allow(unused_imports)] // used by the components
 pub(crate) use fields::{all_finite, check_finite, check_shape, finite_fast, max_abs};
-pub(crate) use scan::{all_finite_slice, fold_lanes, lowest_value, volume_sums};
+pub(crate) use scan::{all_finite_slice, differences, fold_lanes, lowest_value, volume_sums};

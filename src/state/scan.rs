@@ -1,7 +1,8 @@
 //! Passes over contiguous values: whether all are finite and the sums of the sand-volume
-//! audit, which the chain's checks make after every component, and two extremes, the largest
+//! audit, which the chain's checks make after every component, two extremes, the largest
 //! magnitude of a flux field (the surface update, the deposit condition) and the lowest point
-//! of a bubble's slice. Each is a loop without an early exit over independent lanes, which the
+//! of a bubble's slice, and the finite differences of a row (the saltation's slopes, a
+//! bubble slice's downwind slopes). Each is a loop without an early exit over independent lanes, which the
 //! compiler vectorises, compiled for AVX2 and AVX-512F too and chosen at run time
 //! ([`dispatched`]).
 
@@ -43,6 +44,22 @@ fn finite_lanes<const N: usize>(s: &[f64]) -> bool {
         acc[k] += v - v;
     }
     acc.iter().all(|&x| x == 0.0)
+}
+
+dispatched!(
+    /// `out[i] = (ahead[i] − behind[i]) / d` for the cells of `out` (the inputs at least as
+    /// long): the differences of a row. Each value is the one division of one cell, on every
+    /// path.
+    pub(crate) fn differences, differences_avx512, differences_avx2
+        (out: &mut [f64], ahead: &[f64], behind: &[f64], d: f64) => difference_kernel
+);
+
+/// [`differences`]' loop.
+#[inline(always)]
+fn difference_kernel(out: &mut [f64], ahead: &[f64], behind: &[f64], d: f64) {
+    for ((o, &a), &b) in out.iter_mut().zip(ahead).zip(behind) {
+        *o = (a - b) / d;
+    }
 }
 
 dispatched!(
@@ -227,6 +244,48 @@ mod tests {
             }
             check(&vec![f64::NAN; n], "NaN alone");
             check(&vec![-0.0; n], "negative zeros");
+        }
+    }
+
+    /// Every path of the differences gives each cell's own division, at every length past
+    /// two rounds of the widest registers, with signed zeros, infinities and NaN.
+    #[test]
+    fn the_differences_are_each_cells_division_on_every_path() {
+        type Path = unsafe fn(&mut [f64], &[f64], &[f64], f64);
+        let mut paths: Vec<Path> = vec![differences, |o, a, b, d| difference_kernel(o, a, b, d)];
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                paths.push(differences_avx2);
+            }
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                paths.push(differences_avx512);
+            }
+        }
+        let special = [
+            0.0,
+            -0.0,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+            1e-300,
+        ];
+        for n in 0..40 {
+            let a: Vec<f64> = (0..n + 1).map(|i| (i as f64 * 0.61).sin()).collect();
+            let mut b: Vec<f64> = (0..n + 2).map(|i| (i as f64 * 0.29).cos()).collect();
+            for (i, v) in b.iter_mut().enumerate().step_by(5) {
+                *v = special[i % special.len()];
+            }
+            for d in [0.7, 2.0, -0.0] {
+                let want: Vec<u64> = (0..n).map(|i| ((a[i] - b[i]) / d).to_bits()).collect();
+                for &path in &paths {
+                    let mut out = vec![9.0; n];
+                    // SAFETY: each path was listed only where its instructions are available.
+                    unsafe { path(&mut out, &a, &b, d) };
+                    let got: Vec<u64> = out.iter().map(|x| x.to_bits()).collect();
+                    assert_eq!(got, want, "n {n}, d {d}");
+                }
+            }
         }
     }
 }

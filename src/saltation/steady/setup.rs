@@ -2,7 +2,7 @@
 //! fraction of a cell downwind ([`sampling_shift`]), the grain velocity of every cell and its
 //! linear and quadratic rates and erodible share.
 
-use ndarray::{Array2, ArrayViewMut2, Axis, s};
+use ndarray::{Array2, ArrayViewMut2, Axis, aview1, s};
 
 use super::{Columns, Steady2D};
 use crate::dispatch::dispatched;
@@ -10,6 +10,7 @@ use crate::error::Error;
 use crate::parallel;
 use crate::saltation::elementary::decay;
 use crate::saltation::grain::{Row, ShiftArgs};
+use crate::state::differences;
 use crate::surface::State;
 
 /// Rows of a leaf whose column-major values ([`GATHERED`] fields) are gathered in the leaf's
@@ -152,6 +153,12 @@ impl Steady2D {
         let rate = p.g * p.gamma / (2.0 * p.alpha * self.tau_t);
         let friction = p.friction();
         let slip = p.slip();
+        let rates = Rates {
+            rate,
+            friction,
+            tau_t: self.tau_t,
+            erodible_depth: p.erodible_depth,
+        };
         let shift = ShiftArgs {
             rate,
             slip,
@@ -178,8 +185,8 @@ impl Steady2D {
                     } else {
                         (h[1] - h[0]) / dx
                     };
-                    for i in 1..nx - 1 {
-                        sx[i] = (h[i + 1] - h[i - 1]) / (2.0 * dx);
+                    if nx > 2 {
+                        differences(&mut sx[1..nx - 1], &h[2..], &h[..nx - 2], 2.0 * dx);
                     }
                     sx[nx - 1] = if px {
                         (h[0] - h[nx - 2]) / (2.0 * dx)
@@ -206,9 +213,7 @@ impl Steady2D {
                         (j - 1, j + 1, 2.0 * dy)
                     };
                     let (below, above) = (&input.h[span(lo)], &input.h[span(hi)]);
-                    for ((s, &a), &b) in sy.iter_mut().zip(above).zip(below) {
-                        *s = (a - b) / d;
-                    }
+                    differences(sy, above, below, d);
                 }
                 let ground = &input.ground[span(j)];
                 let (tau_x, tau_y) = (&input.tau_x[span(j)], &input.tau_y[span(j)]);
@@ -224,18 +229,30 @@ impl Steady2D {
                     .shift_arguments(row.speed, tau_x, tau_y, &shift);
                 // The shifts θ (0 where the argument is NaN), a row at a time.
                 sampling_shifts(row.speed);
-                for i in 0..nx {
-                    let (mut tx, mut ty) = (tau_x[i], tau_y[i]);
-                    let (mut sxi, mut syi) = (sx[i], sy[i]);
-                    let next = g.x_after(i).filter(|&n| !bubble[i] && !bubble[n]);
-                    let theta = row.speed[i];
-                    if let Some(n) = next.filter(|_| theta > 0.0) {
-                        tx += theta * (tau_x[n] - tx);
-                        ty += theta * (tau_y[n] - ty);
-                        sxi += theta * (sx[n] - sxi);
-                        syi += theta * (sy[n] - syi);
-                    }
-                    (row.tx[i], row.ty[i], row.sx[i], row.sy[i]) = (tx, ty, sxi, syi);
+                // Every cell but the last has its next cell in the row: in wide registers.
+                let last = nx - 1;
+                downwind(
+                    [
+                        &mut row.tx[..last],
+                        &mut row.ty[..last],
+                        &mut row.sx[..last],
+                        &mut row.sy[..last],
+                    ],
+                    [tau_x, tau_y, sx, sy],
+                    row.speed,
+                    bubble,
+                );
+                let next = g.x_after(last).filter(|&n| !bubble[last] && !bubble[n]);
+                for (out, at) in [
+                    (&mut row.tx[last], tau_x),
+                    (&mut row.ty[last], tau_y),
+                    (&mut row.sx[last], &sx[..]),
+                    (&mut row.sy[last], &sy[..]),
+                ] {
+                    *out = match next.filter(|_| row.speed[last] > 0.0) {
+                        Some(n) => at[last] + row.speed[last] * (at[n] - at[last]),
+                        None => at[last],
+                    };
                 }
                 // The grain velocity with |τ| (of the sampled stress) and |u|, the row in lockstep.
                 self.balance.solve_row(&mut row, bubble);
@@ -245,21 +262,13 @@ impl Steady2D {
                     .map(|f| &mut f[r * nx..][..nx]);
                 let mut next = || out.next().expect("a block per gathered field");
                 let (fa, fb, fe, fux, fuy) = (next(), next(), next(), next(), next());
-                let (mut ux_row, mut uy_row) = (part.ux.row_mut(jj), part.uy.row_mut(jj));
-                for i in 0..nx {
-                    let (u, tau, speed) = ([row.ux[i], row.uy[i]], row.tau[i], row.speed[i]);
-                    let moving = u[0] > 0.0 && u[0].is_finite() && u[1].is_finite();
-                    // Where no grains move, ux = 0 marks the cell as blocked for the march.
-                    let (a, b, f, u) = if moving {
-                        let common = rate / speed;
-                        let f = erodibility(h[i] - ground[i], p.erodible_depth);
-                        (common * (tau - self.tau_t), common * friction, f, u)
-                    } else {
-                        (0.0, 0.0, 0.0, [0.0, 0.0])
-                    };
-                    (fa[i], fb[i], fe[i], fux[i], fuy[i]) = (a, b, f, u[0], u[1]);
-                    (ux_row[i], uy_row[i]) = (u[0], u[1]);
-                }
+                coefficients(
+                    [fa, fb, fe, fux, fuy],
+                    [row.ux, row.uy, row.tau, row.speed, h, ground],
+                    &rates,
+                );
+                part.ux.row_mut(jj).assign(&aview1(fux));
+                part.uy.row_mut(jj).assign(&aview1(fuy));
             }
             // The group's column-major values: per column, one run of `group` rows (a cache
             // line where the group is aligned) instead of one value per row.
@@ -345,6 +354,76 @@ dispatched!(
     /// (the bits of one cell at a time).
     fn sampling_shifts, sampling_shifts_avx512, sampling_shifts_avx2
         (r: &mut [f64]) => sampling_shift_kernel
+);
+
+/// The downwind sample of a row's fields: for every cell `i` of `out` (each `n` long; the
+/// fields `at` and `bubble` hold `n + 1` cells), `out[f][i] = v + θ (at[f][i + 1] − v)` with
+/// `v = at[f][i]` and `θ = theta[i]`, where `θ > 0` and neither the cell nor the next is in a
+/// bubble; else `v`. Both sides computed, then one chosen, so that the row vectorises.
+#[inline(always)]
+fn downwind_kernel(out: [&mut [f64]; 4], at: [&[f64]; 4], theta: &[f64], bubble: &[bool]) {
+    let [o0, o1, o2, o3] = out;
+    let n = o0.len();
+    let (o1, o2, o3) = (&mut o1[..n], &mut o2[..n], &mut o3[..n]);
+    let [a0, a1, a2, a3] = at.map(|a| &a[..=n]);
+    let (theta, bubble) = (&theta[..n], &bubble[..=n]);
+    for i in 0..n {
+        let t = theta[i];
+        let shifted = (t > 0.0) & !(bubble[i] | bubble[i + 1]);
+        let lerp = |a: &[f64]| {
+            let v = a[i];
+            let moved = v + t * (a[i + 1] - v);
+            if shifted { moved } else { v }
+        };
+        (o0[i], o1[i], o2[i], o3[i]) = (lerp(a0), lerp(a1), lerp(a2), lerp(a3));
+    }
+}
+
+dispatched!(
+    /// [`downwind_kernel`] in the widest registers the CPU has (the same bits).
+    fn downwind, downwind_avx512, downwind_avx2
+        (out: [&mut [f64]; 4], at: [&[f64]; 4], theta: &[f64], bubble: &[bool]) => downwind_kernel
+);
+
+/// The constants of a cell's rates ([`coefficient_kernel`]).
+struct Rates {
+    /// `g γ / (2 α τt)`.
+    rate: f64,
+    /// The friction term of the quadratic rate.
+    friction: f64,
+    tau_t: f64,
+    erodible_depth: f64,
+}
+
+/// The march's coefficients of a row from its grain balance: with `[ux, uy, tau, speed, h,
+/// ground] = input`, where grains move (`ux > 0`, both components finite) `out = [a, b,
+/// erode, ux, uy]` with `a = r (τ − τt)`, `b = r · friction`, `r = rate / |u|`, and the
+/// erodible share of the sand depth; elsewhere zeros (`ux = 0` marks the cell as blocked for
+/// the march). Both sides computed, then one chosen, so that the row vectorises.
+#[inline(always)]
+fn coefficient_kernel(out: [&mut [f64]; 5], input: [&[f64]; 6], k: &Rates) {
+    let [fa, fb, fe, fux, fuy] = out;
+    let n = fa.len();
+    let (fb, fe, fux, fuy) = (&mut fb[..n], &mut fe[..n], &mut fux[..n], &mut fuy[..n]);
+    let [ux, uy, tau, speed, h, ground] = input.map(|v| &v[..n]);
+    for i in 0..n {
+        let (u0, u1) = (ux[i], uy[i]);
+        let moving = (u0 > 0.0) & u0.is_finite() & u1.is_finite();
+        let common = k.rate / speed[i];
+        let f = erodibility(h[i] - ground[i], k.erodible_depth);
+        let pick = |v: f64| if moving { v } else { 0.0 };
+        fa[i] = pick(common * (tau[i] - k.tau_t));
+        fb[i] = pick(common * k.friction);
+        fe[i] = pick(f);
+        fux[i] = pick(u0);
+        fuy[i] = pick(u1);
+    }
+}
+
+dispatched!(
+    /// [`coefficient_kernel`] in the widest registers the CPU has (the same bits).
+    fn coefficients, coefficients_avx512, coefficients_avx2
+        (out: [&mut [f64]; 5], input: [&[f64]; 6], k: &Rates) => coefficient_kernel
 );
 
 #[cfg(test)]
@@ -436,6 +515,154 @@ mod sampling_tests {
             // SAFETY: each path was listed only where its instructions are available.
             unsafe { path(&mut v) };
             assert_eq!(v.iter().map(|x| x.to_bits()).collect::<Vec<_>>(), want);
+        }
+    }
+}
+
+#[cfg(test)]
+mod row_tests {
+    use super::{Rates, coefficients, downwind, erodibility};
+    use crate::saltation::uniform;
+    use crate::surface::{BoundaryKind, Grid};
+
+    /// Values that take every side of the kernels' choices: signed zeros, infinities, NaN,
+    /// and ordinary numbers of both signs.
+    fn values(n: usize, seed: u64) -> Vec<f64> {
+        let mut u = uniform(seed);
+        (0..n)
+            .map(|_| match (u() * 12.0) as u32 {
+                0 => 0.0,
+                1 => -0.0,
+                2 => f64::INFINITY,
+                3 => f64::NAN,
+                4 => -1.0 - u(),
+                _ => 4.0 * u() - 1.0,
+            })
+            .collect()
+    }
+
+    fn bits(v: &[f64]) -> Vec<u64> {
+        v.iter().map(|x| x.to_bits()).collect()
+    }
+
+    /// Every path of the two row kernels gives the bits of the cell-by-cell loops they
+    /// replaced, written here as they were: the downwind sample through `Grid::x_after` with
+    /// early exits, the coefficients with an `if` per cell.
+    #[test]
+    fn the_row_kernels_give_the_cell_by_cell_bits() {
+        type Down = unsafe fn([&mut [f64]; 4], [&[f64]; 4], &[f64], &[bool]);
+        type Coef = unsafe fn([&mut [f64]; 5], [&[f64]; 6], &Rates);
+        let mut paths: Vec<(Down, Coef)> = vec![(downwind, coefficients)];
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                paths.push((super::downwind_avx2, super::coefficients_avx2));
+            }
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                paths.push((super::downwind_avx512, super::coefficients_avx512));
+            }
+        }
+        for (nx, periodic, seed) in [(1, true, 1), (2, false, 2), (37, true, 3), (64, false, 4)] {
+            let kind = if periodic {
+                BoundaryKind::Periodic
+            } else {
+                BoundaryKind::Open
+            };
+            let g = Grid::profile(nx, 1.0, kind).unwrap();
+            let field = |k: u64| values(nx, 100 * seed + k);
+            let a = field(1);
+            let at = [field(3), field(4), field(5), field(6)];
+            let mut u = uniform(seed);
+            let theta: Vec<f64> = field(7)
+                .iter()
+                .map(|&t| if u() < 0.6 { u() } else { t })
+                .collect();
+            let bubble: Vec<bool> = (0..nx).map(|_| u() < 0.3).collect();
+            // The downwind sample of every cell but the last.
+            let want_w: Vec<Vec<f64>> = at
+                .iter()
+                .map(|f| {
+                    (0..nx - 1)
+                        .map(|i| {
+                            let mut v = f[i];
+                            let next = g.x_after(i).filter(|&n| !bubble[i] && !bubble[n]);
+                            if let Some(n) = next.filter(|_| theta[i] > 0.0) {
+                                v += theta[i] * (f[n] - v);
+                            }
+                            v
+                        })
+                        .collect()
+                })
+                .collect();
+            // The coefficients.
+            let input: [Vec<f64>; 6] = [
+                field(8),
+                field(9),
+                field(10),
+                field(11),
+                field(12),
+                a.clone(),
+            ];
+            let h: Vec<f64> = input[4].iter().map(|x| x * 2e-3).collect();
+            for delta in [1e-3, 0.0] {
+                let k = Rates {
+                    rate: 3.1,
+                    friction: 0.37,
+                    tau_t: 0.06,
+                    erodible_depth: delta,
+                };
+                let mut want_c: [Vec<f64>; 5] = Default::default();
+                for i in 0..nx {
+                    let (u0, u1) = (input[0][i], input[1][i]);
+                    let row = if u0 > 0.0 && u0.is_finite() && u1.is_finite() {
+                        let common = k.rate / input[3][i];
+                        [
+                            common * (input[2][i] - k.tau_t),
+                            common * k.friction,
+                            erodibility(h[i] - input[5][i], delta),
+                            u0,
+                            u1,
+                        ]
+                    } else {
+                        [0.0; 5]
+                    };
+                    for (w, v) in want_c.iter_mut().zip(row) {
+                        w.push(v);
+                    }
+                }
+                for &(down, coef) in &paths {
+                    let mut w: [Vec<f64>; 4] = Default::default();
+                    let mut c: [Vec<f64>; 5] = Default::default();
+                    w.iter_mut().for_each(|v| *v = vec![9.0; nx - 1]);
+                    c.iter_mut().for_each(|v| *v = vec![9.0; nx]);
+                    let [w0, w1, w2, w3] = &mut w;
+                    let [c0, c1, c2, c3, c4] = &mut c;
+                    let inp = [
+                        &input[0][..],
+                        &input[1],
+                        &input[2],
+                        &input[3],
+                        &h,
+                        &input[5],
+                    ];
+                    // SAFETY: each path was listed only where its instructions are available.
+                    unsafe {
+                        down(
+                            [w0, w1, w2, w3],
+                            [&at[0], &at[1], &at[2], &at[3]],
+                            &theta,
+                            &bubble,
+                        );
+                        coef([c0, c1, c2, c3, c4], inp, &k);
+                    }
+                    for (got, want) in w.iter().zip(&want_w) {
+                        assert_eq!(bits(got), bits(want), "downwind, {nx} cells");
+                    }
+                    for (got, want) in c.iter().zip(&want_c) {
+                        assert_eq!(bits(got), bits(want), "coefficients, {nx} cells, δ {delta}");
+                    }
+                }
+            }
         }
     }
 }
