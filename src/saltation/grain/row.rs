@@ -90,6 +90,9 @@ impl GrainBalance {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f")]
     unsafe fn solve_row_avx512(&self, row: &mut Row<'_>, skip: &[bool]) {
+        if self.along_x_row(row, skip) {
+            return;
+        }
         let n = row.tx.len();
         let pairs = n / (2 * LANES) * (2 * LANES);
         for i0 in (0..pairs).step_by(2 * LANES) {
@@ -113,8 +116,61 @@ impl GrainBalance {
     /// [`Self::solve_row`] with the lanes of `Q`.
     #[inline(always)]
     fn solve_row_in<Q: Pack>(&self, row: &mut Row<'_>, skip: &[bool]) {
+        if self.along_x_row(row, skip) {
+            return;
+        }
         self.solve_fours::<Q>(row, 0);
         self.finish_row(row, skip);
+    }
+
+    /// [`Self::solve_row`] where every cell of the row lies along x (`ty` and `sy` zero, of
+    /// either sign: a profile, or a uniform-in-y field): the explicit solution
+    /// ([`Self::start_along_x`]) cell by cell, in one loop of selects that the compiler
+    /// vectorises, with the row's end ([`Self::finish_row`]) in the same loop. The lockstep
+    /// groups give these cells the same bits: the explicit solution, where the roots of its
+    /// squares are exact. `false`, with nothing settled, where a cell is not along x or a root
+    /// may not be exact: the caller then solves the row in groups.
+    #[inline(always)]
+    fn along_x_row(&self, row: &mut Row<'_>, skip: &[bool]) -> bool {
+        let n = row.tx.len();
+        let (tx, ty, sx, sy) = (&row.tx[..n], &row.ty[..n], &row.sx[..n], &row.sy[..n]);
+        let along_x = ty
+            .iter()
+            .zip(sy)
+            .fold(true, |all, (&a, &b)| all & (a == 0.0) & (b == 0.0));
+        if !along_x {
+            return false;
+        }
+        let (ux, uy) = (&mut row.ux[..n], &mut row.uy[..n]);
+        let (tau, speed, skip) = (&mut row.tau[..n], &mut row.speed[..n], &skip[..n]);
+        let (mut exact, mut alone) = (true, false);
+        for i in 0..n {
+            let (st, squared) = self.start_along_x(tx[i], ty[i], sx[i], sy[i]);
+            exact &= squared.iter().fold(true, |e, &x| e & exact_square_root(x));
+            let stopped = stops(st.pn, self.friction);
+            let u = [
+                if stopped { 0.0 } else { st.along[0] },
+                if stopped { 0.0 } else { st.along[1] },
+            ];
+            let (moved, off) = (!skip[i], |v: f64| if skip[i] { 0.0 } else { v });
+            (ux[i], uy[i], tau[i]) = (off(u[0]), off(u[1]), off(st.tau));
+            speed[i] = off(norm(u[0], u[1]));
+            alone |= moved & u[0].is_nan();
+        }
+        if !exact {
+            return false;
+        }
+        if alone {
+            // Not finite: alone, as the row's end does.
+            for i in 0..n {
+                if !skip[i] && ux[i].is_nan() {
+                    let (u, _, _) = self.solve_with_norms(tx[i], ty[i], sx[i], sy[i]);
+                    [ux[i], uy[i]] = u;
+                    speed[i] = norm(u[0], u[1]);
+                }
+            }
+        }
+        true
     }
 
     /// The cells from `from` to the end of the row in groups of [`LANES`] (the last one
@@ -446,5 +502,63 @@ mod tests {
             moving += usize::from(speed > 0.0);
         }
         assert!(moving > n / 2 && moving < n, "{moving} of {n} cells move");
+    }
+
+    /// A row along x with exact roots is solved in one loop ([`GrainBalance::along_x_row`]):
+    /// on every path, every bit of the row equals that of the lockstep groups and their end,
+    /// skipped and stopped cells, steep slopes and zeros of either sign included; a row with one
+    /// cell off x, or one stress too small for [`exact_square_root`], is left to the groups.
+    #[test]
+    fn a_row_along_x_in_one_loop_is_the_lockstep_rows_bits() {
+        let b = GrainBalance::new(&SaltationParams::default());
+        let mut cells = sample(1001);
+        for (k, c) in cells.iter_mut().enumerate() {
+            (c[1], c[3]) = (0.0, 0.0);
+            match k % 11 {
+                1 => c[0] = 0.01,
+                2 => c[2] = -0.95,
+                3 => c[0] = 0.0,
+                4 => c[2] = 0.95,
+                5 => (c[1], c[3]) = (-0.0, -0.0),
+                6 => c[0] = -c[0].abs(),
+                7 => c[0] = -0.0,
+                8 => c[0] = f64::from_bits((1023 - 511) << 52),
+                _ => {}
+            }
+        }
+        let n = cells.len();
+        let skip: Vec<bool> = (0..n).map(|i| i % 17 == 4).collect();
+        let bits = |buffer: &[f64]| buffer.iter().map(|x| x.to_bits()).collect::<Vec<u64>>();
+        let mut buffer = Vec::new();
+        let mut row = row_of(&mut buffer, &cells);
+        b.solve_fours::<F4>(&mut row, 0);
+        b.finish_row(&mut row, &skip);
+        let lockstep = bits(&buffer);
+        type Path = unsafe fn(&GrainBalance, &mut Row<'_>, &[bool]);
+        let mut paths: Vec<Path> = vec![|b, r, s| b.solve_row_in::<F4>(r, s)];
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx") {
+                paths.push(GrainBalance::solve_row_avx);
+            }
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                paths.push(GrainBalance::solve_row_avx512);
+            }
+        }
+        for path in paths {
+            let mut buffer = Vec::new();
+            let mut row = row_of(&mut buffer, &cells);
+            // SAFETY: each path was listed only where its instructions are available.
+            unsafe { path(&b, &mut row, &skip) };
+            assert_eq!(bits(&buffer), lockstep);
+        }
+        let mut row = row_of(&mut buffer, &cells);
+        assert!(b.along_x_row(&mut row, &skip), "the row is along x");
+        for (k, off) in [(1, 1e-3), (0, 1e-160)] {
+            let mut other = cells.clone();
+            other[n / 2][k] = off;
+            let mut row = row_of(&mut buffer, &other);
+            assert!(!b.along_x_row(&mut row, &skip), "{off} in slot {k}");
+        }
     }
 }
