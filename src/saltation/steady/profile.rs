@@ -321,16 +321,24 @@ impl Steady2D {
         decay_slice(&r.arg_then_h[..n], &mut r.decay_then_e[..n], &mut r.d[..n]);
         chain_slice(setup[3], r);
         let [ux, _, a, b, erode] = setup;
+        // Each choice made from all three tests (selects, not branches: bare and covered cells
+        // alternate along the interdune ground).
         for (i, how) in profile.how.iter_mut().enumerate() {
-            *how = if ux[i] <= 0.0 {
-                // The setup leaves ux = 0 where no grains move ([`Steady2D::cell_setup`]).
-                ProfileHow::Blocked
-            } else if b[i] == 0.0 {
-                ProfileHow::General
-            } else if bare_branches(a[i], erode[i]) {
+            let sand = if bare_branches(a[i], erode[i]) {
                 ProfileHow::Bare
             } else {
                 ProfileHow::Riccati
+            };
+            let moving = if b[i] == 0.0 {
+                ProfileHow::General
+            } else {
+                sand
+            };
+            // The setup leaves ux = 0 where no grains move ([`Steady2D::cell_setup`]).
+            *how = if ux[i] <= 0.0 {
+                ProfileHow::Blocked
+            } else {
+                moving
             };
         }
         profile.bare = profile.how.contains(&ProfileHow::Bare);
