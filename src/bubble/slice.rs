@@ -160,22 +160,11 @@ impl Separation {
         let reach = MAX_LENGTH_FACTOR * (y0 - lowest).max(0.0) / self.tan_limit;
         let reach = (reach / dx).ceil().min(2.0 * nx as f64) as usize + 2;
         let last = if periodic { i0 + nx - 1 } else { 2 * nx - 1 }.min(i0 + reach);
-        // The candidate's cell, wrapped (a periodic axis), walked without a remainder per cell.
-        let wrap = |c: usize| if c + 1 == nx { 0 } else { c + 1 };
-        let mut at = (i0 + 1) % nx;
         for i1 in i0 + 2..=last {
-            at = wrap(at);
             let n = i1 - i0;
             let len = n as f64 * dx;
-            // The height at `i1` (wrapped on a periodic axis, held at the outlet value beyond an
-            // open one) and `forward_slope` there.
-            let (y1, m1) = if periodic {
-                (h[at], (h[wrap(at)] - h[at]) / dx)
-            } else if i1 + 1 < nx {
-                (h[i1], (h[i1 + 1] - h[i1]) / dx)
-            } else {
-                (h[nx - 1], 0.0)
-            };
+            let y1 = height(h, i1, periodic);
+            let m1 = forward_slope(h, i1, periodic, dx);
             if min_slope((y1 - y0) / len, m0, m1) < -self.tan_limit {
                 continue;
             }
@@ -186,11 +175,8 @@ impl Separation {
                 m1,
                 len,
             };
-            // The heights of the cells `i0 + 1 .. i1`, wrapped or held as `y1`, walked without a
-            // remainder per cell.
-            let beyond = if periodic { h } else { &h[nx - 1..] };
-            let cells = h[i0 + 1..].iter().chain(beyond.iter().cycle());
-            let above = (1..n).zip(cells).all(|(k, &hk)| {
+            let above = (1..n).all(|k| {
+                let hk = height(h, i0 + k, periodic);
                 cubic.at(k as f64 / n as f64) >= hk - HEIGHT_TOLERANCE * (1.0 + hk.abs())
             });
             if !above {
@@ -275,6 +261,17 @@ fn min_slope(mean: f64, m0: f64, m1: f64) -> f64 {
         }
     }
     m
+}
+
+/// Height of the slice at unwrapped column `k`: wrapped on a periodic axis, held at the outlet
+/// value beyond an open one.
+fn height(h: &[f64], k: usize, periodic: bool) -> f64 {
+    let nx = h.len();
+    if periodic {
+        h[k % nx]
+    } else {
+        h[k.min(nx - 1)]
+    }
 }
 
 /// Downwind slope `(h[k+1] − h[k]) / dx` at unwrapped column `k` (zero at and beyond an open

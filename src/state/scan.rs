@@ -1,10 +1,10 @@
 //! Passes over contiguous values: whether all are finite and the sums of the sand-volume
 //! audit, which the chain's checks make after every component, two extremes, the largest
 //! magnitude of a flux field (the surface update, the deposit condition) and the lowest point
-//! of a bubble's slice, and the finite differences of a row (the saltation's slopes, a
-//! bubble slice's downwind slopes). Each is a loop without an early exit over independent lanes, which the
-//! compiler vectorises, compiled for AVX2 and AVX-512F too and chosen at run time
-//! ([`dispatched`]).
+//! of a bubble's slice, and the finite differences of a row (the saltation's slopes, a bubble
+//! slice's downwind slopes). Each is a loop without an early exit (the folds over independent
+//! lanes), which the compiler vectorises, compiled for AVX2 and AVX-512F too and chosen at run
+//! time ([`dispatched`]).
 
 use crate::dispatch::dispatched;
 

@@ -162,11 +162,10 @@ impl GrainBalance {
         }
         if alone {
             // Not finite: alone, as the row's end does.
-            for i in 0..n {
-                if !skip[i] && ux[i].is_nan() {
-                    let (u, _, _) = self.solve_with_norms(tx[i], ty[i], sx[i], sy[i]);
-                    [ux[i], uy[i]] = u;
-                    speed[i] = norm(u[0], u[1]);
+            for (i, &skipped) in skip.iter().enumerate() {
+                if !skipped && row.ux[i].is_nan() {
+                    self.solve_alone(row, i);
+                    row.speed[i] = norm(row.ux[i], row.uy[i]);
                 }
             }
         }
@@ -227,11 +226,17 @@ impl GrainBalance {
             }
             if row.ux[i].is_nan() {
                 // Not settled in lockstep (or not finite): alone, from the start.
-                let (u, _, _) = self.solve_with_norms(row.tx[i], row.ty[i], row.sx[i], row.sy[i]);
-                [row.ux[i], row.uy[i]] = u;
+                self.solve_alone(row, i);
             }
             row.speed[i] = norm(row.ux[i], row.uy[i]);
         }
+    }
+
+    /// The grain velocity of cell `i` of the row by the one-cell solve, from the start.
+    #[inline]
+    fn solve_alone(&self, row: &mut Row<'_>, i: usize) {
+        let (u, _, _) = self.solve_with_norms(row.tx[i], row.ty[i], row.sx[i], row.sy[i]);
+        [row.ux[i], row.uy[i]] = u;
     }
 
     /// The balances of the lanes of `P` in lockstep, each group of [`LANES`] lanes as if
@@ -462,13 +467,11 @@ mod tests {
         }
     }
 
-    /// A row along x only (a profile) takes the explicit solution in lockstep, without
-    /// corrections, from [`GrainBalance::start_along_x`]: the bits of the one-cell solve,
-    /// stopped and non-finite cells, zeros of either sign along y, stresses against x and
-    /// stresses too small for [`exact_square_root`] (those lanes take the full start) included.
-    #[test]
-    fn a_row_along_x_is_the_explicit_solution_bit_for_bit() {
-        let b = GrainBalance::new(&SaltationParams::default());
+    /// 1001 cells of the deterministic `sample` along x (`ty = sy = 0`), every thirteenth a
+    /// special case: stopped grains, a NaN slope, zero stress, a slope beyond the angle of
+    /// repose, zeros of either sign along y and x, a stress against x, and a stress too small
+    /// for [`exact_square_root`] (`1e-160`).
+    fn along_x_cells() -> Vec<[f64; 4]> {
         let mut cells = sample(1001);
         for (k, c) in cells.iter_mut().enumerate() {
             (c[1], c[3]) = (0.0, 0.0);
@@ -486,6 +489,17 @@ mod tests {
                 _ => {}
             }
         }
+        cells
+    }
+
+    /// A row along x only (a profile) takes the explicit solution in lockstep, without
+    /// corrections, from [`GrainBalance::start_along_x`]: the bits of the one-cell solve,
+    /// stopped and non-finite cells, zeros of either sign along y, stresses against x and
+    /// stresses too small for [`exact_square_root`] (those lanes take the full start) included.
+    #[test]
+    fn a_row_along_x_is_the_explicit_solution_bit_for_bit() {
+        let b = GrainBalance::new(&SaltationParams::default());
+        let cells = along_x_cells();
         let n = cells.len();
         let mut buffer = Vec::new();
         let mut row = row_of(&mut buffer, &cells);
@@ -511,19 +525,15 @@ mod tests {
     #[test]
     fn a_row_along_x_in_one_loop_is_the_lockstep_rows_bits() {
         let b = GrainBalance::new(&SaltationParams::default());
-        let mut cells = sample(1001);
-        for (k, c) in cells.iter_mut().enumerate() {
-            (c[1], c[3]) = (0.0, 0.0);
-            match k % 11 {
-                1 => c[0] = 0.01,
-                2 => c[2] = -0.95,
-                3 => c[0] = 0.0,
-                4 => c[2] = 0.95,
-                5 => (c[1], c[3]) = (-0.0, -0.0),
-                6 => c[0] = -c[0].abs(),
-                7 => c[0] = -0.0,
-                8 => c[0] = f64::from_bits((1023 - 511) << 52),
-                _ => {}
+        // [`along_x_cells`] with exact roots: a steep downhill slope for the NaN, the least
+        // stress whose square's root is exact for `1e-160`.
+        let mut cells = along_x_cells();
+        for c in &mut cells {
+            if c[2].is_nan() {
+                c[2] = -0.95;
+            }
+            if c[0] == 1e-160 {
+                c[0] = f64::from_bits((1023 - 511) << 52);
             }
         }
         let n = cells.len();

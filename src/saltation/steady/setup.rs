@@ -153,7 +153,7 @@ impl Steady2D {
         let rate = p.g * p.gamma / (2.0 * p.alpha * self.tau_t);
         let friction = p.friction();
         let slip = p.slip();
-        let rates = Rates {
+        let rates = RateConstants {
             rate,
             friction,
             tau_t: self.tau_t,
@@ -386,7 +386,7 @@ dispatched!(
 );
 
 /// The constants of a cell's rates ([`coefficient_kernel`]).
-struct Rates {
+struct RateConstants {
     /// `g γ / (2 α τt)`.
     rate: f64,
     /// The friction term of the quadratic rate.
@@ -401,7 +401,7 @@ struct Rates {
 /// erodible share of the sand depth; elsewhere zeros (`ux = 0` marks the cell as blocked for
 /// the march). Both sides computed, then one chosen, so that the row vectorises.
 #[inline(always)]
-fn coefficient_kernel(out: [&mut [f64]; 5], input: [&[f64]; 6], k: &Rates) {
+fn coefficient_kernel(out: [&mut [f64]; 5], input: [&[f64]; 6], k: &RateConstants) {
     let [fa, fb, fe, fux, fuy] = out;
     let n = fa.len();
     let (fb, fe, fux, fuy) = (&mut fb[..n], &mut fe[..n], &mut fux[..n], &mut fuy[..n]);
@@ -423,7 +423,7 @@ fn coefficient_kernel(out: [&mut [f64]; 5], input: [&[f64]; 6], k: &Rates) {
 dispatched!(
     /// [`coefficient_kernel`] in the widest registers the CPU has (the same bits).
     fn coefficients, coefficients_avx512, coefficients_avx2
-        (out: [&mut [f64]; 5], input: [&[f64]; 6], k: &Rates) => coefficient_kernel
+        (out: [&mut [f64]; 5], input: [&[f64]; 6], k: &RateConstants) => coefficient_kernel
 );
 
 #[cfg(test)]
@@ -521,7 +521,7 @@ mod sampling_tests {
 
 #[cfg(test)]
 mod row_tests {
-    use super::{Rates, coefficients, downwind, erodibility};
+    use super::{RateConstants, coefficients, downwind, erodibility};
     use crate::saltation::uniform;
     use crate::surface::{BoundaryKind, Grid};
 
@@ -551,7 +551,7 @@ mod row_tests {
     #[test]
     fn the_row_kernels_give_the_cell_by_cell_bits() {
         type Down = unsafe fn([&mut [f64]; 4], [&[f64]; 4], &[f64], &[bool]);
-        type Coef = unsafe fn([&mut [f64]; 5], [&[f64]; 6], &Rates);
+        type Coef = unsafe fn([&mut [f64]; 5], [&[f64]; 6], &RateConstants);
         let mut paths: Vec<(Down, Coef)> = vec![(downwind, coefficients)];
         #[cfg(target_arch = "x86_64")]
         {
@@ -605,7 +605,7 @@ mod row_tests {
             ];
             let h: Vec<f64> = input[4].iter().map(|x| x * 2e-3).collect();
             for delta in [1e-3, 0.0] {
-                let k = Rates {
+                let k = RateConstants {
                     rate: 3.1,
                     friction: 0.37,
                     tau_t: 0.06,
