@@ -61,10 +61,12 @@ fn ln_1p(x: f64) -> f64 {
 
 /// [`ln_1p`] from `ln_u`, the logarithm of `u = 1 + x` rounded, computed elsewhere (e.g. a
 /// slice at a time).
-#[inline]
+#[inline(always)]
 pub(super) fn ln_1p_from(x: f64, ln_u: f64) -> f64 {
     let u = 1.0 + x;
-    if u == 1.0 { x } else { ln_u * (x / (u - 1.0)) }
+    // Both computed and one chosen (no branch, so that a slice vectorises).
+    let corrected = ln_u * (x / (u - 1.0));
+    if u == 1.0 { x } else { corrected }
 }
 
 /// Value at `t` and integral over `[0, t]` of the solution of `ρ' = c0 + c1 ρ − c2 ρ²`,
@@ -196,13 +198,13 @@ fn stable_root(c0: f64, c1: f64, c2: f64, lambda: f64) -> f64 {
 
 /// `d/dλ (1 − e^{−λ t})/λ`, given `e = e^{−λ t}`, `h = (1 − e)/λ` and `inv = 1/λ`; stable as
 /// `λ → 0`.
+#[inline(always)]
 fn d_one_minus_exp_over(lambda: f64, t: f64, e: f64, h: f64, inv: f64) -> f64 {
     let z = lambda * t;
-    if z < 1e-3 {
-        t * t * (-0.5 + z / 3.0 - z * z / 8.0)
-    } else {
-        (t * e - h) * inv
-    }
+    // Both sides computed and one chosen (no branch, so that a column vectorises).
+    let series = t * t * (-0.5 + z / 3.0 - z * z / 8.0);
+    let closed = (t * e - h) * inv;
+    if z < 1e-3 { series } else { closed }
 }
 
 /// The value at `t` and the integral of [`riccati`] (first two entries) with their
@@ -224,11 +226,50 @@ pub(super) fn riccati_d(c0: f64, c1: f64, c2: f64, rho0: f64, t: f64) -> [f64; 4
         );
     }
     let plus = stable_root(c0, c1, c2, lambda);
-    let y0 = rho0 - plus;
     let (e, h, inv) = exp_and_one_minus_exp_over(lambda, t);
+    let x = c2 * (rho0 - plus) * h;
+    riccati_d_from(
+        GainParts {
+            lambda,
+            plus,
+            e,
+            h,
+            inv,
+        },
+        c2,
+        rho0,
+        t,
+        ln_1p(x),
+    )
+}
+
+/// What [`riccati_d_from`] takes of a cell besides its coefficients: `λ = sqrt(c1² + 4 c0 c2)`,
+/// the stable root `ρ+`, `e = e^{−λt}`, `H = (1 − e^{−λt})/λ` and `1/λ`.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct GainParts {
+    pub(super) lambda: f64,
+    pub(super) plus: f64,
+    pub(super) e: f64,
+    pub(super) h: f64,
+    pub(super) inv: f64,
+}
+
+/// The closed form of [`riccati_d`] (`c2 ≠ 0`, `λ t ≥ 10⁻⁶`) from its parts and
+/// `ln(1 + c2 (rho0 − ρ+) H)`, computed elsewhere (the library's in [`riccati_d`]; a column at
+/// a time in the lateral march): `[ρ(t), ∫ρ, ∂ρ(t)/∂c0, ∂∫ρ/∂c0]`. No branch.
+#[inline(always)]
+pub(super) fn riccati_d_from(p: GainParts, c2: f64, rho0: f64, t: f64, ln_1p_x: f64) -> [f64; 4] {
+    let GainParts {
+        lambda,
+        plus,
+        e,
+        h,
+        inv,
+    } = p;
+    let y0 = rho0 - plus;
     let denom = 1.0 + c2 * y0 * h;
     let end = plus + y0 * e / denom;
-    let integral = plus * t + ln_1p(c2 * y0 * h) / c2;
+    let integral = plus * t + ln_1p_x / c2;
     // ρ+ is a root of c2 ρ² − c1 ρ − c0, so ∂ρ+/∂c0 = 1/(2 c2 ρ+ − c1) = 1/λ; ∂λ/∂c0 = 2c2/λ.
     let d_lambda = 2.0 * c2 * inv;
     let d_plus = inv;

@@ -1,8 +1,14 @@
 //! The lateral coupling of a column, linearly implicit: the linearised cell means solved as
 //! one (cyclic) tridiagonal system by Thomas elimination (Sherman–Morrison for the corners).
 
-use super::march::{span, span_mut};
+use super::march::{ColumnSetup, span, span_mut};
 use super::{Columns, Steady2D};
+use crate::parallel;
+
+// The cells of a column a column at a time.
+mod cells;
+
+use cells::Lanes;
 
 /// The largest off-diagonal row sum of the lateral system: a cell's response to its lateral
 /// gain, `∂ρ̄/∂c0` and with it `∂q/∂c0`, is scaled down where
@@ -44,6 +50,8 @@ pub(super) struct Column {
     /// Per row, the change `q_out − q_in` of the last pass of the periodic-x iteration,
     /// kg m⁻¹ s⁻¹ (its acceleration).
     pub(super) change: Vec<f64>,
+    /// The cells' closed forms in lanes ([`Steady2D::lateral_cells`]).
+    lanes: Lanes,
 }
 
 impl Column {
@@ -65,6 +73,7 @@ impl Column {
             prev_q: v(),
             prev_rho: v(),
             change: v(),
+            lanes: Lanes::new(ny),
         }
     }
 }
@@ -128,6 +137,38 @@ fn eliminate<const BOTH: bool>(
 }
 
 impl Steady2D {
+    /// The row of cell `j` of column `c` in the lateral system, from its gain `c0` and
+    /// `[q, mean, ∂q/∂c0, ∂mean/∂c0]`: `[c0, q, ∂q/∂c0, lo, up, rhs]`, with the response to
+    /// the gain bounded ([`DOMINANCE`]).
+    #[inline(always)]
+    fn lateral_row(
+        &self,
+        c: &ColumnSetup<'_>,
+        j: usize,
+        c0: f64,
+        [q, mean, dq, dmean]: [f64; 4],
+        per_dy: f64,
+    ) -> [f64; 6] {
+        // Row j: ρ̄_j − dmean (w⁺_{j−1} ρ̄_{j−1} + w⁻_{j+1} ρ̄_{j+1}) / dy
+        //   = mean − dmean (c0* − e), with e the gain through an edge (a constant).
+        let (below, above) = self.neighbours(j);
+        let w_below = below.map_or(0.0, |k| c.uy[k].max(0.0) * per_dy);
+        let w_above = above.map_or(0.0, |k| -c.uy[k].min(0.0) * per_dy);
+        // The response to the gain, at most DOMINANCE / (w⁺ + w⁻): the row's off-diagonal
+        // sum stays below 1 (module docs, "dominance").
+        let room = DOMINANCE / (w_below + w_above);
+        let s = if dmean > room { room / dmean } else { 1.0 };
+        let (dq, dmean) = (s * dq, s * dmean);
+        [
+            c0,
+            q,
+            dq,
+            -dmean * w_below,
+            -dmean * w_above,
+            mean - dmean * (c0 - self.edge_gain(c, (below, above))),
+        ]
+    }
+
     /// Column `i` with lateral exchange, linearly implicit: every cell is integrated once
     /// with the gain `c0*` of the upwind densities (the means of column `i − 1`; the inlet
     /// densities in column 0), and the coupled cell means `ρ̄ = F(c0(ρ̄))` are then solved
@@ -149,28 +190,28 @@ impl Steady2D {
             }
             &col.upwind
         };
-        self.each_cell(&mut col.cells, len, |j| {
-            let c0 = self.gain(&c, j, upwind);
-            let [q, mean, dq, dmean] = self.cell_with(&c, j, c0, true);
-            // Row j: ρ̄_j − dmean (w⁺_{j−1} ρ̄_{j−1} + w⁻_{j+1} ρ̄_{j+1}) / dy
-            //   = mean − dmean (c0* − e), with e the gain through an edge (a constant).
-            let (below, above) = self.neighbours(j);
-            let w_below = below.map_or(0.0, |k| c.uy[k].max(0.0) * per_dy);
-            let w_above = above.map_or(0.0, |k| -c.uy[k].min(0.0) * per_dy);
-            // The response to the gain, at most DOMINANCE / (w⁺ + w⁻): the row's
-            // off-diagonal sum stays below 1 (module docs, "dominance").
-            let room = DOMINANCE / (w_below + w_above);
-            let s = if dmean > room { room / dmean } else { 1.0 };
-            let (dq, dmean) = (s * dq, s * dmean);
-            [
-                c0,
-                q,
-                dq,
-                -dmean * w_below,
-                -dmean * w_above,
-                mean - dmean * (c0 - self.edge_gain(&c, (below, above))),
-            ]
-        });
+        let leaves = parallel::leaf_count(ny, len);
+        let done: Result<(), std::convert::Infallible> = parallel::for_each_leaf(
+            (&mut col.cells[..], col.lanes.part()),
+            0..leaves,
+            &|(cells, lanes), n| {
+                let (a, b) = cells.split_at_mut((n * len).min(cells.len()));
+                let (la, lb) = lanes.split(n * len);
+                ((a, la), (b, lb))
+            },
+            &|(cells, lanes), k| {
+                self.lateral_cells(
+                    &c,
+                    k * len,
+                    |j| self.gain(&c, j, upwind),
+                    lanes,
+                    cells,
+                    |j, c0, values| self.lateral_row(&c, j, c0, values, per_dy),
+                );
+                Ok(())
+            },
+        );
+        let Ok(()) = done;
         for (j, c) in col.cells.iter().enumerate() {
             col.gain[j] = c[0];
             col.end[j] = c[1];

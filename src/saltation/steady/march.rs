@@ -74,7 +74,28 @@ impl CellConstants {
 /// `erodibility`.
 #[inline(always)]
 pub(super) fn bare_branches(a: f64, erodibility: f64) -> bool {
-    a > 0.0 && erodibility < 1.0
+    // `&`, not `&&`: no branch, so that a loop over cells vectorises.
+    (a > 0.0) & (erodibility < 1.0)
+}
+
+/// Setup rows `[ux, uy, a, b, erode]` of `n` cells for the kernels' tests, from uniform
+/// numbers `next()` in [0, 1): cells at rest (`ux = 0`, every 7th), without quadratic term
+/// (`b = 0`, every 11th), growing and decaying (`a` of both signs), bare (erodible share
+/// below 1), and clamped shares at 0 and 1.
+#[cfg(test)]
+pub(super) fn random_setup(next: &mut impl FnMut() -> f64, n: usize) -> [Vec<f64>; 5] {
+    let mut row =
+        |lo: f64, hi: f64| -> Vec<f64> { (0..n).map(|_| lo + (hi - lo) * next()).collect() };
+    let mut ux = row(-0.5, 3.0);
+    ux.iter_mut().step_by(7).for_each(|u| *u = 0.0);
+    let (uy, a) = (row(-1.0, 1.0), row(-0.5, 2.0));
+    let mut b = row(0.0, 0.3);
+    b.iter_mut().step_by(11).for_each(|v| *v = 0.0);
+    let erode: Vec<f64> = row(-0.5, 1.5)
+        .into_iter()
+        .map(|e| e.clamp(0.0, 1.0))
+        .collect();
+    [ux, uy, a, b, erode]
 }
 
 /// All values of a field of [`Columns`], in memory order (column-major: contiguous in y).
@@ -111,9 +132,9 @@ pub(super) struct ColumnSetup<'a> {
     pub(super) ux: &'a [f64],
     pub(super) uy: &'a [f64],
     /// Rates and erodible shares ([`Columns`]).
-    a: &'a [f64],
-    b: &'a [f64],
-    erode: &'a [f64],
+    pub(super) a: &'a [f64],
+    pub(super) b: &'a [f64],
+    pub(super) erode: &'a [f64],
     /// The incoming x face fluxes, kg m⁻¹ s⁻¹.
     pub(super) q_in: &'a [f64],
     /// The flux entering through the y edge the wind comes from ([`Columns::edge_in`]) and

@@ -23,17 +23,9 @@ fn the_kernels_give_the_same_bits_on_every_path() {
         .cell_constants();
     let mut uniform = crate::saltation::uniform(0x6c62_272e_07bb_0142);
     let n = 203;
+    let [ux, uy, a, b, erode] = super::super::march::random_setup(&mut uniform, n);
     let mut row =
         |lo: f64, hi: f64| -> Vec<f64> { (0..n).map(|_| lo + (hi - lo) * uniform()).collect() };
-    let mut ux = row(-0.5, 3.0);
-    ux.iter_mut().step_by(7).for_each(|u| *u = 0.0);
-    let (uy, a) = (row(-1.0, 1.0), row(-0.5, 2.0));
-    let mut b = row(0.0, 0.3);
-    b.iter_mut().step_by(11).for_each(|v| *v = 0.0);
-    let erode: Vec<f64> = row(-0.5, 1.5)
-        .into_iter()
-        .map(|e| e.clamp(0.0, 1.0))
-        .collect();
     let setup = [&ux[..], &uy[..], &a[..], &b[..], &erode[..]];
     let kinds = [
         ProfileHow::Blocked,

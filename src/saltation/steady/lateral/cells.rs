@@ -1,0 +1,520 @@
+//! The cells of a column with lateral exchange, integrated a column at a time: the closed form
+//! of [`riccati_d`](crate::saltation::cell::riccati_d) (value, integral and their derivatives
+//! in the lateral gain) for every cell with a quadratic term, its exponentials and logarithms
+//! computed by `saltation::elementary` a slice at a time in wide registers, and the few other
+//! cells (bare ground, no quadratic term, the zero fixed point, a vanishing rate) one at a
+//! time by [`Steady2D::cell_with`], as before.
+//!
+//! The numbers are those of the cell-by-cell integration up to the exponential and the
+//! logarithm, which here are the crate's own instead of the C library's: each within 1 ulp of
+//! the library's (the `elementary` tests), so a cell's four values agree with
+//! `cell_with`'s to a few ulps (tested below).
+
+use super::super::Steady2D;
+use super::super::march::{CellConstants, ColumnSetup, bare_branches};
+use crate::dispatch::dispatched;
+use crate::saltation::cell::{GainParts, ln_1p_from, riccati_d_from};
+use crate::saltation::elementary::{decay_slice, ln_slice};
+
+/// Number of rows of [`Lanes`], in the order [`Steady2D::lateral_cells`] names them: the
+/// travel time across the cell `t = dx/ux` (s) and `ux` (m s⁻¹); the lateral gain `c0`
+/// (kg m⁻² s⁻¹), the Riccati coefficients `c1 = a − loss` and `c2 = b`, and the incoming density
+/// after the entrainment floor `ρ0` (kg m⁻²); `λ = sqrt(c1² + 4 c0 c2)`; the decay argument
+/// `λ t`, then `H = (1 − e^{−λt})/λ`; `e^{−λt}` and `1 − e^{−λt}`; the stable root `ρ+`, `1/λ`,
+/// `x = c2 (ρ0 − ρ+) H`, and `1 + x`, then `ln(1 + x)`.
+const ROWS: usize = 14;
+
+/// Per-column scratch of the cells in lanes, allocated with the column: the rows of
+/// [`ROWS`] and whether each cell takes the closed form.
+#[derive(Debug, Clone, Default)]
+pub(in crate::saltation::steady) struct Lanes {
+    closed: Vec<bool>,
+    rows: [Vec<f64>; ROWS],
+}
+
+impl Lanes {
+    pub(in crate::saltation::steady) fn new(ny: usize) -> Self {
+        Lanes {
+            closed: vec![false; ny],
+            rows: std::array::from_fn(|_| vec![0.0; ny]),
+        }
+    }
+
+    /// All rows, for [`Steady2D::lateral_cells`] to cut into leaves.
+    pub(in crate::saltation::steady) fn part(&mut self) -> Part<'_> {
+        Part {
+            closed: &mut self.closed,
+            rows: self.rows.each_mut().map(|r| &mut r[..]),
+        }
+    }
+}
+
+/// The rows of some consecutive cells of a column ([`Lanes::part`]).
+pub(in crate::saltation::steady) struct Part<'a> {
+    closed: &'a mut [bool],
+    rows: [&'a mut [f64]; ROWS],
+}
+
+impl<'a> Part<'a> {
+    /// The first `n` cells and the rest.
+    pub(in crate::saltation::steady) fn split(self, n: usize) -> (Self, Self) {
+        let n = n.min(self.closed.len());
+        let (c0, c1) = self.closed.split_at_mut(n);
+        let mut lo: [&mut [f64]; ROWS] = Default::default();
+        let mut hi: [&mut [f64]; ROWS] = Default::default();
+        for (k, r) in self.rows.into_iter().enumerate() {
+            (lo[k], hi[k]) = r.split_at_mut(n);
+        }
+        (
+            Part {
+                closed: c0,
+                rows: lo,
+            },
+            Part {
+                closed: c1,
+                rows: hi,
+            },
+        )
+    }
+}
+
+impl Steady2D {
+    /// `out[k] = row(j, c0, [q, mean, ∂q/∂c0, ∂mean/∂c0])` for the cells `j = j0 + k` of
+    /// column `c` (as many as `part` and `out` hold), the four values as [`Self::cell_with`]
+    /// gives them with the gain `c0 = gain(j)` and the derivatives, the exponentials and
+    /// logarithms of the closed form a slice at a time (module docs).
+    pub(in crate::saltation::steady) fn lateral_cells<const W: usize>(
+        &self,
+        c: &ColumnSetup<'_>,
+        j0: usize,
+        gain: impl Fn(usize) -> f64,
+        part: Part<'_>,
+        out: &mut [[f64; W]],
+        row: impl Fn(usize, f64, [f64; 4]) -> [f64; W],
+    ) {
+        let Part { closed, rows } = part;
+        let n = closed.len().min(out.len());
+        let [
+            t,
+            ux,
+            c0,
+            c1,
+            c2,
+            rho0,
+            lambda,
+            z,
+            e,
+            one_minus,
+            plus,
+            inv,
+            x,
+            log,
+        ] = rows;
+        for (k, g) in c0[..n].iter_mut().enumerate() {
+            *g = gain(j0 + k);
+        }
+        let range = j0..j0 + n;
+        let setup = [c.ux, c.uy, c.a, c.b, c.erode, c.q_in].map(|r| &r[range.clone()]);
+        stage_slice(
+            &self.cell_constants(),
+            setup,
+            &c0[..n],
+            &mut closed[..n],
+            [
+                &mut t[..n],
+                &mut ux[..n],
+                &mut c1[..n],
+                &mut c2[..n],
+                &mut rho0[..n],
+                &mut lambda[..n],
+                &mut z[..n],
+            ],
+        );
+        decay_slice(&z[..n], &mut e[..n], &mut one_minus[..n]);
+        parts_slice(
+            [
+                &t[..n],
+                &c0[..n],
+                &c1[..n],
+                &c2[..n],
+                &rho0[..n],
+                &lambda[..n],
+            ],
+            &mut z[..n],
+            &one_minus[..n],
+            [&mut plus[..n], &mut inv[..n], &mut x[..n], &mut log[..n]],
+        );
+        ln_slice(&mut log[..n]);
+        // The four values of every cell into the rows `c1`, `x`, `log` and `one_minus`.
+        finish_slice(
+            [
+                &lambda[..n],
+                &plus[..n],
+                &e[..n],
+                &z[..n],
+                &inv[..n],
+                &c2[..n],
+                &rho0[..n],
+                &t[..n],
+                &ux[..n],
+            ],
+            [
+                &mut c1[..n],
+                &mut x[..n],
+                &mut log[..n],
+                &mut one_minus[..n],
+            ],
+        );
+        for k in 0..n {
+            let values = if closed[k] {
+                [c1[k], x[k], log[k], one_minus[k]]
+            } else {
+                self.cell_with(c, j0 + k, c0[k], true)
+            };
+            out[k] = row(j0 + k, c0[k], values);
+        }
+    }
+}
+
+/// `[q, mean, ∂q/∂c0, ∂mean/∂c0]` of every cell from its parts, as
+/// [`Steady2D::cell_with`] computes them from `riccati_d`'s: on entry the rows of the
+/// parts, `x` and `ln(1 + x)` in `out`'s second and third rows; on return the four values.
+#[inline(always)]
+fn finish_kernel(parts: [&[f64]; 9], out: [&mut [f64]; 4]) {
+    let n = parts[0].len();
+    let [lambda, plus, e, h, inv, c2, rho0, t, ux] = parts.map(|r| &r[..n]);
+    let [q, x_then_mean, log_then_dq, d_mean] = out.map(|r| &mut r[..n]);
+    for k in 0..n {
+        let p = GainParts {
+            lambda: lambda[k],
+            plus: plus[k],
+            e: e[k],
+            h: h[k],
+            inv: inv[k],
+        };
+        let ln_1p_x = ln_1p_from(x_then_mean[k], log_then_dq[k]);
+        let [end, integral, d_end, d_integral] = riccati_d_from(p, c2[k], rho0[k], t[k], ln_1p_x);
+        (q[k], x_then_mean[k], log_then_dq[k], d_mean[k]) = (
+            end * ux[k],
+            integral / t[k],
+            d_end * ux[k],
+            d_integral / t[k],
+        );
+    }
+}
+
+dispatched!(
+    /// [`finish_kernel`] in the widest registers the CPU has (the same bits on every path).
+    fn finish_slice, finish_avx512, finish_avx2 (parts: [&[f64]; 9], out: [&mut [f64]; 4])
+        => finish_kernel
+);
+
+/// Whether each cell takes the closed form, and its rows (`t`, `ux`, `c1`, `c2`, `ρ0`, `λ`,
+/// `λ t`) if so (benign values else): a cell that moves, not on bare ground, with a quadratic
+/// term, off the zero fixed point and with `λ t ≥ 10⁻⁶` — the cells whose
+/// [`Steady2D::cell_with`] reaches `riccati_d`'s closed form. From the setup rows `[ux, uy, a,
+/// b, erode, q_in]` and the gains `c0`, every quotient computed and the results chosen.
+#[inline(always)]
+fn stage_kernel(
+    k: &CellConstants,
+    setup: [&[f64]; 6],
+    c0: &[f64],
+    closed: &mut [bool],
+    out: [&mut [f64]; 7],
+) {
+    let n = closed.len();
+    let [ux, uy, a, b, erode, q_in] = setup.map(|r| &r[..n]);
+    let c0 = &c0[..n];
+    let [t, ux_out, c1, c2, rho0, lambda, z] = out.map(|r| &mut r[..n]);
+    for j in 0..n {
+        let (u, g) = (ux[j], c0[j]);
+        let (time, loss, floor) = k.rates(u, uy[j], a[j], b[j], erode[j]);
+        let r0 = (q_in[j] / u).max(floor);
+        let (a1, a2) = (a[j] - loss, b[j]);
+        let l = (a1 * a1 + 4.0 * g * a2).sqrt();
+        let arg = l * time;
+        // `cell_setup` gives no cell where ux ≤ 0; `cell_with` takes the general path on
+        // bare ground, and `riccati_d` its other forms at c2 = 0, at the zero fixed point and
+        // where λ t < 10⁻⁶.
+        let special = (a2 == 0.0) | ((g == 0.0) & (r0 == 0.0)) | (arg < 1e-6);
+        let take = (u > 0.0) & !bare_branches(a[j], erode[j]) & !special;
+        closed[j] = take;
+        // Each row chosen on its own, so that the loop vectorises.
+        let pick = |v: f64, benign: f64| if take { v } else { benign };
+        t[j] = pick(time, 1.0);
+        ux_out[j] = pick(u, 1.0);
+        c1[j] = pick(a1, 1.0);
+        c2[j] = pick(a2, 1.0);
+        rho0[j] = pick(r0, 0.0);
+        lambda[j] = pick(l, 1.0);
+        z[j] = pick(arg, 0.0);
+    }
+}
+
+dispatched!(
+    /// [`stage_kernel`] in the widest registers the CPU has (the same bits on every path).
+    fn stage_slice, stage_avx512, stage_avx2
+        (k: &CellConstants, setup: [&[f64]; 6], c0: &[f64], closed: &mut [bool],
+         out: [&mut [f64]; 7]) => stage_kernel
+);
+
+/// The stable root `ρ+`, `1/λ`, `H` (over `λ t` in `z`), `x = c2 (ρ0 − ρ+) H` and `1 + x` of
+/// every cell, as [`riccati_d`](crate::saltation::cell::riccati_d) computes them from
+/// `1 − e^{−λt}` (the root's two forms and `H`'s two both computed and one chosen).
+#[inline(always)]
+fn parts_kernel(coef: [&[f64]; 6], z: &mut [f64], one_minus: &[f64], out: [&mut [f64]; 4]) {
+    let n = z.len();
+    let [t, c0, c1, c2, rho0, lambda] = coef.map(|r| &r[..n]);
+    let one_minus = &one_minus[..n];
+    let [plus, inv, x, log] = out.map(|r| &mut r[..n]);
+    for k in 0..n {
+        let (l, a1, a2) = (lambda[k], c1[k], c2[k]);
+        // The root without cancellation for either sign of c1.
+        let rising = (a1 + l) / (2.0 * a2);
+        let falling = 2.0 * c0[k] / (l - a1);
+        let p = if a1 >= 0.0 { rising } else { falling };
+        let per = 1.0 / l;
+        let zk = z[k];
+        let series = t[k] * (1.0 - zk / 2.0);
+        let closed = one_minus[k] * per;
+        let h = if zk < 1e-8 { series } else { closed };
+        let xk = a2 * (rho0[k] - p) * h;
+        (plus[k], inv[k], x[k], log[k], z[k]) = (p, per, xk, 1.0 + xk, h);
+    }
+}
+
+dispatched!(
+    /// [`parts_kernel`] in the widest registers the CPU has (the same bits on every path).
+    fn parts_slice, parts_avx512, parts_avx2
+        (coef: [&[f64]; 6], z: &mut [f64], one_minus: &[f64], out: [&mut [f64]; 4])
+        => parts_kernel
+);
+
+#[cfg(test)]
+mod tests {
+    use super::super::super::Steady2D;
+    use super::super::super::march::CellConstants;
+    use super::super::super::march::span;
+    use super::{Lanes, finish_kernel, parts_kernel, stage_kernel};
+    use crate::bubble::{Separation, SeparationParams};
+    use crate::model::Model;
+    use crate::saltation::SaltationParams;
+    use crate::shear::{ShearParams, WengFourier};
+    use crate::surface::{BoundaryKind, Grid, State};
+    use crate::testing::{Dune, dune_field};
+
+    /// 2-D fields with lateral flow after their bubble and shear: swaying dunes on periodic
+    /// axes, and on open axes with an influx, a lateral inflow at an oblique wind's edge and
+    /// patches of bare or thinly covered ground.
+    fn fields() -> Vec<(Steady2D, State)> {
+        let dunes: Vec<Dune> = (0..2)
+            .map(|k| Dune {
+                crest_x: 128.0 * k as f64 + 90.0,
+                height: 3.0 + 1.7 * k as f64,
+                windward_slope: 0.1,
+                crest_slope_fraction: 0.3,
+                lee_angle_deg: 34.0,
+                sway: 3.0,
+            })
+            .collect();
+        let mut out = Vec::new();
+        for (axes, influx, u_star) in [
+            (BoundaryKind::Periodic, 0.0, 0.45),
+            (BoundaryKind::Open, 0.02, 0.5),
+        ] {
+            let grid = Grid::new(256, 24, 1.0, 1.0, axes, axes).unwrap();
+            let mut state = dune_field(&grid, 0.4, &dunes).unwrap();
+            if axes == BoundaryKind::Open {
+                // Bare ground, with a cover thinner than the erodible depth in places.
+                for ((j, i), g) in state.ground.indexed_iter_mut() {
+                    if (200..240).contains(&i) && j > 4 {
+                        *g = state.h[[j, i]] - 1e-3 * ((i + j) % 3) as f64;
+                    }
+                }
+            }
+            state.inflow.fill(influx);
+            state.wind = crate::surface::Wind::along_x(u_star).unwrap();
+            Separation::new(&grid, SeparationParams::default())
+                .unwrap()
+                .step(&mut state, 1.0)
+                .unwrap();
+            WengFourier::new(&grid, ShearParams::default())
+                .unwrap()
+                .step(&mut state, 1.0)
+                .unwrap();
+            let mut s = Steady2D::new(&grid, SaltationParams::default()).unwrap();
+            s.flux_into(&mut state).unwrap();
+            out.push((s, state));
+        }
+        out
+    }
+
+    /// Every cell of every column (after the first) in lanes against [`Steady2D::cell_with`]
+    /// with the derivatives: within 1e-12 of the field's largest value of each of the four
+    /// quantities (the exponential and logarithm differ from the library's by up to an ulp);
+    /// the same bits whatever the cut of the column into leaves; and every kind of cell met.
+    #[test]
+    fn the_cells_in_lanes_are_the_cells_one_by_one() {
+        let (mut closed, mut other, mut moving) = (0, 0, 0);
+        let mut worst = 0.0f64;
+        for (s, state) in fields() {
+            let (ny, nx) = state.grid().shape();
+            let mut lanes = Lanes::new(ny);
+            let mut whole = vec![[0.0; 4]; ny];
+            let mut cut = vec![[0.0; 4]; ny];
+            let mut pairs = Vec::new();
+            for i in 1..nx {
+                let c = s.cols.column(i);
+                let up = span(&s.cols.rho, i - 1);
+                let gain = |j| s.gain(&c, j, up);
+                s.lateral_cells(&c, 0, gain, lanes.part(), &mut whole, |_, _, v| v);
+                let at = 1 + i % (ny - 1);
+                let (a, b) = lanes.part().split(at);
+                let (wa, wb) = cut.split_at_mut(at);
+                s.lateral_cells(&c, 0, gain, a, wa, |_, _, v| v);
+                s.lateral_cells(&c, at, gain, b, wb, |_, _, v| v);
+                let bits =
+                    |v: &[[f64; 4]]| v.iter().flatten().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&whole), bits(&cut), "column {i}, cut at {at}");
+                pairs.extend(
+                    whole
+                        .iter()
+                        .zip((0..ny).map(|j| s.cell_with(&c, j, gain(j), true)))
+                        .map(|(a, b)| (i, *a, b)),
+                );
+                closed += lanes.closed.iter().filter(|&&b| b).count();
+                other += lanes.closed.iter().filter(|&&b| !b).count();
+                moving += (0..ny)
+                    .filter(|&j| c.ux[j] > 0.0 && !lanes.closed[j])
+                    .count();
+            }
+            // The general march's `1 + c2 y0 H` cancels where the incoming density is far
+            // below saturation: there the logarithm's ulp grows to a few hundred.
+            for q in 0..4 {
+                let scale = pairs.iter().fold(0.0f64, |m, p| m.max(p.2[q].abs()));
+                for (i, got, want) in &pairs {
+                    let d = (got[q] - want[q]).abs();
+                    worst = worst.max(d / scale);
+                    assert!(
+                        d <= 1e-12 * scale,
+                        "column {i}, value {q}: {} vs {} (largest {scale})",
+                        got[q],
+                        want[q]
+                    );
+                }
+            }
+        }
+        println!("worst {worst:e}; closed {closed}, other {other} ({moving} moving)");
+        assert!(
+            closed > 5000 && moving > 100 && other > moving,
+            "{closed} {other} {moving}"
+        );
+    }
+
+    /// [`stage_kernel`], [`parts_kernel`] and [`finish_kernel`] give the same bits on every
+    /// path this CPU has: the stage for cells of every kind, the parts and values for roots of
+    /// both signs of `c1`, a decay argument below the series bound and a cell where `1 + x`
+    /// rounds to 1.
+    #[test]
+    fn the_kernels_give_the_same_bits_on_every_path() {
+        let mut next = crate::saltation::uniform(0x94d0_49bb_1331_11eb);
+        let n = 203;
+        let mut row =
+            |lo: f64, hi: f64| -> Vec<f64> { (0..n).map(|_| lo + (hi - lo) * next()).collect() };
+        let (t, c0, c1) = (row(0.1, 3.0), row(0.0, 0.1), row(-2.0, 2.0));
+        let (mut c2, rho0, ux) = (row(0.01, 0.3), row(0.0, 0.2), row(0.1, 4.0));
+        c2[5] = 1e-30;
+        let lambda: Vec<f64> = (0..n)
+            .map(|k| (c1[k] * c1[k] + 4.0 * c0[k] * c2[k]).sqrt())
+            .collect();
+        let mut z: Vec<f64> = (0..n).map(|k| lambda[k] * t[k]).collect();
+        z[3] = 1e-9;
+        let (mut e, mut one_minus) = (vec![0.0; n], vec![0.0; n]);
+        crate::saltation::elementary::decay_slice(&z, &mut e, &mut one_minus);
+        // The stage's setup: cells at rest (ux ≤ 0), without quadratic term, on bare ground
+        // (a > 0, erode < 1), at the zero fixed point, and ordinary ones.
+        let [ux_in, uy, a, b, erode] = super::super::super::march::random_setup(&mut next, n);
+        let mut row =
+            |lo: f64, hi: f64| -> Vec<f64> { (0..n).map(|_| lo + (hi - lo) * next()).collect() };
+        let mut q_in = row(0.0, 0.05);
+        q_in.iter_mut().step_by(5).for_each(|q| *q = 0.0);
+        let mut gains = row(0.0, 0.01);
+        gains.iter_mut().step_by(3).for_each(|g| *g = 0.0);
+        let grid = Grid::new(8, 8, 0.7, 1.3, BoundaryKind::Open, BoundaryKind::Open).unwrap();
+        let k = Steady2D::new(&grid, SaltationParams::default())
+            .unwrap()
+            .cell_constants();
+        type Stage = unsafe fn(&CellConstants, [&[f64]; 6], &[f64], &mut [bool], [&mut [f64]; 7]);
+        type Parts = unsafe fn([&[f64]; 6], &mut [f64], &[f64], [&mut [f64]; 4]);
+        type Finish = unsafe fn([&[f64]; 9], [&mut [f64]; 4]);
+        let mut paths: Vec<(&str, Stage, Parts, Finish)> = vec![(
+            "portable",
+            |k, s, g, c, o| stage_kernel(k, s, g, c, o),
+            |a, b, c, d| parts_kernel(a, b, c, d),
+            |a, b| finish_kernel(a, b),
+        )];
+        #[cfg(target_arch = "x86_64")]
+        {
+            use super::{
+                finish_avx2, finish_avx512, parts_avx2, parts_avx512, stage_avx2, stage_avx512,
+            };
+            if std::arch::is_x86_feature_detected!("avx2") {
+                paths.push(("AVX2", stage_avx2, parts_avx2, finish_avx2));
+            }
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                paths.push(("AVX-512F", stage_avx512, parts_avx512, finish_avx512));
+            }
+        }
+        let mut first: Option<Vec<u64>> = None;
+        for (name, stage, parts, finish) in paths {
+            let mut closed = vec![false; n];
+            let mut o = [0; 7].map(|_| vec![0.0; n]);
+            let [o0, o1, o2, o3, o4, o5, o6] = &mut o;
+            // SAFETY: each path was listed only where its instructions are available.
+            unsafe {
+                stage(
+                    &k,
+                    [&ux_in, &uy, &a, &b, &erode, &q_in],
+                    &gains,
+                    &mut closed,
+                    [o0, o1, o2, o3, o4, o5, o6],
+                )
+            };
+            let taken = closed.iter().filter(|&&c| c).count();
+            assert!(taken > n / 4 && taken < n - n / 4, "{name}: {taken} of {n}");
+            let staged: Vec<u64> = o.iter().flatten().map(|x| x.to_bits()).collect();
+            let mut h = z.clone();
+            let [mut plus, mut inv, mut x, mut log] = [0; 4].map(|_| vec![0.0; n]);
+            // SAFETY: each path was listed only where its instructions are available.
+            unsafe {
+                parts(
+                    [&t, &c0, &c1, &c2, &rho0, &lambda],
+                    &mut h,
+                    &one_minus,
+                    [&mut plus, &mut inv, &mut x, &mut log],
+                )
+            };
+            assert!(log.contains(&1.0), "{name}");
+            crate::saltation::elementary::ln_slice(&mut log);
+            let [mut q, mut d_mean] = [0; 2].map(|_| vec![0.0; n]);
+            // SAFETY: as above.
+            unsafe {
+                finish(
+                    [&lambda, &plus, &e, &h, &inv, &c2, &rho0, &t, &ux],
+                    [&mut q, &mut x, &mut log, &mut d_mean],
+                )
+            };
+            let bits: Vec<u64> = [&plus, &inv, &h, &q, &x, &log, &d_mean]
+                .into_iter()
+                .flatten()
+                .map(|x| x.to_bits())
+                .chain(staged)
+                .chain(closed.iter().map(|&c| u64::from(c)))
+                .collect();
+            match &first {
+                None => first = Some(bits),
+                Some(want) => assert_eq!(&bits, want, "{name}"),
+            }
+        }
+    }
+}
