@@ -1,7 +1,7 @@
 //! The lateral coupling of a column, linearly implicit: the linearised cell means solved as
 //! one (cyclic) tridiagonal system by Thomas elimination (Sherman–Morrison for the corners).
 
-use super::march::{ColumnSetup, span, span_mut};
+use super::march::{ColumnSetup, interior, span, span_mut};
 use super::{Columns, Steady2D};
 use crate::parallel;
 
@@ -19,6 +19,37 @@ use cells::Lanes;
 /// the linearised gain by more than it receives, and where the lateral flow runs one way
 /// around a periodic column the system becomes nearly singular.
 const DOMINANCE: f64 = 0.9;
+
+/// The row of a cell in the lateral system, `[c0, q, ∂q/∂c0, lo, up, rhs]`, from its gain `c0`,
+/// `[q, mean, ∂q/∂c0, ∂mean/∂c0]`, the lateral weights `w⁺` of the neighbour below and `w⁻` of
+/// the one above (`|uy| / dy` of the neighbours feeding the cell) and the gain through an edge
+/// `edge` (a constant of the system), with the response to the gain bounded ([`DOMINANCE`]).
+/// No branch.
+#[inline(always)]
+fn system_row(
+    c0: f64,
+    [q, mean, dq, dmean]: [f64; 4],
+    w_below: f64,
+    w_above: f64,
+    edge: f64,
+) -> [f64; 6] {
+    // Row j: ρ̄_j − dmean (w⁺_{j−1} ρ̄_{j−1} + w⁻_{j+1} ρ̄_{j+1}) / dy
+    //   = mean − dmean (c0* − e), with e the gain through an edge.
+    // The response to the gain, at most DOMINANCE / (w⁺ + w⁻): the row's off-diagonal sum
+    // stays below 1 (module docs, "dominance"). Both sides computed and one chosen.
+    let room = DOMINANCE / (w_below + w_above);
+    let shrink = room / dmean;
+    let s = if dmean > room { shrink } else { 1.0 };
+    let (dq, dmean) = (s * dq, s * dmean);
+    [
+        c0,
+        q,
+        dq,
+        -dmean * w_below,
+        -dmean * w_above,
+        mean - dmean * (c0 - edge),
+    ]
+}
 
 /// Per-column scratch of the linearised lateral coupling, allocated in [`Steady2D::new`].
 #[derive(Debug, Clone, Default)]
@@ -137,36 +168,46 @@ fn eliminate<const BOTH: bool>(
 }
 
 impl Steady2D {
-    /// The row of cell `j` of column `c` in the lateral system, from its gain `c0` and
-    /// `[q, mean, ∂q/∂c0, ∂mean/∂c0]`: `[c0, q, ∂q/∂c0, lo, up, rhs]`, with the response to
-    /// the gain bounded ([`DOMINANCE`]).
+    /// The rows `out = [gain, end, d_end, lo, up, x]` of the lateral system for the cells
+    /// `j0..` of column `c` (as many as `c0` holds), from their gains `c0` and `values =
+    /// [q, mean, ∂q/∂c0, ∂mean/∂c0]` ([`system_row`]): the cells with both y neighbours in one
+    /// loop without branches, the edge cells ([`Self::neighbours`], [`Self::edge_gain`]) one at
+    /// a time.
     #[inline(always)]
-    fn lateral_row(
+    pub(super) fn lateral_rows(
         &self,
         c: &ColumnSetup<'_>,
-        j: usize,
-        c0: f64,
-        [q, mean, dq, dmean]: [f64; 4],
-        per_dy: f64,
-    ) -> [f64; 6] {
-        // Row j: ρ̄_j − dmean (w⁺_{j−1} ρ̄_{j−1} + w⁻_{j+1} ρ̄_{j+1}) / dy
-        //   = mean − dmean (c0* − e), with e the gain through an edge (a constant).
-        let (below, above) = self.neighbours(j);
-        let w_below = below.map_or(0.0, |k| c.uy[k].max(0.0) * per_dy);
-        let w_above = above.map_or(0.0, |k| -c.uy[k].min(0.0) * per_dy);
-        // The response to the gain, at most DOMINANCE / (w⁺ + w⁻): the row's off-diagonal
-        // sum stays below 1 (module docs, "dominance").
-        let room = DOMINANCE / (w_below + w_above);
-        let s = if dmean > room { room / dmean } else { 1.0 };
-        let (dq, dmean) = (s * dq, s * dmean);
-        [
-            c0,
-            q,
-            dq,
-            -dmean * w_below,
-            -dmean * w_above,
-            mean - dmean * (c0 - self.edge_gain(c, (below, above))),
-        ]
+        j0: usize,
+        c0: &[f64],
+        values: [&[f64]; 4],
+        out: [&mut [f64]; 6],
+    ) {
+        let per_dy = 1.0 / self.grid.dy();
+        let n = c0.len();
+        let [q, mean, dq, dmean] = values.map(|r| &r[..n]);
+        let [gain, end, d_end, lo, up, x] = out.map(|r| &mut r[..n]);
+        let mut put = |k: usize, r: [f64; 6]| {
+            (gain[k], end[k], d_end[k], lo[k], up[k], x[k]) = (r[0], r[1], r[2], r[3], r[4], r[5]);
+        };
+        let (inner_lo, inner_hi) = interior(self.grid.ny(), j0, j0 + n);
+        for j in (j0..inner_lo).chain(inner_hi..j0 + n) {
+            let k = j - j0;
+            let (below, above) = self.neighbours(j);
+            let w_below = below.map_or(0.0, |m| c.uy[m].max(0.0) * per_dy);
+            let w_above = above.map_or(0.0, |m| -c.uy[m].min(0.0) * per_dy);
+            let edge = self.edge_gain(c, (below, above));
+            let v = [q[k], mean[k], dq[k], dmean[k]];
+            put(k, system_row(c0[k], v, w_below, w_above, edge));
+        }
+        if inner_lo < inner_hi {
+            let uy = &c.uy[inner_lo - 1..inner_hi + 1];
+            for (m, k) in (inner_lo - j0..inner_hi - j0).enumerate() {
+                let w_below = uy[m].max(0.0) * per_dy;
+                let w_above = -uy[m + 2].min(0.0) * per_dy;
+                let v = [q[k], mean[k], dq[k], dmean[k]];
+                put(k, system_row(c0[k], v, w_below, w_above, 0.0));
+            }
+        }
     }
 
     /// Column `i` with lateral exchange, linearly implicit: every cell is integrated once
@@ -177,7 +218,6 @@ impl Steady2D {
     /// `O((c0 − c0*)²)`, second order in the column-to-column change.
     pub(super) fn lateral_column(&self, m: &mut Columns, i: usize, col: &mut Column, len: usize) {
         let ny = self.grid.ny();
-        let per_dy = 1.0 / self.grid.dy();
         let py = self.grid.y_boundary().is_periodic();
         let c = m.column(i);
         // The upwind densities the gain reads: the means of column i − 1, or at the inlet the
@@ -191,36 +231,25 @@ impl Steady2D {
             &col.upwind
         };
         let leaves = parallel::leaf_count(ny, len);
+        let rows = [
+            &mut col.gain[..],
+            &mut col.end[..],
+            &mut col.d_end[..],
+            &mut col.lo[..],
+            &mut col.up[..],
+            &mut col.x[..],
+        ];
         let done: Result<(), std::convert::Infallible> = parallel::for_each_leaf(
-            (&mut col.cells[..], col.lanes.part()),
+            col.lanes.part(rows),
             0..leaves,
-            &|(cells, lanes), n| {
-                let (a, b) = cells.split_at_mut((n * len).min(cells.len()));
-                let (la, lb) = lanes.split(n * len);
-                ((a, la), (b, lb))
-            },
-            &|(cells, lanes), k| {
-                self.lateral_cells(
-                    &c,
-                    k * len,
-                    |j| self.gain(&c, j, upwind),
-                    lanes,
-                    cells,
-                    |j, c0, values| self.lateral_row(&c, j, c0, values, per_dy),
-                );
+            &|lanes, n| lanes.split(n * len),
+            &|lanes, k| {
+                self.lateral_cells(&c, k * len, upwind, lanes);
                 Ok(())
             },
         );
         let Ok(()) = done;
-        for (j, c) in col.cells.iter().enumerate() {
-            col.gain[j] = c[0];
-            col.end[j] = c[1];
-            col.d_end[j] = c[2];
-            col.lo[j] = c[3];
-            col.up[j] = c[4];
-            col.bb[j] = 1.0;
-            col.x[j] = c[5];
-        }
+        col.bb.fill(1.0);
         if py && ny == 2 {
             // Both neighbours of a cell are the other cell.
             let (e0, e1) = (col.lo[0] + col.up[0], col.lo[1] + col.up[1]);

@@ -98,6 +98,15 @@ pub(super) fn random_setup(next: &mut impl FnMut() -> f64, n: usize) -> [Vec<f64
     [ux, uy, a, b, erode]
 }
 
+/// The cells `lo..hi` of `j0..end` that have both y neighbours in a column of `ny` cells
+/// (`1 ≤ j < ny − 1`; `lo = hi` if none), with `j0 ≤ lo ≤ hi ≤ end`.
+#[inline(always)]
+pub(super) fn interior(ny: usize, j0: usize, end: usize) -> (usize, usize) {
+    let lo = j0.max(1).min(end);
+    let hi = end.min(ny.saturating_sub(1)).max(lo);
+    (lo, hi)
+}
+
 /// All values of a field of [`Columns`], in memory order (column-major: contiguous in y).
 #[inline(always)]
 pub(super) fn values(a: &ndarray::Array2<f64>) -> &[f64] {
@@ -314,6 +323,29 @@ impl Steady2D {
         gain / self.grid.dy() + self.edge_gain(c, (below, above))
     }
 
+    /// `out[k]` = [`Self::gain`] of cell `j0 + k` of column `c` for every value of `out`: the
+    /// cells with both y neighbours in one loop without branches (the same operations), the
+    /// edge cells one at a time.
+    #[inline(always)]
+    pub(super) fn gains_into(&self, c: &ColumnSetup<'_>, j0: usize, rho: &[f64], out: &mut [f64]) {
+        let end = j0 + out.len();
+        let (lo, hi) = interior(self.grid.ny(), j0, end);
+        for j in (j0..lo).chain(hi..end) {
+            out[j - j0] = self.gain(c, j, rho);
+        }
+        if lo < hi {
+            let (uy, rho) = (&c.uy[lo - 1..hi + 1], &rho[lo - 1..hi + 1]);
+            let dy = self.grid.dy();
+            for (k, o) in out[lo - j0..hi - j0].iter_mut().enumerate() {
+                let mut gain = 0.0;
+                gain += rho[k] * uy[k].max(0.0);
+                gain -= rho[k + 2] * uy[k + 2].min(0.0);
+                // No edge gain away from the edges (`edge_gain`).
+                *o = gain / dy + 0.0;
+            }
+        }
+    }
+
     /// The part of a lateral gain in column `c` that enters through the y edge the wind comes
     /// from ([`Columns::edge_in`]), kg m⁻² s⁻¹, for a cell with the y neighbours
     /// `(below, above)`: a constant of the lateral system, nonzero only at that edge.
@@ -361,8 +393,13 @@ impl Steady2D {
                 column.prev_rho.copy_from_slice(span(&m.rho, i));
             }
             // On a single periodic row the lateral exchange is with the cell itself: zero net.
-            let lateral =
-                self.lateral && (m.edge_in[i] > 0.0 || span(&m.uy, i).iter().any(|&u| u != 0.0));
+            // (A fold without an early exit, so that it vectorises.)
+            let moves_sideways = || {
+                span(&m.uy, i)
+                    .iter()
+                    .fold(false, |any, &u| any | (u != 0.0))
+            };
+            let lateral = self.lateral && (m.edge_in[i] > 0.0 || moves_sideways());
             if lateral {
                 self.lateral_column(m, i, column, len);
             } else {

@@ -40,12 +40,27 @@ impl Lanes {
         }
     }
 
-    /// All rows, for [`Steady2D::lateral_cells`] to cut into leaves.
-    pub(in crate::saltation::steady) fn part(&mut self) -> Part<'_> {
+    /// All rows, with the rows `out` of the column's lateral system that
+    /// [`Steady2D::lateral_cells`] fills (`[gain, end, d_end, lo, up, x]`, as long), for it to
+    /// cut into leaves.
+    pub(in crate::saltation::steady) fn part<'a>(
+        &'a mut self,
+        out: [&'a mut [f64]; 6],
+    ) -> Part<'a> {
         Part {
             closed: &mut self.closed,
             rows: self.rows.each_mut().map(|r| &mut r[..]),
+            out,
         }
+    }
+}
+
+#[cfg(test)]
+impl Lanes {
+    /// Cell `j`'s `[q, mean, ∂q/∂c0, ∂mean/∂c0]` after [`Steady2D::lateral_cells`] (in the rows
+    /// `c1`, `x`, `ln(1 + x)` and `1 − e^{−λt}`).
+    fn values(&self, j: usize) -> [f64; 4] {
+        [3, 12, 13, 9].map(|r| self.rows[r][j])
     }
 }
 
@@ -53,6 +68,7 @@ impl Lanes {
 pub(in crate::saltation::steady) struct Part<'a> {
     closed: &'a mut [bool],
     rows: [&'a mut [f64]; ROWS],
+    out: [&'a mut [f64]; 6],
 }
 
 impl<'a> Part<'a> {
@@ -60,40 +76,51 @@ impl<'a> Part<'a> {
     pub(in crate::saltation::steady) fn split(self, n: usize) -> (Self, Self) {
         let n = n.min(self.closed.len());
         let (c0, c1) = self.closed.split_at_mut(n);
-        let mut lo: [&mut [f64]; ROWS] = Default::default();
-        let mut hi: [&mut [f64]; ROWS] = Default::default();
-        for (k, r) in self.rows.into_iter().enumerate() {
-            (lo[k], hi[k]) = r.split_at_mut(n);
-        }
+        let (rows, rows_hi) = split_rows(self.rows, n);
+        let (out, out_hi) = split_rows(self.out, n);
         (
             Part {
                 closed: c0,
-                rows: lo,
+                rows,
+                out,
             },
             Part {
                 closed: c1,
-                rows: hi,
+                rows: rows_hi,
+                out: out_hi,
             },
         )
     }
 }
 
+/// Each row cut into its first `n` values and the rest.
+fn split_rows<const R: usize>(
+    rows: [&mut [f64]; R],
+    n: usize,
+) -> ([&mut [f64]; R], [&mut [f64]; R]) {
+    let mut lo: [&mut [f64]; R] = std::array::from_fn(|_| Default::default());
+    let mut hi: [&mut [f64]; R] = std::array::from_fn(|_| Default::default());
+    for (k, r) in rows.into_iter().enumerate() {
+        (lo[k], hi[k]) = r.split_at_mut(n);
+    }
+    (lo, hi)
+}
+
 impl Steady2D {
-    /// `out[k] = row(j, c0, [q, mean, ∂q/∂c0, ∂mean/∂c0])` for the cells `j = j0 + k` of
-    /// column `c` (as many as `part` and `out` hold), the four values as [`Self::cell_with`]
-    /// gives them with the gain `c0 = gain(j)` and the derivatives, the exponentials and
-    /// logarithms of the closed form a slice at a time (module docs).
-    pub(in crate::saltation::steady) fn lateral_cells<const W: usize>(
+    /// The rows of the lateral system (`part`'s `out`) of the cells `j0..` of column `c` (as
+    /// many as `part` holds), with their gains from the upwind densities `upwind`: each cell's
+    /// `[q, mean, ∂q/∂c0, ∂mean/∂c0]` as [`Self::cell_with`] gives them with the derivatives,
+    /// the exponentials and logarithms of the closed form a slice at a time (module docs),
+    /// then its row ([`Self::lateral_rows`]).
+    pub(in crate::saltation::steady) fn lateral_cells(
         &self,
         c: &ColumnSetup<'_>,
         j0: usize,
-        gain: impl Fn(usize) -> f64,
+        upwind: &[f64],
         part: Part<'_>,
-        out: &mut [[f64; W]],
-        row: impl Fn(usize, f64, [f64; 4]) -> [f64; W],
     ) {
-        let Part { closed, rows } = part;
-        let n = closed.len().min(out.len());
+        let Part { closed, rows, out } = part;
+        let n = closed.len();
         let [
             t,
             ux,
@@ -110,9 +137,7 @@ impl Steady2D {
             x,
             log,
         ] = rows;
-        for (k, g) in c0[..n].iter_mut().enumerate() {
-            *g = gain(j0 + k);
-        }
+        self.gains_into(c, j0, upwind, &mut c0[..n]);
         let range = j0..j0 + n;
         let setup = [c.ux, c.uy, c.a, c.b, c.erode, c.q_in].map(|r| &r[range.clone()]);
         stage_slice(
@@ -145,7 +170,8 @@ impl Steady2D {
             [&mut plus[..n], &mut inv[..n], &mut x[..n], &mut log[..n]],
         );
         ln_slice(&mut log[..n]);
-        // The four values of every cell into the rows `c1`, `x`, `log` and `one_minus`.
+        // The four values of every cell into the rows `c1`, `x`, `log` and `one_minus` (those
+        // of the other cells below).
         finish_slice(
             [
                 &lambda[..n],
@@ -166,13 +192,12 @@ impl Steady2D {
             ],
         );
         for k in 0..n {
-            let values = if closed[k] {
-                [c1[k], x[k], log[k], one_minus[k]]
-            } else {
-                self.cell_with(c, j0 + k, c0[k], true)
-            };
-            out[k] = row(j0 + k, c0[k], values);
+            if !closed[k] {
+                [c1[k], x[k], log[k], one_minus[k]] = self.cell_with(c, j0 + k, c0[k], true);
+            }
         }
+        let values = [&c1[..n], &x[..n], &log[..n], &one_minus[..n]];
+        self.lateral_rows(c, j0, &c0[..n], values, out);
     }
 }
 
@@ -352,7 +377,9 @@ mod tests {
     /// Every cell of every column (after the first) in lanes against [`Steady2D::cell_with`]
     /// with the derivatives: within 1e-12 of the field's largest value of each of the four
     /// quantities (the exponential and logarithm differ from the library's by up to an ulp);
-    /// the same bits whatever the cut of the column into leaves; and every kind of cell met.
+    /// its row of the lateral system bit for bit that of its gain, neighbours and edge gain
+    /// one cell at a time; the same bits whatever the cut of the column into leaves; and every
+    /// kind of cell met.
     #[test]
     fn the_cells_in_lanes_are_the_cells_one_by_one() {
         let (mut closed, mut other, mut moving) = (0, 0, 0);
@@ -360,28 +387,43 @@ mod tests {
         for (s, state) in fields() {
             let (ny, nx) = state.grid().shape();
             let mut lanes = Lanes::new(ny);
-            let mut whole = vec![[0.0; 4]; ny];
-            let mut cut = vec![[0.0; 4]; ny];
+            let mut rows = [0; 6].map(|_| vec![0.0; ny]);
+            let mut cut_rows = rows.clone();
             let mut pairs = Vec::new();
+            let bits = |v: &[Vec<f64>]| v.iter().flatten().map(|x| x.to_bits()).collect::<Vec<_>>();
+            let per_dy = 1.0 / s.grid.dy();
             for i in 1..nx {
                 let c = s.cols.column(i);
                 let up = span(&s.cols.rho, i - 1);
-                let gain = |j| s.gain(&c, j, up);
-                s.lateral_cells(&c, 0, gain, lanes.part(), &mut whole, |_, _, v| v);
+                s.lateral_cells(&c, 0, up, lanes.part(rows.each_mut().map(|r| &mut r[..])));
+                let values: Vec<[f64; 4]> = (0..ny).map(|j| lanes.values(j)).collect();
+                // Cut into two leaves: the same bits.
                 let at = 1 + i % (ny - 1);
-                let (a, b) = lanes.part().split(at);
-                let (wa, wb) = cut.split_at_mut(at);
-                s.lateral_cells(&c, 0, gain, a, wa, |_, _, v| v);
-                s.lateral_cells(&c, at, gain, b, wb, |_, _, v| v);
-                let bits =
-                    |v: &[[f64; 4]]| v.iter().flatten().map(|x| x.to_bits()).collect::<Vec<_>>();
-                assert_eq!(bits(&whole), bits(&cut), "column {i}, cut at {at}");
-                pairs.extend(
-                    whole
-                        .iter()
-                        .zip((0..ny).map(|j| s.cell_with(&c, j, gain(j), true)))
-                        .map(|(a, b)| (i, *a, b)),
-                );
+                let (a, b) = lanes
+                    .part(cut_rows.each_mut().map(|r| &mut r[..]))
+                    .split(at);
+                s.lateral_cells(&c, 0, up, a);
+                s.lateral_cells(&c, at, up, b);
+                assert_eq!(bits(&rows), bits(&cut_rows), "column {i}, cut at {at}");
+                for (j, v) in values.iter().enumerate() {
+                    assert_eq!(v.map(f64::to_bits), lanes.values(j).map(f64::to_bits));
+                }
+                for j in 0..ny {
+                    // The row of cell j by its neighbours and edge gain, one cell at a time.
+                    let c0 = s.gain(&c, j, up);
+                    let (below, above) = s.neighbours(j);
+                    let w_below = below.map_or(0.0, |m| c.uy[m].max(0.0) * per_dy);
+                    let w_above = above.map_or(0.0, |m| -c.uy[m].min(0.0) * per_dy);
+                    let edge = s.edge_gain(&c, (below, above));
+                    let want = super::super::system_row(c0, values[j], w_below, w_above, edge);
+                    let got: [f64; 6] = std::array::from_fn(|r| rows[r][j]);
+                    assert_eq!(
+                        got.map(f64::to_bits),
+                        want.map(f64::to_bits),
+                        "column {i}, cell {j}"
+                    );
+                    pairs.push((i, values[j], s.cell_with(&c, j, c0, true)));
+                }
                 closed += lanes.closed.iter().filter(|&&b| b).count();
                 other += lanes.closed.iter().filter(|&&b| !b).count();
                 moving += (0..ny)
