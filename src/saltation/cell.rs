@@ -123,14 +123,13 @@ impl RiccatiParts {
     /// [`Self::new`] from [`Self::rate_and_root`] and the decay over the cell computed
     /// elsewhere: `e = e^{−λt}` and `one_minus = 1 − e^{−λt}` without cancellation (the
     /// library's `exp` and `expm1` in [`Self::new`]; a slice at a time on a profile).
-    #[inline]
+    #[inline(always)]
     pub(super) fn from_decay(plus: f64, lambda: f64, t: f64, e: f64, one_minus: f64) -> Self {
         let z = lambda * t;
-        let h = if z < 1e-8 {
-            t * (1.0 - z / 2.0)
-        } else {
-            one_minus * (1.0 / lambda)
-        };
+        // Both computed and one chosen (no branch, so that a slice of cells vectorises).
+        let series = t * (1.0 - z / 2.0);
+        let closed = one_minus * (1.0 / lambda);
+        let h = if z < 1e-8 { series } else { closed };
         RiccatiParts { plus, e, h }
     }
 
@@ -160,11 +159,14 @@ impl RiccatiParts {
     /// `H = (1 − e^{−λt})/λ` (from [`Self::from_decay`]); the decay itself is left NaN.
     #[inline]
     pub(super) fn for_mean(plus: f64, h: f64) -> Self {
-        RiccatiParts {
-            plus,
-            e: f64::NAN,
-            h,
-        }
+        Self::of(plus, f64::NAN, h)
+    }
+
+    /// The parts from `ρ+`, `e^{−λt}` and `H = (1 − e^{−λt})/λ` computed elsewhere (from
+    /// [`Self::from_decay`], a slice at a time).
+    #[inline(always)]
+    pub(super) fn of(plus: f64, e: f64, h: f64) -> Self {
+        RiccatiParts { plus, e, h }
     }
 
     /// `(1 − e^{−λ t})/λ` (`t` at `λ = 0`).
@@ -188,12 +190,12 @@ impl RiccatiParts {
 
 /// The root `ρ+ ≥ 0` of `c2 ρ² − c1 ρ − c0`, given `λ = sqrt(c1² + 4 c0 c2)`, in the form
 /// without cancellation for either sign of `c1`.
-fn stable_root(c0: f64, c1: f64, c2: f64, lambda: f64) -> f64 {
-    if c1 >= 0.0 {
-        (c1 + lambda) / (2.0 * c2)
-    } else {
-        2.0 * c0 / (lambda - c1)
-    }
+/// Both forms computed and one chosen (no branch, so that a slice of cells vectorises).
+#[inline(always)]
+pub(super) fn stable_root(c0: f64, c1: f64, c2: f64, lambda: f64) -> f64 {
+    let rising = (c1 + lambda) / (2.0 * c2);
+    let falling = 2.0 * c0 / (lambda - c1);
+    if c1 >= 0.0 { rising } else { falling }
 }
 
 /// `d/dλ (1 − e^{−λ t})/λ`, given `e = e^{−λ t}`, `h = (1 − e)/λ` and `inv = 1/λ`; stable as
@@ -227,49 +229,30 @@ pub(super) fn riccati_d(c0: f64, c1: f64, c2: f64, rho0: f64, t: f64) -> [f64; 4
     }
     let plus = stable_root(c0, c1, c2, lambda);
     let (e, h, inv) = exp_and_one_minus_exp_over(lambda, t);
-    let x = c2 * (rho0 - plus) * h;
-    riccati_d_from(
-        GainParts {
-            lambda,
-            plus,
-            e,
-            h,
-            inv,
-        },
-        c2,
-        rho0,
-        t,
-        ln_1p(x),
-    )
+    let parts = RiccatiParts { plus, e, h };
+    let x = parts.gain_term(c2, rho0);
+    riccati_d_from(parts, lambda, inv, c2, rho0, t, ln_1p(x))
 }
 
-/// What [`riccati_d_from`] takes of a cell besides its coefficients: `λ = sqrt(c1² + 4 c0 c2)`,
-/// the stable root `ρ+`, `e = e^{−λt}`, `H = (1 − e^{−λt})/λ` and `1/λ`.
-#[derive(Debug, Clone, Copy)]
-pub(super) struct GainParts {
-    pub(super) lambda: f64,
-    pub(super) plus: f64,
-    pub(super) e: f64,
-    pub(super) h: f64,
-    pub(super) inv: f64,
-}
-
-/// The closed form of [`riccati_d`] (`c2 ≠ 0`, `λ t ≥ 10⁻⁶`) from its parts and
-/// `ln(1 + c2 (rho0 − ρ+) H)`, computed elsewhere (the library's in [`riccati_d`]; a column at
-/// a time in the lateral march): `[ρ(t), ∫ρ, ∂ρ(t)/∂c0, ∂∫ρ/∂c0]`. No branch.
+/// The closed form of [`riccati_d`] (`c2 ≠ 0`, `λ t ≥ 10⁻⁶`) from the cell's
+/// [`RiccatiParts`], `λ = sqrt(c1² + 4 c0 c2)`, `1/λ` and the logarithm `ln(1 + x)` of the
+/// parts' [`RiccatiParts::gain_term`] `x`, computed elsewhere (the library's in [`riccati_d`];
+/// a column at a time in the lateral march): `[ρ(t), ∫ρ, ∂ρ(t)/∂c0, ∂∫ρ/∂c0]`. No branch.
 #[inline(always)]
-pub(super) fn riccati_d_from(p: GainParts, c2: f64, rho0: f64, t: f64, ln_1p_x: f64) -> [f64; 4] {
-    let GainParts {
-        lambda,
-        plus,
-        e,
-        h,
-        inv,
-    } = p;
+pub(super) fn riccati_d_from(
+    p: RiccatiParts,
+    lambda: f64,
+    inv: f64,
+    c2: f64,
+    rho0: f64,
+    t: f64,
+    ln_1p_x: f64,
+) -> [f64; 4] {
+    let RiccatiParts { plus, e, h } = p;
     let y0 = rho0 - plus;
-    let denom = 1.0 + c2 * y0 * h;
-    let end = plus + y0 * e / denom;
-    let integral = plus * t + ln_1p_x / c2;
+    let (end, x) = p.end(c2, rho0);
+    let integral = p.integral_from(c2, t, ln_1p_x);
+    let denom = 1.0 + x;
     // ρ+ is a root of c2 ρ² − c1 ρ − c0, so ∂ρ+/∂c0 = 1/(2 c2 ρ+ − c1) = 1/λ; ∂λ/∂c0 = 2c2/λ.
     let d_lambda = 2.0 * c2 * inv;
     let d_plus = inv;
@@ -282,7 +265,7 @@ pub(super) fn riccati_d_from(p: GainParts, c2: f64, rho0: f64, t: f64, ln_1p_x: 
     let d_end =
         d_plus + (d_y0 * e + y0 * d_e) * inv_denom - y0 * e * d_c2y0h * (inv_denom * inv_denom);
     let d_integral = d_plus * t + d_c2y0h * inv_denom / c2;
-    [end.max(0.0), integral.max(0.0), d_end, d_integral]
+    [end, integral, d_end, d_integral]
 }
 
 /// `[value, integral, ∂value/∂c0, ∂integral/∂c0]` of a cell map `f(c0)` by a one-sided

@@ -54,9 +54,8 @@ fn system_row(
 /// Per-column scratch of the linearised lateral coupling, allocated in [`Steady2D::new`].
 #[derive(Debug, Clone, Default)]
 pub(super) struct Column {
-    /// Per cell of the column, the integration with the upwind gain:
-    /// `[gain, end, d_end, lo, up, rhs]` (lateral) or `[q, mean, …]` (no lateral exchange).
-    pub(super) cells: Vec<[f64; 6]>,
+    /// Per cell of a column without lateral exchange, its integration: `[q, mean]`.
+    pub(super) cells: Vec<[f64; 2]>,
     /// Linearisation gain `c0*` of each cell, kg m⁻² s⁻¹.
     pub(super) gain: Vec<f64>,
     /// Outgoing face flux at `c0*` and its derivative in `c0` (kg m⁻¹ s⁻¹, m).
@@ -89,7 +88,7 @@ impl Column {
     pub(super) fn new(ny: usize) -> Self {
         let v = || vec![0.0; ny];
         Column {
-            cells: vec![[0.0; 6]; ny],
+            cells: vec![[0.0; 2]; ny],
             gain: v(),
             end: v(),
             d_end: v(),

@@ -313,14 +313,10 @@ impl Steady2D {
     #[inline(always)]
     pub(super) fn gain(&self, c: &ColumnSetup<'_>, j: usize, rho: &[f64]) -> f64 {
         let (below, above) = self.neighbours(j);
-        let mut gain = 0.0;
-        if let Some(k) = below {
-            gain += rho[k] * c.uy[k].max(0.0);
-        }
-        if let Some(k) = above {
-            gain -= rho[k] * c.uy[k].min(0.0);
-        }
-        gain / self.grid.dy() + self.edge_gain(c, (below, above))
+        // A missing neighbour adds +0 and takes away +0: the same bits as leaving it out.
+        let from_below = below.map_or(0.0, |k| upwind(rho[k], c.uy[k]).0);
+        let from_above = above.map_or(0.0, |k| upwind(rho[k], c.uy[k]).1);
+        inflow(from_below, from_above, self.grid.dy()) + self.edge_gain(c, (below, above))
     }
 
     /// `out[k]` = [`Self::gain`] of cell `j0 + k` of column `c` for every value of `out`: the
@@ -337,11 +333,10 @@ impl Steady2D {
             let (uy, rho) = (&c.uy[lo - 1..hi + 1], &rho[lo - 1..hi + 1]);
             let dy = self.grid.dy();
             for (k, o) in out[lo - j0..hi - j0].iter_mut().enumerate() {
-                let mut gain = 0.0;
-                gain += rho[k] * uy[k].max(0.0);
-                gain -= rho[k + 2] * uy[k + 2].min(0.0);
+                let (from_below, from_above) =
+                    (upwind(rho[k], uy[k]).0, upwind(rho[k + 2], uy[k + 2]).1);
                 // No edge gain away from the edges (`edge_gain`).
-                *o = gain / dy + 0.0;
+                *o = inflow(from_below, from_above, dy) + 0.0;
             }
         }
     }
@@ -406,7 +401,7 @@ impl Steady2D {
                 let c = m.column(i);
                 self.each_cell(&mut column.cells, len, |j| {
                     let (q, mean) = self.cell(&c, j, 0.0);
-                    [q, mean, 0.0, 0.0, 0.0, 0.0]
+                    [q, mean]
                 });
                 for ((q, r), cell) in span_mut(&mut m.qx, i + 1)
                     .iter_mut()
@@ -445,15 +440,15 @@ impl Steady2D {
     /// ([`crate::parallel`]).
     pub(super) fn each_cell(
         &self,
-        cells: &mut [[f64; 6]],
+        cells: &mut [[f64; 2]],
         len: usize,
-        f: impl Fn(usize) -> [f64; 6] + Sync,
+        f: impl Fn(usize) -> [f64; 2] + Sync,
     ) {
         let leaves = parallel::leaf_count(cells.len(), len);
         let done: Result<(), std::convert::Infallible> = parallel::for_each_leaf(
             cells,
             0..leaves,
-            &|c: &mut [[f64; 6]], n| c.split_at_mut((n * len).min(c.len())),
+            &|c: &mut [[f64; 2]], n| c.split_at_mut((n * len).min(c.len())),
             &|c, k| {
                 for (o, j) in c.iter_mut().zip(k * len..) {
                     *o = f(j);
@@ -491,6 +486,17 @@ impl Steady2D {
             qy[ny] = up(ny - 1) - top;
         }
     }
+}
+
+/// The lateral gain (kg m⁻² s⁻¹) of a cell from the part of its lower neighbour's lateral
+/// flux carried towards +y and the part of its upper neighbour's carried towards −y
+/// ([`upwind`]; +0 for a missing neighbour), before the gain through an edge.
+#[inline(always)]
+fn inflow(from_below: f64, from_above: f64, dy: f64) -> f64 {
+    let mut gain = 0.0;
+    gain += from_below;
+    gain -= from_above;
+    gain / dy
 }
 
 /// The flux-vector splitting of a cell's lateral flux `ρ uy`: the parts carried towards +y and

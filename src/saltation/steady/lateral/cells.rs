@@ -13,16 +13,22 @@
 use super::super::Steady2D;
 use super::super::march::{CellConstants, ColumnSetup, bare_branches};
 use crate::dispatch::dispatched;
-use crate::saltation::cell::{GainParts, ln_1p_from, riccati_d_from};
+use crate::saltation::cell::{RiccatiParts, ln_1p_from, riccati_d_from, stable_root};
 use crate::saltation::elementary::{decay_slice, ln_slice};
 
 /// Number of rows of [`Lanes`], in the order [`Steady2D::lateral_cells`] names them: the
-/// travel time across the cell `t = dx/ux` (s) and `ux` (m s⁻¹); the lateral gain `c0`
-/// (kg m⁻² s⁻¹), the Riccati coefficients `c1 = a − loss` and `c2 = b`, and the incoming density
-/// after the entrainment floor `ρ0` (kg m⁻²); `λ = sqrt(c1² + 4 c0 c2)`; the decay argument
-/// `λ t`, then `H = (1 − e^{−λt})/λ`; `e^{−λt}` and `1 − e^{−λt}`; the stable root `ρ+`, `1/λ`,
-/// `x = c2 (ρ0 − ρ+) H`, and `1 + x`, then `ln(1 + x)`.
-const ROWS: usize = 14;
+/// travel time across the cell `t = dx/ux` (s); the lateral gain `c0` (kg m⁻² s⁻¹); the Riccati
+/// coefficient `c1 = a − loss`, then `q`; the incoming density after the entrainment floor `ρ0`
+/// (kg m⁻²); `λ = sqrt(c1² + 4 c0 c2)`; the decay argument `λ t`, then
+/// `H = (1 − e^{−λt})/λ`; `e^{−λt}`; `1 − e^{−λt}`, then `∂mean/∂c0`; the stable root `ρ+`;
+/// `1/λ`; `x = c2 (ρ0 − ρ+) H`, then the mean; `1 + x`, then `ln(1 + x)`, then `∂q/∂c0`.
+/// (`c2 = b` and `ux` are the setup's.)
+const ROWS: usize = 12;
+
+/// The rows of [`Lanes`] that hold each cell's `[q, mean, ∂q/∂c0, ∂mean/∂c0]` after
+/// [`Steady2D::lateral_cells`].
+#[cfg(test)]
+const VALUES: [usize; 4] = [2, 10, 11, 7];
 
 /// Per-column scratch of the cells in lanes, allocated with the column: the rows of
 /// [`ROWS`] and whether each cell takes the closed form.
@@ -57,10 +63,9 @@ impl Lanes {
 
 #[cfg(test)]
 impl Lanes {
-    /// Cell `j`'s `[q, mean, ∂q/∂c0, ∂mean/∂c0]` after [`Steady2D::lateral_cells`] (in the rows
-    /// `c1`, `x`, `ln(1 + x)` and `1 − e^{−λt}`).
+    /// Cell `j`'s `[q, mean, ∂q/∂c0, ∂mean/∂c0]` after [`Steady2D::lateral_cells`] ([`VALUES`]).
     fn values(&self, j: usize) -> [f64; 4] {
-        [3, 12, 13, 9].map(|r| self.rows[r][j])
+        VALUES.map(|r| self.rows[r][j])
     }
 }
 
@@ -121,35 +126,19 @@ impl Steady2D {
     ) {
         let Part { closed, rows, out } = part;
         let n = closed.len();
-        let [
-            t,
-            ux,
-            c0,
-            c1,
-            c2,
-            rho0,
-            lambda,
-            z,
-            e,
-            one_minus,
-            plus,
-            inv,
-            x,
-            log,
-        ] = rows;
+        let [t, c0, c1, rho0, lambda, z, e, one_minus, plus, inv, x, log] = rows;
         self.gains_into(c, j0, upwind, &mut c0[..n]);
         let range = j0..j0 + n;
-        let setup = [c.ux, c.uy, c.a, c.b, c.erode, c.q_in].map(|r| &r[range.clone()]);
+        let [ux, uy, a, b, erode, q_in] =
+            [c.ux, c.uy, c.a, c.b, c.erode, c.q_in].map(|r| &r[range.clone()]);
         stage_slice(
             &self.cell_constants(),
-            setup,
+            [ux, uy, a, b, erode, q_in],
             &c0[..n],
             &mut closed[..n],
             [
                 &mut t[..n],
-                &mut ux[..n],
                 &mut c1[..n],
-                &mut c2[..n],
                 &mut rho0[..n],
                 &mut lambda[..n],
                 &mut z[..n],
@@ -161,17 +150,18 @@ impl Steady2D {
                 &t[..n],
                 &c0[..n],
                 &c1[..n],
-                &c2[..n],
+                b,
                 &rho0[..n],
                 &lambda[..n],
+                &e[..n],
             ],
             &mut z[..n],
             &one_minus[..n],
             [&mut plus[..n], &mut inv[..n], &mut x[..n], &mut log[..n]],
         );
         ln_slice(&mut log[..n]);
-        // The four values of every cell into the rows `c1`, `x`, `log` and `one_minus` (those
-        // of the other cells below).
+        // The four values of every cell into the rows `c1`, `x`, `log` and `one_minus`
+        // ([`VALUES`]; those of the other cells below).
         finish_slice(
             [
                 &lambda[..n],
@@ -179,10 +169,10 @@ impl Steady2D {
                 &e[..n],
                 &z[..n],
                 &inv[..n],
-                &c2[..n],
+                b,
                 &rho0[..n],
                 &t[..n],
-                &ux[..n],
+                ux,
             ],
             [
                 &mut c1[..n],
@@ -210,15 +200,10 @@ fn finish_kernel(parts: [&[f64]; 9], out: [&mut [f64]; 4]) {
     let [lambda, plus, e, h, inv, c2, rho0, t, ux] = parts.map(|r| &r[..n]);
     let [q, x_then_mean, log_then_dq, d_mean] = out.map(|r| &mut r[..n]);
     for k in 0..n {
-        let p = GainParts {
-            lambda: lambda[k],
-            plus: plus[k],
-            e: e[k],
-            h: h[k],
-            inv: inv[k],
-        };
+        let p = RiccatiParts::of(plus[k], e[k], h[k]);
         let ln_1p_x = ln_1p_from(x_then_mean[k], log_then_dq[k]);
-        let [end, integral, d_end, d_integral] = riccati_d_from(p, c2[k], rho0[k], t[k], ln_1p_x);
+        let [end, integral, d_end, d_integral] =
+            riccati_d_from(p, lambda[k], inv[k], c2[k], rho0[k], t[k], ln_1p_x);
         (q[k], x_then_mean[k], log_then_dq[k], d_mean[k]) = (
             end * ux[k],
             integral / t[k],
@@ -234,23 +219,23 @@ dispatched!(
         => finish_kernel
 );
 
-/// Whether each cell takes the closed form, and its rows (`t`, `ux`, `c1`, `c2`, `ρ0`, `λ`,
-/// `λ t`) if so (benign values else): a cell that moves, not on bare ground, with a quadratic
-/// term, off the zero fixed point and with `λ t ≥ 10⁻⁶` — the cells whose
-/// [`Steady2D::cell_with`] reaches `riccati_d`'s closed form. From the setup rows `[ux, uy, a,
-/// b, erode, q_in]` and the gains `c0`, every quotient computed and the results chosen.
+/// Whether each cell takes the closed form, and its rows (`t`, `c1`, `ρ0`, `λ`, `λ t`) if so
+/// (benign values else): a cell that moves, not on bare ground, with a quadratic term, off the
+/// zero fixed point and with `λ t ≥ 10⁻⁶` — the cells whose [`Steady2D::cell_with`] reaches
+/// `riccati_d`'s closed form. From the setup rows `[ux, uy, a, b, erode, q_in]` and the gains
+/// `c0`, every quotient computed and the results chosen.
 #[inline(always)]
 fn stage_kernel(
     k: &CellConstants,
     setup: [&[f64]; 6],
     c0: &[f64],
     closed: &mut [bool],
-    out: [&mut [f64]; 7],
+    out: [&mut [f64]; 5],
 ) {
     let n = closed.len();
     let [ux, uy, a, b, erode, q_in] = setup.map(|r| &r[..n]);
     let c0 = &c0[..n];
-    let [t, ux_out, c1, c2, rho0, lambda, z] = out.map(|r| &mut r[..n]);
+    let [t, c1, rho0, lambda, z] = out.map(|r| &mut r[..n]);
     for j in 0..n {
         let (u, g) = (ux[j], c0[j]);
         let (time, loss, floor) = k.rates(u, uy[j], a[j], b[j], erode[j]);
@@ -267,9 +252,7 @@ fn stage_kernel(
         // Each row chosen on its own, so that the loop vectorises.
         let pick = |v: f64, benign: f64| if take { v } else { benign };
         t[j] = pick(time, 1.0);
-        ux_out[j] = pick(u, 1.0);
         c1[j] = pick(a1, 1.0);
-        c2[j] = pick(a2, 1.0);
         rho0[j] = pick(r0, 0.0);
         lambda[j] = pick(l, 1.0);
         z[j] = pick(arg, 0.0);
@@ -280,38 +263,32 @@ dispatched!(
     /// [`stage_kernel`] in the widest registers the CPU has (the same bits on every path).
     fn stage_slice, stage_avx512, stage_avx2
         (k: &CellConstants, setup: [&[f64]; 6], c0: &[f64], closed: &mut [bool],
-         out: [&mut [f64]; 7]) => stage_kernel
+         out: [&mut [f64]; 5]) => stage_kernel
 );
 
 /// The stable root `ρ+`, `1/λ`, `H` (over `λ t` in `z`), `x = c2 (ρ0 − ρ+) H` and `1 + x` of
-/// every cell, as [`riccati_d`](crate::saltation::cell::riccati_d) computes them from
-/// `1 − e^{−λt}` (the root's two forms and `H`'s two both computed and one chosen).
+/// every cell, as [`riccati_d`](crate::saltation::cell::riccati_d) computes them, from the rows
+/// `[t, c0, c1, c2, ρ0, λ, e^{−λt}]` and `1 − e^{−λt}` ([`RiccatiParts::from_decay`]).
 #[inline(always)]
-fn parts_kernel(coef: [&[f64]; 6], z: &mut [f64], one_minus: &[f64], out: [&mut [f64]; 4]) {
+fn parts_kernel(coef: [&[f64]; 7], z: &mut [f64], one_minus: &[f64], out: [&mut [f64]; 4]) {
     let n = z.len();
-    let [t, c0, c1, c2, rho0, lambda] = coef.map(|r| &r[..n]);
+    let [t, c0, c1, c2, rho0, lambda, e] = coef.map(|r| &r[..n]);
     let one_minus = &one_minus[..n];
     let [plus, inv, x, log] = out.map(|r| &mut r[..n]);
     for k in 0..n {
-        let (l, a1, a2) = (lambda[k], c1[k], c2[k]);
-        // The root without cancellation for either sign of c1.
-        let rising = (a1 + l) / (2.0 * a2);
-        let falling = 2.0 * c0[k] / (l - a1);
-        let p = if a1 >= 0.0 { rising } else { falling };
-        let per = 1.0 / l;
-        let zk = z[k];
-        let series = t[k] * (1.0 - zk / 2.0);
-        let closed = one_minus[k] * per;
-        let h = if zk < 1e-8 { series } else { closed };
-        let xk = a2 * (rho0[k] - p) * h;
-        (plus[k], inv[k], x[k], log[k], z[k]) = (p, per, xk, 1.0 + xk, h);
+        let l = lambda[k];
+        let root = stable_root(c0[k], c1[k], c2[k], l);
+        let p = RiccatiParts::from_decay(root, l, t[k], e[k], one_minus[k]);
+        let xk = p.gain_term(c2[k], rho0[k]);
+        (plus[k], inv[k], x[k], log[k]) = (root, 1.0 / l, xk, 1.0 + xk);
+        z[k] = p.one_minus_decay_over();
     }
 }
 
 dispatched!(
     /// [`parts_kernel`] in the widest registers the CPU has (the same bits on every path).
     fn parts_slice, parts_avx512, parts_avx2
-        (coef: [&[f64]; 6], z: &mut [f64], one_minus: &[f64], out: [&mut [f64]; 4])
+        (coef: [&[f64]; 7], z: &mut [f64], one_minus: &[f64], out: [&mut [f64]; 4])
         => parts_kernel
 );
 
@@ -486,8 +463,8 @@ mod tests {
         let k = Steady2D::new(&grid, SaltationParams::default())
             .unwrap()
             .cell_constants();
-        type Stage = unsafe fn(&CellConstants, [&[f64]; 6], &[f64], &mut [bool], [&mut [f64]; 7]);
-        type Parts = unsafe fn([&[f64]; 6], &mut [f64], &[f64], [&mut [f64]; 4]);
+        type Stage = unsafe fn(&CellConstants, [&[f64]; 6], &[f64], &mut [bool], [&mut [f64]; 5]);
+        type Parts = unsafe fn([&[f64]; 7], &mut [f64], &[f64], [&mut [f64]; 4]);
         type Finish = unsafe fn([&[f64]; 9], [&mut [f64]; 4]);
         let mut paths: Vec<(&str, Stage, Parts, Finish)> = vec![(
             "portable",
@@ -510,8 +487,8 @@ mod tests {
         let mut first: Option<Vec<u64>> = None;
         for (name, stage, parts, finish) in paths {
             let mut closed = vec![false; n];
-            let mut o = [0; 7].map(|_| vec![0.0; n]);
-            let [o0, o1, o2, o3, o4, o5, o6] = &mut o;
+            let mut o = [0; 5].map(|_| vec![0.0; n]);
+            let [o0, o1, o2, o3, o4] = &mut o;
             // SAFETY: each path was listed only where its instructions are available.
             unsafe {
                 stage(
@@ -519,7 +496,7 @@ mod tests {
                     [&ux_in, &uy, &a, &b, &erode, &q_in],
                     &gains,
                     &mut closed,
-                    [o0, o1, o2, o3, o4, o5, o6],
+                    [o0, o1, o2, o3, o4],
                 )
             };
             let taken = closed.iter().filter(|&&c| c).count();
@@ -530,7 +507,7 @@ mod tests {
             // SAFETY: each path was listed only where its instructions are available.
             unsafe {
                 parts(
-                    [&t, &c0, &c1, &c2, &rho0, &lambda],
+                    [&t, &c0, &c1, &c2, &rho0, &lambda, &e],
                     &mut h,
                     &one_minus,
                     [&mut plus, &mut inv, &mut x, &mut log],
