@@ -832,4 +832,5 @@ fn every_flipped_bit_of_a_checkpoint_is_refused_or_harmless() {
     s.steps = u64::MAX;
     let r = reason(checkpoint::write(&dir, &s, &params).unwrap_err());
     assert!(r.contains("largest integer"), "{r}");
+    fs::remove_dir_all(dir.parent().unwrap()).unwrap();
 }
