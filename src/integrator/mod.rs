@@ -44,6 +44,7 @@ use crate::chain::{Chain, Place};
 use crate::error::{Error, positive};
 use crate::memory;
 use crate::model::{Field, Model, StepInfo};
+use crate::parallel;
 use crate::state::{Grid, State, Wind, max_abs};
 use crate::surface::Exner;
 
@@ -439,14 +440,54 @@ impl Integrator {
     }
 }
 
-/// `out = Σ w[s] q[s]`.
+/// Faces per block of [`combine`]: a block of the sum stays in the first-level cache while
+/// every stage is added to it.
+const COMBINE_BLOCK: usize = 512;
+
+/// `out = Σ w[s] q[s]`: each face `((0 + w₀ q₀) + w₁ q₁) + …` in stage order, a block of faces
+/// at a time (in parallel with threads: the same numbers, each face being its own sum).
 fn combine(out: &mut Array2<f64>, q: &[Array2<f64>], w: &[f64]) {
-    out.fill(0.0);
     // A zero weight (RK4's stage rows) adds ±0 to every face: skipped, the same bits (the
     // fluxes are finite: the chain refuses any other).
-    for (qs, &ws) in q.iter().zip(w).filter(|&(_, &ws)| ws != 0.0) {
-        out.scaled_add(ws, qs);
-    }
+    let weighted = || q.iter().zip(w).filter(|&(_, &ws)| ws != 0.0);
+    let len = out.len();
+    let contiguous = weighted().all(|(qs, _)| qs.len() == len && qs.as_slice().is_some());
+    let Some(sum) = out.as_slice_mut().filter(|_| contiguous) else {
+        out.fill(0.0);
+        for (qs, &ws) in weighted() {
+            out.scaled_add(ws, qs);
+        }
+        return;
+    };
+    let leaves = parallel::leaf_count(sum.len(), COMBINE_BLOCK);
+    let done: Result<(), std::convert::Infallible> = parallel::for_each_leaf(
+        sum,
+        0..leaves,
+        &|s: &mut [f64], n| s.split_at_mut((n * COMBINE_BLOCK).min(s.len())),
+        &|block, k| {
+            let start = k * COMBINE_BLOCK;
+            let mut first = true;
+            for (qs, &ws) in weighted() {
+                let qs = &qs.as_slice().unwrap_or_default()[start..start + block.len()];
+                // The first term added to +0 (as to the zeros of an empty sum: the same bits).
+                if first {
+                    for (x, &y) in block.iter_mut().zip(qs) {
+                        *x = 0.0 + ws * y;
+                    }
+                    first = false;
+                } else {
+                    for (x, &y) in block.iter_mut().zip(qs) {
+                        *x += ws * y;
+                    }
+                }
+            }
+            if first {
+                block.fill(0.0);
+            }
+            Ok(())
+        },
+    );
+    let Ok(()) = done;
 }
 
 impl Model for Integrator {
@@ -509,5 +550,66 @@ impl Model for Integrator {
     }
     fn parts_mut(&mut self) -> Option<&mut Chain> {
         Some(&mut self.chain)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{COMBINE_BLOCK, Scheme, combine};
+    use ndarray::Array2;
+
+    /// The stage fluxes combined a block of faces at a time are the sums made stage by stage
+    /// over the whole array (`fill(0)`, then `out += w q` per stage), bit for bit: every
+    /// scheme's weights (RK4's zeros included), fluxes with zeros of both signs, arrays not a
+    /// multiple of the block long, and a flux that is a strided view (the whole-array path).
+    #[test]
+    fn combined_fluxes_are_the_stage_by_stage_sums() {
+        let mut next = crate::saltation::uniform(0x9e37_79b9_7f4a_7c15);
+        let mut flux = |shape: (usize, usize)| {
+            Array2::from_shape_fn(shape, |(j, i)| match (j * 7 + i) % 11 {
+                0 => -0.0,
+                1 => 0.0,
+                _ => 0.05 * (next() - 0.5),
+            })
+        };
+        let mut compared = 0;
+        for shape in [(1, 4097), (9, 130), (3, COMBINE_BLOCK)] {
+            for scheme in [
+                Scheme::ForwardEuler,
+                Scheme::Heun,
+                Scheme::SspRk3,
+                Scheme::Rk4,
+            ] {
+                let q: Vec<Array2<f64>> = (0..4).map(|_| flux(shape)).collect();
+                for w in scheme.weights() {
+                    let stages = &q[..w.len()];
+                    let mut expected = Array2::from_elem(shape, 7.0);
+                    expected.fill(0.0);
+                    for (qs, &ws) in stages.iter().zip(w.iter()).filter(|&(_, &ws)| ws != 0.0) {
+                        expected.scaled_add(ws, qs);
+                    }
+                    let mut out = Array2::from_elem(shape, 7.0);
+                    combine(&mut out, stages, w);
+                    let bits = |a: &Array2<f64>| a.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                    assert_eq!(bits(&out), bits(&expected), "{shape:?} {scheme:?} {w:?}");
+                    compared += 1;
+                }
+            }
+        }
+        assert_eq!(compared, 3 * (1 + 2 + 3 + 4));
+        // A flux not in standard layout takes the whole-array path, to the same sums.
+        let wide = flux((4, 260));
+        let mut columns = Array2::zeros((260, 4));
+        columns.assign(&wide.t());
+        let turned = columns.reversed_axes();
+        assert!(turned.as_slice().is_none() && turned == wide);
+        let mut out = Array2::zeros((4, 260));
+        combine(&mut out, std::slice::from_ref(&turned), &[0.5]);
+        let expected = wide.mapv(|x| 0.0 + 0.5 * x);
+        assert!(
+            out.iter()
+                .zip(&expected)
+                .all(|(a, b)| a.to_bits() == b.to_bits())
+        );
     }
 }

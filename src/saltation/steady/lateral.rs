@@ -291,11 +291,15 @@ impl Steady2D {
         for (r, &x) in span_mut(&mut m.rho, i).iter_mut().zip(&col.x) {
             *r = x.max(0.0);
         }
+        // The gains of the solved densities, into the elimination's scratch (free now).
         let (c, rho) = (m.column(i), span(&m.rho, i));
-        for j in 0..ny {
-            let c0 = self.gain(&c, j, rho);
-            let q = col.end[j] + col.d_end[j] * (c0 - col.gain[j]);
-            col.end[j] = q.max(0.0);
+        let c0 = &mut col.den[..ny];
+        self.gains_into(&c, 0, rho, c0);
+        for (((end, &d_end), &gain), &c0) in
+            col.end.iter_mut().zip(&col.d_end).zip(&col.gain).zip(&*c0)
+        {
+            let q = *end + d_end * (c0 - gain);
+            *end = q.max(0.0);
         }
         span_mut(&mut m.qx, i + 1).copy_from_slice(&col.end);
     }

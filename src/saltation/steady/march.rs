@@ -6,6 +6,7 @@ use super::profile::Profile;
 use super::{Columns, Steady2D};
 use crate::parallel;
 use crate::saltation::cell::{bare, bare_d, riccati, riccati_d};
+use crate::state::fold_lanes;
 
 /// Smallest number of cells of a column that one leaf of the march integrates (a column of
 /// fewer cells is one leaf: forking costs more than it saves).
@@ -413,23 +414,17 @@ impl Steady2D {
             }
             self.lateral_faces(m, i);
             let out = span(&m.qx, i + 1);
-            for &q in out {
-                qmax = qmax.max(q);
-            }
+            qmax = qmax.max(largest(out));
             if repeat
-                && out
-                    .iter()
-                    .zip(&column.prev_q)
-                    .all(|(q, p)| q.to_bits() == p.to_bits())
-                && span(&m.rho, i)
-                    .iter()
-                    .zip(&column.prev_rho)
-                    .all(|(r, p)| r.to_bits() == p.to_bits())
+                && same_bits(out, &column.prev_q)
+                && same_bits(span(&m.rho, i), &column.prev_rho)
             {
                 // The rest of the pass is the previous one's.
-                for q in m.qx.slice(ndarray::s![i + 2.., ..]) {
-                    qmax = qmax.max(*q);
-                }
+                let rest = m.qx.slice(ndarray::s![i + 2.., ..]);
+                qmax = match rest.as_slice() {
+                    Some(rest) => qmax.max(largest(rest)),
+                    None => rest.iter().fold(qmax, |a, &q| a.max(q)),
+                };
                 break;
             }
         }
@@ -488,6 +483,23 @@ impl Steady2D {
     }
 }
 
+/// The largest of `s` and +0 by `f64::max` (NaN skipped), in lanes ([`fold_lanes`]): the
+/// value of the fold in order, up to the sign of a zero (which no use of the largest flux
+/// sees: it is only ever taken with a positive scale).
+#[inline]
+pub(super) fn largest(s: &[f64]) -> f64 {
+    fold_lanes::<8>(s, 0.0, f64::max)
+}
+
+/// Whether `a` and `b` hold the same bits, value by value (a fold without an early exit, so
+/// that it vectorises).
+#[inline]
+fn same_bits(a: &[f64], b: &[f64]) -> bool {
+    a.iter()
+        .zip(b)
+        .fold(true, |same, (x, y)| same & (x.to_bits() == y.to_bits()))
+}
+
 /// The lateral gain (kg m⁻² s⁻¹) of a cell from the part of its lower neighbour's lateral
 /// flux carried towards +y and the part of its upper neighbour's carried towards −y
 /// ([`upwind`]; +0 for a missing neighbour), before the gain through an edge.
@@ -504,4 +516,41 @@ fn inflow(from_below: f64, from_above: f64, dy: f64) -> f64 {
 #[inline(always)]
 pub(super) fn upwind(rho: f64, uy: f64) -> (f64, f64) {
     (rho * uy.max(0.0), rho * uy.min(0.0))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::largest;
+
+    /// The largest flux in lanes is the in-order fold's, bit for bit where it is not zero
+    /// (a zero's sign may differ, which no use sees): rows of every length up to three
+    /// chunks of lanes, with negative values, zeros of both signs and NaN among them.
+    #[test]
+    fn the_largest_in_lanes_is_the_fold_in_order() {
+        let mut next = crate::saltation::uniform(0x2545_f491_4f6c_dd1d);
+        let mut compared = 0;
+        for n in 0..40 {
+            for case in 0..6 {
+                let row: Vec<f64> = (0..n)
+                    .map(|k| match (k + case) % 9 {
+                        0 => -0.0,
+                        1 => 0.0,
+                        2 if case == 5 => f64::NAN,
+                        3 => -next(),
+                        _ => next() * 0.02,
+                    })
+                    .collect();
+                let in_order = row.iter().fold(0.0f64, |m, &q| m.max(q));
+                let lanes = largest(&row);
+                assert!(!lanes.is_nan(), "{row:?}");
+                if in_order == 0.0 {
+                    assert_eq!(lanes, 0.0, "{row:?}");
+                } else {
+                    assert_eq!(lanes.to_bits(), in_order.to_bits(), "{row:?}");
+                }
+                compared += 1;
+            }
+        }
+        assert_eq!(compared, 240);
+    }
 }

@@ -21,7 +21,7 @@
 //! `q = (1 − s)/Y_bare + s/(E min(Y_in, y_floor) + d)`, and its mean likewise (each branch's
 //! mean as above), as [`crate::saltation::cell::bare`] gives them without lateral exchange.
 
-use super::march::{CellConstants, bare_branches, upwind, values, values_mut};
+use super::march::{CellConstants, bare_branches, largest, upwind, values, values_mut};
 use super::{Columns, Steady2D};
 use crate::dispatch::dispatched;
 use crate::error::Error;
@@ -411,9 +411,7 @@ impl Steady2D {
             {
                 // The rest of the pass is the previous one's.
                 reached = i + 1;
-                for &q in &old[i + 2..] {
-                    qmax = qmax.max(q);
-                }
+                qmax = qmax.max(largest(&old[i + 2..]));
                 break;
             }
         }
