@@ -561,7 +561,7 @@ mod tests {
     /// The stage fluxes combined a block of faces at a time are the sums made stage by stage
     /// over the whole array (`fill(0)`, then `out += w q` per stage), bit for bit: every
     /// scheme's weights (RK4's zeros included), fluxes with zeros of both signs, arrays not a
-    /// multiple of the block long, and a flux that is a strided view (the whole-array path).
+    /// multiple of the block long, and a flux not in standard layout (the whole-array path).
     #[test]
     fn combined_fluxes_are_the_stage_by_stage_sums() {
         let mut next = crate::saltation::uniform(0x9e37_79b9_7f4a_7c15);
