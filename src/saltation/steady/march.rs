@@ -419,12 +419,8 @@ impl Steady2D {
                 && same_bits(out, &column.prev_q)
                 && same_bits(span(&m.rho, i), &column.prev_rho)
             {
-                // The rest of the pass is the previous one's.
-                let rest = m.qx.slice(ndarray::s![i + 2.., ..]);
-                qmax = match rest.as_slice() {
-                    Some(rest) => qmax.max(largest(rest)),
-                    None => rest.iter().fold(qmax, |a, &q| a.max(q)),
-                };
+                // The rest of the pass is the previous one's: the faces after column i + 1.
+                qmax = qmax.max(largest(&values(&m.qx)[(i + 2) * m.qx.ncols()..]));
                 break;
             }
         }
