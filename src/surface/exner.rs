@@ -44,8 +44,19 @@ pub struct Exner {
     rho_sand: f64,
     /// Limiter factor per cell, in `[0, 1]`.
     factor: Array2<f64>,
-    /// Flat indices of the cells whose outflow exceeds the sand they hold.
-    candidates: Vec<usize>,
+    /// The cells whose outflow exceeds the sand they hold ([`Candidate`]).
+    candidates: Vec<Candidate>,
+}
+
+/// A cell of the limiter whose outflow exceeds the sand it holds: its flat index, and the two
+/// rates of its factor that the sweeps do not change (kg s⁻¹).
+#[derive(Debug, Clone, Copy)]
+struct Candidate {
+    k: usize,
+    /// Outgoing mass rate ([`Exner::outflow`]).
+    out: f64,
+    /// The sand it holds as a rate over the step.
+    avail: f64,
 }
 
 impl Exner {
@@ -77,7 +88,7 @@ impl Exner {
     /// Bytes of the grid-sized buffers [`Exner::new`] allocates on `grid`: the limiter's
     /// factors and room for its list of cells.
     pub fn memory_bytes(grid: &Grid) -> u128 {
-        memory::bytes_of::<f64>(grid.cells()) + memory::bytes_of::<usize>(grid.cells())
+        memory::bytes_of::<f64>(grid.cells()) + memory::bytes_of::<Candidate>(grid.cells())
     }
 
     /// Bulk sand density, kg m⁻³.
@@ -160,11 +171,6 @@ impl Exner {
         })
     }
 
-    /// Outgoing mass rate (kg s⁻¹) of cell `(j, i)` through each of its faces, scaled.
-    fn out_rate(g: &Grid, qx: &Array2<f64>, qy: &Array2<f64>, j: usize, i: usize) -> f64 {
-        Self::outflow(g, [qx[[j, i]], qx[[j, i + 1]], qy[[j, i]], qy[[j + 1, i]]])
-    }
-
     /// Outgoing mass rate (kg s⁻¹) of a cell from its face fluxes `[W, E, S, N]`.
     #[inline(always)]
     fn outflow(g: &Grid, [west, east, south, north]: [f64; 4]) -> f64 {
@@ -211,8 +217,13 @@ impl Exner {
                 .and(state.qy.row(j))
                 .for_each(|i, &h, &ground, faces, &north, &south| {
                     let out = Self::outflow(&g, [faces[0], faces[1], south, north]);
-                    if out > (h - ground) * to_rate {
-                        candidates.push(j * nx + i);
+                    let avail = (h - ground) * to_rate;
+                    if out > avail {
+                        candidates.push(Candidate {
+                            k: j * nx + i,
+                            out,
+                            avail,
+                        });
                     }
                 });
         }
@@ -223,10 +234,9 @@ impl Exner {
         let mut settled = false;
         for _ in 0..LIMITER_SWEEPS {
             let mut changed = false;
-            for k in 0..self.candidates.len() {
-                let (j, i) = (self.candidates[k] / nx, self.candidates[k] % nx);
-                let out = Self::out_rate(&g, &state.qx, &state.qy, j, i);
-                let avail = (state.h[[j, i]] - state.ground[[j, i]]) * to_rate;
+            for n in 0..self.candidates.len() {
+                let Candidate { k, out, avail } = self.candidates[n];
+                let (j, i) = (k / nx, k % nx);
                 let incoming = self.in_rate(&state.qx, &state.qy, j, i);
                 let f = ((avail + incoming) / out).min(1.0);
                 if f < self.factor[[j, i]] {
@@ -240,17 +250,14 @@ impl Exner {
             }
         }
         if !settled {
-            for &c in &self.candidates {
-                let (j, i) = (c / nx, c % nx);
-                let out = Self::out_rate(&g, &state.qx, &state.qy, j, i);
-                let avail = (state.h[[j, i]] - state.ground[[j, i]]) * to_rate;
-                self.factor[[j, i]] = (avail / out).min(1.0);
+            for &Candidate { k, out, avail } in &self.candidates {
+                self.factor[[k / nx, k % nx]] = (avail / out).min(1.0);
             }
         }
         // Scale every outgoing face of a limited cell (each face is outgoing from one cell).
         let mut limited = 0;
-        for &c in &self.candidates {
-            let (j, i) = (c / nx, c % nx);
+        for &Candidate { k, .. } in &self.candidates {
+            let (j, i) = (k / nx, k % nx);
             let f = self.factor[[j, i]];
             if f >= 1.0 {
                 continue;

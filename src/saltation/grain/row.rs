@@ -11,6 +11,27 @@ use crate::saltation::lane::{F4Avx, F8Avx512};
 /// ([`GrainBalance::solve_row`]).
 const ROW_CORRECTIONS: usize = 3;
 
+/// The lanes of a register of two groups that still turn (1) after a correction, by which of
+/// the two have settled (`done[0] | done[1] << 1`; both settled ends the corrections).
+const TURNING: [[f64; 8]; 4] = [
+    turning(false, false),
+    turning(true, false),
+    turning(false, true),
+    turning(true, true),
+];
+
+/// The lanes of [`TURNING`] where the first and the second group have `done` or not.
+const fn turning(first_done: bool, second_done: bool) -> [f64; 8] {
+    let mut lanes = [0.0; 8];
+    let mut l = 0;
+    while l < 2 * LANES {
+        let done = if l < LANES { first_done } else { second_done };
+        lanes[l] = if done { 0.0 } else { 1.0 };
+        l += 1;
+    }
+    lanes
+}
+
 /// Row scratch of [`GrainBalance::solve_row`]: inputs and outputs.
 pub(in crate::saltation) struct Row<'a> {
     pub tx: &'a mut [f64],
@@ -162,12 +183,7 @@ impl GrainBalance {
         }
         if alone {
             // Not finite: alone, as the row's end does.
-            for (i, &skipped) in skip.iter().enumerate() {
-                if !skipped && row.ux[i].is_nan() {
-                    self.solve_alone(row, i);
-                    row.speed[i] = norm(row.ux[i], row.uy[i]);
-                }
-            }
+            self.solve_unsettled(row, skip);
         }
         true
     }
@@ -219,16 +235,31 @@ impl GrainBalance {
     #[inline(always)]
     fn finish_row(&self, row: &mut Row<'_>, skip: &[bool]) {
         let n = row.tx.len();
-        for (i, &skipped) in skip.iter().enumerate().take(n) {
-            if skipped {
-                (row.ux[i], row.uy[i], row.tau[i], row.speed[i]) = (0.0, 0.0, 0.0, 0.0);
-                continue;
-            }
-            if row.ux[i].is_nan() {
-                // Not settled in lockstep (or not finite): alone, from the start.
+        let (ux, uy) = (&mut row.ux[..n], &mut row.uy[..n]);
+        let (tau, speed, skip) = (&mut row.tau[..n], &mut row.speed[..n], &skip[..n]);
+        // One loop of selects, which the compiler vectorises (`|u|` of a skipped cell is
+        // `sqrt(0 + 0) = +0`); then the cells left unsettled.
+        let mut alone = false;
+        for i in 0..n {
+            let off = |v: f64| if skip[i] { 0.0 } else { v };
+            (ux[i], uy[i], tau[i]) = (off(ux[i]), off(uy[i]), off(tau[i]));
+            speed[i] = norm(ux[i], uy[i]);
+            alone |= ux[i].is_nan();
+        }
+        if alone {
+            self.solve_unsettled(row, skip);
+        }
+    }
+
+    /// The cells of the row that are not skipped and were left unsettled (`ux` NaN: not
+    /// settled in lockstep, or not finite), each solved alone from the start, with `|u|`.
+    #[inline(never)]
+    fn solve_unsettled(&self, row: &mut Row<'_>, skip: &[bool]) {
+        for (i, &skipped) in skip.iter().enumerate().take(row.tx.len()) {
+            if !skipped && row.ux[i].is_nan() {
                 self.solve_alone(row, i);
+                row.speed[i] = norm(row.ux[i], row.uy[i]);
             }
-            row.speed[i] = norm(row.ux[i], row.uy[i]);
         }
     }
 
@@ -302,9 +333,7 @@ impl GrainBalance {
                     break;
                 }
                 if groups > 1 {
-                    turning = P::load8(std::array::from_fn(|l| {
-                        if l < n && !done[l / LANES] { 1.0 } else { 0.0 }
-                    }));
+                    turning = P::load8(TURNING[usize::from(done[0]) | usize::from(done[1]) << 1]);
                 }
             }
             self.at_direction(e, st.v, st.big_g)
@@ -314,18 +343,22 @@ impl GrainBalance {
         let (ax, ay) = (st.along[0].lanes8(), st.along[1].lanes8());
         let (ty, sy) = (ty.lanes8(), sy.lanes8());
         let mut out = [[0.0; 8]; 3];
+        // Selects without branches (all conditions evaluated), so that they vectorise.
         for l in 0..n {
-            let ok = delta[l].abs() <= SETTLED && admissible(along[l]);
-            let u = if stops(pn[l], self.friction) {
-                [0.0, 0.0]
-            } else if ty[l] == 0.0 && sy[l] == 0.0 {
-                [ax[l], ay[l]]
-            } else if ok {
-                [ux[l], uy[l]]
-            } else {
-                [f64::NAN, f64::NAN]
+            let stopped = stops(pn[l], self.friction);
+            let x_only = (ty[l] == 0.0) & (sy[l] == 0.0);
+            let ok = (delta[l].abs() <= SETTLED) & admissible(along[l]);
+            let pick = |x: f64, u: f64| {
+                let solved = if ok { u } else { f64::NAN };
+                if stopped {
+                    0.0
+                } else if x_only {
+                    x
+                } else {
+                    solved
+                }
             };
-            (out[0][l], out[1][l], out[2][l]) = (u[0], u[1], tau[l]);
+            (out[0][l], out[1][l], out[2][l]) = (pick(ax[l], ux[l]), pick(ay[l], uy[l]), tau[l]);
         }
         out
     }
