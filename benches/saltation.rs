@@ -2,14 +2,14 @@
 //! lateral shear component and a few bubbles, periodic in x (the converged-inlet iteration
 //! included) and in y; and over the developed dune field of `testing::developed_field` at the
 //! 200×200 cells (dx = 2 m, u* = 0.4 m/s) of `field_3d`, with its bubbles and shear stress from
-//! one pass of the standard chain's `Separation` and `WengFourier`.
+//! one pass of the standard chain's `Separation` and `WengFourier` under that wind.
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use dunefield::bubble::Separation;
 use dunefield::saltation::{SaltationParams, Steady2D};
 use dunefield::shear::WengFourier;
 use dunefield::standard::{StandardParams, shear_params};
-use dunefield::surface::{BoundaryKind, Grid};
+use dunefield::surface::{BoundaryKind, Grid, Wind};
 use dunefield::testing::developed_field;
 use dunefield::{Model, State};
 
@@ -53,6 +53,8 @@ fn saltation(c: &mut Criterion) {
         ..StandardParams::default()
     };
     let mut state = developed_field(200, 200, 2.0).expect("valid grid");
+    // The wind the shear is computed for (the developed field itself is calm).
+    state.wind = Wind::along_x(params.u_star).expect("valid wind");
     let grid = *state.grid();
     let mut bubble = Separation::new(&grid, params.separation).expect("valid params");
     let mut shear =

@@ -7,24 +7,30 @@
 
 use super::grain::exact_square_root;
 
-/// `(e^{c t} − 1)/c`, stable as `c → 0`.
-fn phi1(c: f64, t: f64) -> f64 {
+/// `(φ1, φ2)` = `((e^{c t} − 1)/c, (e^{c t} − 1 − c t)/c²)`, each stable as `c → 0`, from one
+/// `e^{c t} − 1` (each as its own series or from the same `exp_m1`, so the bits of computing
+/// them apart).
+#[inline]
+fn phis(c: f64, t: f64) -> (f64, f64) {
     let z = c * t;
-    if z.abs() < 1e-5 {
-        t * (1.0 + z / 2.0 + z * z / 6.0)
-    } else {
-        z.exp_m1() / c
-    }
+    phis_with(c, t, if z.abs() < 1e-5 { 0.0 } else { z.exp_m1() })
 }
 
-/// `(e^{c t} − 1 − c t)/c²`, stable as `c → 0`.
-fn phi2(c: f64, t: f64) -> f64 {
+/// [`phis`] with `m = e^{c t} − 1` given (read only where `|c t| ≥ 10⁻⁵`); no branch.
+#[inline(always)]
+pub(super) fn phis_with(c: f64, t: f64, m: f64) -> (f64, f64) {
     let z = c * t;
-    if z.abs() < 1e-3 {
+    let f1 = if z.abs() < 1e-5 {
+        t * (1.0 + z / 2.0 + z * z / 6.0)
+    } else {
+        m / c
+    };
+    let f2 = if z.abs() < 1e-3 {
         t * t * (0.5 + z / 6.0 + z * z / 24.0 + z * z * z / 120.0)
     } else {
-        (z.exp_m1() - z) / (c * c)
-    }
+        (m - z) / (c * c)
+    };
+    (f1, f2)
 }
 
 /// Above this `λ t`, `1 − e^{−λ t}` is taken from `e^{−λ t}` itself (within 1.5 ulp there,
@@ -72,16 +78,22 @@ pub(super) fn ln_1p_from(x: f64, ln_u: f64) -> f64 {
 /// Value at `t` and integral over `[0, t]` of the solution of `ρ' = c0 + c1 ρ − c2 ρ²`,
 /// `ρ(0) = rho0 ≥ 0`, for `c0 ≥ 0`, `c2 ≥ 0`, `t ≥ 0`. The value is clamped at ≥ 0 against
 /// round-off (the exact solution stays ≥ 0).
+/// [`riccati`] where `c2 = 0` (and not at the zero fixed point), from `(φ1, φ2)` of `c1`
+/// ([`phis`]).
+#[inline]
+fn linear(c0: f64, c1: f64, rho0: f64, t: f64, (f1, f2): (f64, f64)) -> (f64, f64) {
+    let end = rho0 * (c1 * t).exp() + c0 * f1;
+    let integral = rho0 * f1 + c0 * f2;
+    (end.max(0.0), integral.max(0.0))
+}
+
 pub(super) fn riccati(c0: f64, c1: f64, c2: f64, rho0: f64, t: f64) -> (f64, f64) {
     if c0 == 0.0 && rho0 == 0.0 {
         // ρ = 0 is an exact fixed point.
         return (0.0, 0.0);
     }
     if c2 == 0.0 {
-        let f1 = phi1(c1, t);
-        let end = rho0 * (c1 * t).exp() + c0 * f1;
-        let integral = rho0 * f1 + c0 * phi2(c1, t);
-        return (end.max(0.0), integral.max(0.0));
+        return linear(c0, c1, rho0, t, phis(c1, t));
     }
     let parts = RiccatiParts::new(c0, c1, c2, t);
     let (end, x) = parts.end(c2, rho0);
@@ -215,8 +227,13 @@ pub(super) fn riccati_d(c0: f64, c1: f64, c2: f64, rho0: f64, t: f64) -> [f64; 4
     if c2 == 0.0 || (c0 == 0.0 && rho0 == 0.0) {
         // Linear in c0 (c2 = 0), or the zero fixed point, whose response to a small gain is
         // that of the linearised equation ρ' = c0 + c1 ρ.
-        let (end, integral) = riccati(c0, c1, c2, rho0, t);
-        return [end, integral, phi1(c1, t), phi2(c1, t)];
+        let f = phis(c1, t);
+        let (end, integral) = if c0 == 0.0 && rho0 == 0.0 {
+            (0.0, 0.0)
+        } else {
+            linear(c0, c1, rho0, t, f)
+        };
+        return [end, integral, f.0, f.1];
     }
     let lambda = (c1 * c1 + 4.0 * c0 * c2).sqrt();
     if lambda * t < 1e-6 {
@@ -502,6 +519,32 @@ mod tests {
                 (integral - ri).abs() <= 1e-9 * ri.max(1e-6),
                 "{integral} vs {ri}"
             );
+        }
+    }
+
+    /// `(φ1, φ2)` of [`phis`] against their integrals, `φ1 = ∫₀ᵗ e^{cs} ds` and
+    /// `φ2 = ∫₀ᵗ (t − s) e^{cs} ds`, by Simpson's rule: rates of both signs on each side of the
+    /// series' thresholds (`|ct|` of 10⁻⁵ and 10⁻³) and far from them, and zero.
+    #[test]
+    fn the_linear_responses_are_their_integrals() {
+        let simpson = |f: &dyn Fn(f64) -> f64, t: f64| {
+            let n = 20_000;
+            let h = t / n as f64;
+            let inner: f64 = (1..n)
+                .map(|k| f(k as f64 * h) * if k % 2 == 1 { 4.0 } else { 2.0 })
+                .sum();
+            (f(0.0) + inner + f(t)) * h / 3.0
+        };
+        for t in [0.3, 2.0] {
+            for z in [0.0, 3e-7, 9e-6, 2e-5, 5e-4, 2e-3, 0.4, 3.0] {
+                for c in [z / t, -z / t] {
+                    let (f1, f2) = phis(c, t);
+                    let r1 = simpson(&|s| (c * s).exp(), t);
+                    let r2 = simpson(&|s| (t - s) * (c * s).exp(), t);
+                    assert!((f1 - r1).abs() <= 1e-13 * r1, "φ1({c}, {t}) = {f1} vs {r1}");
+                    assert!((f2 - r2).abs() <= 1e-12 * r2, "φ2({c}, {t}) = {f2} vs {r2}");
+                }
+            }
         }
     }
 }

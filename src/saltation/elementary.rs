@@ -1,6 +1,6 @@
 //! The exponential and the logarithm of the saltation's closed forms, computed by the crate
 //! itself: the same bits on every machine and every C library, one value at a time
-//! ([`exp`], [`exp_m1_small`], [`decay`], [`ln`]) or a slice at a time ([`decay_slice`],
+//! ([`exp`], [`exp_m1_small`], [`exp_m1`], [`decay`], [`ln`]) or a slice at a time ([`decay_slice`],
 //! [`ln_slice`]) in the widest registers the CPU has.
 //!
 //! Each function is one branch-free formula of IEEE-exact operations (`+ − × ÷`, comparisons,
@@ -102,6 +102,15 @@ pub(crate) fn exp_m1_small(x: f64) -> f64 {
     let p = estrin(x, &TAYLOR_EXP_M1);
     // x plus a correction below a quarter of it: its rounding is a fraction of an ulp of x.
     x + x * (x * p)
+}
+
+/// `e^x − 1` for every `x`: [`exp_m1_small`] for `|x| ≤ 1/2`, else `exp(x) − 1` (there
+/// `|e^x − 1| > 0.39`, so the subtraction costs at most an ulp). Within 2 ulp of the C
+/// library's `expm1` (the tests); `−1` below −37, `∞` above 709.78, NaN for NaN.
+#[inline(always)]
+pub(crate) fn exp_m1(x: f64) -> f64 {
+    let small = exp_m1_small(x.clamp(-0.5, 0.5));
+    if x.abs() <= 0.5 { small } else { exp(x) - 1.0 }
 }
 
 /// The coefficients `2/(2i + 1)`, `i = 1..=10`, of `R(z) = Σ 2 zⁱ/(2i + 1)`.
@@ -244,6 +253,32 @@ mod tests {
             assert_eq!(exp(x), want, "exp({x})");
         }
         assert!(exp(f64::NAN).is_nan());
+    }
+
+    /// [`exp_m1`] over the whole range, both signs, near the switch at ±1/2 and far from it.
+    #[test]
+    fn exp_m1_everywhere_is_within_two_ulp_of_the_library() {
+        let mut worst = 0.0f64;
+        for x in points(-40.0, 709.0, 100_000, 0x6c62_272e_07bb_0142)
+            .into_iter()
+            .chain(points(-0.6, 0.6, 50_000, 0x9e37_79b9_7f4a_7c15))
+            .chain((0..2000).flat_map(|k| {
+                let m = 10f64.powf(-300.0 + 302.0 * f64::from(k) / 2000.0);
+                [m, -m]
+            }))
+        {
+            let (got, want) = (exp_m1(x), x.exp_m1());
+            let u = ulps(got, want);
+            assert!(
+                u <= 2.0,
+                "exp_m1({x:e}) = {got:e}, library {want:e}: {u} ulp"
+            );
+            worst = worst.max(u);
+        }
+        assert!(exp_m1(f64::NAN).is_nan());
+        assert_eq!(exp_m1(-1e300), -1.0);
+        assert_eq!(exp_m1(1e300), f64::INFINITY);
+        println!("exp_m1: worst {worst} ulp");
     }
 
     #[test]

@@ -13,17 +13,28 @@
 use super::super::Steady2D;
 use super::super::march::{CellConstants, ColumnSetup, bare_branches};
 use crate::dispatch::dispatched;
-use crate::saltation::cell::{RiccatiParts, ln_1p_from, riccati_d_from, stable_root};
-use crate::saltation::elementary::{decay_slice, ln_slice};
+use crate::saltation::cell::{RiccatiParts, ln_1p_from, phis_with, riccati_d_from, stable_root};
+use crate::saltation::elementary::{decay_slice, exp_m1, ln_slice};
 
 /// Number of rows of [`Lanes`], in the order [`Steady2D::lateral_cells`] names them: the
 /// travel time across the cell `t = dx/ux` (s); the lateral gain `c0` (kg m⁻² s⁻¹); the Riccati
 /// coefficient `c1 = a − loss`, then `q`; the incoming density after the entrainment floor `ρ0`
 /// (kg m⁻²); `λ = sqrt(c1² + 4 c0 c2)`; the decay argument `λ t`, then
 /// `H = (1 − e^{−λt})/λ`; `e^{−λt}`; `1 − e^{−λt}`, then `∂mean/∂c0`; the stable root `ρ+`;
-/// `1/λ`; `x = c2 (ρ0 − ρ+) H`, then the mean; `1 + x`, then `ln(1 + x)`, then `∂q/∂c0`.
-/// (`c2 = b` and `ux` are the setup's.)
-const ROWS: usize = 12;
+/// `1/λ`; `x = c2 (ρ0 − ρ+) H`, then the mean; `1 + x`, then `ln(1 + x)`, then `∂q/∂c0`;
+/// the linear rate `c1` of a cell at the zero fixed point ([`ZERO`]). (`c2 = b` and `ux` are
+/// the setup's.)
+const ROWS: usize = 13;
+
+/// The form of a cell's integration ([`stage_kernel`]): `riccati_d`'s other forms, one cell
+/// at a time by [`Steady2D::cell_with`].
+const GENERAL: u8 = 0;
+/// The closed form, in lanes.
+const CLOSED: u8 = 1;
+/// The zero fixed point (no incoming sand, no gain, no entrainment: `ρ = 0` throughout), in
+/// lanes: only the derivatives are not zero, those of the linearised equation
+/// `ρ' = c0 + c1 ρ` ([`zero_kernel`]).
+const ZERO: u8 = 2;
 
 /// The rows of [`Lanes`] that hold each cell's `[q, mean, ∂q/∂c0, ∂mean/∂c0]` after
 /// [`Steady2D::lateral_cells`].
@@ -31,17 +42,17 @@ const ROWS: usize = 12;
 const VALUES: [usize; 4] = [2, 10, 11, 7];
 
 /// Per-column scratch of the cells in lanes, allocated with the column: the rows of
-/// [`ROWS`] and whether each cell takes the closed form.
+/// [`ROWS`] and each cell's form ([`GENERAL`], [`CLOSED`], [`ZERO`]).
 #[derive(Debug, Clone, Default)]
 pub(in crate::saltation::steady) struct Lanes {
-    closed: Vec<bool>,
+    form: Vec<u8>,
     rows: [Vec<f64>; ROWS],
 }
 
 impl Lanes {
     pub(in crate::saltation::steady) fn new(ny: usize) -> Self {
         Lanes {
-            closed: vec![false; ny],
+            form: vec![GENERAL; ny],
             rows: std::array::from_fn(|_| vec![0.0; ny]),
         }
     }
@@ -54,7 +65,7 @@ impl Lanes {
         out: [&'a mut [f64]; 6],
     ) -> Part<'a> {
         Part {
-            closed: &mut self.closed,
+            form: &mut self.form,
             rows: self.rows.each_mut().map(|r| &mut r[..]),
             out,
         }
@@ -71,7 +82,7 @@ impl Lanes {
 
 /// The rows of some consecutive cells of a column ([`Lanes::part`]).
 pub(in crate::saltation::steady) struct Part<'a> {
-    closed: &'a mut [bool],
+    form: &'a mut [u8],
     rows: [&'a mut [f64]; ROWS],
     out: [&'a mut [f64]; 6],
 }
@@ -79,18 +90,18 @@ pub(in crate::saltation::steady) struct Part<'a> {
 impl<'a> Part<'a> {
     /// The first `n` cells and the rest.
     pub(in crate::saltation::steady) fn split(self, n: usize) -> (Self, Self) {
-        let n = n.min(self.closed.len());
-        let (c0, c1) = self.closed.split_at_mut(n);
+        let n = n.min(self.form.len());
+        let (f0, f1) = self.form.split_at_mut(n);
         let (rows, rows_hi) = split_rows(self.rows, n);
         let (out, out_hi) = split_rows(self.out, n);
         (
             Part {
-                closed: c0,
+                form: f0,
                 rows,
                 out,
             },
             Part {
-                closed: c1,
+                form: f1,
                 rows: rows_hi,
                 out: out_hi,
             },
@@ -124,9 +135,23 @@ impl Steady2D {
         upwind: &[f64],
         part: Part<'_>,
     ) {
-        let Part { closed, rows, out } = part;
-        let n = closed.len();
-        let [t, c0, c1, rho0, lambda, z, e, one_minus, plus, inv, x, log] = rows;
+        let Part { form, rows, out } = part;
+        let n = form.len();
+        let [
+            t,
+            c0,
+            c1,
+            rho0,
+            lambda,
+            z,
+            e,
+            one_minus,
+            plus,
+            inv,
+            x,
+            log,
+            rate,
+        ] = rows;
         self.gains_into(c, j0, upwind, &mut c0[..n]);
         let range = j0..j0 + n;
         let [ux, uy, a, b, erode, q_in] =
@@ -135,13 +160,14 @@ impl Steady2D {
             &self.cell_constants(),
             [ux, uy, a, b, erode, q_in],
             &c0[..n],
-            &mut closed[..n],
+            &mut form[..n],
             [
                 &mut t[..n],
                 &mut c1[..n],
                 &mut rho0[..n],
                 &mut lambda[..n],
                 &mut z[..n],
+                &mut rate[..n],
             ],
         );
         decay_slice(&z[..n], &mut e[..n], &mut one_minus[..n]);
@@ -181,8 +207,21 @@ impl Steady2D {
                 &mut one_minus[..n],
             ],
         );
+        let form = &form[..n];
+        if form.iter().fold(false, |any, &f| any | (f == ZERO)) {
+            zero_slice(
+                [&t[..n], &rate[..n], ux],
+                form,
+                [
+                    &mut c1[..n],
+                    &mut x[..n],
+                    &mut log[..n],
+                    &mut one_minus[..n],
+                ],
+            );
+        }
         for k in 0..n {
-            if !closed[k] {
+            if form[k] == GENERAL {
                 [c1[k], x[k], log[k], one_minus[k]] = self.cell_with(c, j0 + k, c0[k], true);
             }
         }
@@ -219,23 +258,25 @@ dispatched!(
         => finish_kernel
 );
 
-/// Whether each cell takes the closed form, and its rows (`t`, `c1`, `ρ0`, `λ`, `λ t`) if so
-/// (benign values else): a cell that moves, not on bare ground, with a quadratic term, off the
-/// zero fixed point and with `λ t ≥ 10⁻⁶` — the cells whose [`Steady2D::cell_with`] reaches
-/// `riccati_d`'s closed form. From the setup rows `[ux, uy, a, b, erode, q_in]` and the gains
-/// `c0`, every quotient computed and the results chosen.
+/// Each cell's form and, if [`CLOSED`], its rows (`t`, `c1`, `ρ0`, `λ`, `λ t`), if [`ZERO`],
+/// its `t` and its rate `c1` in `rate` (benign values else). Closed: a cell that moves, not on
+/// bare ground, with a quadratic term, off the zero fixed point and with `λ t ≥ 10⁻⁶` — the
+/// cells whose [`Steady2D::cell_with`] reaches `riccati_d`'s closed form. Zero: a cell that
+/// moves, not on bare ground, at the zero fixed point (no gain, incoming density 0 after the
+/// entrainment floor). From the setup rows `[ux, uy, a, b, erode, q_in]` and the gains `c0`,
+/// every quotient computed and the results chosen.
 #[inline(always)]
 fn stage_kernel(
     k: &CellConstants,
     setup: [&[f64]; 6],
     c0: &[f64],
-    closed: &mut [bool],
-    out: [&mut [f64]; 5],
+    form: &mut [u8],
+    out: [&mut [f64]; 6],
 ) {
-    let n = closed.len();
+    let n = form.len();
     let [ux, uy, a, b, erode, q_in] = setup.map(|r| &r[..n]);
     let c0 = &c0[..n];
-    let [t, c1, rho0, lambda, z] = out.map(|r| &mut r[..n]);
+    let [t, c1, rho0, lambda, z, rate] = out.map(|r| &mut r[..n]);
     for j in 0..n {
         let (u, g) = (ux[j], c0[j]);
         let (time, loss, floor) = k.rates(u, uy[j], a[j], b[j], erode[j]);
@@ -246,24 +287,62 @@ fn stage_kernel(
         // `cell_setup` gives no cell where ux ≤ 0; `cell_with` takes the general path on
         // bare ground, and `riccati_d` its other forms at c2 = 0, at the zero fixed point and
         // where λ t < 10⁻⁶.
-        let special = (a2 == 0.0) | ((g == 0.0) & (r0 == 0.0)) | (arg < 1e-6);
-        let take = (u > 0.0) & !bare_branches(a[j], erode[j]) & !special;
-        closed[j] = take;
+        let fixed = (g == 0.0) & (r0 == 0.0);
+        let special = (a2 == 0.0) | fixed | (arg < 1e-6);
+        let moves = (u > 0.0) & !bare_branches(a[j], erode[j]);
+        let take = moves & !special;
+        let zero = moves & fixed;
+        form[j] = if take {
+            CLOSED
+        } else if zero {
+            ZERO
+        } else {
+            GENERAL
+        };
         // Each row chosen on its own, so that the loop vectorises.
         let pick = |v: f64, benign: f64| if take { v } else { benign };
-        t[j] = pick(time, 1.0);
+        t[j] = if take | zero { time } else { 1.0 };
         c1[j] = pick(a1, 1.0);
         rho0[j] = pick(r0, 0.0);
         lambda[j] = pick(l, 1.0);
         z[j] = pick(arg, 0.0);
+        rate[j] = if zero { a1 } else { 0.0 };
     }
 }
 
 dispatched!(
     /// [`stage_kernel`] in the widest registers the CPU has (the same bits on every path).
     fn stage_slice, stage_avx512, stage_avx2
-        (k: &CellConstants, setup: [&[f64]; 6], c0: &[f64], closed: &mut [bool],
-         out: [&mut [f64]; 5]) => stage_kernel
+        (k: &CellConstants, setup: [&[f64]; 6], c0: &[f64], form: &mut [u8],
+         out: [&mut [f64]; 6]) => stage_kernel
+);
+
+/// `[q, mean, ∂q/∂c0, ∂mean/∂c0]` into `out` of every cell whose form is [`ZERO`] (the others
+/// left as they are), from the rows `[t, rate, ux]`: `q` and the mean 0, the derivatives those
+/// of `riccati_d` at the zero fixed point, `φ1(c1, t) ux` and `φ2(c1, t)/t`
+/// ([`phis_with`]), with the crate's `e^{c1 t} − 1` ([`exp_m1`]) in place of the library's.
+#[inline(always)]
+fn zero_kernel(rows: [&[f64]; 3], form: &[u8], out: [&mut [f64]; 4]) {
+    let n = form.len();
+    let [t, rate, ux] = rows.map(|r| &r[..n]);
+    let [q, mean, d_q, d_mean] = out.map(|r| &mut r[..n]);
+    for k in 0..n {
+        let zero = form[k] == ZERO;
+        let (f1, f2) = phis_with(rate[k], t[k], exp_m1(rate[k] * t[k]));
+        let keep = |v: f64, old: f64| if zero { v } else { old };
+        (q[k], mean[k], d_q[k], d_mean[k]) = (
+            keep(0.0, q[k]),
+            keep(0.0, mean[k]),
+            keep(f1 * ux[k], d_q[k]),
+            keep(f2 / t[k], d_mean[k]),
+        );
+    }
+}
+
+dispatched!(
+    /// [`zero_kernel`] in the widest registers the CPU has (the same bits on every path).
+    fn zero_slice, zero_avx512, zero_avx2 (rows: [&[f64]; 3], form: &[u8], out: [&mut [f64]; 4])
+        => zero_kernel
 );
 
 /// The stable root `ρ+`, `1/λ`, `H` (over `λ t` in `z`), `x = c2 (ρ0 − ρ+) H` and `1 + x` of
@@ -297,7 +376,9 @@ mod tests {
     use super::super::super::Steady2D;
     use super::super::super::march::CellConstants;
     use super::super::super::march::span;
-    use super::{Lanes, finish_kernel, parts_kernel, stage_kernel};
+    use super::{
+        CLOSED, GENERAL, Lanes, ZERO, finish_kernel, parts_kernel, stage_kernel, zero_kernel,
+    };
     use crate::bubble::{Separation, SeparationParams};
     use crate::model::Model;
     use crate::saltation::SaltationParams;
@@ -359,7 +440,7 @@ mod tests {
     /// kind of cell met.
     #[test]
     fn the_cells_in_lanes_are_the_cells_one_by_one() {
-        let (mut closed, mut other, mut moving) = (0, 0, 0);
+        let (mut closed, mut zeros, mut other, mut moving) = (0, 0, 0, 0);
         let mut worst = 0.0f64;
         for (s, state) in fields() {
             let (ny, nx) = state.grid().shape();
@@ -401,10 +482,12 @@ mod tests {
                     );
                     pairs.push((i, values[j], s.cell_with(&c, j, c0, true)));
                 }
-                closed += lanes.closed.iter().filter(|&&b| b).count();
-                other += lanes.closed.iter().filter(|&&b| !b).count();
+                let count = |f: u8| lanes.form.iter().filter(|&&c| c == f).count();
+                closed += count(CLOSED);
+                zeros += count(ZERO);
+                other += count(GENERAL);
                 moving += (0..ny)
-                    .filter(|&j| c.ux[j] > 0.0 && !lanes.closed[j])
+                    .filter(|&j| c.ux[j] > 0.0 && lanes.form[j] == GENERAL)
                     .count();
             }
             // The general march's `1 + c2 y0 H` cancels where the incoming density is far
@@ -423,10 +506,13 @@ mod tests {
                 }
             }
         }
-        println!("worst {worst:e}; closed {closed}, other {other} ({moving} moving)");
+        println!(
+            "worst {worst:e}; closed {closed}, at the fixed point {zeros}, other {other} \
+             ({moving} moving)"
+        );
         assert!(
-            closed > 5000 && moving > 100 && other > moving,
-            "{closed} {other} {moving}"
+            closed > 5000 && zeros > 100 && moving > 100 && other > moving,
+            "{closed} {zeros} {other} {moving}"
         );
     }
 
@@ -463,44 +549,58 @@ mod tests {
         let k = Steady2D::new(&grid, SaltationParams::default())
             .unwrap()
             .cell_constants();
-        type Stage = unsafe fn(&CellConstants, [&[f64]; 6], &[f64], &mut [bool], [&mut [f64]; 5]);
+        type Stage = unsafe fn(&CellConstants, [&[f64]; 6], &[f64], &mut [u8], [&mut [f64]; 6]);
         type Parts = unsafe fn([&[f64]; 7], &mut [f64], &[f64], [&mut [f64]; 4]);
         type Finish = unsafe fn([&[f64]; 9], [&mut [f64]; 4]);
-        let mut paths: Vec<(&str, Stage, Parts, Finish)> = vec![(
+        type Zero = unsafe fn([&[f64]; 3], &[u8], [&mut [f64]; 4]);
+        let mut paths: Vec<(&str, Stage, Parts, Finish, Zero)> = vec![(
             "portable",
             |k, s, g, c, o| stage_kernel(k, s, g, c, o),
             |a, b, c, d| parts_kernel(a, b, c, d),
             |a, b| finish_kernel(a, b),
+            |a, b, c| zero_kernel(a, b, c),
         )];
         #[cfg(target_arch = "x86_64")]
         {
             use super::{
                 finish_avx2, finish_avx512, parts_avx2, parts_avx512, stage_avx2, stage_avx512,
+                zero_avx2, zero_avx512,
             };
             if std::arch::is_x86_feature_detected!("avx2") {
-                paths.push(("AVX2", stage_avx2, parts_avx2, finish_avx2));
+                paths.push(("AVX2", stage_avx2, parts_avx2, finish_avx2, zero_avx2));
             }
             if std::arch::is_x86_feature_detected!("avx512f") {
-                paths.push(("AVX-512F", stage_avx512, parts_avx512, finish_avx512));
+                paths.push((
+                    "AVX-512F",
+                    stage_avx512,
+                    parts_avx512,
+                    finish_avx512,
+                    zero_avx512,
+                ));
             }
         }
         let mut first: Option<Vec<u64>> = None;
-        for (name, stage, parts, finish) in paths {
-            let mut closed = vec![false; n];
-            let mut o = [0; 5].map(|_| vec![0.0; n]);
-            let [o0, o1, o2, o3, o4] = &mut o;
+        for (name, stage, parts, finish, zero) in paths {
+            let mut form = vec![GENERAL; n];
+            let mut o = [0; 6].map(|_| vec![0.0; n]);
+            let [o0, o1, o2, o3, o4, o5] = &mut o;
             // SAFETY: each path was listed only where its instructions are available.
             unsafe {
                 stage(
                     &k,
                     [&ux_in, &uy, &a, &b, &erode, &q_in],
                     &gains,
-                    &mut closed,
-                    [o0, o1, o2, o3, o4],
+                    &mut form,
+                    [o0, o1, o2, o3, o4, o5],
                 )
             };
-            let taken = closed.iter().filter(|&&c| c).count();
+            let count = |f: u8| form.iter().filter(|&&c| c == f).count();
+            let (taken, zeros) = (count(CLOSED), count(ZERO));
             assert!(taken > n / 4 && taken < n - n / 4, "{name}: {taken} of {n}");
+            assert!(
+                zeros >= 3 && zeros < n / 4,
+                "{name}: {zeros} of {n} at the fixed point"
+            );
             let staged: Vec<u64> = o.iter().flatten().map(|x| x.to_bits()).collect();
             let mut h = z.clone();
             let [mut plus, mut inv, mut x, mut log] = [0; 4].map(|_| vec![0.0; n]);
@@ -523,12 +623,21 @@ mod tests {
                     [&mut q, &mut x, &mut log, &mut d_mean],
                 )
             };
+            // The cells at the zero fixed point on top (the others' values kept).
+            // SAFETY: as above.
+            unsafe {
+                zero(
+                    [&o[0], &o[5], &ux_in],
+                    &form,
+                    [&mut q, &mut x, &mut log, &mut d_mean],
+                )
+            };
             let bits: Vec<u64> = [&plus, &inv, &h, &q, &x, &log, &d_mean]
                 .into_iter()
                 .flatten()
                 .map(|x| x.to_bits())
                 .chain(staged)
-                .chain(closed.iter().map(|&c| u64::from(c)))
+                .chain(form.iter().map(|&c| u64::from(c)))
                 .collect();
             match &first {
                 None => first = Some(bits),
