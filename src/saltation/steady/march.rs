@@ -240,7 +240,7 @@ impl Steady2D {
                 [e, m, 0.0, 0.0]
             }
         };
-        let [end, integral, d_end, d_integral] = if bare_branches {
+        let density = if bare_branches {
             let ground = if derivative {
                 bare_d(c0, loss, a, b, rho_in, t)
             } else {
@@ -259,7 +259,7 @@ impl Steady2D {
         } else {
             sand(derivative)
         };
-        [end * ux, integral / t, d_end * ux, d_integral / t]
+        cell_values(density, ux, t)
     }
 
     /// What the integration of cell `j` of column `c` takes from the setup, before the
@@ -477,6 +477,17 @@ impl Steady2D {
             qy[ny] = up(ny - 1) - top;
         }
     }
+}
+
+/// A cell's `[q, mean, ∂q/∂c0, ∂mean/∂c0]` from its density's `[ρ(t), ∫ρ, ∂ρ(t)/∂c0, ∂∫ρ/∂c0]`
+/// over the travel time `t` at the velocity `ux`: the face flux `ρ(t) ux` and the mean `∫ρ / t`.
+#[inline(always)]
+pub(super) fn cell_values(
+    [end, integral, d_end, d_integral]: [f64; 4],
+    ux: f64,
+    t: f64,
+) -> [f64; 4] {
+    [end * ux, integral / t, d_end * ux, d_integral / t]
 }
 
 /// The largest of `s` and +0 by `f64::max` (NaN skipped), in lanes ([`fold_lanes`]): the

@@ -11,7 +11,7 @@
 //! `cell_with`'s to a few ulps (tested below).
 
 use super::super::Steady2D;
-use super::super::march::{CellConstants, ColumnSetup, bare_branches};
+use super::super::march::{CellConstants, ColumnSetup, bare_branches, cell_values};
 use crate::dispatch::dispatched;
 use crate::saltation::cell::{RiccatiParts, ln_1p_from, phis_with, riccati_d_from, stable_root};
 use crate::saltation::elementary::{decay_slice, exp_m1, ln_slice};
@@ -241,14 +241,8 @@ fn finish_kernel(parts: [&[f64]; 9], out: [&mut [f64]; 4]) {
     for k in 0..n {
         let p = RiccatiParts::of(plus[k], e[k], h[k]);
         let ln_1p_x = ln_1p_from(x_then_mean[k], log_then_dq[k]);
-        let [end, integral, d_end, d_integral] =
-            riccati_d_from(p, lambda[k], inv[k], c2[k], rho0[k], t[k], ln_1p_x);
-        (q[k], x_then_mean[k], log_then_dq[k], d_mean[k]) = (
-            end * ux[k],
-            integral / t[k],
-            d_end * ux[k],
-            d_integral / t[k],
-        );
+        let density = riccati_d_from(p, lambda[k], inv[k], c2[k], rho0[k], t[k], ln_1p_x);
+        [q[k], x_then_mean[k], log_then_dq[k], d_mean[k]] = cell_values(density, ux[k], t[k]);
     }
 }
 
@@ -329,12 +323,13 @@ fn zero_kernel(rows: [&[f64]; 3], form: &[u8], out: [&mut [f64]; 4]) {
     for k in 0..n {
         let zero = form[k] == ZERO;
         let (f1, f2) = phis_with(rate[k], t[k], exp_m1(rate[k] * t[k]));
+        let v = cell_values([0.0, 0.0, f1, f2], ux[k], t[k]);
         let keep = |v: f64, old: f64| if zero { v } else { old };
         (q[k], mean[k], d_q[k], d_mean[k]) = (
-            keep(0.0, q[k]),
-            keep(0.0, mean[k]),
-            keep(f1 * ux[k], d_q[k]),
-            keep(f2 / t[k], d_mean[k]),
+            keep(v[0], q[k]),
+            keep(v[1], mean[k]),
+            keep(v[2], d_q[k]),
+            keep(v[3], d_mean[k]),
         );
     }
 }
