@@ -377,7 +377,7 @@ impl Steady2D {
                 ProfileHow::Riccati => {
                     let y0 = y.min(r.y_floor[i]);
                     r.c1_then_y0[i] = y0;
-                    y = r.decay_then_e[i] * y0 + r.d[i];
+                    y = after(r.decay_then_e[i], y0, r.d[i]);
                     1.0 / y
                 }
                 ProfileHow::General => {
@@ -395,7 +395,7 @@ impl Steady2D {
                     let ground = 1.0 / y.max(e * y + d);
                     let s = erode[i];
                     let q = if s > 0.0 {
-                        (1.0 - s) * ground + s / (e * y0 + d)
+                        (1.0 - s) * ground + s / after(e, y0, d)
                     } else {
                         ground
                     };
@@ -448,6 +448,19 @@ impl Steady2D {
                 (q[0], q[1]) = (down, up);
             }
         }
+    }
+}
+
+/// `Y_out = E y0 + d`, the reciprocal of the flux leaving a cell from the reciprocal
+/// `y0 = min(Y_in, y_floor)` of what enters it: `∞` (no flux: the zero fixed point) where `y0`
+/// is, also where the decay `E` underflows to 0 (a long travel time), whose product with `∞`
+/// would be NaN.
+#[inline(always)]
+fn after(e: f64, y0: f64, d: f64) -> f64 {
+    if y0 == f64::INFINITY {
+        f64::INFINITY
+    } else {
+        e * y0 + d
     }
 }
 

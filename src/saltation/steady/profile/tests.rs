@@ -203,6 +203,29 @@ fn cases() -> Vec<(State, SaltationParams)> {
         .unwrap();
     state.qx.fill(-0.0);
     out.push((state, SaltationParams::default()));
+    // Grains driven almost across the profile: on some cells a stress nearly along y, so a
+    // long travel time (its decay underflows to 0) where no sand enters and no floor seeds
+    // it, and elsewhere a stress along x from upwind sand.
+    let grid = Grid::profile(300, 1.0, BoundaryKind::Open).unwrap();
+    let mut state = State::flat(&grid, 1.0).unwrap();
+    state.tau_x = Array2::from_shape_fn(grid.shape(), |(_, i)| match i % 50 {
+        0..20 => 0.0,
+        20..25 => 1e-4,
+        _ => 0.3,
+    });
+    state.tau_y = Array2::from_shape_fn(grid.shape(), |(_, i)| {
+        if (20..25).contains(&(i % 50)) {
+            -0.27
+        } else {
+            0.0
+        }
+    });
+    state.qx.fill(-0.0);
+    let params = SaltationParams {
+        entrainment_floor: 0.0,
+        ..SaltationParams::default()
+    };
+    out.push((state, params));
     out
 }
 
