@@ -279,6 +279,9 @@ pub struct Separation {
     mask: Vec<bool>,
     /// Downwind slopes `d(i)` of the slice the brinks are searched on.
     slopes: Vec<f64>,
+    /// The heights of a candidate streamline (twice the longest slice: a streamline on an
+    /// open axis may reach one slice length beyond the outlet).
+    curve: Vec<f64>,
     /// Streamlines of the last call; capacity for the most brinks a grid can hold.
     bubbles: Vec<Bubble>,
     /// Brinks of the last call left without a bubble (no reattachment point).
@@ -300,8 +303,8 @@ fn max_bubbles(grid: &Grid) -> usize {
 
 impl Separation {
     /// Bytes of the buffers [`Separation::new`] allocates on `grid`: room for the most
-    /// bubbles the grid can hold (reserved, written only as bubbles are found) and one row of
-    /// slopes, heights and flags.
+    /// bubbles the grid can hold (reserved, written only as bubbles are found), one row of
+    /// slopes, heights and flags, and the heights of one streamline.
     ///
     /// Also the scratch of a turned wind: the slices along the wind (on a periodic x axis two
     /// fields of heights and two of flags per slice and column, one of each on an open x axis;
@@ -319,9 +322,10 @@ impl Separation {
     /// [`Self::memory_bytes`] of the component itself, without the transposed one.
     fn memory_bytes_here(grid: &Grid) -> u128 {
         let len = wind::slice_len(grid, 0);
-        // Heights, envelope and flags of a row; slopes and filtered heights of the longest slice.
+        // Heights, envelope and flags of a row; slopes and filtered heights of the longest
+        // slice, and a streamline twice its length.
         let row = memory::bytes_of::<f64>(grid.nx()) * 2
-            + memory::bytes_of::<f64>(len) * 2
+            + memory::bytes_of::<f64>(len) * 4
             + memory::bytes_of::<bool>(grid.nx());
         memory::bytes_of::<Bubble>(max_bubbles(grid))
             .saturating_add(row)
@@ -379,6 +383,7 @@ impl Separation {
             env: vec![0.0; nx],
             mask: vec![false; nx],
             slopes: vec![0.0; len],
+            curve: vec![0.0; 2 * len],
             bubbles: memory::with_capacity("separation bubbles", max_bubbles(grid))?,
             unattached: 0,
             along: Some(wind::Along::new(grid, kernel.len() / 2)?),

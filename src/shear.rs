@@ -143,7 +143,7 @@ use crate::parallel;
 use crate::state::{Frame, Grid, State, Wind, check_shape};
 
 pub use continuation::SLOPE_TAPER_LENGTH;
-use continuation::{continue_row, continue_row_to_mean};
+use continuation::{continue_row, continue_row_to_mean, plane_slopes};
 use transfer::{fill_transfer, follow_mode};
 
 /// The Fourier shear-stress model on one [`Grid`]: the seed's first-order
@@ -199,6 +199,8 @@ pub struct WengFourier {
     /// filter and `1 / (nxp nyp)` folded in.
     tx: Vec<Complex64>,
     ty: Vec<Complex64>,
+    /// Whether every τy' transfer is zero (then τy' is, and its inverse transform is skipped).
+    ty_zero: bool,
     /// Transposed spectrum `[m · nyp + n]` (becomes τ̂x'), and τ̂y'.
     spec: Vec<Complex64>,
     spec_y: Vec<Complex64>,
@@ -326,7 +328,7 @@ impl WengFourier {
         let zero = Complex64::new(0.0, 0.0);
         let mut tx = memory::filled("shear transfer function", cells, zero)?;
         let mut ty = memory::filled("shear transfer function", cells, zero)?;
-        fill_transfer(
+        let ty_zero = fill_transfer(
             &mut tx,
             &mut ty,
             &kernel,
@@ -379,6 +381,7 @@ impl WengFourier {
             fft_y,
             tx,
             ty,
+            ty_zero,
             spec: memory::filled("shear spectrum", cells, zero)?,
             spec_y: memory::filled("shear spectrum", cells, zero)?,
             lanes,
@@ -500,6 +503,7 @@ impl WengFourier {
             let Self {
                 tx,
                 ty,
+                ty_zero,
                 kernel,
                 params,
                 grid,
@@ -507,7 +511,7 @@ impl WengFourier {
                 nyp,
                 ..
             } = self;
-            fill_transfer(tx, ty, kernel, &params.filter, grid, *nxp, *nyp, direction);
+            *ty_zero = fill_transfer(tx, ty, kernel, &params.filter, grid, *nxp, *nyp, direction);
             self.direction = direction;
         }
         let (s_dir, c_dir) = direction.sin_cos();
@@ -548,6 +552,7 @@ impl WengFourier {
             fft_y,
             tx,
             ty,
+            ty_zero,
             spec,
             spec_y,
             lanes,
@@ -608,8 +613,10 @@ impl WengFourier {
                 },
             )?;
 
-            follow_mode(spec, ny, kernel, tx, ty, params, grid, nxp, nyp, direction)?;
-            let (tx, ty) = (&*tx, &*ty);
+            follow_mode(
+                spec, ny, kernel, tx, ty, params, grid, nxp, nyp, direction, ty_zero,
+            )?;
+            let (tx, ty, ty_zero) = (&*tx, &*ty, *ty_zero);
 
             // Columns: on an open y the pad rows are a fixed linear combination of the edge
             // rows' spectra and of the lateral mean row's; then the y transform, the transfer
@@ -686,7 +693,11 @@ impl WengFourier {
                         for (t, &r) in tau_x.row_mut(jj).iter_mut().zip(&lane.row) {
                             *t = r;
                         }
-                        inverse_row(c2r.as_ref(), lane, spec_y, j, nyp, nyquist)?;
+                        if ty_zero {
+                            lane.row.fill(0.0);
+                        } else {
+                            inverse_row(c2r.as_ref(), lane, spec_y, j, nyp, nyquist)?;
+                        }
                         for (((tx, ty), &b), &py) in tau_x
                             .row_mut(jj)
                             .iter_mut()
@@ -710,29 +721,6 @@ impl WengFourier {
             )
         })
     }
-}
-
-/// The mean slopes (m per cell) of `h` along an open x axis (`open_x`) and an open y axis
-/// (`open_y`): the mean over rows of `(h[nx − 1] − h[0]) / (nx − 1)`, and over columns of
-/// `(h[ny − 1] − h[0]) / (ny − 1)`; 0 along a periodic axis or a single cell.
-fn plane_slopes(h: &ArrayRef2<f64>, open_x: bool, open_y: bool) -> (f64, f64) {
-    let (ny, nx) = h.dim();
-    let x = if open_x && nx > 1 {
-        h.rows().into_iter().map(|r| r[nx - 1] - r[0]).sum::<f64>() / (ny * (nx - 1)) as f64
-    } else {
-        0.0
-    };
-    let y = if open_y && ny > 1 {
-        let (first, last) = (h.row(0), h.row(ny - 1));
-        last.iter()
-            .zip(first.iter())
-            .map(|(a, b)| a - b)
-            .sum::<f64>()
-            / (nx * (ny - 1)) as f64
-    } else {
-        0.0
-    };
-    (x, y)
 }
 
 /// What one leaf of the column transforms works on: the τx' and τy' spectra of its columns,

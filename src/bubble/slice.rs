@@ -9,6 +9,9 @@ use crate::state::{Grid, differences, lowest_value};
 /// Relative round-off allowance when testing that a streamline lies on or above the surface.
 const HEIGHT_TOLERANCE: f64 = 1e-12;
 
+/// Cells per block of the search for brinks.
+const BRINK_BLOCK: usize = 16;
+
 impl Separation {
     /// Envelope and mask of the slice `h` (a row of the surface, or a slice along an oblique
     /// wind) with geometry `geo`, into `env` and `mask`; the bubbles found are pushed with
@@ -28,6 +31,7 @@ impl Separation {
             filter_row(&self.kernel, h, &mut self.filtered[..nx], periodic);
         }
         let row_start = self.bubbles.len();
+        let mut curve = std::mem::take(&mut self.curve);
         // The lowest point of the slice, which bounds every streamline's length.
         let lowest = lowest_value(h);
         // The downwind slope of every cell once (each serves a cell and its downwind neighbour).
@@ -40,35 +44,52 @@ impl Separation {
             differences(&mut self.slopes[..nx - 1], &f[1..], &f[..nx - 1], dx);
             self.slopes[nx - 1] = forward_slope(f, nx - 1, periodic, dx);
         }
-        for i0 in geo.brinks.clone() {
-            let here = self.slopes[i0];
-            let before = if i0 > 0 {
-                self.slopes[i0 - 1]
-            } else if periodic {
-                self.slopes[nx - 1]
-            } else {
-                0.0
-            };
-            if here < -self.tan_brink && before >= -self.tan_brink {
-                let brink = self.snap(h, i0, geo);
-                // Snapping keeps the brinks in order, so a duplicate (two filtered brinks snapped
-                // to one cell) can only be the previous brink of the row, or (wrapping) its first.
-                let row = &self.bubbles[row_start..];
-                let seen = |b: Option<&Bubble>| b.is_some_and(|b| b.brink == brink);
-                if seen(row.last()) || seen(row.first()) {
-                    continue;
-                }
-                match self.streamline(j, brink, lowest, h, env, mask, geo) {
-                    Ok(i1) => self.bubbles.push(Bubble {
-                        row: j,
-                        brink,
-                        reattachment: i1,
-                    }),
-                    Err(e) if self.params.strict => return Err(e),
-                    Err(_) => self.unattached += 1,
+        // By blocks: a block without a downwind slope steeper than the brink angle holds no
+        // brink (the test below needs one at the brink itself) and is skipped.
+        let (mut start, end) = (geo.brinks.start, geo.brinks.end);
+        while start < end {
+            let stop = (start + BRINK_BLOCK).min(end);
+            let tan_brink = self.tan_brink;
+            let steep = self.slopes[start..stop]
+                .iter()
+                .fold(false, |any, &d| any | (d < -tan_brink));
+            let cells = if steep { start..stop } else { stop..stop };
+            start = stop;
+            for i0 in cells {
+                let here = self.slopes[i0];
+                let before = if i0 > 0 {
+                    self.slopes[i0 - 1]
+                } else if periodic {
+                    self.slopes[nx - 1]
+                } else {
+                    0.0
+                };
+                if here < -self.tan_brink && before >= -self.tan_brink {
+                    let brink = self.snap(h, i0, geo);
+                    // Snapping keeps the brinks in order, so a duplicate (two filtered brinks
+                    // snapped to one cell) can only be the previous brink of the row, or
+                    // (wrapping) its first.
+                    let row = &self.bubbles[row_start..];
+                    let seen = |b: Option<&Bubble>| b.is_some_and(|b| b.brink == brink);
+                    if seen(row.last()) || seen(row.first()) {
+                        continue;
+                    }
+                    match self.streamline(j, brink, lowest, h, env, mask, geo, &mut curve) {
+                        Ok(i1) => self.bubbles.push(Bubble {
+                            row: j,
+                            brink,
+                            reattachment: i1,
+                        }),
+                        Err(e) if self.params.strict => {
+                            self.curve = curve;
+                            return Err(e);
+                        }
+                        Err(_) => self.unattached += 1,
+                    }
                 }
             }
         }
+        self.curve = curve;
         Ok(())
     }
 
@@ -131,7 +152,8 @@ impl Separation {
 
     /// Finds the reattachment of the streamline from brink `i0` of the slice `h`, writes it
     /// into the slice's envelope `env` and mask `mask`, and returns its unwrapped column.
-    /// `lowest`: the lowest height of the slice.
+    /// `lowest`: the lowest height of the slice; `curve`: scratch for the heights of a
+    /// candidate streamline, at least twice the slice's length.
     #[allow(clippy::too_many_arguments)]
     fn streamline(
         &self,
@@ -142,6 +164,7 @@ impl Separation {
         env: &mut [f64],
         mask: &mut [bool],
         geo: &Slice,
+        curve: &mut [f64],
     ) -> Result<usize, Error> {
         let (nx, periodic, dx) = (geo.n, geo.periodic, geo.dx);
         let y0 = h[i0];
@@ -175,17 +198,19 @@ impl Separation {
                 m1,
                 len,
             };
+            // The streamline's heights, kept for the envelope if it passes.
+            let line = &mut curve[..n];
             let above = (1..n).all(|k| {
                 let hk = height(h, i0 + k, periodic);
-                cubic.at(k as f64 / n as f64) >= hk - HEIGHT_TOLERANCE * (1.0 + hk.abs())
+                line[k] = cubic.at(k as f64 / n as f64);
+                line[k] >= hk - HEIGHT_TOLERANCE * (1.0 + hk.abs())
             });
             if !above {
                 continue;
             }
             let end = if periodic { n } else { n.min(nx - i0) };
-            for k in 1..end {
+            for (k, &s) in line.iter().enumerate().take(end).skip(1) {
                 let c = (i0 + k) % nx;
-                let s = cubic.at(k as f64 / n as f64);
                 if s > env[c] {
                     env[c] = s;
                 }

@@ -1,6 +1,8 @@
 //! The continuation of an open axis into the padding of its transform (module docs of
-//! [`super`], *Open axes*): the taper, the weights of the pad cells and rows, and the
-//! continuation of a row.
+//! [`super`], *Open axes*): the taper, the weights of the pad cells and rows, the
+//! continuation of a row, and the domain's mean slopes (removed first under a turned wind).
+
+use ndarray::ArrayRef2;
 
 /// Taper length of the continuation into the pad, as a fraction of the domain length.
 const TAPER_FRACTION: f64 = 0.125;
@@ -113,4 +115,27 @@ fn edges(row: &[f64], nx: usize) -> (f64, f64, f64, f64) {
     } else {
         (row[0], 0.0, row[0], 0.0)
     }
+}
+
+/// The mean slopes (m per cell) of `h` along an open x axis (`open_x`) and an open y axis
+/// (`open_y`): the mean over rows of `(h[nx − 1] − h[0]) / (nx − 1)`, and over columns of
+/// `(h[ny − 1] − h[0]) / (ny − 1)`; 0 along a periodic axis or a single cell.
+pub(super) fn plane_slopes(h: &ArrayRef2<f64>, open_x: bool, open_y: bool) -> (f64, f64) {
+    let (ny, nx) = h.dim();
+    let x = if open_x && nx > 1 {
+        h.rows().into_iter().map(|r| r[nx - 1] - r[0]).sum::<f64>() / (ny * (nx - 1)) as f64
+    } else {
+        0.0
+    };
+    let y = if open_y && ny > 1 {
+        let (first, last) = (h.row(0), h.row(ny - 1));
+        last.iter()
+            .zip(first.iter())
+            .map(|(a, b)| a - b)
+            .sum::<f64>()
+            / (nx * (ny - 1)) as f64
+    } else {
+        0.0
+    };
+    (x, y)
 }

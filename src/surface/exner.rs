@@ -141,28 +141,25 @@ impl Exner {
         if !(c * 2.0 * (g.dx() + g.dy()) * q_max).is_finite() {
             return Err(Error::BadTimeStep { dt });
         }
-        let cells_limited = self.limit(state, dt);
+        let cells_limited = self.limit(state, dt)?;
         let ledger = self.ledger(state, dt);
         let (dx, dy) = (g.dx(), g.dy());
-        let (qx, qy) = (&state.qx, &state.qy);
+        // Row by row; the arrays are in standard layout (checked above).
+        let (h, ground) = (
+            slice_mut(&mut state.h, "h")?,
+            slice(&state.ground, "ground")?,
+        );
+        let (qx, qy) = (slice(&state.qx, "qx")?, slice(&state.qy, "qy")?);
         for j in 0..ny {
-            // Row by row, in layout order (any memory layout of the arrays works).
-            let (qx_row, qy_lo, qy_hi) = (qx.row(j), qy.row(j), qy.row(j + 1));
-            Zip::from(state.h.row_mut(j))
-                .and(state.ground.row(j))
-                .and(qx_row.slice(s![1..]))
-                .and(qx_row.slice(s![..nx]))
-                .and(qy_hi)
-                .and(qy_lo)
-                .for_each(|h, &ground, &east, &west, &north, &south| {
-                    let div = dy * (east - west) + dx * (north - south);
-                    *h -= c * div;
-                    // The limiter guarantees h ≥ ground in exact arithmetic; this only removes
-                    // a round-off undershoot of a few ulps.
-                    if *h < ground {
-                        *h = ground;
-                    }
-                });
+            let row = j * nx..(j + 1) * nx;
+            let cells = h[row.clone()].iter_mut().zip(&ground[row]);
+            for ((h, &ground), [w, e, s, n]) in cells.zip(row_faces(qx, qy, nx, j)) {
+                let div = dy * (e - w) + dx * (n - s);
+                let new = *h - c * div;
+                // The limiter guarantees h ≥ ground in exact arithmetic; this only removes
+                // a round-off undershoot of a few ulps.
+                *h = if new < ground { ground } else { new };
+            }
         }
         Ok(StepInfo {
             ledger,
@@ -202,33 +199,31 @@ impl Exner {
     /// to the exact fixed point (factors only decrease). If that has not settled after
     /// [`LIMITER_SWEEPS`] sweeps, the candidates take the always-safe factor that ignores their
     /// incoming sand.
-    fn limit(&mut self, state: &mut State, dt: f64) -> usize {
+    fn limit(&mut self, state: &mut State, dt: f64) -> Result<usize, Error> {
         let g = self.grid;
         let (ny, nx) = g.shape();
         let to_rate = self.rho_sand * g.cell_area() / dt;
         self.candidates.clear();
+        // Row by row; the arrays are in standard layout (checked by `update`).
+        let (h, ground) = (slice(&state.h, "h")?, slice(&state.ground, "ground")?);
+        let (qx, qy) = (slice(&state.qx, "qx")?, slice(&state.qy, "qy")?);
         for j in 0..ny {
-            // Row by row in layout order.
-            let (qx_row, candidates) = (state.qx.row(j), &mut self.candidates);
-            Zip::indexed(state.h.row(j))
-                .and(state.ground.row(j))
-                .and(qx_row.windows(2))
-                .and(state.qy.row(j + 1))
-                .and(state.qy.row(j))
-                .for_each(|i, &h, &ground, faces, &north, &south| {
-                    let out = Self::outflow(&g, [faces[0], faces[1], south, north]);
-                    let avail = (h - ground) * to_rate;
-                    if out > avail {
-                        candidates.push(Candidate {
-                            k: j * nx + i,
-                            out,
-                            avail,
-                        });
-                    }
-                });
+            let row = j * nx..(j + 1) * nx;
+            let cells = h[row.clone()].iter().zip(&ground[row]);
+            for (i, ((&h, &ground), faces)) in cells.zip(row_faces(qx, qy, nx, j)).enumerate() {
+                let out = Self::outflow(&g, faces);
+                let avail = (h - ground) * to_rate;
+                if out > avail {
+                    self.candidates.push(Candidate {
+                        k: j * nx + i,
+                        out,
+                        avail,
+                    });
+                }
+            }
         }
         if self.candidates.is_empty() {
-            return 0;
+            return Ok(0);
         }
         self.factor.fill(1.0);
         let mut settled = false;
@@ -298,7 +293,7 @@ impl Exner {
                 (*a, *b) = (q, q);
             });
         }
-        limited
+        Ok(limited)
     }
 
     /// Volume through the open edge faces over the step, m³.
@@ -347,6 +342,34 @@ impl Model for Exner {
     fn step(&mut self, state: &mut State, dt: f64) -> Result<StepInfo, Error> {
         self.update(state, dt)
     }
+}
+
+/// The values of a field in standard layout, in memory order ([`Error::Layout`] otherwise).
+fn slice<'a>(a: &'a Array2<f64>, field: &'static str) -> Result<&'a [f64], Error> {
+    a.as_slice().ok_or(Error::Layout { field })
+}
+
+/// [`slice()`], mutable.
+fn slice_mut<'a>(a: &'a mut Array2<f64>, field: &'static str) -> Result<&'a mut [f64], Error> {
+    a.as_slice_mut().ok_or(Error::Layout { field })
+}
+
+/// The faces `[W, E, S, N]` of the cells of row `j`, in order, from the flat x faces `qx`
+/// (`nx + 1` per row) and y faces `qy` (`nx` per row of faces).
+fn row_faces<'a>(
+    qx: &'a [f64],
+    qy: &'a [f64],
+    nx: usize,
+    j: usize,
+) -> impl Iterator<Item = [f64; 4]> + 'a {
+    let x = &qx[j * (nx + 1)..(j + 1) * (nx + 1)];
+    let (south, north) = (&qy[j * nx..(j + 1) * nx], &qy[(j + 1) * nx..(j + 2) * nx]);
+    x[..nx]
+        .iter()
+        .zip(&x[1..])
+        .zip(south)
+        .zip(north)
+        .map(|(((&w, &e), &s), &n)| [w, e, s, n])
 }
 
 #[cfg(test)]
