@@ -4,6 +4,7 @@
 //! unchanged to round-off.
 
 use dunefield::State;
+use dunefield::saltation::saturated;
 use dunefield::standard::{StandardParams, standard_model, transport_chain};
 use dunefield::surface::{BoundaryKind, Grid};
 use dunefield::testing::{Dune, dune_field, dune_fields};
@@ -20,12 +21,18 @@ fn fluxes(state: &State, params: &StandardParams) -> (Array2<f64>, Array2<f64>) 
     (s.qx, s.qy)
 }
 
-/// `max |a − b| / max |a|` over both flux arrays (0 where `a` is all zero and equal to `b`).
-fn relative_change(a: &(Array2<f64>, Array2<f64>), b: &(Array2<f64>, Array2<f64>)) -> f64 {
+/// `max |a − b| / max(max |a|, q_ref)` over both flux arrays (0 where `a` equals `b`): the
+/// change relative to the largest flux of `a`, or to `q_ref` where that is smaller (a field
+/// whose sand is all exhausted moves none, and any film then moves a little).
+fn relative_change(
+    a: &(Array2<f64>, Array2<f64>),
+    b: &(Array2<f64>, Array2<f64>),
+    q_ref: f64,
+) -> f64 {
     let scale =
         a.0.iter()
             .chain(a.1.iter())
-            .fold(0.0f64, |m, q| m.max(q.abs()));
+            .fold(q_ref, |m, q| m.max(q.abs()));
     let diff =
         a.0.iter()
             .zip(b.0.iter())
@@ -96,7 +103,10 @@ proptest! {
         let mut b = filmed.clone();
         a.inflow.fill(influx);
         b.inflow.fill(influx);
-        let change = relative_change(&fluxes(&a, &params), &fluxes(&b, &params));
+        // Relative to the largest flux, or to the flat bed's saturated flux where the field
+        // has no sand to move.
+        let q_s = saturated(u_star, &params.saltation).unwrap().q_s;
+        let change = relative_change(&fluxes(&a, &params), &fluxes(&b, &params), q_s);
         prop_assert!(change <= 1e-9, "relative change {change:e}");
     }
 }
