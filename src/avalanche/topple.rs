@@ -69,7 +69,7 @@ pub(super) struct Stencil {
     /// Whether the two slots of the axis `[x, y]` hold the same cell (a periodic axis of two
     /// cells): that cell then receives in its first slot only.
     pub(super) twin: [bool; 2],
-    /// The room of the neighbour in each slot if it is a receiver ([`Stencil::receivers`]): the
+    /// The room of the neighbour in each slot if it is a receiver ([`Receivers`]): the
     /// rise it keeps of what lands on it, the rest rolling on (∞: it keeps all). Read only for
     /// the receivers.
     pub(super) room: [f64; 4],
@@ -122,10 +122,34 @@ impl Stencil {
         };
         [share(0, x), share(1, x), share(2, y), share(3, y)]
     }
+}
 
-    /// Which slots hold a receiver of a topple (the slots whose [`Stencil::room`] is read).
-    pub(super) fn receivers(&self) -> [bool; 4] {
-        self.shares(self.axis(0), self.axis(2)).map(|s| s > 0.0)
+/// The receivers of a stencil along each axis ([`Stencil::axis`]) and each slot's share
+/// within its axis ([`Stencil::shares`]): found once by [`Bouchaud::plan`] for the rooms it
+/// fetches, and used by the topple.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Receivers {
+    x: Axis,
+    y: Axis,
+    shares: [f64; 4],
+}
+
+impl Receivers {
+    #[inline(always)]
+    pub(super) fn of(st: &Stencil) -> Self {
+        // Along each axis the lower neighbour(s), if below the cell.
+        let (x, y) = (st.axis(0), st.axis(2));
+        Receivers {
+            x,
+            y,
+            shares: st.shares(x, y),
+        }
+    }
+
+    /// Whether slot `s` holds a receiver (its room is read).
+    #[inline(always)]
+    pub(super) fn at(&self, s: usize) -> bool {
+        self.shares[s] > 0.0
     }
 }
 
@@ -138,10 +162,14 @@ impl Stencil {
 /// fluxes through the faces, `(Dx/dx)·dy : (Dy/dy)·dx`, of the drops the move leaves. `δ` is at
 /// most the cell's sand and never raises a receiver above the cell.
 ///
-/// `EXACT`: divide by the spacings through their reciprocals ([`Divisor`]; only where
-/// [`Rule::exact`]).
+/// `receivers` are those of `st` ([`Receivers::of`]). `EXACT`: divide by the spacings through
+/// their reciprocals ([`Divisor`]; only where [`Rule::exact`]).
 #[inline(always)]
-pub(super) fn topple<const EXACT: bool>(rule: &Rule, st: &Stencil) -> Option<[f64; 4]> {
+pub(super) fn topple<const EXACT: bool>(
+    rule: &Rule,
+    st: &Stencil,
+    receivers: Receivers,
+) -> Option<[f64; 4]> {
     let c = st.h;
     let sand = c - st.ground;
     if sand <= 0.0 {
@@ -149,9 +177,7 @@ pub(super) fn topple<const EXACT: bool>(rule: &Rule, st: &Stencil) -> Option<[f6
     }
     let real = |s: usize| st.nbr[s].is_some();
     let (dx, dy) = (rule.dx.d, rule.dy.d);
-    // Receivers along each axis: the lower neighbour(s), if below c.
-    let x = st.axis(0);
-    let y = st.axis(2);
+    let Receivers { x, y, shares } = receivers;
     let ((x1, x2, drop_x), (y1, y2, drop_y)) = (x, y);
     let (sx, sy) = (rule.dx.of::<EXACT>(drop_x), rule.dy.of::<EXACT>(drop_y));
     let slope = (sx * sx + sy * sy).sqrt();
@@ -162,7 +188,6 @@ pub(super) fn topple<const EXACT: bool>(rule: &Rule, st: &Stencil) -> Option<[f6
     // receiver that is at the angle (and drains onto cells at the angle): sand landing on
     // it beyond that room rolls on, so the cell relaxes against the receiver raised by at
     // most its room. Other receivers keep what lands (room ∞).
-    let shares = st.shares(x, y);
     let heights = [st.height(0), st.height(1), st.height(2), st.height(3)];
     let mut rooms = [f64::INFINITY; 4];
     for s in 0..4 {
@@ -380,13 +405,13 @@ impl Bouchaud {
             twin: [twin(0), twin(2)],
             room: [f64::INFINITY; 4],
         };
-        let receivers = st.receivers();
-        for s in 0..4 {
-            if let (true, Some(m)) = (receivers[s], nb[s]) {
+        let receivers = Receivers::of(&st);
+        for (s, m) in nb.into_iter().enumerate() {
+            if let (true, Some(m)) = (receivers.at(s), m) {
                 st.room[s] = self.pass_through_room::<EXACT, PROFILE>(h, m);
             }
         }
-        topple::<EXACT>(&self.rule, &st)
+        topple::<EXACT>(&self.rule, &st, receivers)
     }
 }
 
@@ -405,9 +430,9 @@ mod tests {
     /// The move of `st`, by the path the relaxation takes for these spacings.
     fn plan(rule: &Rule, st: &Stencil) -> Option<[f64; 4]> {
         if rule.exact {
-            topple::<true>(rule, st)
+            topple::<true>(rule, st, Receivers::of(st))
         } else {
-            topple::<false>(rule, st)
+            topple::<false>(rule, st, Receivers::of(st))
         }
     }
 
@@ -626,12 +651,9 @@ mod tests {
                 continue;
             };
             topples += 1;
-            let receivers = st.receivers();
-            for s in 0..4 {
-                assert!(
-                    flows[s] >= 0.0 && (flows[s] == 0.0 || receivers[s]),
-                    "{st:?}"
-                );
+            let receivers = Receivers::of(&st);
+            for (s, &f) in flows.iter().enumerate() {
+                assert!(f >= 0.0 && (f == 0.0 || receivers.at(s)), "{st:?}");
             }
             // At most the sand, up to the round-off of the x/y split (the relaxation bounds
             // the giver by its ground).
