@@ -694,7 +694,7 @@ impl WengFourier {
                             *t = r;
                         }
                         if ty_zero {
-                            lane.row.fill(0.0);
+                            lane.row[..nx].fill(0.0);
                         } else {
                             inverse_row(c2r.as_ref(), lane, spec_y, j, nyp, nyquist)?;
                         }

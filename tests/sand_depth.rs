@@ -21,18 +21,19 @@ fn fluxes(state: &State, params: &StandardParams) -> (Array2<f64>, Array2<f64>) 
     (s.qx, s.qy)
 }
 
-/// `max |a − b| / max(max |a|, q_ref)` over both flux arrays (0 where `a` equals `b`): the
-/// change relative to the largest flux of `a`, or to `q_ref` where that is smaller (a field
-/// whose sand is all exhausted moves none, and any film then moves a little).
+/// `max |a − b| / max |a|` over both flux arrays (0 where `a` equals `b`), or relative to
+/// `q_ref` where `a` is all zero (a field whose sand is all exhausted moves none, and any
+/// film then moves a little).
 fn relative_change(
     a: &(Array2<f64>, Array2<f64>),
     b: &(Array2<f64>, Array2<f64>),
     q_ref: f64,
 ) -> f64 {
-    let scale =
+    let largest =
         a.0.iter()
             .chain(a.1.iter())
-            .fold(q_ref, |m, q| m.max(q.abs()));
+            .fold(0.0f64, |m, q| m.max(q.abs()));
+    let scale = if largest > 0.0 { largest } else { q_ref };
     let diff =
         a.0.iter()
             .zip(b.0.iter())
@@ -103,8 +104,8 @@ proptest! {
         let mut b = filmed.clone();
         a.inflow.fill(influx);
         b.inflow.fill(influx);
-        // Relative to the largest flux, or to the flat bed's saturated flux where the field
-        // has no sand to move.
+        // Relative to the largest flux, or to the flat bed's saturated flux where no sand
+        // moves without the film.
         let q_s = saturated(u_star, &params.saltation).unwrap().q_s;
         let change = relative_change(&fluxes(&a, &params), &fluxes(&b, &params), q_s);
         prop_assert!(change <= 1e-9, "relative change {change:e}");

@@ -46,16 +46,16 @@ impl Separation {
         }
         // By blocks: a block without a downwind slope steeper than the brink angle holds no
         // brink (the test below needs one at the brink itself) and is skipped.
-        let (mut start, end) = (geo.brinks.start, geo.brinks.end);
-        while start < end {
-            let stop = (start + BRINK_BLOCK).min(end);
-            let tan_brink = self.tan_brink;
-            let steep = self.slopes[start..stop]
+        let (end, tan_brink) = (geo.brinks.end, self.tan_brink);
+        for start in geo.brinks.clone().step_by(BRINK_BLOCK) {
+            let block = start..(start + BRINK_BLOCK).min(end);
+            let steep = self.slopes[block.clone()]
                 .iter()
                 .fold(false, |any, &d| any | (d < -tan_brink));
-            let cells = if steep { start..stop } else { stop..stop };
-            start = stop;
-            for i0 in cells {
+            if !steep {
+                continue;
+            }
+            for i0 in block {
                 let here = self.slopes[i0];
                 let before = if i0 > 0 {
                     self.slopes[i0 - 1]

@@ -595,6 +595,19 @@ pub(crate) fn max_abs(a: &ArrayRef2<f64>) -> f64 {
     }
 }
 
+/// The contiguous values of a row-major array, or [`Error::Layout`] naming `field`.
+pub(crate) fn contiguous<'a, T>(field: &'static str, a: &'a Array2<T>) -> Result<&'a [T], Error> {
+    a.as_slice().ok_or(Error::Layout { field })
+}
+
+/// [`contiguous`], mutable.
+pub(crate) fn contiguous_mut<'a, T>(
+    field: &'static str,
+    a: &'a mut Array2<T>,
+) -> Result<&'a mut [T], Error> {
+    a.as_slice_mut().ok_or(Error::Layout { field })
+}
+
 /// Returns the first non-finite value of `a` as an error.
 pub(crate) fn check_finite(field: &'static str, a: &ArrayRef2<f64>) -> Result<(), Error> {
     // The index is looked for only when the pass fails.

@@ -17,5 +17,7 @@ pub(crate) use grid::faces;
 pub use grid::{BoundaryKind, Grid, MAX_SPACING, MIN_SPACING};
 
 #[allow(unused_imports)] // used by the components
-pub(crate) use fields::{all_finite, check_finite, check_shape, finite_fast, max_abs};
+pub(crate) use fields::{
+    all_finite, check_finite, check_shape, contiguous, contiguous_mut, finite_fast, max_abs,
+};
 pub(crate) use scan::{all_finite_slice, differences, fold_lanes, lowest_value, volume_sums};

@@ -14,7 +14,7 @@ use ndarray::{Array2, Zip, s};
 use crate::error::{Error, positive};
 use crate::memory;
 use crate::model::{Field, Ledger, Model, StepInfo};
-use crate::state::{Grid, State, check_finite, max_abs};
+use crate::state::{Grid, State, check_finite, contiguous, contiguous_mut, max_abs};
 
 /// Bulk density of a sand bed, kg m⁻³ (Sauermann/Kroy's value, packing fraction 0.62).
 pub const RHO_SAND: f64 = 1650.0;
@@ -146,10 +146,10 @@ impl Exner {
         let (dx, dy) = (g.dx(), g.dy());
         // Row by row; the arrays are in standard layout (checked above).
         let (h, ground) = (
-            slice_mut(&mut state.h, "h")?,
-            slice(&state.ground, "ground")?,
+            contiguous_mut("h", &mut state.h)?,
+            contiguous("ground", &state.ground)?,
         );
-        let (qx, qy) = (slice(&state.qx, "qx")?, slice(&state.qy, "qy")?);
+        let (qx, qy) = (contiguous("qx", &state.qx)?, contiguous("qy", &state.qy)?);
         for j in 0..ny {
             let row = j * nx..(j + 1) * nx;
             let cells = h[row.clone()].iter_mut().zip(&ground[row]);
@@ -205,8 +205,11 @@ impl Exner {
         let to_rate = self.rho_sand * g.cell_area() / dt;
         self.candidates.clear();
         // Row by row; the arrays are in standard layout (checked by `update`).
-        let (h, ground) = (slice(&state.h, "h")?, slice(&state.ground, "ground")?);
-        let (qx, qy) = (slice(&state.qx, "qx")?, slice(&state.qy, "qy")?);
+        let (h, ground) = (
+            contiguous("h", &state.h)?,
+            contiguous("ground", &state.ground)?,
+        );
+        let (qx, qy) = (contiguous("qx", &state.qx)?, contiguous("qy", &state.qy)?);
         for j in 0..ny {
             let row = j * nx..(j + 1) * nx;
             let cells = h[row.clone()].iter().zip(&ground[row]);
@@ -342,16 +345,6 @@ impl Model for Exner {
     fn step(&mut self, state: &mut State, dt: f64) -> Result<StepInfo, Error> {
         self.update(state, dt)
     }
-}
-
-/// The values of a field in standard layout, in memory order ([`Error::Layout`] otherwise).
-fn slice<'a>(a: &'a Array2<f64>, field: &'static str) -> Result<&'a [f64], Error> {
-    a.as_slice().ok_or(Error::Layout { field })
-}
-
-/// [`slice()`], mutable.
-fn slice_mut<'a>(a: &'a mut Array2<f64>, field: &'static str) -> Result<&'a mut [f64], Error> {
-    a.as_slice_mut().ok_or(Error::Layout { field })
 }
 
 /// The faces `[W, E, S, N]` of the cells of row `j`, in order, from the flat x faces `qx`

@@ -2,7 +2,7 @@
 //! fraction of a cell downwind ([`sampling_shift`]), the grain velocity of every cell and its
 //! linear and quadratic rates and erodible share.
 
-use ndarray::{Array2, ArrayViewMut2, Axis, aview1, s};
+use ndarray::{ArrayViewMut2, Axis, aview1, s};
 
 use super::{Columns, Steady2D};
 use crate::dispatch::dispatched;
@@ -10,7 +10,7 @@ use crate::error::Error;
 use crate::parallel;
 use crate::saltation::elementary::decay;
 use crate::saltation::grain::{Row, ShiftArgs};
-use crate::state::differences;
+use crate::state::{contiguous, differences};
 use crate::surface::State;
 
 /// Rows of a leaf whose column-major values ([`GATHERED`] fields) are gathered in the leaf's
@@ -33,11 +33,6 @@ struct SetupInput<'a> {
     tau_x: &'a [f64],
     tau_y: &'a [f64],
     bubble: &'a [bool],
-}
-
-/// The contiguous values of a row-major array, or [`Error::Layout`].
-fn contiguous<'a, T>(field: &'static str, a: &'a Array2<T>) -> Result<&'a [T], Error> {
-    a.as_slice().ok_or(Error::Layout { field })
 }
 
 /// What the setup of a block of rows writes: the column-major fields of [`Columns`] (shape
