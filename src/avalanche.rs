@@ -48,15 +48,18 @@
 //! volume is conserved to round-off with no correction step.
 //!
 //! *Rolling on.* A receiver that drains onto cells at the angle (their `|∇h|` within
-//! `tolerance` of `tan θr`) keeps only its *room* — the rise that brings it to `tan θr` — of
-//! what lands on it: the rest rolls on down the face (the rolling layer `R` of the model, which
-//! deposits only where the surface is below the angle). So the toppling cell relaxes against
-//! such a receiver raised by at most its room, not by all that lands; the receiver then
-//! topples the surplus further down in the next round. Excess at the top of a slip face already
-//! at the angle is thereby carried down the face, one cell per round, instead of coming back as
-//! a halving topple at every step of its way. Where the rolling sand comes to rest (a receiver
-//! draining onto cells below the angle) the plain rule applies, which keeps the flanks of a
-//! pile exactly at the angle.
+//! `tolerance` of `tan θr`) keeps only its *room* — the rise that brings it to `tan θr`, a
+//! lowest neighbour level with it rising with it — of what lands on it: the rest rolls on down
+//! the face (the rolling layer `R` of the model, which deposits only where the surface is below
+//! the angle). So the toppling cell relaxes against such a receiver raised by at most its room,
+//! not by all that lands, and in the same round the receiver passes the surplus on to its own
+//! receivers, split along its steepest descent as a topple's volume is; each of them keeps its
+//! own room and passes the rest on, down the face, until the sand reaches a cell that keeps
+//! all (one draining onto cells below the angle). A cell that topples in the round keeps what
+//! lands on it, and no pass raises its receiver above the passer's new height. Excess at the
+//! top of a slip face already at the angle thereby reaches the foot of the face in one round,
+//! instead of coming back as a halving topple at every step of its way. Where the rolling sand
+//! comes to rest the plain rule applies, which keeps the flanks of a pile exactly at the angle.
 //!
 //! *Split.* The x/y shares of a topple are those of the drops the move *leaves* (found by a
 //! few fixed-point rounds from the present drops): a side drop that the move itself removes
@@ -79,14 +82,19 @@
 //!    `(min_g (hg − gives_g) − h_r) / inflow`, so it ends no higher than any of them (a single
 //!    giver already keeps it below itself). A giver whose moves are scaled ends higher than it
 //!    planned and tries again in the next round.
-//! 3. *Apply.* Each changed cell takes its new height from its own (scaled) outflows and its
-//!    neighbours' (scaled) inflows: `h' = (h − ((o_W + o_E) + (o_S + o_N))) + ((i_W + i_E) +
-//!    (i_S + i_N))`, the same number leaving the giver and reaching the receiver.
+//! 3. *Roll on.* The cells that receive, highest first (sand rolls only to lower cells), keep
+//!    their room of what reaches them, `(i_W + i_E) + (i_S + i_N)` and the passes of their
+//!    neighbours `(p_W + p_E) + (p_S + p_N)`, and pass the rest on (*Rolling on*).
+//! 4. *Apply.* Each changed cell takes its new height from its own (scaled) outflows, its
+//!    neighbours' (scaled) inflows and the passes: `h' = ((h − ((o_W + o_E) + (o_S + o_N))) +
+//!    ((i_W + i_E) + (i_S + i_N))) + (((p_W + p_E) + (p_S + p_N)) − passed)`, the same number
+//!    leaving the giver and reaching the receiver.
 //!
 //! The result of a round is a function of `h` alone, not of the order in which the cells are
-//! listed or visited; and since the sums pair W with E and S with N, a surface mirrored in x or
-//! y gives the mirrored result bit for bit, and a surface of identical rows keeps identical rows
-//! (the same arithmetic in every row). An index-ordered relaxation does not have this: of a
+//! listed or visited (a cell rolls on only once everything that reaches it is known); and
+//! since the sums pair W with E and S with N, a surface mirrored in x or y gives the mirrored
+//! result bit for bit, and a surface of identical rows keeps identical rows (the same
+//! arithmetic in every row). An index-ordered relaxation does not have this: of a
 //! straight slip face the first row topples first and the others then see a lateral drop into
 //! it and send sand sideways.
 //!
@@ -109,11 +117,11 @@
 //! tolerance` of `tan θ · dx`, tested) and the peak lies between the peaks of the steepest
 //! piles of the same volume with those drops (`tests/avalanche.rs` derives the two bounds).
 //!
-//! *Cost.* A parcel rolling down a face at the angle moves one cell per round; the number of
-//! rounds follows the length of the longest face, not a diffusion time. A parcel landing on a
-//! cell that passes its own parcel on in the same round finds a hole there and fills it by the
-//! plain rule, so on a profile a thin layer at the brink costs up to two topples per cell a
-//! parcel crosses (`tests/avalanche_cost.rs`). See `RelaxInfo` and `docs/performance.md`.
+//! *Cost.* A parcel released at the top of a face at the angle reaches the foot of the face in
+//! the round it is released, so the work of a relaxation follows the parcels, not the length of
+//! the faces they cross nor a diffusion time: on a profile a thin layer on the brink of a slip
+//! face takes the same topples and rounds (8 in 5) on faces of 8 to 63 cells
+//! (`tests/avalanche_cost.rs`). See `RelaxInfo` and `docs/performance.md`.
 //!
 //! # Source
 //! J.-P. Bouchaud, M. E. Cates, J. Ravi Prakash, S. F. Edwards, "A model for the dynamics of
@@ -201,6 +209,15 @@ pub struct Bouchaud {
     /// A giver's planned height after its move (all its outflows, none of its inflows); after
     /// the moves of a round are applied, the height of each changed cell before them.
     lowered: Vec<f64>,
+    /// What each cell passes on to its neighbour slots in this round's rolling on (m).
+    pass: Vec<[f64; 4]>,
+    /// Whether any cell passes sand on in this round.
+    rolled: bool,
+    /// The cells waiting in this round's rolling on, highest first, and their flags.
+    queue: std::collections::BinaryHeap<room::Queued>,
+    queued: Vec<bool>,
+    /// The room of each receiver of this round's moves, as their plans took it (NaN: none).
+    room_of: Vec<f64>,
     /// The factor on every inflow of a receiver in this round (1 unless several givers would
     /// raise it above one of them).
     scale: Vec<f64>,
@@ -224,7 +241,7 @@ pub struct Bouchaud {
     row_sq: Vec<f64>,
     /// With the `rayon` feature, the planned moves of a round's listed cells, in list order,
     /// planned in parallel (`rounds::PARALLEL_CELLS`); empty without it.
-    plans: Vec<Option<[f64; 4]>>,
+    plans: Vec<Option<([f64; 4], [f64; 4])>>,
     /// With the `rayon` feature, the scales and then the new heights of a round's changing
     /// cells, in list order, computed in parallel; empty without it.
     values: Vec<f64>,
@@ -271,6 +288,11 @@ impl Bouchaud {
             epoch: 0,
             out: memory::filled(what, n, [0.0; 4])?,
             lowered: memory::filled(what, n, 0.0)?,
+            pass: memory::filled(what, n, [0.0; 4])?,
+            rolled: false,
+            queue: std::collections::BinaryHeap::from(memory::with_capacity(what, n)?),
+            queued: memory::filled(what, n, false)?,
+            room_of: memory::filled(what, n, f64::NAN)?,
             scale: memory::filled(what, n, 1.0)?,
             touched: memory::with_capacity(what, n)?,
             is_touched: memory::filled(what, n, false)?,
@@ -292,16 +314,20 @@ impl Bouchaud {
     /// outflows and copies of the surface; the lists' room is reserved, not written).
     pub fn memory_bytes(grid: &Grid) -> u128 {
         let n = grid.cells();
-        // active, next, touched, changed; listed, is_touched, is_changed; checked; out;
-        // lowered, scale, saved, h_buf, ground_buf; with `rayon`, plans and values.
+        // active, next, touched, changed; listed, is_touched, is_changed, queued; checked;
+        // out, pass; queue; lowered, scale, room_of, saved, h_buf, ground_buf; with `rayon`,
+        // plans and values.
         let per_cell = 4 * size_of::<usize>()
-            + 3 * size_of::<bool>()
+            + 4 * size_of::<bool>()
             + size_of::<u64>()
-            + size_of::<[f64; 4]>()
-            + 5 * size_of::<f64>();
+            + 2 * size_of::<[f64; 4]>()
+            + size_of::<room::Queued>()
+            + 6 * size_of::<f64>();
         memory::bytes_of::<u8>(n)
             .saturating_mul(per_cell as u128)
-            .saturating_add(memory::bytes_of::<Option<[f64; 4]>>(plan_len(grid)))
+            .saturating_add(memory::bytes_of::<Option<([f64; 4], [f64; 4])>>(plan_len(
+                grid,
+            )))
             .saturating_add(memory::bytes_of::<f64>(plan_len(grid)))
     }
 

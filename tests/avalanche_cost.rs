@@ -18,17 +18,24 @@ fn tan_deg(a: f64) -> f64 {
 /// A profile of `nx` cells: a 10° stoss slope up to a brink at x = 60 m, a slip face at exactly
 /// 34° down to a 1 m sand floor; then `layer` m on the brink and the three cells below it.
 fn dune_with_layer(nx: usize, layer: f64) -> Array2<f64> {
+    dune_with_brink(nx, 60, layer)
+}
+
+/// [`dune_with_layer`] with the brink at x = `brink` m (a face of `brink · tan 10° / tan 34°`
+/// cells).
+fn dune_with_brink(nx: usize, brink: usize, layer: f64) -> Array2<f64> {
     let (t10, t) = (tan_deg(10.0), tan_deg(34.0));
+    let top = brink as f64;
     let mut h = Array2::from_shape_fn((1, nx), |(_, i)| {
         let x = i as f64;
-        let z = if x <= 60.0 {
+        let z = if x <= top {
             x * t10
         } else {
-            60.0 * t10 - (x - 60.0) * t
+            top * t10 - (x - top) * t
         };
         1.0 + z.max(0.0)
     });
-    for i in 60..64 {
+    for i in brink..brink + 4 {
         h[[0, i]] += layer;
     }
     h
@@ -43,36 +50,47 @@ fn relax(grid: &Grid, h: &mut Array2<f64>) -> RelaxInfo {
 }
 
 /// Cost bound: the layer makes only the lowest layer cell over-steep; once it has passed its
-/// excess down, the next one up is, and so on: four parcels, each rolling over at most the
-/// face (crest height / tan 34° ≈ 15.7 cells) plus the four layer cells before coming to rest.
-/// In the synchronous rounds of the relaxation a parcel that lands on a cell which passes its
-/// own parcel on in the same round finds a hole there and fills it by the plain rule (half
-/// the excess), so a parcel may take up to two topples per cell: at most 2 · 4 · (face + 4).
-/// Without rolling on (every receiver keeping what lands, the plain diffusing rule) the same
-/// relaxation takes 904 topples in 134 rounds (measured); with it 97 in 23.
+/// excess down, the next one up is, and so on: four parcels. Each parcel rolls down the face
+/// in the round it is released (every face cell keeps its room, the rise to the angle, and
+/// passes the rest on), so the cost does not depend on the length of the face: the same
+/// topples and rounds for faces of 8 to 63 cells and layers of 0.5 to 5 cm, at most two
+/// topples and two rounds per parcel (its release, and its rest at the foot). Measured: 8
+/// topples in 5 rounds for every face and layer below. (Without rolling on, every receiver
+/// keeping what lands, the 16-cell face took 904 topples in 134 rounds; with sand rolling on
+/// one cell per round, 64 topples in 16 rounds.) The passed sand reaches the lower half of
+/// the face.
 #[test]
 fn a_thin_layer_on_a_slip_face_costs_one_cascade_per_parcel() {
-    let grid = Grid::profile(120, 1.0, Open).unwrap();
-    let mut h = dune_with_layer(120, 0.015);
-    let volume = h.sum();
-    let info = relax(&grid, &mut h);
-    let face = (60.0 * tan_deg(10.0) / tan_deg(34.0)).ceil() as usize;
-    assert!(info.topples > 0);
-    assert!(
-        info.topples <= 2 * 4 * (face + 4),
-        "{} topples for a face of {face} cells",
-        info.topples
-    );
-    // A parcel moves one cell per round; with the same allowance of two per cell, the rounds
-    // follow the cells the last parcel (released from the fourth layer cell) crosses, not a
-    // diffusion time (the plain rule: 134 rounds).
-    assert!(
-        info.iterations <= 2 * (4 + face + 4),
-        "{} rounds for a face of {face} cells",
-        info.iterations
-    );
-    assert!(info.max_slope <= tan_deg(34.0) + AvalancheParams::default().tolerance);
-    assert!((h.sum() - volume).abs() <= 1e-12 * volume);
+    let t = tan_deg(34.0);
+    let mut first = None;
+    for brink in [30, 60, 120, 240] {
+        let nx = brink + 80;
+        let grid = Grid::profile(nx, 1.0, Open).unwrap();
+        let face = (brink as f64 * tan_deg(10.0) / t).ceil() as usize;
+        for layer in [0.005, 0.015, 0.05] {
+            let case = format!("face {face}, layer {layer}");
+            let mut h = dune_with_brink(nx, brink, layer);
+            let before = h.clone();
+            let volume = h.sum();
+            let info = relax(&grid, &mut h);
+            assert!(info.topples > 0, "{case}");
+            let cost = (info.topples, info.iterations);
+            assert!(cost.0 <= 2 * 4 && cost.1 <= 2 * 4, "{case}: {info:?}");
+            assert_eq!(cost, *first.get_or_insert(cost), "{case}: {info:?}");
+            assert!(
+                info.max_slope <= t + AvalancheParams::default().tolerance,
+                "{case}"
+            );
+            assert!((h.sum() - volume).abs() <= 1e-12 * volume, "{case}");
+            let lower: f64 = (brink + face / 2..nx)
+                .map(|i| h[[0, i]] - before[[0, i]])
+                .sum();
+            assert!(
+                lower > 0.0,
+                "{case}: nothing reached the lower half of the face"
+            );
+        }
+    }
 }
 
 /// Identical rows on a periodic y axis have no y drop anywhere, so the relaxed surface must
@@ -122,12 +140,13 @@ fn identical_rows_relax_like_the_profile() {
 /// A step's deposit on the first cell of a slip face in three rows (periodic in y), the middle
 /// row's 0.114 m higher than its neighbours' (0.6 m against 0.486 m above the angle; the
 /// lateral difference of neighbouring brinks on a dune field): each row's excess runs down its
-/// face in one go, as on a profile. Bound, as for the thin layer above: three parcels, each
-/// rolling over at most the face plus four cells at up to two topples per cell,
-/// 2 · 3 · (face + 4). Identical deposits take 66 topples (measured); before a topple that
-/// stops at the level of its lower side neighbour dropped that side, the middle brink gave at
-/// most its 0.114 m side drop per topple, and the relaxation took 1919 topples in 117 rounds
-/// (550 for deposits of 0.34 / 0.226 m; measured).
+/// face in one go, as on a profile. Bound: three parcels, each crossing at most the face plus
+/// four cells at up to two topples per cell, 2 · 3 · (face + 4) (the bound of a parcel that
+/// rolls one cell per round; with the rolling on of a whole face in one round the two cases
+/// take 28 and 7 topples, measured). Before a topple that stops at the level of its lower side
+/// neighbour dropped that side, the middle brink gave at most its 0.114 m side drop per topple,
+/// and the relaxation took 1919 topples in 117 rounds (550 for deposits of 0.34 / 0.226 m;
+/// measured).
 #[test]
 fn a_brink_deposit_above_its_neighbour_rows_runs_down_in_one_go() {
     let nx = 120;

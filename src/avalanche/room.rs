@@ -1,17 +1,19 @@
-//! The room of a receiver: how far it can rise before its own `|∇h|` exceeds `tan θr`
-//! (*Rolling on* in the module docs). Sand landing on a receiver at the angle beyond its room
-//! rolls on down the face, so a toppling cell relaxes against such a receiver raised by at
-//! most its room.
+//! The rolling on (*Rolling on* in the module docs): the room of a receiver, how far it can
+//! rise before its own `|∇h|` exceeds `tan θr`, and the passing on of what lands beyond it.
+//! Sand landing on a receiver at the angle beyond its room rolls on down the face in the same
+//! round, so a toppling cell relaxes against such a receiver raised by at most its room.
 
 use super::Bouchaud;
-use super::topple::Rule;
+use super::topple::{Receivers, Rule, Stencil};
 
 /// How far a cell of height `c` with neighbours of heights `nbr` (`[W, E, S, N]`, +∞ for a
 /// slot without a cell: it is never below the cell) can rise (m) before its own `|∇h|` exceeds
-/// `tan θr`, its neighbours held at their heights: 0 if it is at or above `tan θr` already,
-/// infinite if no neighbour could ever be below it. Unless `any`, only for a cell at the angle
-/// (`|∇h| ≥ tan θr − tolerance`): infinite if it is below the angle by more than the tolerance.
-/// `EXACT` as in [`Divisor::of`](super::slope::Divisor::of).
+/// `tan θr`, its neighbours held at their heights except a lowest neighbour level with it,
+/// which rises with it (the rows of a face uniform across the wind receive alike, so their
+/// lateral drop stays zero): 0 if it is at or above `tan θr` already, infinite if no
+/// neighbour could ever be below it. Unless `any`, only for a cell at the angle
+/// (`|∇h| ≥ tan θr − tolerance`): infinite if it is below the angle by more than the
+/// tolerance. `EXACT` as in [`Divisor::of`](super::slope::Divisor::of).
 #[inline(always)]
 fn room_at<const EXACT: bool>(rule: &Rule, c: f64, nbr: [f64; 4], any: bool) -> f64 {
     // Drop to the lowest real neighbour on an axis (−∞ if the axis has none: a ghost
@@ -31,7 +33,12 @@ fn room_at<const EXACT: bool>(rule: &Rule, c: f64, nbr: [f64; 4], any: bool) -> 
     if !any && rule.band.below(sq) {
         return f64::INFINITY;
     }
-    // Rise a with one axis active: (u + a)/d = target.
+    // Rise a with one axis active: (u + a)/d = target. A lowest neighbour level with the
+    // cell rises with it (identical rows, a flat axis): that axis stays inactive.
+    let (ux, uy) = (
+        if ux == 0.0 { f64::NEG_INFINITY } else { ux },
+        if uy == 0.0 { f64::NEG_INFINITY } else { uy },
+    );
     let one = |u: f64, d: f64| target * d - u;
     if ux == f64::NEG_INFINITY && uy == f64::NEG_INFINITY {
         return f64::INFINITY;
@@ -67,6 +74,7 @@ impl Bouchaud {
     /// what lands, as in a plain topple). This second level keeps the end state exact where the
     /// rolling sand comes to rest (the foot of a face, the flanks of a growing pile): there the
     /// plain rule applies.
+    #[inline(always)]
     pub(super) fn pass_through_room<const EXACT: bool, const PROFILE: bool>(
         &self,
         h: &[f64],
@@ -102,6 +110,126 @@ impl Bouchaud {
     }
 }
 
+/// A cell queued for the rolling on of a round, by its height at the start of the round (the
+/// highest first; sand rolls only to lower cells), then its index.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct Queued(pub(super) f64, pub(super) usize);
+
+impl Eq for Queued {}
+
+impl PartialOrd for Queued {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+impl Ord for Queued {
+    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
+        self.0.total_cmp(&other.0).then(self.1.cmp(&other.1))
+    }
+}
+
+impl Bouchaud {
+    /// The rolling on of a round, after its moves are planned and limited: every cell that
+    /// receives sand keeps at most its room ([`Self::pass_through_room`], the rise the
+    /// givers' plans took it to keep) and passes the rest on to its own receivers along its
+    /// steepest descent, cell by cell down the face, in the same round. `pass[c]` holds what
+    /// `c` passes to each slot; a pass never raises a receiver above the passer's new height.
+    pub(super) fn roll_on<const PROFILE: bool>(&mut self, h: &[f64], g: &[f64]) {
+        for idx in 0..self.touched.len() {
+            let k = self.touched[idx];
+            if self.room_of[k] < f64::INFINITY && self.gained::<PROFILE>(k) > 0.0 {
+                self.queued[k] = true;
+                self.queue.push(Queued(h[k], k));
+            }
+        }
+        while let Some(Queued(hc, c)) = self.queue.pop() {
+            self.queued[c] = false;
+            // A giver of this round keeps what lands on it: its own move was planned against
+            // its receivers keeping no more than their rooms.
+            if self.out[c] != [0.0; 4] {
+                continue;
+            }
+            let arrived = self.gained::<PROFILE>(c) + self.passed_in::<PROFILE>(c);
+            let room = if !self.room_of[c].is_nan() {
+                self.room_of[c]
+            } else if self.rule.exact {
+                self.pass_through_room::<true, PROFILE>(h, c)
+            } else {
+                self.pass_through_room::<false, PROFILE>(h, c)
+            };
+            if arrived <= room {
+                continue;
+            }
+            let nb = self.neighbours_of::<PROFILE>(c);
+            let twin = |a: usize| nb[a].is_some() && nb[a] == nb[a + 1];
+            let st = Stencil {
+                h: hc,
+                ground: g[c],
+                nbr: nb.map(|m| m.map(|m| h[m])),
+                twin: [twin(0), twin(2)],
+                room: [f64::INFINITY; 4],
+            };
+            let receivers = Receivers::of(&st);
+            let fx = if self.rule.exact {
+                receivers.descent::<true>(&self.rule)
+            } else {
+                receivers.descent::<false>(&self.rule)
+            };
+            // (NaN: no receiver; the cell keeps it all.)
+            if fx.is_nan() {
+                continue;
+            }
+            let mut flows = receivers.flows(fx, arrived - room);
+            // No pass raises its receiver above the passer's new height, `hc + room`.
+            let top = hc + room;
+            for s in 0..4 {
+                if flows[s] > 0.0
+                    && let Some(r) = nb[s]
+                {
+                    flows[s] = flows[s].min((top - h[r]).max(0.0));
+                }
+            }
+            self.pass[c] = flows;
+            self.rolled = true;
+            self.touch(c);
+            for s in 0..4 {
+                if flows[s] > 0.0
+                    && let Some(r) = nb[s]
+                {
+                    self.touch(r);
+                    if !self.queued[r] {
+                        self.queued[r] = true;
+                        self.queue.push(Queued(h[r], r));
+                    }
+                }
+            }
+        }
+    }
+
+    /// What `k` receives in this round's (limited) moves: `(i_W + i_E) + (i_S + i_N)`.
+    #[inline(always)]
+    pub(super) fn gained<const PROFILE: bool>(&self, k: usize) -> f64 {
+        let nb = self.neighbours_of::<PROFILE>(k);
+        let received = |s: usize| match nb[s] {
+            Some(m) if self.out[m][s ^ 1] > 0.0 => self.out[m][s ^ 1] * self.scale[k],
+            _ => 0.0,
+        };
+        (received(0) + received(1)) + (received(2) + received(3))
+    }
+
+    /// What `k` receives in this round's rolling on: `(p_W + p_E) + (p_S + p_N)`.
+    #[inline(always)]
+    pub(super) fn passed_in<const PROFILE: bool>(&self, k: usize) -> f64 {
+        let nb = self.neighbours_of::<PROFILE>(k);
+        let received = |s: usize| match nb[s] {
+            Some(m) => self.pass[m][s ^ 1],
+            _ => 0.0,
+        };
+        (received(0) + received(1)) + (received(2) + received(3))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use crate::avalanche::{AvalancheParams, Bouchaud};
@@ -117,12 +245,18 @@ mod tests {
         let b = Bouchaud::new(&grid, AvalancheParams::default()).unwrap();
         let t = b.rule.target;
         let tol = b.params.tolerance;
+        // The rise of cell 4 by bisection on the slope measure, its neighbours level with it
+        // rising with it.
         let bisect = |h: &[f64]| {
             let (mut lo, mut hi) = (0.0, 10.0);
             for _ in 0..200 {
                 let mid = 0.5 * (lo + hi);
                 let mut g = h.to_vec();
-                g[4] += mid;
+                for k in [1, 3, 4, 5, 7] {
+                    if h[k] == h[4] {
+                        g[k] += mid;
+                    }
+                }
                 if b.slope::<false>(&g, 4) > t {
                     hi = mid
                 } else {

@@ -86,7 +86,7 @@ impl Bouchaud {
                     } else {
                         self.plan_of::<PROFILE>(h, g, k)
                     };
-                    let Some(flows) = plan else {
+                    let Some((flows, rooms)) = plan else {
                         stuck = true;
                         continue;
                     };
@@ -99,6 +99,7 @@ impl Bouchaud {
                         if flows[s] > 0.0
                             && let Some(r) = nb[s]
                         {
+                            self.room_of[r] = rooms[s];
                             self.touch(r);
                         }
                     }
@@ -123,6 +124,11 @@ impl Bouchaud {
                     };
                     self.scale[k] = scale;
                 }
+                // Rolling on: what lands beyond a receiver's room passes on down the face.
+                (self.touched, self.values) = (touched, values);
+                self.roll_on::<PROFILE>(h, g);
+                let touched = std::mem::take(&mut self.touched);
+                let mut values = std::mem::take(&mut self.values);
                 // Apply all moves together (each cell's new height depends only on the plans).
                 if spread {
                     map_cells(&touched, &mut values, &|k| self.settled::<PROFILE>(h, g, k));
@@ -149,6 +155,10 @@ impl Bouchaud {
                     let k = self.touched[idx];
                     self.is_touched[k] = false;
                     self.out[k] = [0.0; 4];
+                    if self.rolled {
+                        self.pass[k] = [0.0; 4];
+                    }
+                    self.room_of[k] = f64::NAN;
                     self.scale[k] = 1.0;
                     self.list::<PROFILE>(h, g, k);
                     if h[k] < self.lowered[k] || stuck {
@@ -158,6 +168,7 @@ impl Bouchaud {
                     }
                 }
                 self.touched.clear();
+                self.rolled = false;
             }
             if self.changed.is_empty() {
                 break;
@@ -186,7 +197,12 @@ impl Bouchaud {
 
     /// The planned move of `k` from the surface `h` over the ground `g`.
     #[inline]
-    fn plan_of<const PROFILE: bool>(&self, h: &[f64], g: &[f64], k: usize) -> Option<[f64; 4]> {
+    fn plan_of<const PROFILE: bool>(
+        &self,
+        h: &[f64],
+        g: &[f64],
+        k: usize,
+    ) -> Option<([f64; 4], [f64; 4])> {
         if self.rule.exact {
             self.plan::<true, PROFILE>(h, g, k)
         } else {
@@ -244,7 +260,7 @@ impl Bouchaud {
 
     /// Marks `k` as changing in this round.
     #[inline]
-    fn touch(&mut self, k: usize) {
+    pub(super) fn touch(&mut self, k: usize) {
         if !self.is_touched[k] {
             self.is_touched[k] = true;
             self.touched.push(k);
@@ -292,14 +308,18 @@ impl Bouchaud {
             Some(r) if own[s] > 0.0 => own[s] * self.scale[r],
             _ => 0.0,
         };
-        let received = |s: usize| match nb[s] {
-            Some(m) if self.out[m][s ^ 1] > 0.0 => self.out[m][s ^ 1] * self.scale[k],
-            _ => 0.0,
-        };
         let out = (given(0) + given(1)) + (given(2) + given(3));
-        let gained = (received(0) + received(1)) + (received(2) + received(3));
+        let moved = (h[k] - out) + self.gained::<PROFILE>(k);
+        // (Without passes in the round every cell's term is +0, which changes no height.)
+        let moved = if self.rolled {
+            let p = self.pass[k];
+            let passed = (p[0] + p[1]) + (p[2] + p[3]);
+            moved + (self.passed_in::<PROFILE>(k) - passed)
+        } else {
+            moved
+        };
         // An emptied giver may land an ulp below the ground: the ground bounds it.
-        ((h[k] - out) + gained).max(g[k])
+        moved.max(g[k])
     }
 
     /// The first cell, in index order, with a non-finite height or ground or with sand below

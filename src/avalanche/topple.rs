@@ -178,7 +178,7 @@ pub(super) fn topple<const EXACT: bool>(
     let real = |s: usize| st.nbr[s].is_some();
     let (dx, dy) = (rule.dx.d, rule.dy.d);
     let Receivers { x, y, shares } = receivers;
-    let ((x1, x2, drop_x), (y1, y2, drop_y)) = (x, y);
+    let ((_, _, drop_x), (_, _, drop_y)) = (x, y);
     let (sx, sy) = (rule.dx.of::<EXACT>(drop_x), rule.dy.of::<EXACT>(drop_y));
     let slope = (sx * sx + sy * sy).sqrt();
     if slope <= rule.threshold {
@@ -253,7 +253,7 @@ pub(super) fn topple<const EXACT: bool>(
     // dropped (its receiver gets nothing) and the move solved again without it; kept if
     // that receiver then stands at or above the cell (no drop to it left, so no share by
     // the rule above), else the split is found by the fixed point alone, from the start.
-    let fx_start = sx * dy / (sx * dy + sy * dx);
+    let fx_start = receivers.descent::<EXACT>(rule);
     let mut fx;
     let mut delta;
     let mut allow_drop = true;
@@ -360,31 +360,48 @@ pub(super) fn topple<const EXACT: bool>(
         }
         break;
     }
-    let fy = 1.0 - fx;
     if delta <= 0.0 {
         return None;
     }
     // All the sand if the move takes it all (the giver then settles on the ground).
-    let moved = delta.min(sand);
-    let to_x = if fy == 0.0 { moved } else { fx * moved };
-    let to_y = moved - to_x;
-    let mut flows = [0.0; 4];
-    for (r1, r2, amount) in [(x1, x2, to_x), (y1, y2, to_y)] {
-        if amount <= 0.0 {
-            continue;
-        }
-        if let Some(r1) = r1 {
-            match r2 {
-                Some(r2) => {
-                    let half = 0.5 * amount;
-                    flows[r1] = half;
-                    flows[r2] = amount - half;
+    Some(receivers.flows(fx, delta.min(sand)))
+}
+
+impl Receivers {
+    /// The volume `amount` sent to the receivers, the share `fx` to the x-receivers (all of it
+    /// if `fx = 1`), each axis' volume halved between the two of a tie: per slot `[W, E, S, N]`.
+    #[inline(always)]
+    pub(super) fn flows(&self, fx: f64, amount: f64) -> [f64; 4] {
+        let fy = 1.0 - fx;
+        let to_x = if fy == 0.0 { amount } else { fx * amount };
+        let to_y = amount - to_x;
+        let mut flows = [0.0; 4];
+        for ((r1, r2, _), amount) in [(self.x, to_x), (self.y, to_y)] {
+            if amount <= 0.0 {
+                continue;
+            }
+            if let Some(r1) = r1 {
+                match r2 {
+                    Some(r2) => {
+                        let half = 0.5 * amount;
+                        flows[r1] = half;
+                        flows[r2] = amount - half;
+                    }
+                    None => flows[r1] = amount,
                 }
-                None => flows[r1] = amount,
             }
         }
+        flows
     }
-    Some(flows)
+
+    /// The share of the x-receivers along the steepest descent of the present drops,
+    /// `(Dx/dx)·dy : (Dy/dy)·dx` (NaN where the cell has no drop).
+    #[inline(always)]
+    pub(super) fn descent<const EXACT: bool>(&self, rule: &Rule) -> f64 {
+        let (sx, sy) = (rule.dx.of::<EXACT>(self.x.2), rule.dy.of::<EXACT>(self.y.2));
+        let (dx, dy) = (rule.dx.d, rule.dy.d);
+        sx * dy / (sx * dy + sy * dx)
+    }
 }
 
 impl Bouchaud {
@@ -395,7 +412,7 @@ impl Bouchaud {
         h: &[f64],
         g: &[f64],
         k: usize,
-    ) -> Option<[f64; 4]> {
+    ) -> Option<([f64; 4], [f64; 4])> {
         let nb = self.neighbours_of::<PROFILE>(k);
         let twin = |a: usize| nb[a].is_some() && nb[a] == nb[a + 1];
         let mut st = Stencil {
@@ -411,7 +428,7 @@ impl Bouchaud {
                 st.room[s] = self.pass_through_room::<EXACT, PROFILE>(h, m);
             }
         }
-        topple::<EXACT>(&self.rule, &st, receivers)
+        topple::<EXACT>(&self.rule, &st, receivers).map(|flows| (flows, st.room))
     }
 }
 
