@@ -211,8 +211,8 @@ pub struct Bouchaud {
     lowered: Vec<f64>,
     /// What each cell passes on to its neighbour slots in this round's rolling on (m).
     pass: Vec<[f64; 4]>,
-    /// Whether any cell passes sand on in this round.
-    rolled: bool,
+    /// Whether a cell passes sand on or receives a pass in this round.
+    rolling: Vec<bool>,
     /// The cells waiting in this round's rolling on, highest first, and their flags.
     queue: std::collections::BinaryHeap<room::Queued>,
     queued: Vec<bool>,
@@ -289,7 +289,7 @@ impl Bouchaud {
             out: memory::filled(what, n, [0.0; 4])?,
             lowered: memory::filled(what, n, 0.0)?,
             pass: memory::filled(what, n, [0.0; 4])?,
-            rolled: false,
+            rolling: memory::filled(what, n, false)?,
             queue: std::collections::BinaryHeap::from(memory::with_capacity(what, n)?),
             queued: memory::filled(what, n, false)?,
             room_of: memory::filled(what, n, f64::NAN)?,
@@ -314,11 +314,11 @@ impl Bouchaud {
     /// outflows and copies of the surface; the lists' room is reserved, not written).
     pub fn memory_bytes(grid: &Grid) -> u128 {
         let n = grid.cells();
-        // active, next, touched, changed; listed, is_touched, is_changed, queued; checked;
-        // out, pass; queue; lowered, scale, room_of, saved, h_buf, ground_buf; with `rayon`,
-        // plans and values.
+        // active, next, touched, changed; listed, is_touched, is_changed, queued, rolling;
+        // checked; out, pass; queue; lowered, scale, room_of, saved, h_buf, ground_buf; with
+        // `rayon`, plans and values.
         let per_cell = 4 * size_of::<usize>()
-            + 4 * size_of::<bool>()
+            + 5 * size_of::<bool>()
             + size_of::<u64>()
             + 2 * size_of::<[f64; 4]>()
             + size_of::<room::Queued>()

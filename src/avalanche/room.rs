@@ -191,12 +191,13 @@ impl Bouchaud {
                 }
             }
             self.pass[c] = flows;
-            self.rolled = true;
+            self.rolling[c] = true;
             self.touch(c);
             for s in 0..4 {
                 if flows[s] > 0.0
                     && let Some(r) = nb[s]
                 {
+                    self.rolling[r] = true;
                     self.touch(r);
                     if !self.queued[r] {
                         self.queued[r] = true;
@@ -222,8 +223,9 @@ impl Bouchaud {
     #[inline(always)]
     pub(super) fn passed_in<const PROFILE: bool>(&self, k: usize) -> f64 {
         let nb = self.neighbours_of::<PROFILE>(k);
+        // (Only a cell flagged as rolling passes: the flags stay in cache, the passes may not.)
         let received = |s: usize| match nb[s] {
-            Some(m) => self.pass[m][s ^ 1],
+            Some(m) if self.rolling[m] => self.pass[m][s ^ 1],
             _ => 0.0,
         };
         (received(0) + received(1)) + (received(2) + received(3))

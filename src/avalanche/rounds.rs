@@ -155,7 +155,8 @@ impl Bouchaud {
                     let k = self.touched[idx];
                     self.is_touched[k] = false;
                     self.out[k] = [0.0; 4];
-                    if self.rolled {
+                    if self.rolling[k] {
+                        self.rolling[k] = false;
                         self.pass[k] = [0.0; 4];
                     }
                     self.room_of[k] = f64::NAN;
@@ -168,7 +169,6 @@ impl Bouchaud {
                     }
                 }
                 self.touched.clear();
-                self.rolled = false;
             }
             if self.changed.is_empty() {
                 break;
@@ -310,8 +310,9 @@ impl Bouchaud {
         };
         let out = (given(0) + given(1)) + (given(2) + given(3));
         let moved = (h[k] - out) + self.gained::<PROFILE>(k);
-        // (Without passes in the round every cell's term is +0, which changes no height.)
-        let moved = if self.rolled {
+        // (For a cell that neither passes nor receives a pass the term is +0, which changes
+        // no height.)
+        let moved = if self.rolling[k] {
             let p = self.pass[k];
             let passed = (p[0] + p[1]) + (p[2] + p[3]);
             moved + (self.passed_in::<PROFILE>(k) - passed)
