@@ -136,9 +136,11 @@ impl Bouchaud {
     /// steepest descent, cell by cell down the face, in the same round. `pass[c]` holds what
     /// `c` passes to each slot; a pass never raises a receiver above the passer's new height.
     pub(super) fn roll_on<const PROFILE: bool>(&mut self, h: &[f64], g: &[f64]) {
+        // Only a receiver given more than its room passes on, unless passes reach it too: it
+        // is queued then.
         for idx in 0..self.touched.len() {
             let k = self.touched[idx];
-            if self.room_of[k] < f64::INFINITY && self.gained::<PROFILE>(k) > 0.0 {
+            if self.room_of[k] < f64::INFINITY && self.gained::<PROFILE>(k) > self.room_of[k] {
                 self.queued[k] = true;
                 self.queue.push(Queued(h[k], k));
             }
