@@ -4,7 +4,7 @@
 //! round, so a toppling cell relaxes against such a receiver raised by at most its room.
 
 use super::Bouchaud;
-use super::topple::{Receivers, Rule, Stencil};
+use super::topple::{Receivers, Rule, descent};
 
 /// How far a cell of height `c` with neighbours of heights `nbr` (`[W, E, S, N]`, +∞ for a
 /// slot without a cell: it is never below the cell) can rise (m) before its own `|∇h|` exceeds
@@ -112,8 +112,14 @@ impl Bouchaud {
 
 /// A cell queued for the rolling on of a round, by its height at the start of the round (the
 /// highest first; sand rolls only to lower cells), then its index.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy)]
 pub(super) struct Queued(pub(super) f64, pub(super) usize);
+
+impl PartialEq for Queued {
+    fn eq(&self, other: &Self) -> bool {
+        self.cmp(other).is_eq()
+    }
+}
 
 impl Eq for Queued {}
 
@@ -130,12 +136,15 @@ impl Ord for Queued {
 }
 
 impl Bouchaud {
-    /// The rolling on of a round, after its moves are planned and limited: every cell that
-    /// receives sand keeps at most its room ([`Self::pass_through_room`], the rise the
-    /// givers' plans took it to keep) and passes the rest on to its own receivers along its
-    /// steepest descent, cell by cell down the face, in the same round. `pass[c]` holds what
-    /// `c` passes to each slot; a pass never raises a receiver above the passer's new height.
-    pub(super) fn roll_on<const PROFILE: bool>(&mut self, h: &[f64], g: &[f64]) {
+    /// The rolling on of a round, after its moves are planned and limited: a cell that
+    /// receives more sand than its room ([`Self::pass_through_room`], the rise the givers'
+    /// plans took it to keep) keeps its room and passes the rest on to its own receivers along
+    /// its steepest descent, cell by cell down the face, in the same round — unless it topples
+    /// in the round or has no receiver, and then it keeps all. `pass[c]` holds what `c` passes
+    /// to each slot; a pass never raises a receiver above the passer's new height (a pass so
+    /// bounded leaves the rest with the passer). `EXACT` as in
+    /// [`Divisor::of`](super::slope::Divisor::of).
+    pub(super) fn roll_on<const EXACT: bool, const PROFILE: bool>(&mut self, h: &[f64], g: &[f64]) {
         // Only a receiver given more than its room passes on, unless passes reach it too: it
         // is queued then.
         for idx in 0..self.touched.len() {
@@ -153,31 +162,17 @@ impl Bouchaud {
                 continue;
             }
             let arrived = self.gained::<PROFILE>(c) + self.passed_in::<PROFILE>(c);
-            let room = if !self.room_of[c].is_nan() {
-                self.room_of[c]
-            } else if self.rule.exact {
-                self.pass_through_room::<true, PROFILE>(h, c)
+            let room = if self.room_of[c].is_nan() {
+                self.pass_through_room::<EXACT, PROFILE>(h, c)
             } else {
-                self.pass_through_room::<false, PROFILE>(h, c)
+                self.room_of[c]
             };
             if arrived <= room {
                 continue;
             }
-            let nb = self.neighbours_of::<PROFILE>(c);
-            let twin = |a: usize| nb[a].is_some() && nb[a] == nb[a + 1];
-            let st = Stencil {
-                h: hc,
-                ground: g[c],
-                nbr: nb.map(|m| m.map(|m| h[m])),
-                twin: [twin(0), twin(2)],
-                room: [f64::INFINITY; 4],
-            };
+            let (st, nb) = self.stencil::<PROFILE>(h, g, c);
             let receivers = Receivers::of(&st);
-            let fx = if self.rule.exact {
-                receivers.descent::<true>(&self.rule)
-            } else {
-                receivers.descent::<false>(&self.rule)
-            };
+            let fx = descent(&self.rule, receivers.slopes::<EXACT>(&self.rule));
             // (NaN: no receiver; the cell keeps it all.)
             if fx.is_nan() {
                 continue;

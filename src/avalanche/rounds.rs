@@ -126,7 +126,11 @@ impl Bouchaud {
                 }
                 // Rolling on: what lands beyond a receiver's room passes on down the face.
                 (self.touched, self.values) = (touched, values);
-                self.roll_on::<PROFILE>(h, g);
+                if self.rule.exact {
+                    self.roll_on::<true, PROFILE>(h, g);
+                } else {
+                    self.roll_on::<false, PROFILE>(h, g);
+                }
                 let touched = std::mem::take(&mut self.touched);
                 let mut values = std::mem::take(&mut self.values);
                 // Apply all moves together (each cell's new height depends only on the plans).

@@ -179,7 +179,7 @@ pub(super) fn topple<const EXACT: bool>(
     let (dx, dy) = (rule.dx.d, rule.dy.d);
     let Receivers { x, y, shares } = receivers;
     let ((_, _, drop_x), (_, _, drop_y)) = (x, y);
-    let (sx, sy) = (rule.dx.of::<EXACT>(drop_x), rule.dy.of::<EXACT>(drop_y));
+    let (sx, sy) = receivers.slopes::<EXACT>(rule);
     let slope = (sx * sx + sy * sy).sqrt();
     if slope <= rule.threshold {
         return None;
@@ -253,7 +253,7 @@ pub(super) fn topple<const EXACT: bool>(
     // dropped (its receiver gets nothing) and the move solved again without it; kept if
     // that receiver then stands at or above the cell (no drop to it left, so no share by
     // the rule above), else the split is found by the fixed point alone, from the start.
-    let fx_start = receivers.descent::<EXACT>(rule);
+    let fx_start = descent(rule, (sx, sy));
     let mut fx;
     let mut delta;
     let mut allow_drop = true;
@@ -394,17 +394,43 @@ impl Receivers {
         flows
     }
 
-    /// The share of the x-receivers along the steepest descent of the present drops,
-    /// `(Dx/dx)·dy : (Dy/dy)·dx` (NaN where the cell has no drop).
+    /// The present drops along x and y over the spacings, `(Dx/dx, Dy/dy)`.
     #[inline(always)]
-    pub(super) fn descent<const EXACT: bool>(&self, rule: &Rule) -> f64 {
-        let (sx, sy) = (rule.dx.of::<EXACT>(self.x.2), rule.dy.of::<EXACT>(self.y.2));
-        let (dx, dy) = (rule.dx.d, rule.dy.d);
-        sx * dy / (sx * dy + sy * dx)
+    pub(super) fn slopes<const EXACT: bool>(&self, rule: &Rule) -> (f64, f64) {
+        (rule.dx.of::<EXACT>(self.x.2), rule.dy.of::<EXACT>(self.y.2))
     }
 }
 
+/// The share of the x-receivers along the steepest descent of the drops over the spacings
+/// `(sx, sy)` ([`Receivers::slopes`]), `(Dx/dx)·dy : (Dy/dy)·dx` (NaN where the cell has no
+/// drop).
+#[inline(always)]
+pub(super) fn descent(rule: &Rule, (sx, sy): (f64, f64)) -> f64 {
+    let (dx, dy) = (rule.dx.d, rule.dy.d);
+    sx * dy / (sx * dy + sy * dx)
+}
+
 impl Bouchaud {
+    /// The stencil of cell `k` of `h` over the ground `g` (rooms ∞), and its neighbours.
+    #[inline(always)]
+    pub(super) fn stencil<const PROFILE: bool>(
+        &self,
+        h: &[f64],
+        g: &[f64],
+        k: usize,
+    ) -> (Stencil, [Option<usize>; 4]) {
+        let nb = self.neighbours_of::<PROFILE>(k);
+        let twin = |a: usize| nb[a].is_some() && nb[a] == nb[a + 1];
+        let st = Stencil {
+            h: h[k],
+            ground: g[k],
+            nbr: nb.map(|m| m.map(|m| h[m])),
+            twin: [twin(0), twin(2)],
+            room: [f64::INFINITY; 4],
+        };
+        (st, nb)
+    }
+
     /// The move of cell `k` of `h` over the ground `g`: [`topple`] of its stencil, with the
     /// room of each receiver from [`Self::pass_through_room`]; computed from `h` alone.
     pub(super) fn plan<const EXACT: bool, const PROFILE: bool>(
@@ -413,15 +439,7 @@ impl Bouchaud {
         g: &[f64],
         k: usize,
     ) -> Option<([f64; 4], [f64; 4])> {
-        let nb = self.neighbours_of::<PROFILE>(k);
-        let twin = |a: usize| nb[a].is_some() && nb[a] == nb[a + 1];
-        let mut st = Stencil {
-            h: h[k],
-            ground: g[k],
-            nbr: nb.map(|m| m.map(|m| h[m])),
-            twin: [twin(0), twin(2)],
-            room: [f64::INFINITY; 4],
-        };
+        let (mut st, nb) = self.stencil::<PROFILE>(h, g, k);
         let receivers = Receivers::of(&st);
         for (s, m) in nb.into_iter().enumerate() {
             if let (true, Some(m)) = (receivers.at(s), m) {
